@@ -1,0 +1,9 @@
+"""
+molod's preprocessing: structure files in, memory-mapped ``.lod`` files out.
+
+Pure Python, numpy, biotite and fastcluster; nothing here imports ``bpy``, so the same code
+runs from the command line (``python -m preprocess``), from scripts and inside Blender.
+The universal length unit is Å.
+"""
+
+__version__ = "0.1.0"

@@ -1,0 +1,226 @@
+"""
+Building a ``.lod`` file from a structure file: read, divide into pages, cluster each page,
+write.
+
+Pages are clustered independently, so they are spread over worker processes; results are
+collected in page order, so the file does not depend on the number of workers.
+"""
+
+import hashlib
+import multiprocessing
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import InputError
+from .levels import CUTOFFS, METHODS, page_levels
+from .lodfile import ATOM_FIELDS, VERSION, LodWriter, atom_fields_crc, page_dtype, page_level_crc
+from .octree import MAX_ATOMS_PER_PAGE, build_pages
+from .pointcode import RADIUS_MAX, RADIUS_MIN, pack_points, unpack_points
+from .structure import read_structure
+
+__all__ = ["DEFAULT_METHOD", "build_lod", "build_lod_from_atoms"]
+
+#: Linkage used unless asked otherwise; chosen from `make bench-preprocess` (see README).
+DEFAULT_METHOD = "centroid"
+N_LEVELS = len(CUTOFFS) + 2
+
+
+def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATOMS_PER_PAGE,
+              method=DEFAULT_METHOD, jobs=1, progress=None):
+    """
+    Build the ``.lod`` file `output` from the structure file `source`.
+
+    Parameters
+    ----------
+    source, output : str or Path
+    assembly : str, optional
+        Biological assembly to expand; the deposited model when omitted.
+    model : int
+    max_atoms_per_page : int
+        1 .. 32768.
+    method : str
+        Linkage, one of :data:`.levels.METHODS`.
+    jobs : int
+        Worker processes for clustering.
+    progress : callable, optional
+        Called as ``progress(stage, done, total)`` while the build runs.
+
+    Returns
+    -------
+    dict
+        The metadata written to the file.
+    """
+    _check_parameters(max_atoms_per_page, method, jobs)
+    source = Path(source)
+    report = progress or (lambda stage, done, total: None)
+    report("reading", 0, 1)
+    atoms = read_structure(source, assembly, model)
+    described = {
+        "path": str(source.resolve()), "name": source.name, "bytes": source.stat().st_size,
+        "sha256": file_sha256(source),
+    }
+    return build_lod_from_atoms(atoms, output, described, assembly, model, max_atoms_per_page,
+                                method, jobs, progress)
+
+
+def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
+                         max_atoms_per_page=MAX_ATOMS_PER_PAGE, method=DEFAULT_METHOD, jobs=1,
+                         progress=None):
+    """
+    Build a ``.lod`` file from :class:`.structure.Atoms` already in memory.
+
+    `source` is the dict stored as the file's ``source`` metadata (``path``, ``sha256``, ...).
+    Other parameters as for :func:`build_lod`.
+    """
+    _check_parameters(max_atoms_per_page, method, jobs)
+    report = progress or (lambda stage, done, total: None)
+    report("dividing into pages", 0, 1)
+    order, page_starts, page_depth = build_pages(atoms.position, max_atoms_per_page)
+    atoms = atoms.take(order)
+    pages = _cluster_pages(atoms, page_starts, method, jobs, report)
+
+    report("writing", 0, 1)
+    table = np.zeros(len(pages), page_dtype(N_LEVELS))
+    table["depth"] = page_depth
+    counts = np.array([[len(p) for p in page["points"]] for page in pages], np.int64)
+    table["count"] = counts
+    table["offset"] = np.cumsum(counts, axis=0) - counts
+    for name in ("error_max", "error_mean", "crc", "box_min", "box_max"):
+        table[name] = [page[name] for page in pages]
+    for index, start in enumerate(page_starts[:-1]):
+        stop = page_starts[index + 1]
+        table["atom_crc"][index] = atom_fields_crc(
+            {name: getattr(atoms, name)[start:stop] for name in ATOM_FIELDS})
+
+    with LodWriter(output) as writer:
+        writer.write_section("pages", table)
+        for level in range(N_LEVELS):
+            writer.write_section(f"points_{level}", np.concatenate(
+                [page["points"][level] for page in pages]))
+            writer.write_section(f"atom_{level}", np.concatenate(
+                [page["atom"][level] for page in pages]))
+        for name, dtype in ATOM_FIELDS.items():
+            writer.write_section(name, getattr(atoms, name).astype(dtype))
+        metadata = _metadata(atoms, table, source, assembly, model, max_atoms_per_page, method)
+        writer.finish(metadata)
+    report("done", 1, 1)
+    return metadata
+
+
+def file_sha256(path):
+    """SHA-256 of a file's bytes, as hex."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as file:
+        for block in iter(lambda: file.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _check_parameters(max_atoms_per_page, method, jobs):
+    if not 1 <= max_atoms_per_page <= MAX_ATOMS_PER_PAGE:
+        raise InputError(
+            f"--max-atoms-per-page must lie in 1..{MAX_ATOMS_PER_PAGE} (got {max_atoms_per_page}):"
+            " parent ids have 15 bits")
+    if method not in METHODS:
+        raise InputError(f"unknown clustering method '{method}' (choose from {', '.join(METHODS)})")
+    if jobs < 1:
+        raise InputError(f"--jobs must be at least 1 (got {jobs})")
+
+
+# Inputs of the worker processes, set before they fork so that they share the atoms.
+_WORK = {}
+
+
+def _cluster_pages(atoms, page_starts, method, jobs, report):
+    _WORK.update(position=atoms.position, radius=atoms.radius, starts=page_starts, method=method)
+    n_pages = len(page_starts) - 1
+    # Largest pages first keeps both workers busy to the end; results are put back in order.
+    schedule = np.argsort(-np.diff(page_starts), kind="stable")
+    results = [None] * n_pages
+    try:
+        if jobs == 1 or n_pages == 1:
+            outputs = map(_page_result, schedule)
+            for done, (index, result) in enumerate(outputs, 1):
+                results[index] = result
+                report("clustering pages", done, n_pages)
+        else:
+            with multiprocessing.get_context("fork").Pool(min(jobs, n_pages)) as pool:
+                for done, (index, result) in enumerate(
+                        pool.imap_unordered(_page_result, schedule), 1):
+                    results[index] = result
+                    report("clustering pages", done, n_pages)
+    finally:
+        _WORK.clear()
+    return results
+
+
+def _page_result(index):
+    """Levels of page `index`, packed as they are stored."""
+    start, stop = _WORK["starts"][index], _WORK["starts"][index + 1]
+    levels = page_levels(_WORK["position"][start:stop], _WORK["radius"][start:stop],
+                         _WORK["method"])
+    points, atom, crc = [], [], []
+    box_min, box_max = np.full(3, np.inf), np.full(3, -np.inf)
+    for number, level in enumerate(levels):
+        # level 0 keeps the atoms' own float32 coordinates bit for bit
+        position = _WORK["position"][start:stop] if number == 0 else level.position
+        packed = pack_points(position, level.radius, level.parent, level.heir)
+        drawn_position, drawn_radius, _, _ = unpack_points(packed)
+        box_min = np.minimum(box_min, (drawn_position - drawn_radius[:, None]).min(axis=0))
+        box_max = np.maximum(box_max, (drawn_position + drawn_radius[:, None]).max(axis=0))
+        representative = level.atom.astype("<u2")
+        points.append(packed)
+        atom.append(representative)
+        crc.append(page_level_crc(packed, representative))
+    return index, {
+        "points": points, "atom": atom, "crc": crc,
+        "box_min": _round_float32(box_min, -np.inf), "box_max": _round_float32(box_max, np.inf),
+        "error_max": [level.error_max for level in levels],
+        "error_mean": [level.error_mean for level in levels],
+    }
+
+
+def _round_float32(value, outward):
+    """`value` as float32, rounded towards `outward` so that a box never shrinks."""
+    rounded = value.astype(np.float32)
+    inside = rounded > value if outward < 0 else rounded < value
+    return np.where(inside, np.nextafter(rounded, np.float32(outward)), rounded)
+
+
+def _metadata(atoms, table, source, assembly, model, max_atoms_per_page, method):
+    counts = table["count"].astype(np.int64)
+    atom_counts = counts[:, 0]
+    levels = []
+    for level in range(N_LEVELS):
+        levels.append({
+            "level": level,
+            "points": int(counts[:, level].sum()),
+            "cutoff": None if level in (0, N_LEVELS - 1) else CUTOFFS[level - 1],
+            "error_max": float(table["error_max"][:, level].max()),
+            "error_mean": float(np.average(table["error_mean"][:, level], weights=atom_counts)),
+        })
+    return {
+        "format": "molod-lod",
+        "version": VERSION,
+        "created_by": f"molod preprocess {__version__}",
+        "source": source,
+        "assembly": assembly,
+        "model": model,
+        "parameters": {
+            "max_atoms_per_page": max_atoms_per_page,
+            "method": method,
+            "cutoffs": list(CUTOFFS),
+            "radius_code": {"scale": "log", "min": RADIUS_MIN, "max": RADIUS_MAX, "bits": 16},
+        },
+        "atoms": len(atoms),
+        "pages": len(table),
+        "levels": levels,
+        "bounds": {"min": table["box_min"].min(axis=0).tolist(),
+                   "max": table["box_max"].max(axis=0).tolist()},
+        "element_symbols": list(atoms.element_symbols),
+        "chain_names": list(atoms.chain_names),
+        "pages_crc": zlib.crc32(table.tobytes()),
+    }

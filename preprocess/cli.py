@@ -1,0 +1,230 @@
+"""
+``python -m preprocess``: build, describe and check ``.lod`` files.
+
+Errors are one line on stderr and a non-zero exit status, never a traceback; a failed build
+leaves no output file.
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+import warnings
+from pathlib import Path
+
+from .errors import InputError
+
+EXIT_ERROR = 2
+EXIT_CORRUPT = 1
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but usage errors are one line too."""
+
+    def error(self, message):
+        raise InputError(f"{self.prog}: {message}")
+
+
+def main(argv=None):
+    parser = _parser()
+    warnings.showwarning = _show_warning
+    try:
+        args = parser.parse_args(argv)
+        return args.run(args)
+    except InputError as error:
+        print(f"molod: error: {error}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print("molod: interrupted; nothing was written", file=sys.stderr)
+        return 130
+
+
+def _parser():
+    parser = _Parser(prog="python -m preprocess", description=(
+        "Build and inspect molod .lod files (levels of detail of molecular structures)."))
+    commands = parser.add_subparsers(required=True, metavar="COMMAND", parser_class=_Parser)
+
+    build = commands.add_parser("build", help="build a .lod file from a structure file")
+    build.add_argument("input", type=Path, help="PDB, mmCIF or BinaryCIF file, optionally .gz")
+    build.add_argument("-o", "--output", type=Path,
+                       help="output .lod (default: NAME[-assemblyID].lod in this directory)")
+    _structure_arguments(build)
+    build.add_argument("--max-atoms-per-page", type=int, default=32768, metavar="N",
+                       help="split octree pages above N atoms (1..32768; default 32768)")
+    build.add_argument("--method", default=None,
+                       help="linkage: centroid, median, ward or single (default: centroid)")
+    build.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="N",
+                       help="worker processes for clustering (default: all cores)")
+    build.set_defaults(run=_build)
+
+    demo = commands.add_parser("demo", help="build the embedded synthetic capsid (~1M atoms)")
+    demo.add_argument("-o", "--output", type=Path, default=Path("demo.lod"))
+    demo.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="N")
+    demo.set_defaults(run=_demo)
+
+    info = commands.add_parser("info", help="levels, pages and parameters of a .lod file")
+    info.add_argument("file", type=Path)
+    info.add_argument("--json", action="store_true", help="print JSON")
+    info.add_argument("--verify", action="store_true", help="check every page's checksums")
+    info.set_defaults(run=_info)
+
+    inspect = commands.add_parser("inspect", help="describe a structure file without building")
+    inspect.add_argument("input", type=Path)
+    _structure_arguments(inspect)
+    inspect.add_argument("--json", action="store_true", help="print JSON")
+    inspect.set_defaults(run=_inspect)
+    return parser
+
+
+def _structure_arguments(parser):
+    parser.add_argument("--assembly", metavar="ID", help="expand biological assembly ID")
+    parser.add_argument("--model", type=int, default=1, help="model number (default: 1)")
+
+
+def _build(args):
+    from .build import DEFAULT_METHOD, build_lod
+
+    output = args.output or Path(default_output_name(args.input, args.assembly))
+    if output.resolve() == args.input.resolve():
+        raise InputError(f"{output}: the output would overwrite the input")
+    started = time.perf_counter()
+    metadata = build_lod(
+        args.input, output, assembly=args.assembly, model=args.model,
+        max_atoms_per_page=args.max_atoms_per_page, method=args.method or DEFAULT_METHOD,
+        jobs=args.jobs, progress=_Progress(),
+    )
+    return _built(output, metadata, started)
+
+
+def _demo(args):
+    from .build import DEFAULT_METHOD, build_lod_from_atoms
+    from .synthetic import DESCRIPTION, synthetic_capsid
+
+    print(f"molod demo: {DESCRIPTION}", file=sys.stderr)
+    started = time.perf_counter()
+    atoms = synthetic_capsid()
+    source = {"name": "synthetic capsid", "path": None, "sha256": None,
+              "description": DESCRIPTION}
+    metadata = build_lod_from_atoms(atoms, args.output, source, method=DEFAULT_METHOD,
+                                    jobs=args.jobs, progress=_Progress())
+    return _built(args.output, metadata, started)
+
+
+def _built(output, metadata, started):
+    print(f"wrote {output} ({os.path.getsize(output) / 1e6:.1f} MB) in "
+          f"{time.perf_counter() - started:.1f} s", file=sys.stderr)
+    print(level_table(metadata))
+    return 0
+
+
+def default_output_name(source, assembly):
+    """``1sva.cif.gz`` + assembly 1 -> ``1sva-assembly1.lod``."""
+    name = Path(source).name
+    for suffix in (".gz", ".pdb", ".ent", ".cif", ".mmcif", ".bcif"):
+        if name.lower().endswith(suffix):
+            name = name[: -len(suffix)]
+    return f"{name}-assembly{assembly}.lod" if assembly else f"{name}.lod"
+
+
+def _info(args):
+    from .lodfile import LodFile
+
+    lod = LodFile(args.file)
+    problems = lod.verify() if args.verify else []
+    summary = info_summary(lod)
+    if args.verify:
+        summary["verified"] = not problems
+        summary["problems"] = problems
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(level_table(lod.metadata, title=str(args.file)))
+        if args.verify:
+            print("checksums: all pages intact" if not problems else
+                  f"checksums: {len(problems)} corrupt page levels")
+    for problem in problems:
+        print(f"molod: error: {problem}", file=sys.stderr)
+    return EXIT_CORRUPT if problems else 0
+
+
+def info_summary(lod):
+    """The stable JSON of ``info``: ``levels`` (level 0 first) and ``pages`` among others."""
+    meta = lod.metadata
+    return {
+        "file": str(lod.path),
+        "format_version": meta["version"],
+        "source": meta["source"],
+        "assembly": meta["assembly"],
+        "model": meta["model"],
+        "parameters": meta["parameters"],
+        "atoms": meta["atoms"],
+        "pages": meta["pages"],
+        "levels": meta["levels"],
+        "bounds": meta["bounds"],
+        "chains": len(meta["chain_names"]),
+    }
+
+
+def level_table(metadata, title=None):
+    """Points per level and their error, as thesis Table 6.1 (plain text)."""
+    params = metadata["parameters"]
+    source = metadata["source"].get("name", "")
+    assembly = f" assembly {metadata['assembly']}" if metadata["assembly"] else ""
+    lines = [
+        f"{title or 'built'}: {source}{assembly}, {metadata['atoms']:,} atoms, "
+        f"{metadata['pages']:,} pages of <= {params['max_atoms_per_page']:,} atoms, "
+        f"{params['method']} linkage",
+        f"{'level':>5}  {'cut (Å)':>8}  {'points':>12}  {'% atoms':>8}  "
+        f"{'err max (Å)':>11}  {'err mean (Å)':>12}",
+    ]
+    for level in metadata["levels"]:
+        cutoff = "atoms" if level["level"] == 0 else (
+            "page" if level["cutoff"] is None else f"{level['cutoff']:g}")
+        lines.append(
+            f"{level['level']:>5}  {cutoff:>8}  {level['points']:>12,}  "
+            f"{100 * level['points'] / metadata['atoms']:>8.2f}  "
+            f"{level['error_max']:>11.2f}  {level['error_mean']:>12.2f}")
+    return "\n".join(lines)
+
+
+def _inspect(args):
+    from .structure import inspect_structure
+
+    summary = inspect_structure(args.input, args.assembly, args.model)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    chosen = f"assembly {args.assembly}" if args.assembly else f"model {args.model}"
+    lo, hi = summary["bounds"]["min"], summary["bounds"]["max"]
+    print(f"{summary['file']}: {summary['format']}, {summary['models']} model(s)")
+    print(f"{chosen}: {summary['atoms']:,} atoms, {summary['chains']:,} chains, bounds "
+          f"({lo[0]:.1f}, {lo[1]:.1f}, {lo[2]:.1f}) .. ({hi[0]:.1f}, {hi[1]:.1f}, {hi[2]:.1f}) Å")
+    print("elements: " + ", ".join(f"{s} {n:,}" for s, n in summary["elements"].items()))
+    for assembly in summary["assemblies"]:
+        print(f"assembly {assembly['id']}: {assembly['operators']} operators, "
+              f"{assembly['atoms']:,} atoms  {assembly['name']}")
+    return 0
+
+
+class _Progress:
+    """Progress on stderr: one updating line on a terminal, a few lines otherwise."""
+
+    def __init__(self):
+        self.tty = sys.stderr.isatty()
+        self.stage = None
+        self.last_tenth = -1
+
+    def __call__(self, stage, done, total):
+        if self.tty:
+            end = "\n" if done == total else ""
+            print(f"\r{stage}: {done}/{total}", end=end, file=sys.stderr, flush=True)
+            return
+        tenth = 10 * done // max(total, 1)
+        if stage != self.stage or tenth != self.last_tenth:
+            print(f"{stage}: {done}/{total}", file=sys.stderr, flush=True)
+        self.stage, self.last_tenth = stage, tenth
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"molod: warning: {message}", file=sys.stderr)

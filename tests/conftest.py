@@ -1,0 +1,27 @@
+"""Shared fixtures. Real structures come from ../shared/data beside the project; when they are
+missing the tests that need them fail (never skip), so CI cannot pass without them."""
+
+from pathlib import Path
+
+import pytest
+
+from preprocess.build import build_lod
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+def data_file(name):
+    """Path of a file in ../shared/data; raises when it is missing."""
+    path = DATA / name
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{path} is missing: the tests need the real structures of ../shared/data")
+    return path
+
+
+@pytest.fixture(scope="session")
+def lod_1f2n(tmp_path_factory):
+    """1f2n assembly 1 (283,800 atoms) built once, with --jobs 2."""
+    path = tmp_path_factory.mktemp("lod") / "1f2n-assembly1.lod"
+    build_lod(data_file("1f2n.cif"), path, assembly="1", jobs=2)
+    return path

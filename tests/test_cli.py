@@ -1,0 +1,112 @@
+"""The command line as a user meets it: real processes, their output and exit codes."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from preprocess.lodfile import LodFile
+
+from conftest import data_file
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(*args, cwd=None):
+    """``python -m preprocess ARGS`` in a fresh process, as a user would run it."""
+    return subprocess.run([sys.executable, "-m", "preprocess", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)))
+
+
+def test_build_info_and_inspect_json(tmp_path):
+    out = tmp_path / "f.lod"
+    built = run("build", data_file("1f2n.bcif"), "--assembly", "1", "-o", out, "--jobs", "2")
+    assert built.returncode == 0, built.stderr
+    assert "clustering pages" in built.stderr  # progress on stderr
+    assert "283,800" in built.stdout  # the level table
+
+    info = run("info", out, "--json", "--verify")
+    assert info.returncode == 0, info.stderr
+    summary = json.loads(info.stdout)
+    assert summary["levels"][0] == {**summary["levels"][0], "level": 0, "points": 283_800}
+    assert [lv["level"] for lv in summary["levels"]] == list(range(8))
+    assert summary["levels"][-1]["points"] == summary["pages"]
+    assert summary["verified"] is True
+
+    inspected = run("inspect", data_file("1M4X.pdb"), "--assembly", "1", "--json")
+    assert inspected.returncode == 0, inspected.stderr
+    described = json.loads(inspected.stdout)
+    assert described["atoms"] == 16_284_240
+    assert described["chains"] == 5_040
+    assert [a["id"] for a in described["assemblies"]] == ["1"]
+
+
+def test_default_output_name_lands_in_the_working_directory(tmp_path):
+    built = run("build", data_file("1f2n.pdb"), "--max-atoms-per-page", "8000", cwd=tmp_path)
+    assert built.returncode == 0, built.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["1f2n.lod"]
+
+
+def _expect_one_line_error(result, *fragments):
+    """Exit status 2 and one error line (after any progress lines), no traceback."""
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    errors = [line for line in lines if line.startswith("molod: error: ")]
+    assert errors == lines[-1:], result.stderr
+    assert "Traceback" not in result.stderr
+    for fragment in fragments:
+        assert fragment in errors[0]
+
+
+@pytest.mark.parametrize("name, content, problem", [
+    ("empty.cif", "", "file is empty"),
+    ("notes.txt", "hello", "unknown format"),
+    ("words.pdb", "HEADER    NOTHING HERE\n", "contains no atoms"),
+    ("words.cif", "this is not a structure\n", "not a structure"),
+    ("nan.pdb", "ATOM      1  CA  GLY A   1         nan   2.000   3.000  1.00  0.00           C\n",
+     "non-finite coordinates"),
+])
+def test_bad_structures_write_nothing(tmp_path, name, content, problem):
+    path = tmp_path / name
+    path.write_text(content)
+    out = tmp_path / "out.lod"
+    result = run("build", path, "-o", out)
+    _expect_one_line_error(result, str(path), problem)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]
+
+
+def test_missing_file_unknown_assembly_and_page_size(tmp_path):
+    _expect_one_line_error(run("build", tmp_path / "absent.cif", "-o", tmp_path / "o.lod"),
+                           "absent.cif", "no such file")
+    _expect_one_line_error(run("build", data_file("1f2n.cif"), "--assembly", "42",
+                               "-o", tmp_path / "o.lod"), "1f2n.cif", "no assembly '42'")
+    _expect_one_line_error(run("build", data_file("1f2n.cif"), "--max-atoms-per-page", "40000",
+                               "-o", tmp_path / "o.lod"), "--max-atoms-per-page", "1..32768")
+    _expect_one_line_error(run("build", data_file("1f2n.cif"), "--method", "average",
+                               "-o", tmp_path / "o.lod"), "unknown clustering method")
+    _expect_one_line_error(run("inspect", data_file("1f2n.cif"), "--assembly", "X"),
+                           "no assembly 'X'")
+    _expect_one_line_error(run("build"), "required")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_info_refuses_damaged_files(lod_1f2n, tmp_path):
+    truncated = tmp_path / "truncated.lod"
+    truncated.write_bytes(lod_1f2n.read_bytes()[:100_000])
+    _expect_one_line_error(run("info", truncated), str(truncated), "truncated")
+    garbage = tmp_path / "garbage.lod"
+    garbage.write_bytes(b"x" * 1000)
+    _expect_one_line_error(run("info", garbage), str(garbage), "not a .lod file")
+
+    corrupt = tmp_path / "corrupt.lod"
+    data = bytearray(lod_1f2n.read_bytes())
+    data[LodFile(lod_1f2n).metadata["sections"]["points_0"]["offset"] + 100] ^= 0xFF
+    corrupt.write_bytes(bytes(data))
+    result = run("info", corrupt, "--verify")
+    assert result.returncode == 1
+    assert "corrupt" in result.stderr and "Traceback" not in result.stderr
