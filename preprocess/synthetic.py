@@ -53,13 +53,13 @@ def synthetic_capsid(residues_per_chain=700, seed=2020):
     Parameters
     ----------
     residues_per_chain : int
-        Residues in each of the three chains of the asymmetric unit (≈ 7.9 atoms each).
+        Residues in each of the three chains of the asymmetric unit (≈ 7.5 atoms each).
     seed : int
 
     Returns
     -------
     Atoms
-        About ``60 * 3 * 7.9 * residues_per_chain`` atoms (995,000 for the default).
+        About ``60 * 3 * 7.5 * residues_per_chain`` atoms (943,680 for the default).
     """
     rng = np.random.default_rng(seed)
     unit_position, unit_element, unit_chain, unit_residue = [], [], [], []
