@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 BUILD := build
 
-.PHONY: demo test bench-preprocess clean
+.PHONY: demo test bench-preprocess bench-render clean
 
 $(STAMP): requirements.txt
 	rm -rf $(VENV)
@@ -22,7 +22,8 @@ ifdef FILE
 else
 	$(PY) -m preprocess demo -o $(BUILD)/demo.lod
 endif
-	@echo "demo: $(BUILD)/demo.lod (python -m preprocess info $(BUILD)/demo.lod)"
+	$(PY) -m molod_addon render $(BUILD)/demo.lod -o $(BUILD)/demo.png --width 1280 --height 720 --colour chain --stats $(BUILD)/demo.json
+	@echo "demo: the level-of-detail file is $(BUILD)/demo.lod, the picture $(abspath $(BUILD)/demo.png)"
 
 test: $(STAMP)
 	$(PY) -m pytest -q tests
@@ -30,6 +31,11 @@ test: $(STAMP)
 # Build times, peak memory, open cost and the clustering-method table; CSV + PNG in bench/results.
 bench-preprocess: $(STAMP)
 	$(PY) bench/bench_preprocess.py --out bench/results
+
+# Frame time and points drawn against image error (SSIM, PSNR, silhouette IoU, depth) for
+# 1sva and 1M4X at 1920x1080 in every LOD mode; CSV + PNG in bench/results.
+bench-render: $(STAMP)
+	$(PY) bench/bench_render.py --out bench/results
 
 clean:
 	rm -rf $(BUILD) .pytest_cache

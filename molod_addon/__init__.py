@@ -1,24 +1,36 @@
 """
-molod's Blender layer: the viewport draw handler, the MOLOD render engine, operators and
-panels. It reads ``.lod`` files built by :mod:`preprocess` and keeps all pure logic (culling,
-LOD choice, cache bookkeeping) in modules that import neither ``bpy`` nor ``gpu``.
-
-The renderer and the user interface are built in the next stages of the project; until then
-registering the extension adds nothing to Blender.
+molod's Blender layer: the MOLOD render engine (and, in the next stage, the viewport draw
+handler, operators and panels). It reads ``.lod`` files built by :mod:`preprocess`; the pure
+logic (culling, LOD choice, cache bookkeeping) lives in modules that import neither ``bpy``
+nor ``gpu``: ``dataset``, ``frustum``, ``lod``, ``page_cache``, ``palette``.
 """
 
-CLASSES = ()
+_registered = False
 
 
 def register():
+    global _registered
     import bpy
 
-    for cls in CLASSES:
+    from . import engine, properties
+
+    if _registered:
+        return
+    for cls in properties.CLASSES + engine.CLASSES:
         bpy.utils.register_class(cls)
+    bpy.types.Object.molod = bpy.props.PointerProperty(type=properties.MolodDatasetSettings)
+    _registered = True
 
 
 def unregister():
+    global _registered
     import bpy
 
-    for cls in reversed(CLASSES):
+    from . import engine, properties
+
+    if not _registered:
+        return
+    del bpy.types.Object.molod
+    for cls in reversed(properties.CLASSES + engine.CLASSES):
         bpy.utils.unregister_class(cls)
+    _registered = False

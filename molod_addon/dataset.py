@@ -1,0 +1,118 @@
+"""
+An opened ``.lod`` file as the renderer sees it: page boxes, level sizes and errors, and the
+points and colours of one page at one level, read when asked for.
+
+Pure Python and numpy: no ``bpy``, no ``gpu``.
+"""
+
+import os
+import warnings
+
+import numpy as np
+
+from . import palette
+from ._preprocess import LodFile, LodFormatError
+
+__all__ = ["Dataset", "DatasetError"]
+
+
+class DatasetError(Exception):
+    """A ``.lod`` file that cannot be drawn (missing, truncated, corrupt, or gone while open);
+    the message is one line that names the file."""
+
+
+class Dataset:
+    """
+    Parameters
+    ----------
+    path : str or Path
+        A ``.lod`` file.
+
+    Attributes
+    ----------
+    path : str
+    n_pages, n_levels : int
+    box_min, box_max : ndarray, dtype=float32, shape=(n_pages, 3)
+        Bounds of every sphere of each page at every level, Å.
+    counts : ndarray, dtype=int64, shape=(n_pages, n_levels)
+        Points per page and level.
+    error : ndarray, dtype=float32, shape=(n_pages, n_levels)
+        Mean displacement of each level against its atoms (Å), see :mod:`preprocess.levels`.
+    """
+
+    def __init__(self, path):
+        self.path = os.path.abspath(os.fspath(path))
+        try:
+            self._lod = LodFile(self.path)
+        except LodFormatError as error:
+            raise DatasetError(str(error)) from None
+        pages = self._lod.pages
+        self.n_pages = len(pages)
+        self.n_levels = self._lod.n_levels
+        self.box_min = pages["box_min"].copy()
+        self.box_max = pages["box_max"].copy()
+        self.counts = pages["count"].astype(np.int64)
+        self.error = pages["error_mean"].copy()
+        self.metadata = self._lod.metadata
+        self._element_colours = palette.element_colours(self.metadata["element_symbols"])
+        self._gone = False
+
+    @property
+    def points_total(self):
+        """Level-0 points (atoms) of the data set."""
+        return int(self.counts[:, 0].sum())
+
+    def available(self):
+        """False once the file has disappeared from disk; warns the first time."""
+        if not self._gone and not os.path.exists(self.path):
+            self._gone = True
+            warnings.warn(f"{self.path}: the .lod file is gone; it is no longer drawn")
+        return not self._gone
+
+    def points(self, page, level):
+        """Packed points (uint32, shape (k, 4)) of one page and level; see
+        :mod:`preprocess.pointcode`."""
+        try:
+            return np.ascontiguousarray(self._lod.points(page, level))
+        except LodFormatError as error:
+            raise DatasetError(str(error)) from None
+
+    def colours(self, page, level, scheme):
+        """
+        Colour of each point of one page and level. By element, a point has the mean colour
+        (in linear light) of its atoms, so a coarse level keeps the hue the atoms blend to on
+        screen; by chain, the colour of its representative atom's chain (a cluster rarely
+        spans chains, and a mix of chain colours would show a chain that does not exist).
+
+        Parameters
+        ----------
+        scheme : {"element", "chain"}
+
+        Returns
+        -------
+        ndarray, dtype=uint32, shape=(k,)
+            RGBA8 packed little-endian (red in the lowest byte), as GLSL's
+            ``unpackUnorm4x8`` reads it.
+        """
+        try:
+            atom = self._lod.representative_atoms(page, level)
+            fields = self._lod.atom_fields(page)
+        except LodFormatError as error:
+            raise DatasetError(str(error)) from None
+        if scheme == "element":
+            atom_colours = self._element_colours[fields["element"]]
+            if level == 0:
+                return atom_colours
+            return palette.mean_colours(atom_colours, self._atom_clusters(page, level))
+        if scheme == "chain":
+            return palette.chain_colours(fields["chain"][atom])
+        raise ValueError(f"unknown colour scheme '{scheme}'")
+
+    def _atom_clusters(self, page, level):
+        """The point of `level` that each atom of the page belongs to, by following parent
+        ids up from the atoms; int64, (n_atoms,)."""
+        cluster = None
+        for below in range(level):
+            parent = (self.points(page, below)[:, 3] >> 16) & 0x7FFF
+            cluster = parent if cluster is None else parent[cluster]
+        return cluster.astype(np.int64)

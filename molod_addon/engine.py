@@ -1,0 +1,136 @@
+"""
+The MOLOD render engine: F12, ``bpy.ops.render.render()`` and ``blender -b ... -E MOLOD``.
+
+It renders the scene camera at the render resolution with the same renderer as the viewport
+and writes the Combined pass (transparent film supported) and the Depth pass.
+"""
+
+import json
+
+import bpy
+import numpy as np
+
+from .dataset import Dataset, DatasetError
+from .renderer import DrawItem, Renderer
+
+__all__ = ["MolodRenderEngine", "scene_items", "open_dataset", "last_frame", "CLASSES"]
+
+#: The last frame an engine rendered: "colour" (h, w, 4), "depth" (h, w, view distance in
+#: Blender units, 1e10 where empty), "stats", "view", "projection". For scripts and tests.
+last_frame = {}
+
+_DATASETS = {}
+_RENDERER = None
+# Scenes may carry an exact camera as JSON {"view": 4x4, "projection": 4x4} (row-major) in
+# this custom property, so that two renders can be compared pixel for pixel.
+CAMERA_OVERRIDE = "molod_camera"
+
+
+def open_dataset(path):
+    """The :class:`Dataset` of a ``.lod`` path, opened once per session."""
+    path = bpy.path.abspath(path)
+    if path not in _DATASETS:
+        _DATASETS[path] = Dataset(path)
+    return _DATASETS[path]
+
+
+def scene_items(depsgraph, report):
+    """A :class:`DrawItem` per visible data set object of the evaluated scene; `report` is
+    called with a message for each one that cannot be drawn."""
+    items = []
+    for instance in depsgraph.object_instances:
+        settings = getattr(instance.object, "molod", None)
+        if settings is None or not settings.lod_path:
+            continue
+        try:
+            dataset = open_dataset(settings.lod_path)
+        except DatasetError as error:
+            report(str(error))
+            continue
+        items.append(DrawItem(
+            dataset=dataset, model_matrix=np.array(instance.matrix_world),
+            lod=settings.lod_settings(), colour_scheme=settings.colour_scheme.lower(),
+            gpu_budget_mb=settings.gpu_budget_mb, overlay=settings.debug_overlay,
+            cull=settings.frustum_culling))
+    return items
+
+
+def _renderer():
+    global _RENDERER
+    if _RENDERER is None:
+        _RENDERER = Renderer()
+    return _RENDERER
+
+
+class MolodRenderEngine(bpy.types.RenderEngine):
+    bl_idname = "MOLOD"
+    bl_label = "molod"
+    bl_use_gpu_context = True
+    bl_use_preview = False
+
+    def update_render_passes(self, scene=None, renderlayer=None):
+        self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", "COLOR")
+        if renderlayer.use_pass_z:
+            self.register_pass(scene, renderlayer, "Depth", 1, "Z", "VALUE")
+
+    def render(self, depsgraph):
+        scene = depsgraph.scene
+        scale = scene.render.resolution_percentage / 100
+        width = int(scene.render.resolution_x * scale)
+        height = int(scene.render.resolution_y * scale)
+        view, projection = self._camera(depsgraph, width, height)
+        if view is None:
+            self.report({"ERROR"}, "molod: the scene has no camera to render from")
+            return
+        items = scene_items(depsgraph, lambda message: self.report({"ERROR"}, message))
+        renderer = _renderer()
+        stats = renderer.draw(items, view, projection, (width, height))
+        for message in stats["errors"]:
+            self.report({"ERROR"}, message)
+        colour, window_depth = renderer.read_frame()
+        depth = _view_distance(window_depth, projection)
+        if not scene.render.film_transparent:
+            background = np.array(list(scene.world.color) + [1.0] if scene.world
+                                  else [0.05, 0.05, 0.05, 1.0], np.float32)
+            alpha = colour[..., 3:4]
+            colour = colour * alpha + background * (1 - alpha)
+        last_frame.clear()
+        last_frame.update(colour=colour, depth=depth, stats=stats, view=view,
+                          projection=projection)
+
+        result = self.begin_result(0, 0, width, height)
+        layer = result.layers[0]
+        layer.passes["Combined"].rect = colour.reshape(-1, 4)
+        if "Depth" in layer.passes:
+            layer.passes["Depth"].rect = depth.reshape(-1, 1)
+        self.end_result(result)
+
+    @staticmethod
+    def _camera(depsgraph, width, height):
+        scene = depsgraph.scene
+        if CAMERA_OVERRIDE in scene:
+            camera = json.loads(scene[CAMERA_OVERRIDE])
+            return np.array(camera["view"]), np.array(camera["projection"])
+        if scene.camera is None:
+            return None, None
+        camera = scene.camera.evaluated_get(depsgraph)
+        view = np.array(camera.matrix_world.inverted())
+        projection = np.array(camera.calc_matrix_camera(
+            depsgraph, x=width, y=height, scale_x=scene.render.pixel_aspect_x,
+            scale_y=scene.render.pixel_aspect_y))
+        return view, projection
+
+
+def _view_distance(window_depth, projection):
+    """Blender's Z pass: distance along the view axis (Blender units), 1e10 where empty."""
+    ndc = window_depth.astype(np.float64) * 2 - 1
+    inverse = np.linalg.inv(projection)
+    # only z and w of the unprojected point matter; x = y = 0 gives the same depth
+    z = inverse[2, 2] * ndc + inverse[2, 3]
+    w = inverse[3, 2] * ndc + inverse[3, 3]
+    distance = (-z / w).astype(np.float32)
+    distance[window_depth >= 1.0] = 1e10
+    return distance
+
+
+CLASSES = (MolodRenderEngine,)

@@ -1,0 +1,116 @@
+"""
+The LRU cache of GPU page slots (thesis 4.1.1–4.1.2): which page lives in which slot at which
+level, which slots to fill this frame, and which visible pages do not fit.
+
+Pure bookkeeping, no ``gpu``: the renderer applies the plan. Slots are sized for the basic
+level, so a page at any coarser level fits in one; changing the render level re-fills slots,
+changing the basic level means a new cache.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["CachePlan", "PageCache"]
+
+
+@dataclass(frozen=True)
+class CachePlan:
+    """
+    Attributes
+    ----------
+    drawn : ndarray, dtype=int64
+        Visible pages that have a slot this frame, in priority order.
+    uploads : list of (page, slot, level)
+        Slots to fill before drawing (new pages, or resident pages at another level).
+    evicted : list of int
+        Pages whose slots were given to others.
+    overflow : ndarray, dtype=int64
+        Visible pages without a slot: the renderer draws them at the coarsest level.
+    """
+
+    drawn: np.ndarray
+    uploads: list
+    evicted: list
+    overflow: np.ndarray
+
+
+class PageCache:
+    """
+    Parameters
+    ----------
+    n_pages : int
+        Pages of the data set.
+    n_slots : int
+        Slots the GPU budget allows.
+    """
+
+    def __init__(self, n_pages, n_slots):
+        self.n_slots = int(n_slots)
+        self.page_slot = np.full(n_pages, -1, np.int64)
+        self.page_level = np.full(n_pages, -1, np.int64)
+        self.slot_page = np.full(self.n_slots, -1, np.int64)
+        self.slot_used = np.full(self.n_slots, -1, np.int64)  # frame of last use
+        self.frame = 0
+
+    def plan(self, visible, level):
+        """
+        Assign slots for one frame.
+
+        Parameters
+        ----------
+        visible : ndarray, dtype=int, shape=(n,)
+            Visible pages, most important first.
+        level : ndarray, dtype=int, shape=(n,)
+            The level each visible page must hold.
+
+        Returns
+        -------
+        CachePlan
+        """
+        self.frame += 1
+        visible = np.asarray(visible, dtype=np.int64)
+        level = np.asarray(level, dtype=np.int64)
+        wanted, wanted_level = visible[: self.n_slots], level[: self.n_slots]
+        overflow = visible[self.n_slots:]
+        uploads, evicted = [], []
+        resident = self.page_slot[wanted] >= 0
+        # keep what is resident first, so that no wanted page loses its slot to another
+        self.slot_used[self.page_slot[wanted[resident]]] = self.frame
+        for page, page_level in zip(wanted[resident], wanted_level[resident]):
+            if self.page_level[page] != page_level:
+                self.page_level[page] = page_level
+                uploads.append((int(page), int(self.page_slot[page]), int(page_level)))
+        for page, page_level in zip(wanted[~resident], wanted_level[~resident]):
+            slot = self._free_slot()
+            old = self.slot_page[slot]
+            if old >= 0:
+                self.page_slot[old] = -1
+                self.page_level[old] = -1
+                evicted.append(int(old))
+            self.slot_page[slot] = page
+            self.slot_used[slot] = self.frame
+            self.page_slot[page] = slot
+            self.page_level[page] = page_level
+            uploads.append((int(page), int(slot), int(page_level)))
+        return CachePlan(wanted, uploads, evicted, overflow)
+
+    def age(self):
+        """Frames since each resident page was last drawn (-1 for pages not resident)."""
+        age = np.full(len(self.page_slot), -1, np.int64)
+        resident = self.page_slot >= 0
+        age[resident] = self.frame - self.slot_used[self.page_slot[resident]]
+        return age
+
+    @property
+    def resident(self):
+        """Number of pages in slots."""
+        return int((self.slot_page >= 0).sum())
+
+    def _free_slot(self):
+        """An empty slot, else the least recently used one not drawn this frame."""
+        empty = np.flatnonzero(self.slot_page < 0)
+        if len(empty):
+            return int(empty[0])
+        candidates = np.flatnonzero(self.slot_used < self.frame)
+        return int(candidates[np.argmin(self.slot_used[candidates])])

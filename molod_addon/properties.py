@@ -1,0 +1,62 @@
+"""Settings stored with each data set object (an Empty) in the .blend."""
+
+import bpy
+
+from .lod import LodSettings
+
+__all__ = ["MolodDatasetSettings", "CLASSES"]
+
+_LOD_MODES = [
+    ("AUTO", "Auto", "Per page, the coarsest level whose error stays within a pixel budget"),
+    ("MANUAL", "Manual", "One render level for every page"),
+    ("DISTANCE", "Distance", "Coarser beyond a distance from the camera, blended over a band"),
+    ("FRAMERATE", "Frame rate", "Drops a level while the frame rate stays below a target"),
+]
+
+
+class MolodDatasetSettings(bpy.types.PropertyGroup):
+    lod_path: bpy.props.StringProperty(
+        name="LOD file", description="The .lod file this object draws", subtype="FILE_PATH")
+    lod_mode: bpy.props.EnumProperty(name="LOD mode", items=_LOD_MODES, default="AUTO")
+    basic_level: bpy.props.IntProperty(
+        name="Basic level", min=0, max=7, default=0,
+        description="Finest level that may be drawn; sets the size of the GPU page slots")
+    render_level: bpy.props.FloatProperty(
+        name="Render level", min=0.0, max=7.0, default=0.0,
+        description="Manual mode: level drawn; fractions blend towards the next level")
+    error_pixels: bpy.props.FloatProperty(
+        name="Error (px)", min=0.05, max=64.0, default=1.0,
+        description="Auto mode: largest on-screen error of a level, in pixels")
+    distance_threshold: bpy.props.FloatProperty(
+        name="Threshold (Å)", min=0.0, default=500.0,
+        description="Distance mode: pages beyond this distance from the camera are coarser")
+    distance_tolerance: bpy.props.FloatProperty(
+        name="Tolerance (Å)", min=0.0, default=100.0,
+        description="Distance mode: half-width of the band over which levels blend")
+    target_fps: bpy.props.FloatProperty(
+        name="Target FPS", min=1.0, max=240.0, default=30.0,
+        description="Frame-rate mode: below this rate detail drops one level (every 10 s)")
+    gpu_budget_mb: bpy.props.FloatProperty(
+        name="GPU budget (MB)", min=0.0, default=2048.0,
+        description="GPU memory for this data set's pages; pages beyond it are drawn coarsely")
+    colour_scheme: bpy.props.EnumProperty(
+        name="Colour", items=[("ELEMENT", "Element", "CPK colours by element"),
+                              ("CHAIN", "Chain", "One colour per chain")], default="ELEMENT")
+    frustum_culling: bpy.props.BoolProperty(
+        name="Frustum culling", default=True,
+        description="Skip pages outside the view (off only to compare images)")
+    debug_overlay: bpy.props.EnumProperty(
+        name="Debug overlay", default="NONE",
+        items=[("NONE", "None", "No overlay"),
+               ("AGE", "LRU age", "Page boxes from green (just drawn) to red (oldest)"),
+               ("LEVEL", "Level", "Page boxes from blue (finest) to red (coarsest)")])
+
+    def lod_settings(self):
+        """The renderer's :class:`LodSettings` of these properties."""
+        return LodSettings(
+            mode=self.lod_mode, basic_level=self.basic_level, render_level=self.render_level,
+            error_pixels=self.error_pixels, distance_threshold=self.distance_threshold,
+            distance_tolerance=self.distance_tolerance, target_fps=self.target_fps)
+
+
+CLASSES = (MolodDatasetSettings,)

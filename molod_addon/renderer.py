@@ -1,0 +1,428 @@
+"""
+The renderer: draws opened data sets for a view, a projection, a viewport size and a target.
+
+It knows nothing of who calls it (the MOLOD render engine, the viewport draw handler, a
+script). Per frame and data set it culls page boxes, chooses levels (:mod:`.lod`), plans the
+GPU page slots (:mod:`.page_cache`), uploads what changed and draws the impostor pass into its
+own framebuffer (colour, normal, depth); the result is then read back or composited into the
+caller's framebuffer with depth. Needs a GPU context (``gpu``).
+"""
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import shaders
+from .dataset import DatasetError
+from .frustum import box_corners, box_view_depth, boxes_visible, pixels_per_unit
+from .lod import FrameRateLevel, LodSettings, page_levels
+from .page_cache import PageCache
+
+__all__ = ["DrawItem", "Renderer", "BYTES_PER_POINT"]
+
+#: GPU bytes per point: 16 for the packed point and 4 for its colour.
+BYTES_PER_POINT = 20
+_TEXTURE_WIDTH = 4096
+
+
+@dataclass(frozen=True)
+class DrawItem:
+    """
+    One data set to draw.
+
+    Attributes
+    ----------
+    dataset : Dataset
+    model_matrix : ndarray, shape=(4, 4)
+        Object space (Å) to world space.
+    lod : LodSettings
+    colour_scheme : {"element", "chain"}
+    gpu_budget_mb : float
+        GPU memory for this data set's page slots, MB.
+    overlay : {"NONE", "AGE", "LEVEL"}
+        Debug overlay of page boxes: by LRU age (green recent, red old) or by level drawn.
+    cull : bool
+        Skip pages whose boxes lie outside the view frustum.
+    """
+
+    dataset: object
+    model_matrix: np.ndarray
+    lod: LodSettings = LodSettings()
+    colour_scheme: str = "element"
+    gpu_budget_mb: float = 2048.0
+    overlay: str = "NONE"
+    cull: bool = True
+
+
+class _GpuPage:
+    """The textures of one page at one level: its points and colours and those of the next
+    coarser level (the parents)."""
+
+    def __init__(self, dataset, page, level, colour_scheme):
+        parent_level = min(level + 1, dataset.n_levels - 1)
+        self.level = level
+        self.count = int(dataset.counts[page, level])
+        # both levels are addressed with one texture width, that of the finer level
+        self.width = max(1, min(self.count, _TEXTURE_WIDTH))
+        points = dataset.points(page, level)
+        parents = dataset.points(page, parent_level)
+        self.points = _rgba_texture(points, self.width)
+        self.parents = _rgba_texture(parents, self.width)
+        self.colours = _r_texture(dataset.colours(page, level, colour_scheme), self.width)
+        self.parent_colours = _r_texture(
+            dataset.colours(page, parent_level, colour_scheme), self.width)
+        self.nbytes = BYTES_PER_POINT * (len(points) + len(parents))
+
+
+class _Overview:
+    """The coarsest level (one sphere per page) of every page, always resident: what pages
+    without a slot are drawn with."""
+
+    def __init__(self, dataset, colour_scheme):
+        top = dataset.n_levels - 1
+        points = np.concatenate([dataset.points(p, top) for p in range(dataset.n_pages)])
+        colours = np.concatenate([dataset.colours(p, top, colour_scheme)
+                                  for p in range(dataset.n_pages)])
+        self.width = max(1, min(len(points), _TEXTURE_WIDTH))
+        self.points = _rgba_texture(points, self.width)
+        self.colours = _r_texture(colours, self.width)
+        self.nbytes = BYTES_PER_POINT * len(points)
+
+
+class _DatasetState:
+    """GPU state of one data set: slots, their textures, the LRU cache."""
+
+    def __init__(self, dataset, lod, colour_scheme, gpu_budget_mb):
+        basic = min(lod.basic_level, dataset.n_levels - 1)
+        coarser = min(basic + 1, dataset.n_levels - 1)
+        self.slot_bytes = BYTES_PER_POINT * int(
+            dataset.counts[:, basic].max() + dataset.counts[:, coarser].max())
+        self.overview = _Overview(dataset, colour_scheme)
+        budget = gpu_budget_mb * 1e6 - self.overview.nbytes
+        n_slots = int(max(budget, 0) // self.slot_bytes)
+        self.cache = PageCache(dataset.n_pages, min(n_slots, dataset.n_pages))
+        self.slots = {}
+        self.framerate = FrameRateLevel(basic, dataset.n_levels - 1)
+
+    @property
+    def nbytes(self):
+        return self.overview.nbytes + sum(page.nbytes for page in self.slots.values())
+
+
+class Renderer:
+    """
+    Draws :class:`DrawItem` lists. Keep one per GPU context; it holds the GPU pages between
+    frames, so a static camera uploads nothing.
+    """
+
+    def __init__(self):
+        self._states = {}
+        self._targets = None
+        self._quad = None
+        self._fullscreen = None
+        self._frame_buffer = None
+        self._ubo = None
+        self._previous_start = None
+
+    def draw(self, items, view, projection, size, target=None):
+        """
+        Draw one frame.
+
+        Parameters
+        ----------
+        items : list of DrawItem
+        view, projection : ndarray, shape=(4, 4)
+            World to view, view to clip.
+        size : (int, int)
+            Viewport width and height in pixels.
+        target : GPUFrameBuffer, optional
+            Where to composite the frame (with depth); when omitted, read it with
+            :meth:`read_frame`.
+
+        Returns
+        -------
+        dict
+            Statistics of the frame (see ``python -m molod_addon render --stats``).
+        """
+        import gpu
+
+        started = time.perf_counter()
+        frame_seconds = None if self._previous_start is None else started - self._previous_start
+        self._previous_start = started
+        view = np.asarray(view, dtype=np.float64)
+        projection = np.asarray(projection, dtype=np.float64)
+        width, height = int(size[0]), int(size[1])
+        framebuffer = self._ensure_targets(width, height)
+        stats = _empty_stats()
+        program = shaders.program(shaders.IMPOSTOR)
+        with framebuffer.bind():
+            gpu.state.viewport_set(0, 0, width, height)
+            framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+            gpu.state.depth_test_set("LESS")
+            gpu.state.depth_mask_set(True)
+            gpu.state.blend_set("NONE")
+            for item in items:
+                if not item.dataset.available():
+                    continue
+                try:
+                    self._draw_item(item, view, projection, width, height, program, stats,
+                                    frame_seconds)
+                except DatasetError as error:
+                    stats["errors"].append(str(error))
+            # one pixel read waits for the GPU, so frame_ms is the real cost
+            framebuffer.read_color(0, 0, 1, 1, 4, 0, "FLOAT")
+            gpu.state.depth_test_set("NONE")
+            gpu.state.depth_mask_set(False)
+        if target is not None:
+            self._composite(target)
+        stats["frame_ms"] = 1000 * (time.perf_counter() - started)
+        return stats
+
+    def read_frame(self):
+        """
+        The last frame.
+
+        Returns
+        -------
+        colour : ndarray, dtype=float32, shape=(height, width, 4)
+            Linear RGBA, row 0 at the bottom; alpha 0 where nothing was drawn.
+        depth : ndarray, dtype=float32, shape=(height, width)
+            Window depth 0..1 (1 where nothing was drawn).
+        """
+        import gpu
+
+        width, height = self._targets["size"]
+        colour = gpu.types.Buffer("FLOAT", width * height * 4)
+        depth = gpu.types.Buffer("FLOAT", width * height)
+        with self._frame_buffer.bind():
+            self._frame_buffer.read_color(0, 0, width, height, 4, 0, "FLOAT", data=colour)
+            self._frame_buffer.read_depth(0, 0, width, height, data=depth)
+        return (np.frombuffer(colour, np.float32).reshape(height, width, 4).copy(),
+                np.frombuffer(depth, np.float32).reshape(height, width).copy())
+
+    def forget(self, dataset):
+        """Drop the GPU pages of `dataset` (for example when its file is gone)."""
+        for key in [k for k in self._states if k[0] == dataset.path]:
+            del self._states[key]
+
+    # --- one data set ---
+
+    def _draw_item(self, item, view, projection, width, height, program, stats, frame_seconds):
+        dataset, lod = item.dataset, item.lod
+        state = self._state(item)
+        model_view = view @ np.asarray(item.model_matrix, dtype=np.float64)
+        clip = projection @ model_view
+        scale = abs(np.linalg.det(model_view[:3, :3])) ** (1 / 3)  # view units per Å
+
+        if item.cull:
+            visible = np.flatnonzero(boxes_visible(dataset.box_min, dataset.box_max, clip))
+        else:
+            visible = np.arange(dataset.n_pages)
+        near, _ = box_view_depth(dataset.box_min[visible], dataset.box_max[visible], model_view)
+        near = np.maximum(near, 0.0)
+        order = np.argsort(near, kind="stable")  # nearest pages first
+        visible, near = visible[order], near[order]
+        pixels = pixels_per_unit(projection, height, np.maximum(near, 1e-6)) * scale
+        if lod.mode == "FRAMERATE" and frame_seconds is not None:
+            state.framerate.update(frame_seconds, time.perf_counter(), lod.target_fps)
+        level = page_levels(lod, dataset.n_levels, near / scale, pixels,
+                            dataset.error[visible], state.framerate.level)
+        top = dataset.n_levels - 1
+        fine = np.minimum(np.floor(level).astype(np.int64), top)
+        blend = np.where(fine < top, level - fine, 0.0)
+
+        plan = state.cache.plan(visible, fine)
+        for page, slot, page_level in plan.uploads:
+            state.slots[slot] = _GpuPage(dataset, page, page_level, item.colour_scheme)
+
+        program.bind()
+        ubo = self._frame_data(model_view, projection, width, height, lod)
+        program.uniform_block("frame", ubo)
+        program.uniform_float("uScale", scale)
+        program.uniform_int("uBlendByDistance", int(lod.mode == "DISTANCE"))
+        quad = self._corner_quad()
+        index_of = {page: i for i, page in enumerate(visible)}
+        per_level = np.zeros(dataset.n_levels, np.int64)
+        for page in plan.drawn:
+            gpu_page = state.slots[state.cache.page_slot[page]]
+            program.uniform_float("uBlend", float(blend[index_of[page]]))
+            program.uniform_int("uTexWidth", gpu_page.width)
+            program.uniform_sampler("tPoints", gpu_page.points)
+            program.uniform_sampler("tParents", gpu_page.parents)
+            program.uniform_sampler("tColors", gpu_page.colours)
+            program.uniform_sampler("tParentColors", gpu_page.parent_colours)
+            if lod.mode == "DISTANCE":
+                self._distance_band(ubo, model_view, projection, width, height, lod,
+                                    gpu_page.level - lod.basic_level)
+            quad.draw_instanced(program, instance_start=0, instance_count=gpu_page.count)
+            per_level[gpu_page.level] += gpu_page.count
+        if len(plan.overflow):
+            overview = state.overview
+            program.uniform_float("uBlend", 0.0)
+            program.uniform_int("uTexWidth", overview.width)
+            program.uniform_sampler("tPoints", overview.points)
+            program.uniform_sampler("tParents", overview.points)
+            program.uniform_sampler("tColors", overview.colours)
+            program.uniform_sampler("tParentColors", overview.colours)
+            if lod.mode == "DISTANCE":
+                self._distance_band(ubo, model_view, projection, width, height, lod, top)
+            for page in plan.overflow:
+                quad.draw_instanced(program, instance_start=int(page), instance_count=1)
+            per_level[top] += len(plan.overflow)
+        if item.overlay != "NONE":
+            self._draw_boxes(dataset, state, visible, plan, projection @ model_view, item.overlay)
+
+        stats["points_total"] += dataset.points_total
+        stats["points_drawn"] += int(per_level.sum())
+        for number, count in enumerate(per_level):
+            if count:
+                key = str(number)
+                stats["points_drawn_per_level"][key] = (
+                    stats["points_drawn_per_level"].get(key, 0) + int(count))
+        stats["pages_total"] += dataset.n_pages
+        stats["pages_visible"] += len(visible)
+        stats["pages_resident"] += state.cache.resident
+        stats["pages_uploaded"] += len(plan.uploads)
+        stats["pages_overflow"] += len(plan.overflow)
+        stats["gpu_bytes"] += state.nbytes
+        stats["slots"] += state.cache.n_slots
+
+    def _state(self, item):
+        key = (item.dataset.path, min(item.lod.basic_level, item.dataset.n_levels - 1),
+               item.colour_scheme, float(item.gpu_budget_mb))
+        if key not in self._states:
+            self.forget(item.dataset)  # a new basic level, scheme or budget rebuilds the slots
+            self._states[key] = _DatasetState(item.dataset, item.lod, item.colour_scheme,
+                                              item.gpu_budget_mb)
+        return self._states[key]
+
+    # --- GPU resources ---
+
+    def _ensure_targets(self, width, height):
+        import gpu
+
+        if self._targets is None or self._targets["size"] != (width, height):
+            colour = gpu.types.GPUTexture((width, height), format="RGBA16F")
+            normal = gpu.types.GPUTexture((width, height), format="RGBA16F")
+            depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F")
+            self._targets = {"size": (width, height), "colour": colour, "normal": normal,
+                             "depth": depth}
+            self._frame_buffer = gpu.types.GPUFrameBuffer(depth_slot=depth,
+                                                          color_slots=(colour, normal))
+        return self._frame_buffer
+
+    def _corner_quad(self):
+        import gpu
+
+        if self._quad is None:
+            fmt = gpu.types.GPUVertFormat()
+            fmt.attr_add(id="aCorner", comp_type="F32", len=2, fetch_mode="FLOAT")
+            vbo = gpu.types.GPUVertBuf(fmt, 4)
+            vbo.attr_fill("aCorner", [(-1, -1), (1, -1), (-1, 1), (1, 1)])
+            self._quad = gpu.types.GPUBatch(type="TRI_STRIP", buf=vbo)
+        return self._quad
+
+    def _frame_data(self, model_view, projection, width, height, lod):
+        import gpu
+
+        data = _frame_data_array(model_view, projection, width, height, lod, 0)
+        self._ubo = gpu.types.GPUUniformBuf(data)
+        return self._ubo
+
+    def _distance_band(self, ubo, model_view, projection, width, height, lod, offset):
+        ubo.update(_frame_data_array(model_view, projection, width, height, lod, offset))
+
+    def _composite(self, target):
+        import gpu
+        from gpu_extras.batch import batch_for_shader
+
+        program = shaders.program(shaders.COMPOSITE)
+        if self._fullscreen is None:
+            self._fullscreen = batch_for_shader(
+                program, "TRIS", {"aPosition": [(-1, -1), (3, -1), (-1, 3)]})
+        with target.bind():
+            gpu.state.depth_test_set("LESS_EQUAL")
+            gpu.state.depth_mask_set(True)
+            gpu.state.blend_set("ALPHA")
+            program.bind()
+            program.uniform_sampler("tColor", self._targets["colour"])
+            program.uniform_sampler("tDepth", self._targets["depth"])
+            self._fullscreen.draw(program)
+            gpu.state.blend_set("NONE")
+            gpu.state.depth_test_set("NONE")
+            gpu.state.depth_mask_set(False)
+
+    def _draw_boxes(self, dataset, state, visible, plan, clip, overlay):
+        from gpu_extras.batch import batch_for_shader
+
+        program = shaders.program(shaders.BOX)
+        pages = np.asarray(visible)
+        if overlay == "AGE":
+            age = state.cache.age()[pages].astype(np.float64)
+            t = np.clip(np.where(age < 0, 1.0, age / 60.0), 0.0, 1.0)  # 0 = just drawn
+            colour = np.stack([t, 1 - t, np.zeros_like(t), np.ones_like(t)], 1)
+        else:
+            drawn_level = np.full(len(pages), dataset.n_levels - 1, np.float64)
+            resident = state.cache.page_slot[pages] >= 0
+            drawn_level[resident] = state.cache.page_level[pages[resident]]
+            colour = _level_colours(drawn_level / max(dataset.n_levels - 1, 1))
+        corners = box_corners(dataset.box_min[pages].astype(np.float64),
+                              dataset.box_max[pages].astype(np.float64))
+        edges = np.array([(0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7),
+                          (0, 4), (1, 5), (2, 6), (3, 7)])
+        position = corners[:, edges.ravel()].reshape(-1, 3).astype(np.float32)
+        colours = np.repeat(colour, len(edges) * 2, axis=0).astype(np.float32)
+        batch = batch_for_shader(program, "LINES", {"aPosition": position, "aColor": colours})
+        program.bind()
+        program.uniform_float("uModelViewProjection", _matrix_for_uniform(clip))
+        batch.draw(program)
+
+
+def _empty_stats():
+    return {"points_total": 0, "points_drawn": 0, "points_drawn_per_level": {},
+            "pages_total": 0, "pages_visible": 0, "pages_resident": 0, "pages_uploaded": 0,
+            "pages_overflow": 0, "gpu_bytes": 0, "slots": 0, "frame_ms": 0.0, "errors": []}
+
+
+def _frame_data_array(model_view, projection, width, height, lod, level_offset):
+    """The FrameData uniform buffer (std140; matrices column-major)."""
+    tolerance = max(lod.distance_tolerance, 1e-6)
+    return np.concatenate([
+        model_view.T.ravel(), projection.T.ravel(), np.linalg.inv(projection).T.ravel(),
+        [0, 0, width, height],
+        [lod.distance_threshold - tolerance, 2 * tolerance, level_offset, 0],
+    ]).astype(np.float32)
+
+
+def _matrix_for_uniform(matrix):
+    import mathutils
+
+    return mathutils.Matrix(np.asarray(matrix, dtype=np.float64).tolist())
+
+
+def _level_colours(t):
+    """Blue (level 0) to red (coarsest), RGBA, shape (n, 4)."""
+    return np.stack([t, 0.3 * np.ones_like(t), 1 - t, np.ones_like(t)], 1)
+
+
+def _rgba_texture(points, width):
+    """An RGBA32F texture `width` texels wide holding packed points bit for bit."""
+    data = np.ascontiguousarray(points, dtype=np.uint32).view(np.float32)
+    return _float_texture(data.reshape(-1, 4), width, "RGBA32F")
+
+
+def _r_texture(words, width):
+    """An R32F texture `width` texels wide holding uint32 words bit for bit."""
+    data = np.ascontiguousarray(words, dtype=np.uint32).view(np.float32)
+    return _float_texture(data.reshape(-1, 1), width, "R32F")
+
+
+def _float_texture(texels, width, format):
+    import gpu
+
+    rows = max(1, -(-len(texels) // width))
+    padded = np.zeros((rows * width, texels.shape[1]), np.float32)
+    padded[: len(texels)] = texels
+    buffer = gpu.types.Buffer("FLOAT", padded.size, padded.ravel())
+    return gpu.types.GPUTexture((width, rows), format=format, data=buffer)

@@ -1,0 +1,124 @@
+"""
+The GPU programs: each declared once as a :class:`ProgramSpec` (the single source of truth of
+its interface), built from the GLSL files in ``shaders/`` through ``GPUShaderCreateInfo``, and
+compiled once per session. Compiled programs are kept for the life of the session: freeing a
+bound shader makes Blender reuse its program for the next one.
+"""
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ._preprocess import RADIUS_MAX, RADIUS_MIN
+
+__all__ = ["ProgramSpec", "IMPOSTOR", "BOX", "COMPOSITE", "program", "SHADER_DIR"]
+
+SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
+
+
+@dataclass(frozen=True)
+class ProgramSpec:
+    name: str
+    vertex: str
+    fragment: str
+    vertex_in: tuple = ()            # (slot, type, name)
+    interface: tuple = ()            # (qualifier, type, name), qualifier "flat" or "smooth"
+    samplers: tuple = ()             # (slot, type, name)
+    uniform_buffers: tuple = ()      # (slot, struct, name)
+    push_constants: tuple = ()       # (type, name)
+    fragment_out: tuple = ()         # (slot, type, name)
+    typedefs: tuple = ()             # GLSL files with struct definitions
+    defines: dict = field(default_factory=dict)
+    writes_depth: bool = False
+
+
+_GBUFFER_OUT = ((0, "VEC4", "outColor"), (1, "VEC4", "outNormal"))
+
+IMPOSTOR = ProgramSpec(
+    name="impostor",
+    vertex="impostor.vert.glsl",
+    fragment="impostor.frag.glsl",
+    vertex_in=((0, "VEC2", "aCorner"),),
+    interface=(("flat", "VEC3", "vCentre"), ("flat", "FLOAT", "vRadius"),
+               ("flat", "VEC4", "vColor")),
+    samplers=((0, "FLOAT_2D", "tPoints"), (1, "FLOAT_2D", "tParents"),
+              (2, "FLOAT_2D", "tColors"), (3, "FLOAT_2D", "tParentColors")),
+    uniform_buffers=((0, "FrameData", "frame"),),
+    push_constants=(("FLOAT", "uBlend"), ("FLOAT", "uScale"), ("INT", "uTexWidth"),
+                    ("INT", "uBlendByDistance")),
+    fragment_out=_GBUFFER_OUT,
+    typedefs=("frame_data.glsl",),
+    # the radius code of preprocess.pointcode, so that the shader decodes what was encoded
+    defines={"RADIUS_LOG_MIN": f"{math.log(RADIUS_MIN):.9g}",
+             "RADIUS_LOG_STEP": f"{(math.log(RADIUS_MAX) - math.log(RADIUS_MIN)) / 65535:.9g}"},
+    writes_depth=True,
+)
+
+BOX = ProgramSpec(
+    name="box",
+    vertex="box.vert.glsl",
+    fragment="box.frag.glsl",
+    vertex_in=((0, "VEC3", "aPosition"), (1, "VEC4", "aColor")),
+    interface=(("smooth", "VEC4", "vColor"),),
+    push_constants=(("MAT4", "uModelViewProjection"),),
+    fragment_out=_GBUFFER_OUT,
+)
+
+COMPOSITE = ProgramSpec(
+    name="composite",
+    vertex="fullscreen.vert.glsl",
+    fragment="composite.frag.glsl",
+    vertex_in=((0, "VEC2", "aPosition"),),
+    interface=(("smooth", "VEC2", "vUv"),),
+    samplers=((0, "FLOAT_2D", "tColor"), (1, "FLOAT_2D", "tDepth")),
+    fragment_out=((0, "VEC4", "outColor"),),
+    writes_depth=True,
+)
+
+_COMPILED = {}
+
+
+def program(spec):
+    """The compiled shader of `spec`, compiled on first use and kept for the session."""
+    if spec.name not in _COMPILED:
+        _COMPILED[spec.name] = _compile(spec)
+    return _COMPILED[spec.name]
+
+
+def _source(name):
+    return (SHADER_DIR / name).read_text()
+
+
+def _compile(spec):
+    import gpu
+
+    info = gpu.types.GPUShaderCreateInfo()
+    if spec.interface:
+        interface = gpu.types.GPUStageInterfaceInfo(f"{spec.name}_interface")
+        for qualifier, kind, name in spec.interface:
+            getattr(interface, qualifier)(kind, name)
+        info.vertex_out(interface)
+    for slot, kind, name in spec.vertex_in:
+        info.vertex_in(slot, kind, name)
+    for slot, kind, name in spec.samplers:
+        info.sampler(slot, kind, name)
+    if spec.typedefs:
+        info.typedef_source("\n".join(_source(name) for name in spec.typedefs))
+    for slot, struct, name in spec.uniform_buffers:
+        info.uniform_buf(slot, struct, name)
+    for kind, name in spec.push_constants:
+        info.push_constant(kind, name)
+    for slot, kind, name in spec.fragment_out:
+        info.fragment_out(slot, kind, name)
+    for name, value in spec.defines.items():
+        info.define(name, value)
+    if spec.writes_depth and hasattr(info, "depth_write"):  # Blender 4.2 has no depth_write
+        info.depth_write("ANY")
+    info.vertex_source(_source(spec.vertex))
+    info.fragment_source(_source(spec.fragment))
+    try:
+        return gpu.shader.create_from_info(info)
+    except Exception as error:
+        raise RuntimeError(
+            f"molod: shader '{spec.name}' did not compile (the GLSL log is on stderr): {error}"
+        ) from None

@@ -1,0 +1,81 @@
+/* Sphere impostors. One instanced 4-vertex strip per point; the point, its parent in the next
+ * coarser level and both colours are fetched from textures. Blending (thesis 4.2): children
+ * migrate to their parent and shrink to nothing, the heir grows to the parent's radius.
+ *
+ * The strip covers the exact screen-space bounds of the perspective-projected sphere
+ * (M. Mara, M. McGuire, "2D Polyhedral Bounds of a Clipped, Perspective-Projected 3D Sphere",
+ * JCGT 2013), so the fragment shader can trace the true sphere. */
+
+ivec2 texel_of(int index)
+{
+  return ivec2(index % uTexWidth, index / uTexWidth);
+}
+
+float decode_radius(uint code)
+{
+  return exp(RADIUS_LOG_MIN + float(code) * RADIUS_LOG_STEP);
+}
+
+vec4 decode_colour(vec4 texel)
+{
+  return unpackUnorm4x8(floatBitsToUint(texel.r));
+}
+
+/* Bounds of x / depth over a sphere at (centre_axis, depth) of radius r, depth > r. */
+vec2 tangent_bounds(float centre_axis, float depth, float r)
+{
+  float root = sqrt(max(centre_axis * centre_axis + depth * depth - r * r, 0.0));
+  float denominator = depth * depth - r * r;
+  return vec2(centre_axis * depth - r * root, centre_axis * depth + r * root) / denominator;
+}
+
+void main()
+{
+  int index = gpu_InstanceIndex;
+  vec4 point = texelFetch(tPoints, texel_of(index), 0);
+  uint bits = floatBitsToUint(point.w);
+  int parent_index = int((bits >> 16) & 0x7FFFu);
+  bool heir = (bits >> 31) == 1u;
+  vec4 parent = texelFetch(tParents, texel_of(parent_index), 0);
+  float radius = decode_radius(bits & 0xFFFFu);
+  float parent_radius = decode_radius(floatBitsToUint(parent.w) & 0xFFFFu);
+
+  float blend = uBlend;
+  if (uBlendByDistance == 1) {
+    float distance = length((frame.model_view * vec4(point.xyz, 1.0)).xyz) / uScale;
+    vec4 band = frame.distance_band;
+    blend = clamp(clamp((distance - band.x) / band.y, 0.0, 1.0) - band.z, 0.0, 1.0);
+  }
+  vec3 centre = mix(point.xyz, parent.xyz, blend);
+  float r = (heir ? mix(radius, parent_radius, blend) : radius * (1.0 - blend)) * uScale;
+  vColor = mix(decode_colour(texelFetch(tColors, texel_of(index), 0)),
+               decode_colour(texelFetch(tParentColors, texel_of(parent_index), 0)), blend);
+
+  vec3 c = (frame.model_view * vec4(centre, 1.0)).xyz;
+  vCentre = c;
+  vRadius = r;
+  mat4 p = frame.projection;
+  vec2 corner = aCorner * 0.5 + 0.5; /* 0 or 1 per axis */
+  vec3 ndc;
+  if (p[3][3] == 0.0) { /* perspective */
+    float depth = -c.z;
+    if (r <= 0.0 || depth <= r * 1.0001) {
+      /* vanished, or the camera is inside the sphere: nothing to draw */
+      gl_Position = vec4(2.0, 2.0, 2.0, 1.0);
+      return;
+    }
+    vec2 bx = tangent_bounds(c.x, depth, r) * p[0][0] - p[2][0];
+    vec2 by = tangent_bounds(c.y, depth, r) * p[1][1] - p[2][1];
+    ndc.xy = vec2(mix(bx.x, bx.y, corner.x), mix(by.x, by.y, corner.y));
+    vec4 front = p * vec4(c.xy, c.z + r, 1.0);
+    ndc.z = front.z / max(front.w, 1e-20);
+  }
+  else { /* orthographic */
+    vec4 centre_clip = p * vec4(c, 1.0);
+    vec2 extent = vec2(p[0][0], p[1][1]) * r;
+    ndc.xy = centre_clip.xy + (corner * 2.0 - 1.0) * extent;
+    ndc.z = (p * vec4(c.xy, c.z + r, 1.0)).z;
+  }
+  /* keep the strip between the clip planes: the fragment shader writes the true depth */
+  gl_Position = vec4(ndc.xy, clamp(ndc.z, -0.999999, 0.999999), 1.0);
+}

@@ -1,0 +1,210 @@
+"""Rendering through the MOLOD render engine in the bpy wheel: the path `blender -b` takes.
+Pixels and depths are compared with analytic expectations."""
+
+import os
+
+import numpy as np
+import pytest
+
+from molod_addon.dataset import Dataset, DatasetError
+
+from blender_scene import Scene, atoms_lod, camera_at, orthographic, perspective
+from conftest import data_file
+
+CARBON = 1.70  # Å
+
+
+@pytest.fixture
+def one_atom(tmp_path):
+    return atoms_lod(tmp_path / "one.lod", [[0, 0, 0]])
+
+
+def _disc(frame):
+    covered = frame["colour"][..., 3] > 0
+    return covered, np.sqrt(covered.sum() / np.pi)
+
+
+def test_one_atom_is_a_disc_of_its_projected_radius_with_exact_depth(one_atom):
+    scene = Scene()
+    scene.add(one_atom)
+    distance, fov, size = 20.0, np.radians(30), (200, 160)
+    projection = perspective(fov, size[0] / size[1], 0.5, 100)
+    frame = scene.render(camera_at(distance), projection, size)
+    covered, radius_px = _disc(frame)
+    # the silhouette of a sphere seen from distance D subtends asin(r / D)
+    expected = np.tan(np.arcsin(CARBON / distance)) / np.tan(fov / 2) * size[1] / 2
+    assert abs(radius_px - expected) <= 1.0
+    rows, cols = np.nonzero(covered)
+    assert abs(rows.mean() - (size[1] - 1) / 2) < 0.5 and abs(cols.mean() - (size[0] - 1) / 2) < 0.5
+    centre = frame["depth"][size[1] // 2, size[0] // 2]
+    assert centre == pytest.approx(distance - CARBON, abs=0.01)  # the sphere's front
+    assert frame["depth"][0, 0] == pytest.approx(1e10)  # nothing there
+    stats = frame["stats"]
+    assert stats["points_drawn"] == stats["points_total"] == 1
+
+
+def test_orthographic_disc_and_depth(one_atom):
+    scene = Scene()
+    scene.add(one_atom)
+    size = (160, 160)
+    frame = scene.render(camera_at(50), orthographic(8.0, 1.0, 1, 100), size)
+    _, radius_px = _disc(frame)
+    assert abs(radius_px - CARBON / 8.0 * size[1] / 2) <= 1.0
+    assert frame["depth"][80, 80] == pytest.approx(50 - CARBON, abs=0.01)
+
+
+def test_object_scale_and_a_close_camera(one_atom):
+    # 1 Blender unit = 100 Å, camera 1.3 atom radii from the centre: the disc fills the view
+    scene = Scene()
+    scene.add(one_atom, scale=0.01)
+    distance = 1.3 * CARBON * 0.01
+    fov, size = np.radians(120), (120, 120)
+    frame = scene.render(camera_at(distance), perspective(fov, 1.0, 1e-4, 1.0), size)
+    _, radius_px = _disc(frame)
+    expected = np.tan(np.arcsin(CARBON * 0.01 / distance)) / np.tan(fov / 2) * size[1] / 2
+    assert abs(radius_px - expected) <= 1.0
+    assert frame["depth"][60, 60] == pytest.approx(distance - CARBON * 0.01, rel=1e-3)
+
+
+def test_camera_inside_an_atom_skips_it_and_draws_the_others(tmp_path):
+    path = atoms_lod(tmp_path / "two.lod", [[0, 0, 0], [0, 0, -10]])
+    scene = Scene()
+    scene.add(path)
+    frame = scene.render(camera_at(0.5), perspective(np.radians(40), 1.0, 0.01, 100), (100, 100))
+    covered, radius_px = _disc(frame)
+    # only the far atom shows: 10.5 Å away
+    expected = np.tan(np.arcsin(CARBON / 10.5)) / np.tan(np.radians(20)) * 50
+    assert abs(radius_px - expected) <= 1.0
+    assert frame["depth"][50, 50] == pytest.approx(10.5 - CARBON, abs=0.01)
+
+
+def test_two_data_sets_interpenetrate_by_depth(tmp_path):
+    carbon = atoms_lod(tmp_path / "c.lod", [[-0.8, 0, 0]], ["C"])
+    oxygen = atoms_lod(tmp_path / "o.lod", [[0.8, 0, 0.6]], ["O"])
+    scene = Scene()
+    scene.add(carbon)
+    scene.add(oxygen)
+    size = (240, 160)
+    projection = perspective(np.radians(25), 1.5, 1, 100)
+    frame = scene.render(camera_at(15), projection, size)
+    # trace both spheres per pixel in numpy and compare which one is in front
+    inverse = np.linalg.inv(projection)
+    ys, xs = np.mgrid[0:size[1], 0:size[0]]
+    ndc = np.stack([(xs + 0.5) / size[0] * 2 - 1, (ys + 0.5) / size[1] * 2 - 1], -1)
+    far = np.concatenate([ndc, np.ones_like(ndc)], -1) @ inverse.T
+    direction = far[..., :3] / far[..., 3:]
+    direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
+    hits = []
+    for centre, radius in (([-0.8, 0, -15], 1.70), ([0.8, 0, -14.4], 1.52)):
+        b = direction @ np.array(centre)
+        h = b * b - (np.dot(centre, centre) - radius**2)
+        hits.append(np.where(h >= 0, b - np.sqrt(np.maximum(h, 0)), np.inf))
+    carbon_front = hits[0] < hits[1]
+    drawn = frame["colour"][..., 3] > 0
+    redder = frame["colour"][..., 0] > 2 * frame["colour"][..., 1]  # oxygen is red
+    inside = np.isfinite(np.minimum(*hits))
+    # away from the silhouettes and the seam, every pixel shows the nearer sphere
+    agree = (redder == ~carbon_front)[inside & drawn]
+    assert agree.mean() > 0.99
+    assert abs(drawn.sum() - inside.sum()) < 0.02 * inside.sum()
+
+
+CORNERS = np.array([[x, y, z] for x in (0, 100) for y in (0, 100) for z in (0, 100)], float)
+
+
+@pytest.fixture(scope="module")
+def spread_pages(tmp_path_factory):
+    """Eight clumps of 200 atoms on the corners of a 100 Å cube: one page each."""
+    rng = np.random.default_rng(3)
+    clumps = [rng.normal(scale=3.0, size=(200, 3)) + corner for corner in CORNERS]
+    path = tmp_path_factory.mktemp("pages") / "cube.lod"
+    return atoms_lod(path, np.concatenate(clumps), max_atoms_per_page=256)
+
+
+def test_culled_pages_are_neither_drawn_nor_uploaded(spread_pages):
+    scene = Scene()
+    scene.add(spread_pages, lod_mode="MANUAL", render_level=0.0)
+    narrow = perspective(np.radians(20), 1.0, 1, 1000)
+    # looking down the column of clumps at x = y = 0 only
+    frame = scene.render(camera_at(300), narrow, (120, 120))
+    stats = frame["stats"]
+    assert stats["pages_total"] == 8
+    assert stats["pages_visible"] == 2
+    assert stats["pages_uploaded"] == 2 and stats["points_drawn"] == 400
+    # a static camera uploads nothing
+    again = scene.render(camera_at(300), narrow, (120, 120))["stats"]
+    assert again["pages_uploaded"] == 0 and again["points_drawn"] == 400
+    # a wider view of the columns x = 0 and x = 100 uploads only the two new pages
+    wide = perspective(np.radians(30), 1.0, 1, 1000)
+    moved = scene.render(camera_at(300, x=50), wide, (120, 120))["stats"]
+    assert moved["pages_visible"] == 4 and moved["pages_uploaded"] == 2
+    assert moved["pages_resident"] == 4 and moved["points_drawn"] == 800
+
+
+def test_render_level_reuses_slots_and_blend_ends_match_the_levels(tmp_path):
+    path = tmp_path / "1f2n.lod"
+    from preprocess.build import build_lod
+
+    build_lod(data_file("1f2n.cif"), path)  # the deposited unit: 4,730 atoms
+    scene = Scene()
+    holder = scene.add(path, lod_mode="MANUAL", basic_level=1, render_level=1.0)
+    projection = perspective(np.radians(35), 1.0, 10, 1000)
+    dataset = Dataset(path)
+    centre = (dataset.box_min.min(0) + dataset.box_max.max(0)) / 2
+    view = camera_at(centre[2] + 150, centre[0], centre[1])
+    fine = scene.render(view, projection, (160, 160))
+    holder.molod.render_level = 1.9999  # blend ~1 between levels 1 and 2
+    blended = scene.render(view, projection, (160, 160))
+    assert blended["stats"]["pages_uploaded"] == 0  # same pair of levels, same slots
+    holder.molod.render_level = 2.0
+    coarse = scene.render(view, projection, (160, 160))
+    assert coarse["stats"]["pages_uploaded"] == coarse["stats"]["pages_visible"]
+    assert coarse["stats"]["points_drawn_per_level"] == {"2": int(dataset.counts[:, 2].sum())}
+    holder.molod.render_level = 1.0
+    again = scene.render(view, projection, (160, 160))
+    for a, b in ((fine, again), (blended, coarse)):
+        differ = np.abs(a["colour"] - b["colour"]).max(axis=-1) > 0.02
+        assert differ.mean() < 0.002
+    assert (np.abs(fine["colour"] - coarse["colour"]).max(axis=-1) > 0.02).mean() > 0.05
+
+
+def test_a_budget_too_small_draws_coarser_instead_of_failing(spread_pages):
+    scene = Scene()
+    scene.add(spread_pages, lod_mode="MANUAL", render_level=0.0, gpu_budget_mb=0.001)
+    frame = scene.render(camera_at(600, x=50, y=50), perspective(np.radians(40), 1.0, 1, 5000),
+                         (120, 120))
+    stats = frame["stats"]
+    assert stats["pages_visible"] == 8
+    assert stats["pages_overflow"] == 8 and stats["slots"] == 0
+    assert stats["points_drawn_per_level"] == {"7": 8}  # one sphere per page
+    assert (frame["colour"][..., 3] > 0).sum() > 0
+
+
+def test_missing_and_corrupt_lod_are_reported_and_draw_nothing(tmp_path, one_atom):
+    with pytest.raises(DatasetError, match="absent.lod: no such file"):
+        Dataset(tmp_path / "absent.lod")
+    broken = tmp_path / "broken.lod"
+    broken.write_bytes(one_atom.read_bytes()[:200])
+    with pytest.raises(DatasetError, match="broken.lod: truncated"):
+        Dataset(broken)
+    scene = Scene()
+    scene.add(broken)
+    scene.add(one_atom, location=(5, 0, 0))
+    # the render reports the broken file as an error and still draws the good one
+    with pytest.raises(RuntimeError, match="broken.lod: truncated"):
+        scene.render(camera_at(20), perspective(np.radians(30), 1.0, 0.5, 100), (64, 64))
+    from molod_addon import engine
+
+    assert engine.last_frame["stats"]["points_drawn"] == 1
+
+
+def test_a_file_that_disappears_stops_drawing_with_a_warning(tmp_path):
+    path = atoms_lod(tmp_path / "gone.lod", [[0, 0, 0]])
+    scene = Scene()
+    scene.add(path)
+    view, projection = camera_at(20), perspective(np.radians(30), 1.0, 0.5, 100)
+    assert scene.render(view, projection, (64, 64))["stats"]["points_drawn"] == 1
+    os.remove(path)
+    with pytest.warns(UserWarning, match="gone.lod: the .lod file is gone"):
+        frame = scene.render(view, projection, (64, 64))
+    assert frame["stats"]["points_drawn"] == 0
