@@ -183,10 +183,12 @@ def _add_camera(scene, dataset, view, orthographic, size):
         front = int(np.argmax((page_centre - centre) @ direction))
         target = page_centre[front]
         extent = float(np.linalg.norm(dataset.box_max[front] - dataset.box_min[front]))
-        distance = 0.9 * extent
+        distance = 0.3 * extent
     location = target + direction * distance
     data.clip_start = max(distance - 2.2 * radius, 1e-3 * distance) * WORLD_SCALE
-    data.clip_end = (distance + 2.2 * radius) * WORLD_SCALE
+    # a close-up ends a few page sizes behind its region, as a user sets the clip end
+    depth = 2.2 * radius if view == "full" else 0.6 * extent
+    data.clip_end = (distance + depth) * WORLD_SCALE
     if orthographic:
         data.type = "ORTHO"
         data.ortho_scale = 2 * radius * WORLD_SCALE * max(aspect, 1.0) * 1.02

@@ -34,6 +34,8 @@ class Dataset:
     n_pages, n_levels : int
     box_min, box_max : ndarray, dtype=float32, shape=(n_pages, 3)
         Bounds of every sphere of each page at every level, Å.
+    level_box_min, level_box_max : ndarray, dtype=float32, shape=(n_pages, n_levels, 3)
+        The same per level.
     counts : ndarray, dtype=int64, shape=(n_pages, n_levels)
         Points per page and level.
     error : ndarray, dtype=float32, shape=(n_pages, n_levels)
@@ -51,6 +53,8 @@ class Dataset:
         self.n_levels = self._lod.n_levels
         self.box_min = pages["box_min"].copy()
         self.box_max = pages["box_max"].copy()
+        self.level_box_min = pages["level_box_min"].copy()
+        self.level_box_max = pages["level_box_max"].copy()
         self.counts = pages["count"].astype(np.int64)
         self.error = pages["error_mean"].copy()
         self.metadata = self._lod.metadata

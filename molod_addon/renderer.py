@@ -215,11 +215,13 @@ class Renderer:
         clip = projection @ model_view
         scale = abs(np.linalg.det(model_view[:3, :3])) ** (1 / 3)  # view units per Å
 
+        # first the box of every level (cheap and conservative), then that of the levels drawn
         if item.cull:
             visible = np.flatnonzero(boxes_visible(dataset.box_min, dataset.box_max, clip))
         else:
             visible = np.arange(dataset.n_pages)
-        near, _ = box_view_depth(dataset.box_min[visible], dataset.box_max[visible], model_view)
+        near, _ = box_view_depth(dataset.level_box_min[visible, 0],
+                                 dataset.level_box_max[visible, 0], model_view)
         near = np.maximum(near, 0.0)
         order = np.argsort(near, kind="stable")  # nearest pages first
         visible, near = visible[order], near[order]
@@ -231,6 +233,14 @@ class Renderer:
         top = dataset.n_levels - 1
         fine = np.minimum(np.floor(level).astype(np.int64), top)
         blend = np.where(fine < top, level - fine, 0.0)
+        if item.cull:
+            coarse = np.minimum(fine + 1, top)
+            low = np.minimum(dataset.level_box_min[visible, fine],
+                             dataset.level_box_min[visible, coarse])
+            high = np.maximum(dataset.level_box_max[visible, fine],
+                              dataset.level_box_max[visible, coarse])
+            keep = boxes_visible(low, high, clip)
+            visible, fine, blend = visible[keep], fine[keep], blend[keep]
 
         plan = state.cache.plan(visible, fine)
         for page, slot, page_level in plan.uploads:

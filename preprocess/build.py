@@ -88,8 +88,10 @@ def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
     counts = np.array([[len(p) for p in page["points"]] for page in pages], np.int64)
     table["count"] = counts
     table["offset"] = np.cumsum(counts, axis=0) - counts
-    for name in ("error_max", "error_mean", "crc", "box_min", "box_max"):
+    for name in ("error_max", "error_mean", "crc", "level_box_min", "level_box_max"):
         table[name] = [page[name] for page in pages]
+    table["box_min"] = table["level_box_min"].min(axis=1)
+    table["box_max"] = table["level_box_max"].max(axis=1)
     for index, start in enumerate(page_starts[:-1]):
         stop = page_starts[index + 1]
         table["atom_crc"][index] = atom_fields_crc(
@@ -162,22 +164,23 @@ def _page_result(index):
     start, stop = _WORK["starts"][index], _WORK["starts"][index + 1]
     levels = page_levels(_WORK["position"][start:stop], _WORK["radius"][start:stop],
                          _WORK["method"])
-    points, atom, crc = [], [], []
-    box_min, box_max = np.full(3, np.inf), np.full(3, -np.inf)
+    points, atom, crc, box_min, box_max = [], [], [], [], []
     for number, level in enumerate(levels):
         # level 0 keeps the atoms' own float32 coordinates bit for bit
         position = _WORK["position"][start:stop] if number == 0 else level.position
         packed = pack_points(position, level.radius, level.parent, level.heir)
         drawn_position, drawn_radius, _, _ = unpack_points(packed)
-        box_min = np.minimum(box_min, (drawn_position - drawn_radius[:, None]).min(axis=0))
-        box_max = np.maximum(box_max, (drawn_position + drawn_radius[:, None]).max(axis=0))
+        drawn_position = drawn_position.astype(np.float64)
+        drawn_radius = drawn_radius.astype(np.float64)[:, None]
+        box_min.append(_round_float32((drawn_position - drawn_radius).min(axis=0), -np.inf))
+        box_max.append(_round_float32((drawn_position + drawn_radius).max(axis=0), np.inf))
         representative = level.atom.astype("<u2")
         points.append(packed)
         atom.append(representative)
         crc.append(page_level_crc(packed, representative))
     return index, {
         "points": points, "atom": atom, "crc": crc,
-        "box_min": _round_float32(box_min, -np.inf), "box_max": _round_float32(box_max, np.inf),
+        "level_box_min": box_min, "level_box_max": box_max,
         "error_max": [level.error_max for level in levels],
         "error_mean": [level.error_mean for level in levels],
     }

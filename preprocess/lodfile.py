@@ -46,12 +46,16 @@ def page_dtype(n_levels):
     Record of one page in the page table.
 
     Fields: ``box_min``/``box_max`` (3 × f4, Å: bounds of every sphere of the page at every
-    level), ``depth`` (octree depth), ``offset`` (u8 per level: first point of the page in
+    level), ``level_box_min``/``level_box_max`` (the same per level; coarse spheres reach
+    further than the atoms, so a renderer culls with the box of the levels it draws),
+    ``depth`` (octree depth), ``offset`` (u8 per level: first point of the page in
     that level's section), ``count`` (u4 per level), ``error_max``/``error_mean`` (f4 per
     level, Å, see :mod:`.levels`), ``crc`` (u4 per level) and ``atom_crc`` (u4).
     """
     return np.dtype([
-        ("box_min", "<f4", (3,)), ("box_max", "<f4", (3,)), ("depth", "u1"),
+        ("box_min", "<f4", (3,)), ("box_max", "<f4", (3,)),
+        ("level_box_min", "<f4", (n_levels, 3)), ("level_box_max", "<f4", (n_levels, 3)),
+        ("depth", "u1"),
         ("offset", "<u8", (n_levels,)), ("count", "<u4", (n_levels,)),
         ("error_max", "<f4", (n_levels,)), ("error_mean", "<f4", (n_levels,)),
         ("crc", "<u4", (n_levels,)), ("atom_crc", "<u4"),

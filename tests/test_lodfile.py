@@ -40,8 +40,12 @@ def test_page_table_counts_and_bounds(lod_1f2n):
     for page in range(len(lod)):
         for level in range(lod.n_levels):
             position, radius, parent, _ = unpack_points(lod.points(page, level))
-            assert np.all(position - radius[:, None] >= lod.pages["box_min"][page])
-            assert np.all(position + radius[:, None] <= lod.pages["box_max"][page])
+            low = (position.astype(float) - radius[:, None]).min(axis=0)
+            high = (position.astype(float) + radius[:, None]).max(axis=0)
+            assert np.all(low >= lod.pages["level_box_min"][page, level])
+            assert np.all(high <= lod.pages["level_box_max"][page, level])
+            assert np.all(lod.pages["level_box_min"][page, level] >= lod.pages["box_min"][page])
+            assert np.all(lod.pages["level_box_max"][page, level] <= lod.pages["box_max"][page])
             if level + 1 < lod.n_levels:
                 assert parent.max() < counts[page, level + 1]
 

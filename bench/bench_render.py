@@ -1,0 +1,163 @@
+"""
+Benchmark of rendering: speed against accuracy for every LOD mode.
+
+For 1sva assembly 1 (958,980 atoms) and 1M4X assembly 1 (16,284,240 atoms), in a full view and
+a close view at 1920×1080, renders level 0 (the reference), each fixed level, DISTANCE and AUTO
+through ``python -m molod_addon render`` (the MOLOD engine in the bpy wheel, Mesa llvmpipe) from
+the reference's exact camera, and measures each image against the reference: SSIM and PSNR of
+colour, silhouette IoU and mean depth error in Å. In the close view, level 0 without frustum
+culling checks that culling changes nothing. Frame times are of the second, warm frame (a
+static camera: nothing uploaded), so they compare drawing, not uploading. Colour by chain.
+Writes ``render.csv`` and ``render.png`` to ``--out``. Run with ``make bench-render``.
+"""
+
+import argparse
+import csv
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT.parent / "shared" / "data"
+sys.path.insert(0, str(ROOT / "bench"))
+
+from image_metrics import compare  # noqa: E402
+
+DATA_SETS = [("1sva", "1sva.cif.gz", "1"), ("1M4X", "1M4X.cif", "1")]
+FIXED_LEVELS = ["1", "2", "3", "4", "5", "6", "7"]
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
+    parser.add_argument("--cache", type=Path, default=ROOT / "build" / "bench",
+                        help="where the .lod files are built (and reused)")
+    parser.add_argument("--width", type=int, default=1920)
+    parser.add_argument("--height", type=int, default=1080)
+    parser.add_argument("--only", help="one data set (1sva or 1M4X)")
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    args.cache.mkdir(parents=True, exist_ok=True)
+    rows = []
+    with tempfile.TemporaryDirectory() as scratch:
+        scratch = Path(scratch)
+        for name, file, assembly in DATA_SETS:
+            if args.only and name != args.only:
+                continue
+            lod = ensure_lod(args.cache, name, file, assembly)
+            for view in ("full", "close"):
+                rows += bench_view(lod, name, view, scratch, args.width, args.height)
+                write_csv(args.out / "render.csv", rows)
+    chart(rows, args.out / "render.png")
+    print(f"bench: results in {args.out}", file=sys.stderr)
+
+
+def ensure_lod(cache, name, file, assembly):
+    path = cache / f"{name}-assembly{assembly}.lod"
+    if not path.exists():
+        if not (DATA / file).is_file():
+            sys.exit(f"bench: {DATA / file} is missing")
+        run([sys.executable, "-m", "preprocess", "build", DATA / file, "--assembly", assembly,
+             "-o", path, "--jobs", "2"])
+    return path
+
+
+def bench_view(lod, name, view, scratch, width, height):
+    reference = render(lod, scratch / f"{name}-{view}-0", ["--lod", "0", "--view", view,
+                                                         "--width", str(width),
+                                                         "--height", str(height)])
+    camera = ["--camera-from", str(reference["stats_path"])]
+    variants = [(f"level {level}", ["--lod", level]) for level in FIXED_LEVELS]
+    variants += [("distance", ["--lod", "distance"]), ("auto 1 px", ["--lod", "auto"]),
+                 ("auto 2 px", ["--lod", "auto", "--error-pixels", "2"])]
+    if view == "close":
+        variants.append(("level 0 unculled", ["--lod", "0", "--no-cull"]))
+    rows = [row_of(name, view, "level 0", reference, reference)]
+    for label, options in variants:
+        stem = scratch / f"{name}-{view}-{label.replace(' ', '_')}"
+        result = render(lod, stem, options + camera)
+        rows.append(row_of(name, view, label, result, reference))
+        print(f"bench: {rows[-1]}", file=sys.stderr)
+    return rows
+
+
+def render(lod, stem, options):
+    """One render (two frames, the second warm); returns its image, depth and stats."""
+    image, stats, depth = (stem.with_suffix(".png"), stem.with_suffix(".json"),
+                           stem.with_suffix(".npy"))
+    run([sys.executable, "-m", "molod_addon", "render", lod, "-o", image, "--stats", stats,
+         "--depth-out", depth, "--transparent", "--colour", "chain", "--repeat", "2", *options])
+    return {"image": read_png(image), "depth": np.load(depth),
+            "stats": json.loads(stats.read_text()), "stats_path": stats}
+
+
+def read_png(path):
+    import matplotlib.image
+
+    return matplotlib.image.imread(path)[::-1]  # row 0 at the bottom, as the depth
+
+
+def row_of(name, view, label, result, reference):
+    stats = result["stats"]
+    metrics = compare(result["image"], reference["image"], result["depth"], reference["depth"])
+    return {
+        "data_set": name, "view": view, "variant": label,
+        "points_drawn": stats["points_drawn"],
+        "points_fraction": stats["points_drawn"] / reference["stats"]["points_drawn"],
+        "pages_visible": stats["pages_visible"], "pages_total": stats["pages_total"],
+        "frame_ms_warm": stats["frame_ms_all"][-1], "frame_ms_cold": stats["frame_ms_all"][0],
+        "frame_time_ratio": stats["frame_ms_all"][-1] / reference["stats"]["frame_ms_all"][-1],
+        **metrics,
+    }
+
+
+def run(command):
+    done = subprocess.run([str(c) for c in command], cwd=ROOT, capture_output=True, text=True)
+    if done.returncode != 0:
+        sys.exit(f"bench: {' '.join(map(str, command))} failed:\n{done.stderr[-2000:]}")
+
+
+def write_csv(path, rows):
+    with open(path, "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def chart(rows, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, 2, figsize=(14, 5.5))
+    markers = {"full": "o", "close": "s"}
+    for name in sorted({r["data_set"] for r in rows}):
+        for view in ("full", "close"):
+            mine = [r for r in rows if r["data_set"] == name and r["view"] == view]
+            if not mine:
+                continue
+            for axis, key in zip(axes, ("frame_time_ratio", "points_fraction")):
+                axis.plot([r[key] for r in mine], [r["ssim"] for r in mine], markers[view],
+                          label=f"{name} {view}", alpha=0.8)
+                for r in mine:
+                    if r["variant"].startswith(("auto", "distance", "level 0 unculled")):
+                        axis.annotate(r["variant"], (r[key], r["ssim"]), fontsize=7,
+                                      textcoords="offset points", xytext=(4, 2))
+    axes[0].set(xscale="log", xlabel="frame time / level-0 frame time (warm, llvmpipe)",
+                ylabel="SSIM against level 0", title="speed against accuracy")
+    axes[1].set(xscale="log", xlabel="points drawn / level-0 points drawn",
+                ylabel="SSIM against level 0", title="points drawn against accuracy")
+    for axis in axes:
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+
+
+if __name__ == "__main__":
+    main()
