@@ -6,6 +6,7 @@ and writes the Combined pass (transparent film supported) and the Depth pass.
 """
 
 import json
+import os
 
 import bpy
 import numpy as np
@@ -27,11 +28,18 @@ CAMERA_OVERRIDE = "molod_camera"
 
 
 def open_dataset(path):
-    """The :class:`Dataset` of a ``.lod`` path, opened once per session."""
-    path = bpy.path.abspath(path)
-    if path not in _DATASETS:
-        _DATASETS[path] = Dataset(path)
-    return _DATASETS[path]
+    """The :class:`Dataset` of a ``.lod`` path, opened once per session and again when the
+    file is rebuilt."""
+    path = os.path.abspath(bpy.path.abspath(path))
+    try:
+        stat = os.stat(path)
+        version = (stat.st_mtime_ns, stat.st_size)
+    except OSError:
+        version = None  # gone: the opened dataset (if any) warns and stops drawing
+    opened = _DATASETS.get(path)
+    if opened is None or (version is not None and opened[0] != version):
+        opened = _DATASETS[path] = (version, Dataset(path))
+    return opened[1]
 
 
 def scene_items(depsgraph, report):

@@ -202,8 +202,8 @@ class Renderer:
                 np.frombuffer(depth, np.float32).reshape(height, width).copy())
 
     def forget(self, dataset):
-        """Drop the GPU pages of `dataset` (for example when its file is gone)."""
-        for key in [k for k in self._states if k[0] == dataset.path]:
+        """Drop the GPU pages of every data set opened from `dataset`'s file."""
+        for key in [k for k in self._states if k[0].path == dataset.path]:
             del self._states[key]
 
     # --- one data set ---
@@ -247,7 +247,8 @@ class Renderer:
             state.slots[slot] = _GpuPage(dataset, page, page_level, item.colour_scheme)
 
         program.bind()
-        ubo = self._frame_data(model_view, projection, width, height, lod)
+        frame_data = _frame_data_array(model_view, projection, width, height, lod)
+        ubo = self._uniform_buffer(frame_data)
         program.uniform_block("frame", ubo)
         program.uniform_float("uScale", scale)
         program.uniform_int("uBlendByDistance", int(lod.mode == "DISTANCE"))
@@ -257,26 +258,20 @@ class Renderer:
         for page in plan.drawn:
             gpu_page = state.slots[state.cache.page_slot[page]]
             program.uniform_float("uBlend", float(blend[index_of[page]]))
-            program.uniform_int("uTexWidth", gpu_page.width)
-            program.uniform_sampler("tPoints", gpu_page.points)
-            program.uniform_sampler("tParents", gpu_page.parents)
-            program.uniform_sampler("tColors", gpu_page.colours)
-            program.uniform_sampler("tParentColors", gpu_page.parent_colours)
+            _bind_textures(program, gpu_page.width, gpu_page.points, gpu_page.parents,
+                           gpu_page.colours, gpu_page.parent_colours)
             if lod.mode == "DISTANCE":
-                self._distance_band(ubo, model_view, projection, width, height, lod,
-                                    gpu_page.level - lod.basic_level)
+                _set_level_offset(ubo, frame_data, gpu_page.level - lod.basic_level)
             quad.draw_instanced(program, instance_start=0, instance_count=gpu_page.count)
             per_level[gpu_page.level] += gpu_page.count
         if len(plan.overflow):
             overview = state.overview
             program.uniform_float("uBlend", 0.0)
-            program.uniform_int("uTexWidth", overview.width)
-            program.uniform_sampler("tPoints", overview.points)
-            program.uniform_sampler("tParents", overview.points)
-            program.uniform_sampler("tColors", overview.colours)
-            program.uniform_sampler("tParentColors", overview.colours)
+            # the coarsest level has no parents: it stands in for its own
+            _bind_textures(program, overview.width, overview.points, overview.points,
+                           overview.colours, overview.colours)
             if lod.mode == "DISTANCE":
-                self._distance_band(ubo, model_view, projection, width, height, lod, top)
+                _set_level_offset(ubo, frame_data, top - lod.basic_level)
             for page in plan.overflow:
                 quad.draw_instanced(program, instance_start=int(page), instance_count=1)
             per_level[top] += len(plan.overflow)
@@ -299,7 +294,7 @@ class Renderer:
         stats["slots"] += state.cache.n_slots
 
     def _state(self, item):
-        key = (item.dataset.path, min(item.lod.basic_level, item.dataset.n_levels - 1),
+        key = (item.dataset, min(item.lod.basic_level, item.dataset.n_levels - 1),
                item.colour_scheme, float(item.gpu_budget_mb))
         if key not in self._states:
             self.forget(item.dataset)  # a new basic level, scheme or budget rebuilds the slots
@@ -333,15 +328,15 @@ class Renderer:
             self._quad = gpu.types.GPUBatch(type="TRI_STRIP", buf=vbo)
         return self._quad
 
-    def _frame_data(self, model_view, projection, width, height, lod):
+    def _uniform_buffer(self, data):
+        """The FrameData uniform buffer, created once and refilled per data set."""
         import gpu
 
-        data = _frame_data_array(model_view, projection, width, height, lod, 0)
-        self._ubo = gpu.types.GPUUniformBuf(data)
+        if self._ubo is None:
+            self._ubo = gpu.types.GPUUniformBuf(data)
+        else:
+            self._ubo.update(data)
         return self._ubo
-
-    def _distance_band(self, ubo, model_view, projection, width, height, lod, offset):
-        ubo.update(_frame_data_array(model_view, projection, width, height, lod, offset))
 
     def _composite(self, target):
         import gpu
@@ -395,14 +390,32 @@ def _empty_stats():
             "pages_overflow": 0, "gpu_bytes": 0, "slots": 0, "frame_ms": 0.0, "errors": []}
 
 
-def _frame_data_array(model_view, projection, width, height, lod, level_offset):
-    """The FrameData uniform buffer (std140; matrices column-major)."""
+def _frame_data_array(model_view, projection, width, height, lod):
+    """The FrameData uniform buffer (std140; matrices column-major); see frame_data.glsl."""
     tolerance = max(lod.distance_tolerance, 1e-6)
     return np.concatenate([
         model_view.T.ravel(), projection.T.ravel(), np.linalg.inv(projection).T.ravel(),
         [0, 0, width, height],
-        [lod.distance_threshold - tolerance, 2 * tolerance, level_offset, 0],
+        [lod.distance_threshold - tolerance, 2 * tolerance, 0, 0],
     ]).astype(np.float32)
+
+
+# index of distance_band.z (the level offset) in the FrameData array
+_LEVEL_OFFSET = 3 * 16 + 4 + 2
+
+
+def _set_level_offset(ubo, frame_data, offset):
+    """DISTANCE mode: how many levels above the basic level the bound page holds."""
+    frame_data[_LEVEL_OFFSET] = offset
+    ubo.update(frame_data)
+
+
+def _bind_textures(program, width, points, parents, colours, parent_colours):
+    program.uniform_int("uTexWidth", width)
+    program.uniform_sampler("tPoints", points)
+    program.uniform_sampler("tParents", parents)
+    program.uniform_sampler("tColors", colours)
+    program.uniform_sampler("tParentColors", parent_colours)
 
 
 def _matrix_for_uniform(matrix):

@@ -208,3 +208,40 @@ def test_a_file_that_disappears_stops_drawing_with_a_warning(tmp_path):
     with pytest.warns(UserWarning, match="gone.lod: the .lod file is gone"):
         frame = scene.render(view, projection, (64, 64))
     assert frame["stats"]["points_drawn"] == 0
+
+
+@pytest.mark.parametrize("blend", [0.0, 0.25, 0.5, 0.75])
+def test_a_fractional_level_draws_children_moving_into_their_parent(tmp_path, blend):
+    """Two atoms 1 Å apart form one level-1 cluster. At render level t the heir moves a
+    fraction t towards the cluster centre and grows towards its radius; the other child
+    moves as far and shrinks. The silhouette edges along x must be where that puts them."""
+    from preprocess.pointcode import unpack_points
+
+    path = atoms_lod(tmp_path / "pair.lod", [[-0.5, 0, 0], [0.5, 0, 0]])
+    dataset = Dataset(path)
+    position, radius, _, heir = unpack_points(dataset.points(0, 0))
+    parent_position, parent_radius, _, _ = unpack_points(dataset.points(0, 1))
+    centre = (1 - blend) * position[:, 0] + blend * parent_position[0, 0]
+    size = np.where(heir, (1 - blend) * radius + blend * parent_radius[0], (1 - blend) * radius)
+    left, right = (centre - size).min(), (centre + size).max()
+
+    scene = Scene()
+    scene.add(path, lod_mode="MANUAL", render_level=blend)
+    pixels_per_angstrom = 200 / 8.0
+    frame = scene.render(camera_at(20), orthographic(4.0, 1.0, 1, 100), (200, 200))
+    row = np.flatnonzero(frame["colour"][100, :, 3] > 0)
+    drawn_left = (row.min() - 100) / pixels_per_angstrom
+    drawn_right = (row.max() + 1 - 100) / pixels_per_angstrom
+    assert drawn_left == pytest.approx(left, abs=1.5 / pixels_per_angstrom)
+    assert drawn_right == pytest.approx(right, abs=1.5 / pixels_per_angstrom)
+
+
+def test_debug_overlay_draws_page_boxes_by_lru_age(spread_pages):
+    scene = Scene()
+    scene.add(spread_pages, lod_mode="MANUAL", debug_overlay="AGE")
+    frame = scene.render(camera_at(600, x=50, y=50), perspective(np.radians(40), 1.0, 1, 5000),
+                         (160, 160))
+    colour = frame["colour"]
+    # just-drawn pages are outlined in pure green
+    green = (colour[..., 1] > 0.9) & (colour[..., 0] < 0.1) & (colour[..., 2] < 0.1)
+    assert green.sum() > 100
