@@ -164,6 +164,7 @@ class Renderer:
             gpu.state.blend_set("NONE")
             for item in items:
                 if not item.dataset.available():
+                    self.forget(item.dataset)  # its file is gone: free its GPU pages
                     continue
                 try:
                     self._draw_item(item, view, projection, width, height, program, stats,
