@@ -6,8 +6,9 @@ a close view at 1920×1080, renders level 0 (the reference), each fixed level, D
 through ``python -m molod_addon render`` (the MOLOD engine in the bpy wheel, Mesa llvmpipe) from
 the reference's exact camera, and measures each image against the reference: SSIM and PSNR of
 colour, silhouette IoU and mean depth error in Å. In the close view, level 0 without frustum
-culling checks that culling changes nothing. Frame times are of the second, warm frame (a
-static camera: nothing uploaded), so they compare drawing, not uploading. Colour by chain.
+culling checks that culling changes nothing. Frame times are the median of three warm frames
+(a static camera: nothing uploaded after the first), so they compare drawing, not uploading;
+the first, cold frame is reported too. Colour by chain.
 Writes ``render.csv`` and ``render.png`` to ``--out``. Run with ``make bench-render``.
 """
 
@@ -86,11 +87,11 @@ def bench_view(lod, name, view, scratch, width, height):
 
 
 def render(lod, stem, options):
-    """One render (two frames, the second warm); returns its image, depth and stats."""
+    """One render (four frames: one cold, three warm); returns its image, depth and stats."""
     image, stats, depth = (stem.with_suffix(".png"), stem.with_suffix(".json"),
                            stem.with_suffix(".npy"))
     run([sys.executable, "-m", "molod_addon", "render", lod, "-o", image, "--stats", stats,
-         "--depth-out", depth, "--transparent", "--colour", "chain", "--repeat", "2", *options])
+         "--depth-out", depth, "--transparent", "--colour", "chain", "--repeat", "4", *options])
     return {"image": read_png(image), "depth": np.load(depth),
             "stats": json.loads(stats.read_text()), "stats_path": stats}
 
@@ -109,10 +110,15 @@ def row_of(name, view, label, result, reference):
         "points_drawn": stats["points_drawn"],
         "points_fraction": stats["points_drawn"] / reference["stats"]["points_drawn"],
         "pages_visible": stats["pages_visible"], "pages_total": stats["pages_total"],
-        "frame_ms_warm": stats["frame_ms_all"][-1], "frame_ms_cold": stats["frame_ms_all"][0],
-        "frame_time_ratio": stats["frame_ms_all"][-1] / reference["stats"]["frame_ms_all"][-1],
+        "frame_ms_warm": warm_ms(stats), "frame_ms_cold": stats["frame_ms_all"][0],
+        "frame_time_ratio": warm_ms(stats) / warm_ms(reference["stats"]),
         **metrics,
     }
+
+
+def warm_ms(stats):
+    """Median frame time of the frames after the first, ms."""
+    return float(np.median(stats["frame_ms_all"][1:]))
 
 
 def run(command):
@@ -148,7 +154,7 @@ def chart(rows, path):
                     if r["variant"].startswith(("auto", "distance", "level 0 unculled")):
                         axis.annotate(r["variant"], (r[key], r["ssim"]), fontsize=7,
                                       textcoords="offset points", xytext=(4, 2))
-    axes[0].set(xscale="log", xlabel="frame time / level-0 frame time (warm, llvmpipe)",
+    axes[0].set(xscale="log", xlabel="frame time / level-0 frame time (median warm, llvmpipe)",
                 ylabel="SSIM against level 0", title="speed against accuracy")
     axes[1].set(xscale="log", xlabel="points drawn / level-0 points drawn",
                 ylabel="SSIM against level 0", title="points drawn against accuracy")

@@ -19,6 +19,7 @@ def register():
     for cls in properties.CLASSES + engine.CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.Object.molod = bpy.props.PointerProperty(type=properties.MolodDatasetSettings)
+    bpy.types.Scene.molod = bpy.props.PointerProperty(type=properties.MolodSceneSettings)
     _registered = True
 
 
@@ -31,6 +32,7 @@ def unregister():
     if not _registered:
         return
     del bpy.types.Object.molod
+    del bpy.types.Scene.molod
     for cls in reversed(properties.CLASSES + engine.CLASSES):
         bpy.utils.unregister_class(cls)
     _registered = False

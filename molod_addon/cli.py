@@ -48,6 +48,8 @@ def main(argv=None):
     render.add_argument("--gpu-budget-mb", type=float, default=2048.0)
     render.add_argument("--overlay", choices=("NONE", "AGE", "LEVEL"), default="NONE")
     render.add_argument("--transparent", action="store_true", help="transparent film")
+    render.add_argument("--supersampling", type=int, default=1, choices=(1, 2, 3, 4),
+                        help="samples per pixel edge, averaged (antialiasing; default 1)")
     render.add_argument("--stats", type=Path, help="JSON of what the frame did")
     render.add_argument("--depth-out", type=Path, help="the Z pass in Å, as a .npy array")
     render.add_argument("--repeat", type=int, default=1,
@@ -109,6 +111,7 @@ def _render(args):
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
     scene.render.film_transparent = args.transparent
+    scene.molod.supersampling = args.supersampling
     scene.render.image_settings.file_format = "PNG"
     scene.render.image_settings.color_mode = "RGBA"
     scene.view_settings.view_transform = "Standard"  # colours as drawn, no tone mapping

@@ -92,16 +92,16 @@ class MolodRenderEngine(bpy.types.RenderEngine):
             return
         items = scene_items(depsgraph, lambda message: self.report({"ERROR"}, message))
         renderer = _renderer()
-        stats = renderer.draw(items, view, projection, (width, height))
+        stats = renderer.draw(items, view, projection, (width, height),
+                              supersampling=scene.molod.supersampling)
         for message in stats["errors"]:
             self.report({"ERROR"}, message)
         colour, window_depth = renderer.read_frame()
         depth = _view_distance(window_depth, projection)
-        if not scene.render.film_transparent:
+        if not scene.render.film_transparent:  # premultiplied colour over the world colour
             background = np.array(list(scene.world.color) + [1.0] if scene.world
                                   else [0.05, 0.05, 0.05, 1.0], np.float32)
-            alpha = colour[..., 3:4]
-            colour = colour * alpha + background * (1 - alpha)
+            colour = colour + background * (1 - colour[..., 3:4])
         last_frame.clear()
         last_frame.update(colour=colour, depth=depth, stats=stats, view=view,
                           projection=projection)

@@ -4,7 +4,7 @@ import bpy
 
 from .lod import LodSettings
 
-__all__ = ["MolodDatasetSettings", "CLASSES"]
+__all__ = ["MolodDatasetSettings", "MolodSceneSettings", "CLASSES"]
 
 _LOD_MODES = [
     ("AUTO", "Auto", "Per page, the coarsest level whose error stays within a pixel budget"),
@@ -59,4 +59,11 @@ class MolodDatasetSettings(bpy.types.PropertyGroup):
             distance_tolerance=self.distance_tolerance, target_fps=self.target_fps)
 
 
-CLASSES = (MolodDatasetSettings,)
+class MolodSceneSettings(bpy.types.PropertyGroup):
+    supersampling: bpy.props.IntProperty(
+        name="Supersampling", min=1, max=4, default=1,
+        description="Renders (F12) draw this many samples per pixel edge and average them: "
+                    "antialiasing at the square of the cost")
+
+
+CLASSES = (MolodDatasetSettings, MolodSceneSettings)

@@ -124,8 +124,9 @@ class Renderer:
         self._frame_buffer = None
         self._ubo = None
         self._previous_start = None
+        self._supersampling = 1
 
-    def draw(self, items, view, projection, size, target=None):
+    def draw(self, items, view, projection, size, target=None, supersampling=1):
         """
         Draw one frame.
 
@@ -139,6 +140,9 @@ class Renderer:
         target : GPUFrameBuffer, optional
             Where to composite the frame (with depth); when omitted, read it with
             :meth:`read_frame`.
+        supersampling : int
+            Draw at this many times the size in each direction; :meth:`read_frame` averages
+            the samples (antialiasing). LOD choices are made for the output pixels.
 
         Returns
         -------
@@ -152,7 +156,9 @@ class Renderer:
         self._previous_start = started
         view = np.asarray(view, dtype=np.float64)
         projection = np.asarray(projection, dtype=np.float64)
-        width, height = int(size[0]), int(size[1])
+        self._supersampling = int(supersampling)
+        output_height = int(size[1])
+        width, height = int(size[0]) * self._supersampling, output_height * self._supersampling
         framebuffer = self._ensure_targets(width, height)
         stats = _empty_stats()
         program = shaders.program(shaders.IMPOSTOR)
@@ -167,8 +173,8 @@ class Renderer:
                     self.forget(item.dataset)  # its file is gone: free its GPU pages
                     continue
                 try:
-                    self._draw_item(item, view, projection, width, height, program, stats,
-                                    frame_seconds)
+                    self._draw_item(item, view, projection, width, height, output_height,
+                                    program, stats, frame_seconds)
                 except DatasetError as error:
                     stats["errors"].append(str(error))
             # one pixel read waits for the GPU, so frame_ms is the real cost
@@ -187,9 +193,10 @@ class Renderer:
         Returns
         -------
         colour : ndarray, dtype=float32, shape=(height, width, 4)
-            Linear RGBA, row 0 at the bottom; alpha 0 where nothing was drawn.
+            Linear RGBA premultiplied by alpha, row 0 at the bottom; alpha 0 where nothing was
+            drawn, fractional on antialiased edges.
         depth : ndarray, dtype=float32, shape=(height, width)
-            Window depth 0..1 (1 where nothing was drawn).
+            Window depth 0..1 of the nearest sample (1 where nothing was drawn).
         """
         import gpu
 
@@ -199,8 +206,14 @@ class Renderer:
         with self._frame_buffer.bind():
             self._frame_buffer.read_color(0, 0, width, height, 4, 0, "FLOAT", data=colour)
             self._frame_buffer.read_depth(0, 0, width, height, data=depth)
-        return (np.frombuffer(colour, np.float32).reshape(height, width, 4).copy(),
-                np.frombuffer(depth, np.float32).reshape(height, width).copy())
+        colour = np.frombuffer(colour, np.float32).reshape(height, width, 4)
+        depth = np.frombuffer(depth, np.float32).reshape(height, width)
+        s = self._supersampling
+        if s == 1:
+            return colour.copy(), depth.copy()
+        blocks = (height // s, s, width // s, s)
+        return (colour.reshape(*blocks, 4).mean(axis=(1, 3)),
+                depth.reshape(*blocks).min(axis=(1, 3)))
 
     def forget(self, dataset):
         """Drop the GPU pages of every data set opened from `dataset`'s file."""
@@ -209,7 +222,8 @@ class Renderer:
 
     # --- one data set ---
 
-    def _draw_item(self, item, view, projection, width, height, program, stats, frame_seconds):
+    def _draw_item(self, item, view, projection, width, height, output_height, program, stats,
+                   frame_seconds):
         dataset, lod = item.dataset, item.lod
         state = self._state(item)
         model_view = view @ np.asarray(item.model_matrix, dtype=np.float64)
@@ -226,7 +240,7 @@ class Renderer:
         near = np.maximum(near, 0.0)
         order = np.argsort(near, kind="stable")  # nearest pages first
         visible, near = visible[order], near[order]
-        pixels = pixels_per_unit(projection, height, np.maximum(near, 1e-6)) * scale
+        pixels = pixels_per_unit(projection, output_height, np.maximum(near, 1e-6)) * scale
         if lod.mode == "FRAMERATE" and frame_seconds is not None:
             state.framerate.update(frame_seconds, time.perf_counter(), lod.target_fps)
         level = page_levels(lod, dataset.n_levels, near / scale, pixels,

@@ -245,3 +245,18 @@ def test_debug_overlay_draws_page_boxes_by_lru_age(spread_pages):
     # just-drawn pages are outlined in pure green
     green = (colour[..., 1] > 0.9) & (colour[..., 0] < 0.1) & (colour[..., 2] < 0.1)
     assert green.sum() > 100
+
+
+def test_supersampling_antialiases_edges_and_keeps_the_disc_size(one_atom):
+    scene = Scene()
+    scene.add(one_atom)
+    scene.scene.molod.supersampling = 3
+    distance, fov, size = 20.0, np.radians(30), (200, 160)
+    frame = scene.render(camera_at(distance), perspective(fov, size[0] / size[1], 0.5, 100), size)
+    alpha = frame["colour"][..., 3]
+    assert alpha.shape == (160, 200)  # the output size, not the sampled one
+    edge = (alpha > 0.05) & (alpha < 0.95)
+    assert edge.sum() > 20  # a soft rim of partly covered pixels
+    expected = np.tan(np.arcsin(CARBON / distance)) / np.tan(fov / 2) * size[1] / 2
+    assert abs(np.sqrt(alpha.sum() / np.pi) - expected) <= 0.5  # coverage-weighted area
+    assert frame["depth"][80, 100] == pytest.approx(distance - CARBON, abs=0.01)
