@@ -78,8 +78,14 @@ def _render(args):
     scene = bpy.context.scene
     size = (args.width, args.height)
     if args.camera_from:
-        camera = json.loads(args.camera_from.read_text())
-        camera = camera.get("camera", camera)
+        try:
+            camera = json.loads(args.camera_from.read_text())
+            camera = camera.get("camera", camera)
+            camera["view"], camera["projection"], camera["size"]
+        except (OSError, ValueError, KeyError, AttributeError) as error:
+            print(f"molod: error: {args.camera_from}: not a camera JSON ({error})",
+                  file=sys.stderr)
+            return 2
         size = tuple(camera["size"])
         scene[engine.CAMERA_OVERRIDE] = json.dumps(
             {"view": camera["view"], "projection": camera["projection"]})
@@ -119,7 +125,11 @@ def _render(args):
     frame_ms = []
     for _ in range(max(args.repeat, 1)):
         engine.last_frame.clear()
-        bpy.ops.render.render(write_still=True)
+        try:
+            bpy.ops.render.render(write_still=True)
+        except RuntimeError as error:  # what the engine reported, e.g. an unreadable page
+            print(f"molod: error: {' '.join(str(error).split())}", file=sys.stderr)
+            return 2
         if not engine.last_frame:
             print(f"molod: error: {args.file}: nothing was rendered", file=sys.stderr)
             return 2

@@ -260,3 +260,35 @@ def test_supersampling_antialiases_edges_and_keeps_the_disc_size(one_atom):
     expected = np.tan(np.arcsin(CARBON / distance)) / np.tan(fov / 2) * size[1] / 2
     assert abs(np.sqrt(alpha.sum() / np.pi) - expected) <= 0.5  # coverage-weighted area
     assert frame["depth"][80, 100] == pytest.approx(distance - CARBON, abs=0.01)
+
+
+def test_render_command_line_writes_image_and_stats_and_fails_in_one_line(tmp_path, one_atom):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    run = lambda *args: subprocess.run(
+        [sys.executable, "-m", "molod_addon", "render", *map(str, args)], cwd=root,
+        capture_output=True, text=True)
+    done = run(one_atom, "-o", tmp_path / "one.png", "--width", "64", "--height", "48",
+               "--stats", tmp_path / "one.json")
+    assert done.returncode == 0, done.stderr
+    stats = json.loads((tmp_path / "one.json").read_text())
+    for key in ("points_total", "points_drawn", "points_drawn_per_level", "pages_total",
+                "pages_visible", "pages_resident", "pages_uploaded", "gpu_bytes", "frame_ms"):
+        assert key in stats
+    assert stats["points_drawn"] == 1 and stats["camera"]["size"] == [64, 48]
+    assert (tmp_path / "one.png").read_bytes()[:4] == b"\x89PNG"
+    again = run(one_atom, "-o", tmp_path / "two.png", "--camera-from", tmp_path / "one.json")
+    assert again.returncode == 0, again.stderr
+    import matplotlib.image
+
+    first, second = (matplotlib.image.imread(tmp_path / name) for name in ("one.png", "two.png"))
+    assert first.shape == (48, 64, 4) and first[..., :3].std() > 0.01  # the atom shows
+    np.testing.assert_array_equal(second, first)  # the same view, pixel for pixel
+    missing = run(tmp_path / "absent.lod", "-o", tmp_path / "x.png")
+    assert missing.returncode == 2 and "Traceback" not in missing.stderr
+    assert "molod: error:" in missing.stderr and "absent.lod: no such file" in missing.stderr
+    assert not (tmp_path / "x.png").exists()
