@@ -31,6 +31,7 @@ def unregister():
 
     if not _registered:
         return
+    engine.release()
     del bpy.types.Object.molod
     del bpy.types.Scene.molod
     for cls in reversed(properties.CLASSES + engine.CLASSES):

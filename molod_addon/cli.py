@@ -143,6 +143,7 @@ def _render(args):
                        "size": list(size)}
     if args.stats:
         args.stats.write_text(json.dumps(stats, indent=1))
+    engine.release()  # free GPU resources before Blender's exit-time leak check
     print(f"molod: wrote {args.output} ({stats['points_drawn']:,} of {stats['points_total']:,}"
           f" points, {stats['pages_visible']} of {stats['pages_total']} pages visible, "
           f"{stats['frame_ms']:.0f} ms)", file=sys.stderr)

@@ -11,10 +11,12 @@ import os
 import bpy
 import numpy as np
 
+from . import shaders
 from .dataset import Dataset, DatasetError
 from .renderer import DrawItem, Renderer
 
-__all__ = ["MolodRenderEngine", "scene_items", "open_dataset", "last_frame", "CLASSES"]
+__all__ = ["MolodRenderEngine", "scene_items", "open_dataset", "release", "last_frame",
+           "CLASSES"]
 
 #: The last frame an engine rendered: "colour" (h, w, 4), "depth" (h, w, view distance in
 #: Blender units, 1e10 where empty), "stats", "view", "projection". For scripts and tests.
@@ -61,6 +63,15 @@ def scene_items(depsgraph, report):
             gpu_budget_mb=settings.gpu_budget_mb, overlay=settings.debug_overlay,
             cull=settings.frustum_culling))
     return items
+
+
+def release():
+    """Drop the renderer's GPU pages, the opened data sets and the compiled programs."""
+    global _RENDERER
+    _RENDERER = None
+    _DATASETS.clear()
+    last_frame.clear()
+    shaders.release()
 
 
 def _renderer():

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ._preprocess import RADIUS_MAX, RADIUS_MIN
 
-__all__ = ["ProgramSpec", "IMPOSTOR", "BOX", "COMPOSITE", "program", "SHADER_DIR"]
+__all__ = ["ProgramSpec", "IMPOSTOR", "BOX", "COMPOSITE", "program", "release", "SHADER_DIR"]
 
 SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
 
@@ -83,6 +83,16 @@ def program(spec):
     if spec.name not in _COMPILED:
         _COMPILED[spec.name] = _compile(spec)
     return _COMPILED[spec.name]
+
+
+def release():
+    """Free the compiled programs (when the extension is unregistered or a script ends);
+    unbinding first keeps Blender from reusing a freed program."""
+    if _COMPILED:
+        import gpu
+
+        gpu.shader.unbind()
+        _COMPILED.clear()
 
 
 def _source(name):

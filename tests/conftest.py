@@ -25,3 +25,14 @@ def lod_1f2n(tmp_path_factory):
     path = tmp_path_factory.mktemp("lod") / "1f2n-assembly1.lod"
     build_lod(data_file("1f2n.cif"), path, assembly="1", jobs=2)
     return path
+
+
+@pytest.fixture(scope="session", autouse=True)
+def release_gpu_resources():
+    """Free what the render tests left on the GPU, so that Blender's exit-time leak check
+    stays quiet (and would show a real leak)."""
+    yield
+    import sys
+
+    if "molod_addon.engine" in sys.modules:
+        sys.modules["molod_addon.engine"].release()
