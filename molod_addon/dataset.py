@@ -114,7 +114,10 @@ class Dataset:
 
     def _atom_clusters(self, page, level):
         """The point of `level` that each atom of the page belongs to, by following parent
-        ids up from the atoms; int64, (n_atoms,)."""
+        ids up from the atoms; int64, (n_atoms,). The last level is one sphere per page, so
+        it needs no walk (and drawing it for every page then reads no other level)."""
+        if level == self.n_levels - 1:
+            return np.zeros(int(self.counts[page, 0]), np.int64)
         cluster = None
         for below in range(level):
             parent = (self.points(page, below)[:, 3] >> 16) & 0x7FFF
