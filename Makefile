@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 BUILD := build
 
-.PHONY: demo test bench-preprocess bench-render clean
+.PHONY: demo test bench-preprocess bench-render extension clean
 
 $(STAMP): requirements.txt
 	rm -rf $(VENV)
@@ -36,6 +36,11 @@ bench-preprocess: $(STAMP)
 # 1sva and 1M4X at 1920x1080 in every LOD mode; CSV + PNG in bench/results.
 bench-render: $(STAMP)
 	$(PY) bench/bench_render.py --out bench/results
+
+# Installable Blender extension zips, one per platform, in build/extension (wheels cached in
+# build/wheels; the first run downloads them from PyPI). Validated with Blender's own tool.
+extension: $(STAMP)
+	$(PY) tools/build_extension.py
 
 clean:
 	rm -rf $(BUILD) .pytest_cache

@@ -3,16 +3,32 @@ The one place the Blender layer imports :mod:`preprocess` from.
 
 Inside the installed extension both packages are subpackages of the extension
 (``bl_ext.<repository>.molod.preprocess``); when ``molod_addon`` is used from a checkout (tests,
-scripts, ``python -m molod_addon``) they are top-level packages side by side.
+scripts, ``python -m molod_addon``) they are top-level packages side by side. Reading
+structure files needs biotite, whose import takes a second: :func:`list_assemblies` imports
+it when first called, not when Blender registers the extension.
 """
 
 if __package__.count(".") >= 1:
+    from .. import preprocess as _package
     from ..preprocess.errors import InputError, LodFormatError
     from ..preprocess.lodfile import LodFile
-    from ..preprocess.pointcode import RADIUS_MAX, RADIUS_MIN
+    from ..preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, unpack_points
 else:
+    import preprocess as _package
     from preprocess.errors import InputError, LodFormatError
     from preprocess.lodfile import LodFile
-    from preprocess.pointcode import RADIUS_MAX, RADIUS_MIN
+    from preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, unpack_points
 
-__all__ = ["InputError", "LodFile", "LodFormatError", "RADIUS_MAX", "RADIUS_MIN"]
+#: Version of the preprocessing code (part of the import cache's key).
+PREPROCESS_VERSION = _package.__version__
+
+__all__ = ["InputError", "LodFile", "LodFormatError", "RADIUS_MAX", "RADIUS_MIN",
+           "unpack_points", "list_assemblies", "PREPROCESS_VERSION"]
+
+
+def list_assemblies(path):
+    """:func:`preprocess.structure.list_assemblies`."""
+    from importlib import import_module
+
+    structure = import_module(f"{_package.__name__}.structure")
+    return structure.list_assemblies(path)

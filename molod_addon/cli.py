@@ -16,8 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-#: Blender units per Å of a data set object.
-WORLD_SCALE = 0.01
+from . import BLENDER_UNITS_PER_ANGSTROM as WORLD_SCALE
 _VIEW_DIRECTION = np.array([0.45, -0.75, 0.48])  # from the data set towards the camera
 
 

@@ -15,8 +15,8 @@ from . import shaders
 from .dataset import Dataset, DatasetError
 from .renderer import DrawItem, Renderer
 
-__all__ = ["MolodRenderEngine", "scene_items", "open_dataset", "release", "last_frame",
-           "CLASSES"]
+__all__ = ["MolodRenderEngine", "scene_items", "camera_matrices", "open_dataset", "release",
+           "last_frame", "CLASSES"]
 
 #: The last frame an engine rendered: "colour" (h, w, 4), "depth" (h, w, view distance in
 #: Blender units, 1e10 where empty), "stats", "view", "projection". For scripts and tests.
@@ -32,7 +32,7 @@ CAMERA_OVERRIDE = "molod_camera"
 def open_dataset(path):
     """The :class:`Dataset` of a ``.lod`` path, opened once per session and again when the
     file is rebuilt."""
-    path = os.path.abspath(bpy.path.abspath(path))
+    path = os.path.abspath(bpy.path.abspath(os.fspath(path)))
     try:
         stat = os.stat(path)
         version = (stat.st_mtime_ns, stat.st_size)
@@ -44,24 +44,41 @@ def open_dataset(path):
     return opened[1]
 
 
-def scene_items(depsgraph, report):
-    """A :class:`DrawItem` per visible data set object of the evaluated scene; `report` is
-    called with a message for each one that cannot be drawn."""
+def scene_items(depsgraph, report, visible=None):
+    """
+    A :class:`DrawItem` per visible data set object of the evaluated scene.
+
+    Parameters
+    ----------
+    depsgraph : bpy.types.Depsgraph
+    report : callable
+        Called with a message for each data set that cannot be drawn.
+    visible : callable, optional
+        ``visible(object)`` -> bool, a further filter on the original objects (a 3D view's
+        local view and collection visibility).
+    """
     items = []
     for instance in depsgraph.object_instances:
-        settings = getattr(instance.object, "molod", None)
+        # settings from the original object: the evaluated copy does not see settings that
+        # scripts change until something else re-evaluates the object
+        original = instance.object.original
+        settings = getattr(original, "molod", None)
         if settings is None or not settings.lod_path:
+            continue
+        if visible is not None and not visible(original):
             continue
         try:
             dataset = open_dataset(settings.lod_path)
         except DatasetError as error:
             report(str(error))
             continue
+        offset = np.eye(4)
+        offset[:3, 3] = settings.origin_offset
         items.append(DrawItem(
-            dataset=dataset, model_matrix=np.array(instance.matrix_world),
+            dataset=dataset, model_matrix=np.array(instance.matrix_world) @ offset,
             lod=settings.lod_settings(), colour_scheme=settings.colour_scheme.lower(),
             gpu_budget_mb=settings.gpu_budget_mb, overlay=settings.debug_overlay,
-            cull=settings.frustum_culling))
+            cull=settings.frustum_culling, name=original.name))
     return items
 
 
@@ -97,7 +114,7 @@ class MolodRenderEngine(bpy.types.RenderEngine):
         scale = scene.render.resolution_percentage / 100
         width = int(scene.render.resolution_x * scale)
         height = int(scene.render.resolution_y * scale)
-        view, projection = self._camera(depsgraph, width, height)
+        view, projection = camera_matrices(depsgraph, width, height)
         if view is None:
             self.report({"ERROR"}, "molod: the scene has no camera to render from")
             return
@@ -124,20 +141,24 @@ class MolodRenderEngine(bpy.types.RenderEngine):
             layer.passes["Depth"].rect = depth.reshape(-1, 1)
         self.end_result(result)
 
-    @staticmethod
-    def _camera(depsgraph, width, height):
-        scene = depsgraph.scene
-        if CAMERA_OVERRIDE in scene:
-            camera = json.loads(scene[CAMERA_OVERRIDE])
-            return np.array(camera["view"]), np.array(camera["projection"])
-        if scene.camera is None:
-            return None, None
-        camera = scene.camera.evaluated_get(depsgraph)
-        view = np.array(camera.matrix_world.inverted())
-        projection = np.array(camera.calc_matrix_camera(
-            depsgraph, x=width, y=height, scale_x=scene.render.pixel_aspect_x,
-            scale_y=scene.render.pixel_aspect_y))
-        return view, projection
+
+def camera_matrices(depsgraph, width, height):
+    """
+    View and projection matrices of the scene camera for a `width` × `height` render (or of
+    the scene's exact-camera override); (None, None) without a camera.
+    """
+    scene = depsgraph.scene
+    if CAMERA_OVERRIDE in scene:
+        camera = json.loads(scene[CAMERA_OVERRIDE])
+        return np.array(camera["view"]), np.array(camera["projection"])
+    if scene.camera is None:
+        return None, None
+    camera = scene.camera.evaluated_get(depsgraph)
+    view = np.array(camera.matrix_world.inverted())
+    projection = np.array(camera.calc_matrix_camera(
+        depsgraph, x=width, y=height, scale_x=scene.render.pixel_aspect_x,
+        scale_y=scene.render.pixel_aspect_y))
+    return view, projection
 
 
 def _view_distance(window_depth, projection):

@@ -51,7 +51,23 @@ class PageCache:
         self.page_level = np.full(n_pages, -1, np.int64)
         self.slot_page = np.full(self.n_slots, -1, np.int64)
         self.slot_used = np.full(self.n_slots, -1, np.int64)  # frame of last use
+        self.slot_retired = np.zeros(self.n_slots, bool)
         self.frame = 0
+
+    @property
+    def usable(self):
+        """Slots that can hold pages (all but those retired)."""
+        return self.n_slots - int(self.slot_retired.sum())
+
+    def retire(self, slot):
+        """Give up a slot for good (the GPU could not allocate it); its page, if any, loses
+        its place and is drawn as overflow from then on."""
+        page = self.slot_page[slot]
+        if page >= 0:
+            self.page_slot[page] = -1
+            self.page_level[page] = -1
+        self.slot_page[slot] = -1
+        self.slot_retired[slot] = True
 
     def plan(self, visible, level):
         """
@@ -71,8 +87,8 @@ class PageCache:
         self.frame += 1
         visible = np.asarray(visible, dtype=np.int64)
         level = np.asarray(level, dtype=np.int64)
-        wanted, wanted_level = visible[: self.n_slots], level[: self.n_slots]
-        overflow = visible[self.n_slots:]
+        wanted, wanted_level = visible[: self.usable], level[: self.usable]
+        overflow = visible[self.usable:]
         uploads, evicted = [], []
         resident = self.page_slot[wanted] >= 0
         # keep what is resident first, so that no wanted page loses its slot to another
@@ -109,8 +125,8 @@ class PageCache:
 
     def _free_slot(self):
         """An empty slot, else the least recently used one not drawn this frame."""
-        empty = np.flatnonzero(self.slot_page < 0)
+        empty = np.flatnonzero((self.slot_page < 0) & ~self.slot_retired)
         if len(empty):
             return int(empty[0])
-        candidates = np.flatnonzero(self.slot_used < self.frame)
+        candidates = np.flatnonzero((self.slot_used < self.frame) & ~self.slot_retired)
         return int(candidates[np.argmin(self.slot_used[candidates])])

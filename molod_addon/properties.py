@@ -14,39 +14,65 @@ _LOD_MODES = [
 ]
 
 
+def _redraw_3d_views(self, context):
+    """A data set's setting changed: its 3D views draw it anew (Blender redraws them only
+    for its own properties)."""
+    screen = getattr(context, "screen", None)
+    for area in screen.areas if screen else ():
+        if area.type == "VIEW_3D":
+            area.tag_redraw()
+
+
+def _blend_relative_path_options():
+    """Blender 5.0 asks file path properties to declare that they take "//" paths; 4.2 to 4.5
+    do not know the option."""
+    try:
+        bpy.props.StringProperty(options={"PATH_SUPPORTS_BLEND_RELATIVE"})
+    except TypeError:
+        return set()
+    return {"PATH_SUPPORTS_BLEND_RELATIVE"}
+
+
 class MolodDatasetSettings(bpy.types.PropertyGroup):
     lod_path: bpy.props.StringProperty(
-        name="LOD file", description="The .lod file this object draws", subtype="FILE_PATH")
-    lod_mode: bpy.props.EnumProperty(name="LOD mode", items=_LOD_MODES, default="AUTO")
+        name="LOD file", description="The .lod file this object draws", subtype="FILE_PATH",
+        options=_blend_relative_path_options(), update=_redraw_3d_views)
+    origin_offset: bpy.props.FloatVectorProperty(
+        name="Origin offset (Å)", size=3, default=(0.0, 0.0, 0.0), update=_redraw_3d_views,
+        description="Added to the file's coordinates, so the object's origin sits at the "
+                    "structure's centre")
+    lod_mode: bpy.props.EnumProperty(
+        name="LOD mode", items=_LOD_MODES, default="AUTO", update=_redraw_3d_views)
     basic_level: bpy.props.IntProperty(
-        name="Basic level", min=0, max=7, default=0,
+        name="Basic level", min=0, max=7, default=0, update=_redraw_3d_views,
         description="Finest level that may be drawn; sets the size of the GPU page slots")
     render_level: bpy.props.FloatProperty(
-        name="Render level", min=0.0, max=7.0, default=0.0,
+        name="Render level", min=0.0, max=7.0, default=0.0, update=_redraw_3d_views,
         description="Manual mode: level drawn; fractions blend towards the next level")
     error_pixels: bpy.props.FloatProperty(
-        name="Error (px)", min=0.05, max=64.0, default=1.0,
+        name="Error (px)", min=0.05, max=64.0, default=1.0, update=_redraw_3d_views,
         description="Auto mode: largest on-screen error of a level, in pixels")
     distance_threshold: bpy.props.FloatProperty(
-        name="Threshold (Å)", min=0.0, default=500.0,
+        name="Threshold (Å)", min=0.0, default=500.0, update=_redraw_3d_views,
         description="Distance mode: pages beyond this distance from the camera are coarser")
     distance_tolerance: bpy.props.FloatProperty(
-        name="Tolerance (Å)", min=0.0, default=100.0,
+        name="Tolerance (Å)", min=0.0, default=100.0, update=_redraw_3d_views,
         description="Distance mode: half-width of the band over which levels blend")
     target_fps: bpy.props.FloatProperty(
-        name="Target FPS", min=1.0, max=240.0, default=30.0,
+        name="Target FPS", min=1.0, max=240.0, default=30.0, update=_redraw_3d_views,
         description="Frame-rate mode: below this rate detail drops one level (every 10 s)")
     gpu_budget_mb: bpy.props.FloatProperty(
-        name="GPU budget (MB)", min=0.0, default=2048.0,
+        name="GPU budget (MB)", min=0.0, default=2048.0, update=_redraw_3d_views,
         description="GPU memory for this data set's pages; pages beyond it are drawn coarsely")
     colour_scheme: bpy.props.EnumProperty(
-        name="Colour", items=[("ELEMENT", "Element", "CPK colours by element"),
-                              ("CHAIN", "Chain", "One colour per chain")], default="ELEMENT")
+        name="Colour", default="ELEMENT", update=_redraw_3d_views,
+        items=[("ELEMENT", "Element", "CPK colours by element"),
+               ("CHAIN", "Chain", "One colour per chain")])
     frustum_culling: bpy.props.BoolProperty(
-        name="Frustum culling", default=True,
+        name="Frustum culling", default=True, update=_redraw_3d_views,
         description="Skip pages outside the view (off only to compare images)")
     debug_overlay: bpy.props.EnumProperty(
-        name="Debug overlay", default="NONE",
+        name="Debug overlay", default="NONE", update=_redraw_3d_views,
         items=[("NONE", "None", "No overlay"),
                ("AGE", "LRU age", "Page boxes from green (just drawn) to red (oldest)"),
                ("LEVEL", "Level", "Page boxes from blue (finest) to red (coarsest)")])

@@ -15,15 +15,18 @@ import numpy as np
 
 from . import shaders
 from .dataset import DatasetError
-from .frustum import box_corners, box_view_depth, boxes_visible, pixels_per_unit
-from .lod import FrameRateLevel, LodSettings, page_levels
+from .frustum import box_corners
+from .lod import FrameRateLevel, LodSettings
 from .page_cache import PageCache
+from .selection import select_pages
 
 __all__ = ["DrawItem", "Renderer", "BYTES_PER_POINT"]
 
 #: GPU bytes per point: 16 for the packed point and 4 for its colour.
 BYTES_PER_POINT = 20
 _TEXTURE_WIDTH = 4096
+# frame buffer sizes kept at once (one per 3D view, typically)
+_KEPT_TARGET_SIZES = 4
 
 
 @dataclass(frozen=True)
@@ -44,6 +47,8 @@ class DrawItem:
         Debug overlay of page boxes: by LRU age (green recent, red old) or by level drawn.
     cull : bool
         Skip pages whose boxes lie outside the view frustum.
+    name : str
+        What the caller calls it (the Blender object's name), for its statistics.
     """
 
     dataset: object
@@ -53,6 +58,7 @@ class DrawItem:
     gpu_budget_mb: float = 2048.0
     overlay: str = "NONE"
     cull: bool = True
+    name: str = ""
 
 
 class _GpuPage:
@@ -119,6 +125,7 @@ class Renderer:
     def __init__(self):
         self._states = {}
         self._targets = None
+        self._targets_by_size = {}
         self._quad = None
         self._fullscreen = None
         self._frame_buffer = None
@@ -126,7 +133,8 @@ class Renderer:
         self._previous_start = None
         self._supersampling = 1
 
-    def draw(self, items, view, projection, size, target=None, supersampling=1):
+    def draw(self, items, view, projection, size, target=None, supersampling=1,
+             target_is_display=False):
         """
         Draw one frame.
 
@@ -143,14 +151,19 @@ class Renderer:
         supersampling : int
             Draw at this many times the size in each direction; :meth:`read_frame` averages
             the samples (antialiasing). LOD choices are made for the output pixels.
+        target_is_display : bool
+            `target` holds display-referred (sRGB-encoded) colour, as Blender's 3D view does
+            where add-ons draw: the linear colour is encoded on composition.
 
         Returns
         -------
         dict
-            Statistics of the frame (see ``python -m molod_addon render --stats``).
+            Statistics of the frame (see ``python -m molod_addon render --stats``), summed
+            over the items, and under ``"items"`` those of each item in order.
         """
         import gpu
 
+        caller_viewport = gpu.state.viewport_get()
         started = time.perf_counter()
         frame_seconds = None if self._previous_start is None else started - self._previous_start
         self._previous_start = started
@@ -171,18 +184,22 @@ class Renderer:
             for item in items:
                 if not item.dataset.available():
                     self.forget(item.dataset)  # its file is gone: free its GPU pages
+                    stats["items"].append(_empty_stats())
                     continue
+                item_stats = _empty_stats()
                 try:
                     self._draw_item(item, view, projection, width, height, output_height,
-                                    program, stats, frame_seconds)
+                                    program, item_stats, frame_seconds)
                 except DatasetError as error:
-                    stats["errors"].append(str(error))
+                    item_stats["errors"].append(str(error))
+                _add_stats(stats, item_stats)
             # one pixel read waits for the GPU, so frame_ms is the real cost
             framebuffer.read_color(0, 0, 1, 1, 4, 0, "FLOAT")
             gpu.state.depth_test_set("NONE")
             gpu.state.depth_mask_set(False)
+        gpu.state.viewport_set(*caller_viewport)
         if target is not None:
-            self._composite(target)
+            self._composite(target, target_is_display)
         stats["frame_ms"] = 1000 * (time.perf_counter() - started)
         return stats
 
@@ -227,39 +244,31 @@ class Renderer:
         dataset, lod = item.dataset, item.lod
         state = self._state(item)
         model_view = view @ np.asarray(item.model_matrix, dtype=np.float64)
-        clip = projection @ model_view
-        scale = abs(np.linalg.det(model_view[:3, :3])) ** (1 / 3)  # view units per Å
-
-        # first the box of every level (cheap and conservative), then that of the levels drawn
-        if item.cull:
-            visible = np.flatnonzero(boxes_visible(dataset.box_min, dataset.box_max, clip))
-        else:
-            visible = np.arange(dataset.n_pages)
-        near, _ = box_view_depth(dataset.level_box_min[visible, 0],
-                                 dataset.level_box_max[visible, 0], model_view)
-        near = np.maximum(near, 0.0)
-        order = np.argsort(near, kind="stable")  # nearest pages first
-        visible, near = visible[order], near[order]
-        pixels = pixels_per_unit(projection, output_height, np.maximum(near, 1e-6)) * scale
         if lod.mode == "FRAMERATE" and frame_seconds is not None:
             state.framerate.update(frame_seconds, time.perf_counter(), lod.target_fps)
-        level = page_levels(lod, dataset.n_levels, near / scale, pixels,
-                            dataset.error[visible], state.framerate.level)
+        selection = select_pages(dataset, lod, model_view, projection, output_height,
+                                 item.cull, state.framerate.level)
+        visible, fine, blend, scale = (selection.pages, selection.fine, selection.blend,
+                                       selection.scale)
         top = dataset.n_levels - 1
-        fine = np.minimum(np.floor(level).astype(np.int64), top)
-        blend = np.where(fine < top, level - fine, 0.0)
-        if item.cull:
-            coarse = np.minimum(fine + 1, top)
-            low = np.minimum(dataset.level_box_min[visible, fine],
-                             dataset.level_box_min[visible, coarse])
-            high = np.maximum(dataset.level_box_max[visible, fine],
-                              dataset.level_box_max[visible, coarse])
-            keep = boxes_visible(low, high, clip)
-            visible, fine, blend = visible[keep], fine[keep], blend[keep]
 
         plan = state.cache.plan(visible, fine)
+        retired = []
         for page, slot, page_level in plan.uploads:
-            state.slots[slot] = _GpuPage(dataset, page, page_level, item.colour_scheme)
+            try:
+                state.slots[slot] = _GpuPage(dataset, page, page_level, item.colour_scheme)
+            except RuntimeError:  # Blender could not allocate the textures: GPU memory is out
+                state.cache.retire(slot)
+                state.slots.pop(slot, None)
+                retired.append(page)
+        drawn, overflow = plan.drawn, plan.overflow
+        if retired:
+            drawn = drawn[state.cache.page_slot[drawn] >= 0]
+            overflow = np.concatenate([overflow, np.asarray(retired, np.int64)])
+            stats["errors"].append(
+                f"{dataset.path}: the GPU ran out of memory below the budget of "
+                f"{item.gpu_budget_mb:g} MB; {state.cache.usable} page slots remain and the "
+                "other pages are drawn coarsely (lower the GPU budget)")
 
         program.bind()
         frame_data = _frame_data_array(model_view, projection, width, height, lod)
@@ -270,7 +279,7 @@ class Renderer:
         quad = self._corner_quad()
         index_of = {page: i for i, page in enumerate(visible)}
         per_level = np.zeros(dataset.n_levels, np.int64)
-        for page in plan.drawn:
+        for page in drawn:
             gpu_page = state.slots[state.cache.page_slot[page]]
             program.uniform_float("uBlend", float(blend[index_of[page]]))
             _bind_textures(program, gpu_page.width, gpu_page.points, gpu_page.parents,
@@ -279,7 +288,7 @@ class Renderer:
                 _set_level_offset(ubo, frame_data, gpu_page.level - lod.basic_level)
             quad.draw_instanced(program, instance_start=0, instance_count=gpu_page.count)
             per_level[gpu_page.level] += gpu_page.count
-        if len(plan.overflow):
+        if len(overflow):
             overview = state.overview
             program.uniform_float("uBlend", 0.0)
             # the coarsest level has no parents: it stands in for its own
@@ -287,9 +296,9 @@ class Renderer:
                            overview.colours, overview.colours)
             if lod.mode == "DISTANCE":
                 _set_level_offset(ubo, frame_data, top - lod.basic_level)
-            for page in plan.overflow:
+            for page in overflow:
                 quad.draw_instanced(program, instance_start=int(page), instance_count=1)
-            per_level[top] += len(plan.overflow)
+            per_level[top] += len(overflow)
         if item.overlay != "NONE":
             self._draw_boxes(dataset, state, visible, plan, projection @ model_view, item.overlay)
 
@@ -303,8 +312,8 @@ class Renderer:
         stats["pages_total"] += dataset.n_pages
         stats["pages_visible"] += len(visible)
         stats["pages_resident"] += state.cache.resident
-        stats["pages_uploaded"] += len(plan.uploads)
-        stats["pages_overflow"] += len(plan.overflow)
+        stats["pages_uploaded"] += len(plan.uploads) - len(retired)
+        stats["pages_overflow"] += len(overflow)
         stats["gpu_bytes"] += state.nbytes
         stats["slots"] += state.cache.n_slots
 
@@ -320,16 +329,23 @@ class Renderer:
     # --- GPU resources ---
 
     def _ensure_targets(self, width, height):
+        """The frame buffer of this size; a few sizes are kept, so that 3D views of different
+        sizes drawing in turn do not reallocate their targets every frame."""
         import gpu
 
-        if self._targets is None or self._targets["size"] != (width, height):
+        targets = self._targets_by_size.pop((width, height), None)
+        if targets is None:
             colour = gpu.types.GPUTexture((width, height), format="RGBA16F")
             normal = gpu.types.GPUTexture((width, height), format="RGBA16F")
             depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F")
-            self._targets = {"size": (width, height), "colour": colour, "normal": normal,
-                             "depth": depth}
-            self._frame_buffer = gpu.types.GPUFrameBuffer(depth_slot=depth,
-                                                          color_slots=(colour, normal))
+            targets = {"size": (width, height), "colour": colour, "normal": normal,
+                       "depth": depth, "frame_buffer": gpu.types.GPUFrameBuffer(
+                           depth_slot=depth, color_slots=(colour, normal))}
+        self._targets_by_size[(width, height)] = targets  # most recent last
+        while len(self._targets_by_size) > _KEPT_TARGET_SIZES:
+            del self._targets_by_size[next(iter(self._targets_by_size))]
+        self._targets = targets
+        self._frame_buffer = targets["frame_buffer"]
         return self._frame_buffer
 
     def _corner_quad(self):
@@ -353,7 +369,7 @@ class Renderer:
             self._ubo.update(data)
         return self._ubo
 
-    def _composite(self, target):
+    def _composite(self, target, target_is_display):
         import gpu
         from gpu_extras.batch import batch_for_shader
 
@@ -364,8 +380,9 @@ class Renderer:
         with target.bind():
             gpu.state.depth_test_set("LESS_EQUAL")
             gpu.state.depth_mask_set(True)
-            gpu.state.blend_set("ALPHA")
+            gpu.state.blend_set("ALPHA_PREMULT")
             program.bind()
+            program.uniform_int("uToDisplay", int(target_is_display))
             program.uniform_sampler("tColor", self._targets["colour"])
             program.uniform_sampler("tDepth", self._targets["depth"])
             self._fullscreen.draw(program)
@@ -402,7 +419,21 @@ class Renderer:
 def _empty_stats():
     return {"points_total": 0, "points_drawn": 0, "points_drawn_per_level": {},
             "pages_total": 0, "pages_visible": 0, "pages_resident": 0, "pages_uploaded": 0,
-            "pages_overflow": 0, "gpu_bytes": 0, "slots": 0, "frame_ms": 0.0, "errors": []}
+            "pages_overflow": 0, "gpu_bytes": 0, "slots": 0, "frame_ms": 0.0, "errors": [],
+            "items": []}
+
+
+def _add_stats(total, item):
+    """Add one item's statistics to the frame's."""
+    for key, value in item.items():
+        if key == "points_drawn_per_level":
+            for level, count in value.items():
+                total[key][level] = total[key].get(level, 0) + count
+        elif key == "errors":
+            total[key].extend(value)
+        elif key not in ("items", "frame_ms"):
+            total[key] += value
+    total["items"].append({k: v for k, v in item.items() if k != "items"})
 
 
 def _frame_data_array(model_view, projection, width, height, lod):

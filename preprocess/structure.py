@@ -19,7 +19,7 @@ import numpy as np
 from .elements import canonical_symbols, vdw_radii
 from .errors import InputError
 
-__all__ = ["Atoms", "read_structure", "inspect_structure", "FORMATS"]
+__all__ = ["Atoms", "read_structure", "inspect_structure", "list_assemblies", "FORMATS"]
 
 #: Recognised file name endings (before an optional ``.gz``) and the format each means.
 FORMATS = {".pdb": "PDB", ".ent": "PDB", ".cif": "mmCIF", ".mmcif": "mmCIF", ".bcif": "BinaryCIF"}
@@ -104,6 +104,18 @@ def read_structure(path, assembly=None, model=1):
     if len(atoms) == 0:
         raise InputError(f"{path}: assembly '{assembly}' selects no atoms of model {model}")
     return atoms
+
+
+def list_assemblies(path):
+    """
+    The biological assemblies a structure file defines, without reading its atoms.
+
+    Returns
+    -------
+    dict
+        Assembly id -> description (empty for PDB files, whose REMARK 350 has none).
+    """
+    return _Source.open(path).list_assemblies()
 
 
 def inspect_structure(path, assembly=None, model=1):

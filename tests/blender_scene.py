@@ -52,7 +52,6 @@ class Scene:
 
         bpy.ops.wm.read_factory_settings(use_empty=True)
         register()
-        self.scene = bpy.context.scene
         self.scene.render.engine = "MOLOD"
         self.scene.render.film_transparent = True
         self.scene.view_layers[0].use_pass_z = True
@@ -60,6 +59,13 @@ class Scene:
         camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
         self.scene.collection.objects.link(camera)
         self.scene.camera = camera
+
+    @property
+    def scene(self):
+        """The current scene (a new one once a .blend is opened)."""
+        import bpy
+
+        return bpy.context.scene
 
     def add(self, lod_path, scale=1.0, location=(0, 0, 0), **settings):
         import bpy

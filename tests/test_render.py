@@ -180,6 +180,34 @@ def test_a_budget_too_small_draws_coarser_instead_of_failing(spread_pages):
     assert (frame["colour"][..., 3] > 0).sum() > 0
 
 
+def test_gpu_memory_running_out_below_the_budget_draws_coarser_and_says_so(spread_pages,
+                                                                         monkeypatch):
+    """Blender raises RuntimeError when it cannot allocate a texture; llvmpipe never runs
+    out, so the allocation of the third page fails here by arrangement."""
+    from molod_addon import renderer
+
+    allocate, allocated = renderer._GpuPage, []
+
+    def failing_after_two(*args):
+        if len(allocated) == 2:
+            raise RuntimeError("gpu.texture.new(...) failed with 'unknown error. See console'")
+        allocated.append(args[1])
+        return allocate(*args)
+
+    monkeypatch.setattr(renderer, "_GpuPage", failing_after_two)
+    scene = Scene()
+    scene.add(spread_pages, lod_mode="MANUAL", render_level=0.0)
+    view, projection = camera_at(600, x=50, y=50), perspective(np.radians(40), 1.0, 1, 5000)
+    with pytest.raises(RuntimeError, match="the GPU ran out of memory below the budget"):
+        scene.render(view, projection, (120, 120))  # the engine reports it as an error
+    from molod_addon import engine
+
+    stats = engine.last_frame["stats"]
+    assert stats["pages_visible"] == 8 and stats["pages_overflow"] == 6
+    assert stats["points_drawn_per_level"]["7"] == 6 and len(allocated) == 2
+    assert (engine.last_frame["colour"][..., 3] > 0).sum() > 0
+
+
 def test_missing_and_corrupt_lod_are_reported_and_draw_nothing(tmp_path, one_atom):
     with pytest.raises(DatasetError, match="absent.lod: no such file"):
         Dataset(tmp_path / "absent.lod")

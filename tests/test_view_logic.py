@@ -113,3 +113,15 @@ def test_cache_overflow_keeps_the_most_important_pages():
     assert sorted(plan.drawn.tolist()) == [1, 2]
     assert plan.overflow.tolist() == [8, 9]
     assert sorted(plan.evicted) == [8, 9]
+
+
+def test_a_retired_slot_is_never_used_again_and_its_page_overflows():
+    cache = PageCache(n_pages=10, n_slots=3)
+    cache.plan([1, 2, 3], [0, 0, 0])
+    slot2 = cache.page_slot[2]
+    cache.retire(slot2)
+    assert cache.usable == 2 and cache.page_slot[2] == -1
+    for _ in range(3):
+        plan = cache.plan([1, 2, 3, 4], [0, 0, 0, 0])
+        assert plan.overflow.tolist() == [3, 4]  # two slots left for the first two pages
+        assert slot2 not in cache.page_slot[plan.drawn]

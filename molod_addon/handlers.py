@@ -1,0 +1,65 @@
+"""Application handlers: what happens to data sets when a .blend is loaded or saved."""
+
+import os
+
+import bpy
+from bpy.app.handlers import persistent
+
+from . import operators
+
+__all__ = ["register", "unregister", "missing_files"]
+
+
+def missing_files():
+    """(object name, path) of every data set whose ``.lod`` file is missing."""
+    missing = []
+    for obj in bpy.data.objects:
+        path = obj.molod.lod_path
+        if path and not os.path.isfile(bpy.path.abspath(path)):
+            missing.append((obj.name, os.path.abspath(bpy.path.abspath(path))))
+    return missing
+
+
+@persistent
+def _load_pre(*args):
+    operators.cancel_imports()  # their operators go with the old file
+
+
+@persistent
+def _load_post(*args):
+    for name, path in missing_files():
+        print(f"molod: warning: {path}: the .lod file of '{name}' is missing; it is not drawn")
+
+
+@persistent
+def _save_pre(*args):
+    """Store data set paths relative to the .blend being saved, so the two can move
+    together (Blender's "make paths relative" knows only its own file paths)."""
+    filepath = next((a for a in args if isinstance(a, str) and a), bpy.data.filepath)
+    if not filepath:
+        return
+    folder = os.path.dirname(os.path.abspath(filepath))
+    for obj in bpy.data.objects:
+        path = obj.molod.lod_path
+        if path and not path.startswith("//") and not obj.library:
+            try:
+                relative = os.path.relpath(os.path.abspath(path), folder)
+            except ValueError:  # another drive (Windows)
+                continue
+            obj.molod.lod_path = "//" + relative.replace(os.sep, "/")
+
+
+_HANDLERS = ((bpy.app.handlers.load_pre, _load_pre), (bpy.app.handlers.load_post, _load_post),
+             (bpy.app.handlers.save_pre, _save_pre))
+
+
+def register():
+    for handlers, function in _HANDLERS:
+        if function not in handlers:
+            handlers.append(function)
+
+
+def unregister():
+    for handlers, function in _HANDLERS:
+        while function in handlers:
+            handlers.remove(function)

@@ -1,0 +1,383 @@
+"""
+Operators: import a structure (preprocessing it off the UI thread), open a ``.lod``, realize
+the current level-of-detail selection as Blender geometry for Cycles and EEVEE.
+
+A data set is an Empty whose ``molod`` settings name its ``.lod`` file; the file's
+coordinates (Å) are centred on the Empty's origin and scaled by
+:data:`molod_addon.BLENDER_UNITS_PER_ANGSTROM`, so moving, rotating, scaling, hiding, duplicating and
+deleting the Empty do what they do to any object.
+"""
+
+import os
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from . import BLENDER_UNITS_PER_ANGSTROM, engine, import_job
+from ._preprocess import InputError, PREPROCESS_VERSION, list_assemblies
+from .dataset import Dataset, DatasetError
+from .realize import realized_points
+
+__all__ = ["add_dataset_object", "cancel_imports", "CLASSES"]
+
+#: Imports still running: cancelled when a file is loaded or the extension unregisters.
+_RUNNING = set()
+# Assembly lists of structure files, by (path, mtime); the import dialog asks on every redraw.
+_ASSEMBLIES = {}
+_PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+_METHODS = [("centroid", "Centroid", "Lowest error for its size; the default"),
+            ("median", "Median", "Like centroid, weighted by cluster count"),
+            ("ward", "Ward", "More, rounder clusters; 30 % slower"),
+            ("single", "Single", "Fastest; chains clusters (large errors)")]
+
+
+def add_dataset_object(context, path, name=None):
+    """
+    A new Empty drawing the ``.lod`` at `path`, at the 3D cursor, sized to its bounds.
+
+    Raises
+    ------
+    DatasetError
+        The file cannot be opened (message names it).
+    """
+    dataset = engine.open_dataset(path)
+    bounds = dataset.metadata["bounds"]
+    low, high = np.array(bounds["min"]), np.array(bounds["max"])
+    holder = bpy.data.objects.new(name or Path(path).stem, None)
+    holder.empty_display_type = "CUBE"
+    holder.empty_display_size = float((high - low).max() / 2)  # the cube's half-size, Å
+    holder.scale = (BLENDER_UNITS_PER_ANGSTROM,) * 3
+    holder.location = context.scene.cursor.location
+    settings = holder.molod
+    settings.lod_path = _stored_path(path)
+    settings.origin_offset = (-(low + high) / 2).tolist()
+    context.collection.objects.link(holder)
+    for selected in context.selected_objects:
+        selected.select_set(False)
+    holder.select_set(True)
+    context.view_layer.objects.active = holder
+    return holder
+
+
+def cancel_imports():
+    """Stop every running import; nothing is written."""
+    for job in list(_RUNNING):
+        job.cancel()
+    _RUNNING.clear()
+
+
+def _stored_path(path):
+    """`path` relative to the .blend where it is saved (``//...``), else absolute."""
+    path = os.path.abspath(path)
+    if bpy.data.filepath:
+        try:
+            return bpy.path.relpath(path)
+        except ValueError:  # another drive (Windows)
+            pass
+    return path
+
+
+def _assembly_list(path):
+    """Assembly id -> description of a structure file, or {} where it cannot be read."""
+    try:
+        key = (path, os.stat(path).st_mtime_ns)
+    except OSError:
+        return {}
+    if key not in _ASSEMBLIES:
+        try:
+            _ASSEMBLIES[key] = list_assemblies(path)
+        except InputError:
+            _ASSEMBLIES[key] = {}
+    return _ASSEMBLIES[key]
+
+
+def _search_assemblies(self, context, edit_text):
+    return [(assembly_id, name) for assembly_id, name in _assembly_list(self.filepath).items()
+            if assembly_id.startswith(edit_text)]
+
+
+def _user_cache_dir():
+    """The extension's user folder (kept across updates), or Blender's config folder when
+    molod runs as a plain add-on or from a checkout."""
+    package = __package__.rpartition(".")[0]
+    if package.startswith("bl_ext."):
+        return Path(bpy.utils.extension_path_user(package, path="cache", create=True))
+    return Path(bpy.utils.user_resource("CONFIG", path="molod/cache", create=True))
+
+
+class MOLOD_OT_import_structure(bpy.types.Operator):
+    """Preprocess a PDB, mmCIF or BinaryCIF file into levels of detail and add it"""
+
+    bl_idname = "molod.import_structure"
+    bl_label = "Molecular structure (molod)"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: bpy.props.StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"})
+    filter_glob: bpy.props.StringProperty(
+        default="*.pdb;*.ent;*.cif;*.mmcif;*.bcif;*.gz", options={"HIDDEN"})
+    pdb_id: bpy.props.StringProperty(
+        name="PDB ID", options={"SKIP_SAVE"},
+        description="Fetch this entry from the RCSB PDB instead of opening a file "
+                    "(needs online access, Preferences > System)")
+    assembly: bpy.props.StringProperty(
+        name="Assembly", search=_search_assemblies, options={"SKIP_SAVE"},
+        description="Biological assembly to build; empty for the deposited model")
+    max_atoms_per_page: bpy.props.IntProperty(
+        name="Atoms per page", min=1, max=32768, default=32768,
+        description="Octree pages are split above this many atoms")
+    method: bpy.props.EnumProperty(name="Clustering", items=_METHODS, default="centroid")
+    cache_location: bpy.props.EnumProperty(
+        name="Cache", default="USER",
+        items=[("USER", "User folder", "In the extension's user folder, shared by all files"),
+               ("BLEND", "Beside the .blend", "In molod_cache/ beside the saved .blend")])
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        if bpy.app.online_access:
+            layout.prop(self, "pdb_id")
+        layout.prop(self, "assembly")
+        for assembly_id, name in _assembly_list(self.filepath).items():
+            layout.label(text=f"{assembly_id}: {name or 'assembly'}")
+        layout.prop(self, "max_atoms_per_page")
+        layout.prop(self, "method")
+        layout.prop(self, "cache_location")
+
+    def execute(self, context):
+        try:
+            source = self._source()
+            output = import_job.cache_path(self._cache_dir(), source, self._parameters(),
+                                           PREPROCESS_VERSION)
+        except InputError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        if output.is_file():
+            return self._add(context, output, reused=True)
+        self._job = import_job.BuildJob(source, output, self._parameters(), _PACKAGE_ROOT)
+        _RUNNING.add(self._job)
+        if bpy.app.background or context.window is None:
+            self._job.wait()  # scripts and `blender -b`: the build is still a child process
+            return self._end(context)
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.25, window=context.window)
+        wm.progress_begin(0, 100)
+        wm.modal_handler_add(self)
+        self._status(context)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._job.cancel()
+        elif event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        if self._job.poll() == "running":
+            context.window_manager.progress_update(int(100 * self._job.fraction))
+            self._status(context)
+            return {"PASS_THROUGH"}
+        context.window_manager.event_timer_remove(self._timer)
+        context.window_manager.progress_end()
+        context.workspace.status_text_set(None)
+        return self._end(context)
+
+    def cancel(self, context):  # Blender ends the operator (file loaded, window closed)
+        job = getattr(self, "_job", None)  # None: the file browser was cancelled
+        if job is not None:
+            job.cancel()
+            _RUNNING.discard(job)
+            context.window_manager.progress_end()
+
+    def _status(self, context):
+        context.workspace.status_text_set(
+            f"molod: {self._job.source.name}: {self._job.stage} "
+            f"({100 * self._job.fraction:.0f} %), Esc to cancel")
+
+    def _end(self, context):
+        _RUNNING.discard(self._job)
+        if self._job.state == "cancelled":
+            self.report({"WARNING"}, f"{self._job.source}: import cancelled; nothing written")
+            return {"CANCELLED"}
+        if self._job.state == "failed":
+            self.report({"ERROR"}, self._job.error)
+            return {"CANCELLED"}
+        return self._add(context, self._job.output, reused=False)
+
+    def _add(self, context, path, reused):
+        try:
+            holder = add_dataset_object(context, path, name=self._name())
+        except DatasetError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        dataset = engine.open_dataset(path)
+        verb = "reused" if reused else "built"
+        self.report({"INFO"}, f"molod: {holder.name}: {dataset.points_total:,} atoms in "
+                              f"{dataset.n_pages} pages ({verb} {path})")
+        return {"FINISHED"}
+
+    def _parameters(self):
+        return import_job.BuildParameters(self.assembly.strip(), self.max_atoms_per_page,
+                                          self.method)
+
+    def _name(self):
+        stem = self.pdb_id.strip().upper() or Path(self.filepath).name.split(".")[0]
+        return f"{stem} assembly {self.assembly}" if self.assembly.strip() else stem
+
+    def _source(self):
+        """The structure file: the chosen one, or the PDB entry fetched into the cache."""
+        pdb_id = self.pdb_id.strip()
+        if not pdb_id:
+            if not os.path.isfile(self.filepath):
+                raise InputError(f"{self.filepath or 'no file chosen'}: no such file")
+            return Path(self.filepath)
+        if not bpy.app.online_access:
+            raise InputError(f"{pdb_id}: fetching from the PDB needs online access "
+                             "(Preferences > System > Network)")
+        import biotite.database.rcsb as rcsb
+
+        folder = self._cache_dir() / "pdb"
+        folder.mkdir(parents=True, exist_ok=True)
+        try:
+            return Path(rcsb.fetch(pdb_id, "bcif", target_path=str(folder)))
+        except Exception as error:  # biotite raises RequestError and network errors
+            raise InputError(f"{pdb_id}: cannot be fetched from the RCSB PDB: {error}") from None
+
+    def _cache_dir(self):
+        if self.cache_location == "USER":
+            return _user_cache_dir()
+        if not bpy.data.filepath:
+            raise InputError("the .blend is not saved: save it first, or cache in the "
+                             "user folder")
+        return Path(bpy.path.abspath("//molod_cache"))
+
+
+class MOLOD_OT_open_lod(bpy.types.Operator):
+    """Add a data set from a ready .lod file"""
+
+    bl_idname = "molod.open_lod"
+    bl_label = "Open .lod"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: bpy.props.StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"})
+    filter_glob: bpy.props.StringProperty(default="*.lod", options={"HIDDEN"})
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        try:
+            holder = add_dataset_object(context, self.filepath)
+        except DatasetError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"molod: added {holder.name}")
+        return {"FINISHED"}
+
+
+class MOLOD_OT_realize(bpy.types.Operator):
+    """Turn the points the scene camera needs into a point cloud (mesh + Geometry Nodes)
+    with radius and colour, for Cycles and EEVEE"""
+
+    bl_idname = "molod.realize"
+    bl_label = "Realize for Cycles/EEVEE"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return (obj is not None and bool(obj.molod.lod_path)
+                and context.scene.camera is not None)
+
+    def execute(self, context):
+        scene, source = context.scene, context.active_object
+        depsgraph = context.evaluated_depsgraph_get()
+        scale = scene.render.resolution_percentage / 100
+        size = (int(scene.render.resolution_x * scale), int(scene.render.resolution_y * scale))
+        view, projection = engine.camera_matrices(depsgraph, *size)
+        item = next((i for i in engine.scene_items(depsgraph, lambda m: None)
+                     if i.name == source.name), None)
+        if item is None:
+            try:
+                engine.open_dataset(source.molod.lod_path)
+            except DatasetError as error:
+                self.report({"ERROR"}, str(error))
+                return {"CANCELLED"}
+            self.report({"ERROR"}, f"{source.name} is hidden: nothing to realize")
+            return {"CANCELLED"}
+        try:
+            position, radius, colour = realized_points(item, view, projection, size[1])
+        except DatasetError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        position = position + np.array(source.molod.origin_offset, np.float32)
+        target = _points_object(context, f"{source.name} (realized)", position, radius,
+                                colour)
+        target.matrix_world = source.matrix_world.copy()
+        self.report({"INFO"}, f"molod: {target.name}: {len(position):,} points for the "
+                              f"scene camera (of {item.dataset.points_total:,} atoms)")
+        return {"FINISHED"}
+
+
+def _points_object(context, name, position, radius, colour):
+    """A mesh object of vertices with "radius" and "colour" attributes, drawn as points of
+    that radius and colour by a Geometry Nodes modifier."""
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(len(position))
+    mesh.vertices.foreach_set("co", position.astype(np.float32).ravel())
+    radius_attribute = mesh.attributes.new("radius", "FLOAT", "POINT")
+    radius_attribute.data.foreach_set("value", radius.astype(np.float32))
+    colour_attribute = mesh.attributes.new("colour", "FLOAT_COLOR", "POINT")
+    colour_attribute.data.foreach_set("color", colour.astype(np.float32).ravel())
+    mesh.update()
+    target = bpy.data.objects.new(name, mesh)
+    context.collection.objects.link(target)
+    modifier = target.modifiers.new("molod points", "NODES")
+    modifier.node_group = _points_node_group()
+    return target
+
+
+def _points_node_group():
+    """Mesh to Points with the "radius" attribute, and a material that reads "colour"."""
+    name = "molod points"
+    group = bpy.data.node_groups.get(name)
+    if group is not None:
+        return group
+    group = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    group.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    nodes, links = group.nodes, group.links
+    inputs, outputs = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
+    to_points = nodes.new("GeometryNodeMeshToPoints")
+    radius = nodes.new("GeometryNodeInputNamedAttribute")
+    radius.data_type = "FLOAT"
+    radius.inputs["Name"].default_value = "radius"
+    material = nodes.new("GeometryNodeSetMaterial")
+    material.inputs["Material"].default_value = _points_material()
+    links.new(inputs.outputs[0], to_points.inputs["Mesh"])
+    links.new(radius.outputs["Attribute"], to_points.inputs["Radius"])
+    links.new(to_points.outputs["Points"], material.inputs["Geometry"])
+    links.new(material.outputs["Geometry"], outputs.inputs[0])
+    return group
+
+
+def _points_material():
+    name = "molod points"
+    material = bpy.data.materials.get(name)
+    if material is not None:
+        return material
+    material = bpy.data.materials.new(name)
+    if bpy.app.version < (5, 0, 0):  # 5.0 materials always use nodes
+        material.use_nodes = True
+    nodes, links = material.node_tree.nodes, material.node_tree.links
+    shader = nodes.get("Principled BSDF")
+    attribute = nodes.new("ShaderNodeAttribute")
+    attribute.attribute_name = "colour"
+    links.new(attribute.outputs["Color"], shader.inputs["Base Color"])
+    return material
+
+
+CLASSES = (MOLOD_OT_import_structure, MOLOD_OT_open_lod, MOLOD_OT_realize)

@@ -1,0 +1,55 @@
+"""
+The points a view needs, as plain arrays: what "Realize for Cycles/EEVEE" turns into Blender
+geometry. The same culling and LOD choice as the renderer (:mod:`.selection`); each page
+gives the level nearest its blended level. No ``bpy``, no ``gpu``.
+"""
+
+import numpy as np
+
+from ._preprocess import unpack_points
+from .selection import select_pages
+
+__all__ = ["realized_points", "unpack_rgba8"]
+
+
+def realized_points(item, view, projection, output_height):
+    """
+    Parameters
+    ----------
+    item : DrawItem
+        The data set, its model matrix, LOD settings and colour scheme.
+    view, projection : ndarray, shape=(4, 4)
+        World to view, view to clip (the scene camera's).
+    output_height : int
+        Height in pixels of the render the points are for.
+
+    Returns
+    -------
+    position : ndarray, dtype=float32, shape=(n, 3)
+        Centres in the file's coordinates, Å.
+    radius : ndarray, dtype=float32, shape=(n,)
+        Å.
+    colour : ndarray, dtype=float32, shape=(n, 4)
+        Linear RGBA, 0..1.
+    """
+    dataset = item.dataset
+    model_view = np.asarray(view, np.float64) @ np.asarray(item.model_matrix, np.float64)
+    selection = select_pages(dataset, item.lod, model_view, projection, output_height,
+                             item.cull)
+    level = np.minimum(selection.fine + (selection.blend >= 0.5), dataset.n_levels - 1)
+    positions, radii, colours = [], [], []
+    for page, page_level in zip(selection.pages, level):
+        position, radius, _, _ = unpack_points(dataset.points(page, page_level))
+        positions.append(position)
+        radii.append(radius)
+        colours.append(unpack_rgba8(dataset.colours(page, page_level, item.colour_scheme)))
+    if not positions:
+        return np.zeros((0, 3), np.float32), np.zeros(0, np.float32), np.zeros((0, 4), np.float32)
+    return np.concatenate(positions), np.concatenate(radii), np.concatenate(colours)
+
+
+def unpack_rgba8(words):
+    """Packed RGBA8 words (uint32, (n,), red in the lowest byte) -> float32 (n, 4) in 0..1."""
+    words = np.asarray(words, dtype=np.uint32)
+    channels = np.stack([(words >> shift) & 0xFF for shift in (0, 8, 16, 24)], axis=1)
+    return (channels / 255).astype(np.float32)

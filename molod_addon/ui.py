@@ -1,0 +1,128 @@
+"""Panels: the 3D view sidebar's "molod" tab, the MOLOD engine's render settings, and the
+File > Import entry."""
+
+import os
+
+import bpy
+
+from . import operators, viewport
+
+__all__ = ["CLASSES", "menu_import"]
+
+
+class MOLOD_PT_data_sets(bpy.types.Panel):
+    bl_label = "molod"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "molod"
+
+    def draw(self, context):
+        layout = self.layout
+        row = layout.row(align=True)
+        row.operator(operators.MOLOD_OT_import_structure.bl_idname, text="Import Structure",
+                     icon="IMPORT")
+        row.operator(operators.MOLOD_OT_open_lod.bl_idname, text="Open .lod",
+                     icon="FILE_FOLDER")
+        obj = context.active_object
+        if obj is None or not obj.molod.lod_path:
+            layout.label(text="Select a data set (an Empty with a .lod)")
+            return
+        settings = obj.molod
+        layout.prop(settings, "lod_path", text="")
+        path = os.path.abspath(bpy.path.abspath(settings.lod_path))
+        for message in viewport.last_errors:
+            if message.startswith(path):
+                layout.label(text=message, icon="ERROR")
+
+
+class MOLOD_PT_level_of_detail(bpy.types.Panel):
+    bl_label = "Level of detail"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "molod"
+    bl_parent_id = "MOLOD_PT_data_sets"
+
+    @classmethod
+    def poll(cls, context):
+        return context.active_object is not None and bool(context.active_object.molod.lod_path)
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        settings = context.active_object.molod
+        layout.prop(settings, "lod_mode")
+        layout.prop(settings, "basic_level")
+        mode = settings.lod_mode
+        if mode == "AUTO":
+            layout.prop(settings, "error_pixels")
+        elif mode == "MANUAL":
+            layout.prop(settings, "render_level", slider=True)
+        elif mode == "DISTANCE":
+            layout.prop(settings, "distance_threshold")
+            layout.prop(settings, "distance_tolerance")
+        else:
+            layout.prop(settings, "target_fps")
+        layout.prop(settings, "gpu_budget_mb")
+        layout.prop(settings, "colour_scheme")
+        layout.prop(settings, "frustum_culling")
+        layout.prop(settings, "debug_overlay")
+        layout.operator(operators.MOLOD_OT_realize.bl_idname, icon="POINTCLOUD_DATA")
+
+
+class MOLOD_PT_statistics(bpy.types.Panel):
+    bl_label = "Last frame"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "molod"
+    bl_parent_id = "MOLOD_PT_data_sets"
+
+    @classmethod
+    def poll(cls, context):
+        return context.active_object is not None and bool(context.active_object.molod.lod_path)
+
+    def draw(self, context):
+        layout = self.layout
+        stats = viewport.last_stats.get(context.active_object.name)
+        if stats is None:
+            layout.label(text="Not drawn yet")
+            return
+        column = layout.column(align=True)
+        column.label(text=f"Pages: {stats['pages_visible']:,} visible, "
+                          f"{stats['pages_resident']:,} resident of {stats['pages_total']:,}")
+        column.label(text=f"Points: {stats['points_drawn']:,} of {stats['points_total']:,} "
+                          "atoms")
+        for level, count in sorted(stats["points_drawn_per_level"].items()):
+            column.label(text=f"    level {level}: {count:,}")
+        column.label(text=f"Uploaded: {stats['pages_uploaded']} pages; "
+                          f"GPU {stats['gpu_bytes'] / 1e6:,.0f} MB")
+        if stats["pages_overflow"]:
+            column.label(text=f"{stats['pages_overflow']} pages over the GPU budget drawn "
+                              "coarsely", icon="INFO")
+        column.label(text=f"Frame: {stats['frame_ms']:.1f} ms")
+
+
+class MOLOD_PT_render(bpy.types.Panel):
+    bl_label = "molod"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "render"
+    COMPAT_ENGINES = {"MOLOD"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.engine in cls.COMPAT_ENGINES
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(context.scene.molod, "supersampling")
+        layout.prop(context.scene.render, "film_transparent")
+
+
+def menu_import(self, context):
+    self.layout.operator(operators.MOLOD_OT_import_structure.bl_idname)
+    self.layout.operator(operators.MOLOD_OT_open_lod.bl_idname,
+                         text="Level-of-detail file (molod .lod)")
+
+
+CLASSES = (MOLOD_PT_data_sets, MOLOD_PT_level_of_detail, MOLOD_PT_statistics, MOLOD_PT_render)

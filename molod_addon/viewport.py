@@ -1,0 +1,102 @@
+"""
+The 3D viewport: a ``SpaceView3D`` draw handler that draws every visible data set with the
+renderer, depth-composited with the rest of the scene, in every 3D view and every shading
+mode; in Rendered mode only with the MOLOD engine (Cycles and EEVEE draw realized points).
+
+Blender redraws a 3D view when its view or the scene changes (a data set's settings are
+object properties, so changing one redraws); nothing is drawn or uploaded otherwise. The
+renderer keeps its pages between redraws, so a redraw of an unchanged view uploads nothing.
+"""
+
+import bpy
+import numpy as np
+
+from . import engine
+from .renderer import Renderer
+
+__all__ = ["register", "unregister", "draw_scene", "last_stats", "last_errors"]
+
+#: Statistics of each data set's last viewport frame, by object name (the panel shows them).
+last_stats = {}
+#: Messages of the last viewport frame about data sets that could not be drawn (each names
+#: its file).
+last_errors = []
+
+_handle = None
+_renderer = None
+
+
+def register():
+    global _handle
+    if _handle is None:
+        _handle = bpy.types.SpaceView3D.draw_handler_add(_draw, (), "WINDOW", "POST_VIEW")
+
+
+def unregister():
+    global _handle, _renderer
+    if _handle is not None:
+        bpy.types.SpaceView3D.draw_handler_remove(_handle, "WINDOW")
+        _handle = None
+    _renderer = None  # its GPU pages go with it
+    last_stats.clear()
+    last_errors.clear()
+
+
+def draw_scene(depsgraph, view, projection, size, target, visible=None):
+    """
+    Draw the data sets of `depsgraph` into `target` with depth, as the 3D view does.
+
+    Parameters
+    ----------
+    depsgraph : bpy.types.Depsgraph
+    view, projection : ndarray, shape=(4, 4)
+        The 3D view's view and window matrices.
+    size : (int, int)
+        The region's width and height in pixels.
+    target : GPUFrameBuffer
+        The framebuffer to composite into; its colour is display-referred.
+    visible : callable, optional
+        ``visible(object)`` -> bool, the 3D view's own visibility of an object.
+
+    Returns
+    -------
+    dict
+        The renderer's statistics of the frame.
+    """
+    global _renderer
+    if _renderer is None:
+        _renderer = Renderer()
+    errors = []
+    items = engine.scene_items(depsgraph, errors.append, visible)
+    stats = _renderer.draw(items, view, projection, size, target=target,
+                           target_is_display=True)
+    _remember([item.name for item in items], stats, errors + stats["errors"])
+    return stats
+
+
+def _draw():
+    context = bpy.context
+    space = context.space_data
+    if space.shading.type == "RENDERED" and context.scene.render.engine != "MOLOD":
+        return  # Cycles or EEVEE draw the view (with realized points)
+    region, region_data = context.region, context.region_data
+    import gpu
+
+    stats = draw_scene(
+        context.evaluated_depsgraph_get(), np.array(region_data.view_matrix),
+        np.array(region_data.window_matrix), (region.width, region.height),
+        gpu.state.active_framebuffer_get(), visible=space and (
+            lambda obj: obj.visible_in_viewport_get(space)))
+    if stats["items"]:
+        for other in context.area.regions:  # the sidebar's live statistics
+            if other.type == "UI":
+                other.tag_redraw()
+
+
+def _remember(names, stats, errors):
+    for message in errors:
+        if message not in last_errors:  # once, not on every redraw
+            print(f"molod: {message}")
+    last_errors[:] = errors
+    for name, item in zip(names, stats["items"]):
+        last_stats[name] = dict(item, frame_ms=stats["frame_ms"])

@@ -1,0 +1,326 @@
+"""The Blender layer a user meets, in the bpy wheel (real Blender, background mode):
+registration, import and open operators, data set objects, persistence, the viewport's
+depth composite, and Realize."""
+
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+from blender_scene import Scene, atoms_lod, camera_at, perspective
+from conftest import data_file
+
+
+def _handler_count(function_name):
+    import bpy
+
+    return sum(getattr(f, "__name__", "") == function_name
+               for handlers in (bpy.app.handlers.load_pre, bpy.app.handlers.load_post,
+                                bpy.app.handlers.save_pre) for f in handlers)
+
+
+def test_register_twice_unregister_and_register_again_leaves_one_of_everything():
+    import bpy
+
+    import molod_addon
+    from molod_addon import ui, viewport
+
+    molod_addon.register()
+    molod_addon.register()
+    menu = bpy.types.TOPBAR_MT_file_import.draw._draw_funcs
+    assert menu.count(ui.menu_import) == 1
+    assert [_handler_count(n) for n in ("_load_pre", "_load_post", "_save_pre")] == [1, 1, 1]
+    assert viewport._handle is not None and hasattr(bpy.ops.molod, "import_structure")
+    molod_addon.unregister()
+    molod_addon.unregister()
+    assert ui.menu_import not in bpy.types.TOPBAR_MT_file_import.draw._draw_funcs
+    assert [_handler_count(n) for n in ("_load_pre", "_load_post", "_save_pre")] == [0, 0, 0]
+    assert viewport._handle is None
+    assert not hasattr(bpy.types.Object, "molod")
+    assert "MOLOD" not in _render_engines()
+    molod_addon.register()
+    assert menu.count(ui.menu_import) == 1 and viewport._handle is not None
+    assert "MOLOD" in _render_engines()
+
+
+def _render_engines():
+    """The render engines a scene can be set to."""
+    import bpy
+
+    render = bpy.context.scene.render
+    before, engines = render.engine, set()
+    for engine in ("MOLOD", "CYCLES"):
+        try:
+            render.engine = engine
+            engines.add(engine)
+        except TypeError:  # not a registered engine
+            pass
+    render.engine = before
+    return engines
+
+
+@pytest.fixture
+def saved_scene(tmp_path):
+    """A scene saved as tmp/scene.blend, so imports can cache beside it."""
+    import bpy
+
+    scene = Scene()
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "scene.blend"))
+    return scene
+
+
+def test_import_builds_once_then_reuses_and_adds_a_centred_empty(saved_scene, tmp_path):
+    import bpy
+
+    result = bpy.ops.molod.import_structure(
+        filepath=str(data_file("1f2n.cif")), assembly="1", cache_location="BLEND")
+    assert result == {"FINISHED"}
+    holder = bpy.data.objects["1f2n assembly 1"]
+    cached = list((tmp_path / "molod_cache").iterdir())
+    assert len(cached) == 1 and cached[0].suffix == ".lod"  # and no temporary folder
+    assert holder.molod.lod_path == "//molod_cache/" + cached[0].name
+    assert holder.type == "EMPTY" and holder.empty_display_type == "CUBE"
+    assert tuple(holder.scale) == pytest.approx((0.01,) * 3)
+    from molod_addon.engine import open_dataset
+
+    bounds = open_dataset(cached[0]).metadata["bounds"]
+    low, high = np.array(bounds["min"]), np.array(bounds["max"])
+    assert holder.empty_display_size == pytest.approx((high - low).max() / 2, rel=1e-5)
+    assert np.array(holder.molod.origin_offset) == pytest.approx(-(low + high) / 2, abs=1e-3)
+
+    built = cached[0].stat().st_mtime_ns
+    again = bpy.ops.molod.import_structure(
+        filepath=str(data_file("1f2n.cif")), assembly="1", cache_location="BLEND")
+    assert again == {"FINISHED"} and cached[0].stat().st_mtime_ns == built
+    assert len(bpy.data.objects) == 3  # camera + two data sets from one file
+
+
+def test_import_of_a_broken_file_reports_it_in_one_line_and_leaves_no_file(saved_scene,
+                                                                             tmp_path):
+    import bpy
+
+    broken = tmp_path / "broken.pdb"
+    broken.write_text("HEADER    NOT A STRUCTURE\nEND\n")
+    with pytest.raises(RuntimeError) as raised:
+        bpy.ops.molod.import_structure(filepath=str(broken), cache_location="BLEND")
+    message = str(raised.value)
+    assert str(broken) in message and "Traceback" not in message
+    assert list((tmp_path / "molod_cache").iterdir()) == []
+    assert [o.name for o in bpy.data.objects] == ["camera"]
+
+
+def test_import_without_a_saved_blend_cannot_cache_beside_it():
+    import bpy
+
+    Scene()
+    with pytest.raises(RuntimeError, match="the .blend is not saved"):
+        bpy.ops.molod.import_structure(filepath=str(data_file("1cd3.cif")),
+                                       cache_location="BLEND")
+
+
+def test_open_lod_of_a_missing_or_corrupt_file_reports_it(tmp_path):
+    import bpy
+
+    Scene()
+    corrupt = tmp_path / "corrupt.lod"
+    corrupt.write_bytes(b"MOLODLOD" + b"\0" * 40)
+    for path in (tmp_path / "missing.lod", corrupt):
+        with pytest.raises(RuntimeError, match=str(path)):
+            bpy.ops.molod.open_lod(filepath=str(path))
+    assert [o.name for o in bpy.data.objects] == ["camera"]
+
+
+def _frame_of(scene, holder, size=(160, 120)):
+    """Render the scene camera looking at `holder` from 3 display sizes away."""
+    distance = 3 * holder.empty_display_size * holder.scale[0]
+    view = camera_at(distance, *holder.location[:2]) @ _translation(0, 0, -holder.location[2])
+    return scene.render(view, perspective(np.radians(40), size[0] / size[1], 0.01, 100), size)
+
+
+def _translation(x, y, z):
+    matrix = np.eye(4)
+    matrix[:3, 3] = x, y, z
+    return matrix
+
+
+def test_saved_data_sets_come_back_relative_to_the_blend_and_warn_when_missing(
+        lod_1f2n, tmp_path, capfd):
+    import bpy
+
+    scene = Scene()
+    moved = tmp_path / "data" / "1f2n.lod"
+    moved.parent.mkdir()
+    shutil.copy(lod_1f2n, moved)
+    bpy.ops.molod.open_lod(filepath=str(moved))  # unsaved .blend: an absolute path
+    holder = bpy.context.active_object
+    holder.location = (1.0, 0.0, 0.0)
+    holder.molod.colour_scheme = "CHAIN"
+    assert holder.molod.lod_path == str(moved)
+    blend = tmp_path / "saved.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    assert holder.molod.lod_path == "//data/1f2n.lod"
+
+    name = holder.name
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    holder = bpy.data.objects[name]
+    assert holder.molod.colour_scheme == "CHAIN" and tuple(holder.location) == (1.0, 0, 0)
+    frame = _frame_of(scene, holder)
+    assert frame["stats"]["points_drawn"] > 0 and (frame["colour"][..., 3] > 0).any()
+
+    os.remove(moved)
+    capfd.readouterr()
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    assert f"{moved}: the .lod file of '{name}' is missing" in capfd.readouterr().out
+
+
+def test_hidden_duplicated_and_deleted_data_sets_render_as_users_expect(lod_1f2n):
+    import bpy
+
+    scene = Scene()
+    bpy.ops.molod.open_lod(filepath=str(lod_1f2n))
+    holder = bpy.context.active_object
+    one = _frame_of(scene, holder)["stats"]
+    assert one["points_total"] == 283_800 and one["points_drawn"] > 0
+
+    twin = holder.copy()  # what Duplicate does to an Empty
+    scene.scene.collection.objects.link(twin)
+    assert _frame_of(scene, holder)["stats"]["points_total"] == 2 * 283_800
+    bpy.data.objects.remove(twin)
+    assert _frame_of(scene, holder)["stats"]["points_total"] == 283_800
+    holder.hide_render = True
+    assert _frame_of(scene, holder)["stats"]["points_total"] == 0
+
+
+def test_viewport_composite_depth_tests_against_what_the_view_has_drawn(tmp_path):
+    """The 3D view's path: draw_scene() into a framebuffer that already holds the scene's
+    colour and depth. Where the scene is nearer, it stays; elsewhere the molecule shows,
+    sRGB-encoded as the display-referred target expects."""
+    import bpy
+    import gpu
+
+    from molod_addon import viewport
+
+    scene = Scene()
+    scene.add(atoms_lod(tmp_path / "one.lod", [[0, 0, 0]]))
+    size, distance = (96, 96), 10.0
+    view = camera_at(distance)
+    projection = perspective(np.radians(30), 1.0, 0.5, 100)
+    own = scene.render(view, projection, size)  # also starts the GPU in background mode
+    atom_depth = own["depth"]  # view distance, 1e10 where empty
+    covered = atom_depth < 1e9
+
+    # a wall half a radius in front of the atom's centre: its cap is nearer, its rim is not
+    wall = distance - 1.70 / 2
+    ndc = (projection[2, 2] * -wall + projection[2, 3]) / wall
+    offscreen = gpu.types.GPUOffScreen(*size, format="RGBA16F")
+    with offscreen.bind():
+        framebuffer = gpu.state.active_framebuffer_get()
+        framebuffer.clear(color=(0.0, 0.0, 1.0, 1.0), depth=ndc * 0.5 + 0.5)
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        stats = viewport.draw_scene(depsgraph, view, projection, size, framebuffer)
+        pixels = np.array(framebuffer.read_color(0, 0, *size, 4, 0, "FLOAT").to_list(),
+                          np.float32).reshape(size[1], size[0], 4)
+    offscreen.free()
+    assert stats["points_drawn"] == 1 and viewport.last_stats["one"]["points_drawn"] == 1
+    in_front = covered & (atom_depth < wall - 0.02)
+    behind = ~covered | (atom_depth > wall + 0.02)
+    blue = np.all(np.isclose(pixels, [0, 0, 1, 1], atol=1e-3), axis=-1)
+    assert in_front.sum() > 50 and (covered & behind).sum() > 50
+    assert not blue[in_front].any() and blue[behind].all()
+    # display-referred: the composite encodes the linear colour as sRGB
+    centre = own["colour"][48, 48, :3]
+    encoded = np.where(centre <= 0.0031308, centre * 12.92, 1.055 * centre ** (1 / 2.4) - 0.055)
+    assert pixels[48, 48, :3] == pytest.approx(encoded, abs=2e-3)
+
+
+def test_realize_turns_the_cameras_selection_into_points_with_radius_and_colour(lod_1f2n,
+                                                                             tmp_path):
+    import bpy
+
+    scene = Scene()
+    bpy.ops.molod.open_lod(filepath=str(lod_1f2n))
+    holder = bpy.context.active_object
+    holder.molod.lod_mode, holder.molod.basic_level, holder.molod.render_level = \
+        "MANUAL", 2, 2.0
+    camera = scene.scene.camera
+    camera.location = (0, 0, 6)
+    scene.scene.render.resolution_x, scene.scene.render.resolution_y = 320, 240
+    scene.scene.render.resolution_percentage = 100
+    drawn = _rendered_by_camera(scene)
+    assert 0 < drawn["points_drawn"] < 283_800
+    assert bpy.ops.molod.realize() == {"FINISHED"}
+    points = bpy.data.objects["1f2n-assembly1 (realized)"]
+    mesh = points.data
+    assert len(mesh.vertices) == drawn["points_drawn_per_level"]["2"] == drawn["points_drawn"]
+    radius = np.zeros(len(mesh.vertices), np.float32)
+    mesh.attributes["radius"].data.foreach_get("value", radius)
+    assert radius.min() > 1.0 and radius.max() < 40.0  # level-2 clusters, Å
+    colour = np.zeros(4 * len(mesh.vertices), np.float32)
+    mesh.attributes["colour"].data.foreach_get("color", colour)
+    assert np.all(colour.reshape(-1, 4)[:, 3] == 1.0) and colour.reshape(-1, 4)[:, :3].std() > 0
+    assert points.modifiers["molod points"].node_group.name == "molod points"
+    # the points sit where the data set is: centred on its origin, in its object space
+    position = np.zeros(3 * len(mesh.vertices), np.float32)
+    mesh.vertices.foreach_get("co", position)
+    centre = position.reshape(-1, 3).mean(axis=0)
+    assert np.abs(centre).max() < 0.3 * holder.empty_display_size
+    assert np.allclose(np.array(points.matrix_world), np.array(holder.matrix_world))
+
+    # Cycles draws the realized points where MOLOD draws the spheres
+    from molod_addon import engine
+
+    ours = engine.last_frame["colour"][..., 3] > 0.5
+    cycles = _cycles_alpha(scene, tmp_path / "cycles.png") > 0.5
+    iou = (ours & cycles).sum() / (ours | cycles).sum()
+    assert ours.sum() > 2000 and iou > 0.9
+
+
+def _cycles_alpha(scene, path):
+    """Alpha of a quick Cycles render of the scene camera, row 0 at the bottom."""
+    import bpy
+
+    render = scene.scene.render
+    render.engine = "CYCLES"
+    scene.scene.cycles.samples = 4
+    scene.scene.cycles.device = "CPU"
+    render.film_transparent = True
+    render.image_settings.file_format = "PNG"
+    render.image_settings.color_mode = "RGBA"
+    render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    image = bpy.data.images.load(str(path))
+    pixels = np.zeros(image.size[0] * image.size[1] * 4, np.float32)
+    image.pixels.foreach_get(pixels)
+    return pixels.reshape(image.size[1], image.size[0], 4)[..., 3]
+
+
+def _rendered_by_camera(scene):
+    import bpy
+
+    from molod_addon import engine
+
+    engine.last_frame.clear()
+    bpy.ops.render.render()
+    return engine.last_frame["stats"]
+
+
+def test_the_import_dialog_offers_the_files_assemblies():
+    from types import SimpleNamespace
+
+    from molod_addon.operators import _search_assemblies
+
+    dialog = SimpleNamespace(filepath=str(data_file("1f2n.cif")))
+    offered = _search_assemblies(dialog, None, "")
+    assert offered[0] == ("1", "complete icosahedral assembly") and len(offered) == 6
+    assert _search_assemblies(dialog, None, "4") == [("4", "icosahedral 23 hexamer")]
+    assert _search_assemblies(SimpleNamespace(filepath="/no/such.cif"), None, "") == []
+
+
+def test_a_pdb_id_without_online_access_is_refused_with_the_reason():
+    import bpy
+
+    Scene()
+    assert not bpy.app.online_access  # background mode without --online-mode
+    with pytest.raises(RuntimeError, match="1F2N: fetching from the PDB needs online access"):
+        bpy.ops.molod.import_structure(pdb_id="1F2N")
