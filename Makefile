@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 BUILD := build
 
-.PHONY: demo test bench-preprocess bench-render extension clean
+.PHONY: demo test bench-preprocess bench-render extension gui-test clean
 
 $(STAMP): requirements.txt
 	rm -rf $(VENV)
@@ -41,6 +41,13 @@ bench-render: $(STAMP)
 # build/wheels; the first run downloads them from PyPI). Validated with Blender's own tool.
 extension: $(STAMP)
 	$(PY) tools/build_extension.py
+
+# The extension in a real Blender window (../shared/tools/blender-gui-rig.sh: Debian's Blender
+# 4.3 under Xvfb, as root): builds the linux-x64 zip, installs it, imports 1f2n assembly 1,
+# checks statistics and screenshots (build/gui/). Skips, saying why, only when the rig cannot
+# be set up. Not part of `make test`.
+gui-test: $(STAMP)
+	$(PY) tests/gui/run.py
 
 clean:
 	rm -rf $(BUILD) .pytest_cache

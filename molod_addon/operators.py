@@ -34,7 +34,8 @@ _METHODS = [("centroid", "Centroid", "Lowest error for its size; the default"),
 
 def add_dataset_object(context, path, name=None):
     """
-    A new Empty drawing the ``.lod`` at `path`, at the 3D cursor, sized to its bounds.
+    A new Empty drawing the ``.lod`` at `path`, at the 3D cursor, its cube display the
+    bounding cube of the atoms.
 
     Raises
     ------
@@ -42,8 +43,9 @@ def add_dataset_object(context, path, name=None):
         The file cannot be opened (message names it).
     """
     dataset = engine.open_dataset(path)
-    bounds = dataset.metadata["bounds"]
-    low, high = np.array(bounds["min"]), np.array(bounds["max"])
+    # the atoms' spheres (level 0), not the coarse levels' larger ones
+    low = dataset.level_box_min[:, 0].min(axis=0).astype(np.float64)
+    high = dataset.level_box_max[:, 0].max(axis=0).astype(np.float64)
     holder = bpy.data.objects.new(name or Path(path).stem, None)
     holder.empty_display_type = "CUBE"
     holder.empty_display_size = float((high - low).max() / 2)  # the cube's half-size, Å

@@ -25,12 +25,10 @@ def _redraw_3d_views(self, context):
 
 def _blend_relative_path_options():
     """Blender 5.0 asks file path properties to declare that they take "//" paths; 4.2 to 4.5
-    do not know the option."""
-    try:
-        bpy.props.StringProperty(options={"PATH_SUPPORTS_BLEND_RELATIVE"})
-    except TypeError:
-        return set()
-    return {"PATH_SUPPORTS_BLEND_RELATIVE"}
+    do not know the option (and a property made outside a class would not say so)."""
+    if "is_path_supports_blend_relative" in bpy.types.Property.bl_rna.properties:
+        return {"PATH_SUPPORTS_BLEND_RELATIVE"}
+    return set()
 
 
 class MolodDatasetSettings(bpy.types.PropertyGroup):

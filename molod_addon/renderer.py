@@ -134,7 +134,7 @@ class Renderer:
         self._supersampling = 1
 
     def draw(self, items, view, projection, size, target=None, supersampling=1,
-             target_is_display=False):
+             target_is_overlay=False, target_has_depth=True):
         """
         Draw one frame.
 
@@ -151,9 +151,15 @@ class Renderer:
         supersampling : int
             Draw at this many times the size in each direction; :meth:`read_frame` averages
             the samples (antialiasing). LOD choices are made for the output pixels.
-        target_is_display : bool
-            `target` holds display-referred (sRGB-encoded) colour, as Blender's 3D view does
-            where add-ons draw: the linear colour is encoded on composition.
+        target_is_overlay : bool
+            `target` is a Blender 3D view's framebuffer where add-ons draw: Blender shows its
+            colour through a 2.2 power (measured in Blender 4.3, ``tests/gui``), so the
+            composite writes the sRGB-encoded colour raised to 2.2 and the screen shows the
+            colour a render shows.
+        target_has_depth : bool
+            `target`'s depth holds the scene, and the molecules depth-test against it; False
+            where Blender gives none (Material Preview without overlays): they are drawn
+            over the scene.
 
         Returns
         -------
@@ -199,7 +205,7 @@ class Renderer:
             gpu.state.depth_mask_set(False)
         gpu.state.viewport_set(*caller_viewport)
         if target is not None:
-            self._composite(target, target_is_display)
+            self._composite(target, target_is_overlay, target_has_depth)
         stats["frame_ms"] = 1000 * (time.perf_counter() - started)
         return stats
 
@@ -369,7 +375,7 @@ class Renderer:
             self._ubo.update(data)
         return self._ubo
 
-    def _composite(self, target, target_is_display):
+    def _composite(self, target, target_is_overlay, target_has_depth):
         import gpu
         from gpu_extras.batch import batch_for_shader
 
@@ -378,11 +384,11 @@ class Renderer:
             self._fullscreen = batch_for_shader(
                 program, "TRIS", {"aPosition": [(-1, -1), (3, -1), (-1, 3)]})
         with target.bind():
-            gpu.state.depth_test_set("LESS_EQUAL")
+            gpu.state.depth_test_set("LESS_EQUAL" if target_has_depth else "ALWAYS")
             gpu.state.depth_mask_set(True)
             gpu.state.blend_set("ALPHA_PREMULT")
             program.bind()
-            program.uniform_int("uToDisplay", int(target_is_display))
+            program.uniform_int("uOverlayTarget", int(target_is_overlay))
             program.uniform_sampler("tColor", self._targets["colour"])
             program.uniform_sampler("tDepth", self._targets["depth"])
             self._fullscreen.draw(program)

@@ -71,7 +71,7 @@ COMPOSITE = ProgramSpec(
     vertex_in=((0, "VEC2", "aPosition"),),
     interface=(("smooth", "VEC2", "vUv"),),
     samplers=((0, "FLOAT_2D", "tColor"), (1, "FLOAT_2D", "tDepth")),
-    push_constants=(("INT", "uToDisplay"),),
+    push_constants=(("INT", "uOverlayTarget"),),
     fragment_out=((0, "VEC4", "outColor"),),
     writes_depth=True,
 )

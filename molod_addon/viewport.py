@@ -42,7 +42,7 @@ def unregister():
     last_errors.clear()
 
 
-def draw_scene(depsgraph, view, projection, size, target, visible=None):
+def draw_scene(depsgraph, view, projection, size, target, visible=None, target_has_depth=True):
     """
     Draw the data sets of `depsgraph` into `target` with depth, as the 3D view does.
 
@@ -54,9 +54,11 @@ def draw_scene(depsgraph, view, projection, size, target, visible=None):
     size : (int, int)
         The region's width and height in pixels.
     target : GPUFrameBuffer
-        The framebuffer to composite into; its colour is display-referred.
+        The 3D view's framebuffer, where add-ons draw (see :meth:`Renderer.draw`).
     visible : callable, optional
         ``visible(object)`` -> bool, the 3D view's own visibility of an object.
+    target_has_depth : bool
+        False where the view gives add-ons no depth (Material Preview without overlays).
 
     Returns
     -------
@@ -69,7 +71,7 @@ def draw_scene(depsgraph, view, projection, size, target, visible=None):
     errors = []
     items = engine.scene_items(depsgraph, errors.append, visible)
     stats = _renderer.draw(items, view, projection, size, target=target,
-                           target_is_display=True)
+                           target_is_overlay=True, target_has_depth=target_has_depth)
     _remember([item.name for item in items], stats, errors + stats["errors"])
     return stats
 
@@ -82,11 +84,14 @@ def _draw():
     region, region_data = context.region, context.region_data
     import gpu
 
+    # Blender 4.3 gives POST_VIEW handlers an empty depth buffer in Material Preview without
+    # overlays (measured in tests/gui): draw over the scene there rather than not at all
+    has_depth = space.overlay.show_overlays or space.shading.type not in ("MATERIAL", "RENDERED")
     stats = draw_scene(
         context.evaluated_depsgraph_get(), np.array(region_data.view_matrix),
         np.array(region_data.window_matrix), (region.width, region.height),
-        gpu.state.active_framebuffer_get(), visible=space and (
-            lambda obj: obj.visible_in_viewport_get(space)))
+        gpu.state.active_framebuffer_get(),
+        visible=lambda obj: obj.visible_in_viewport_get(space), target_has_depth=has_depth)
     if stats["items"]:
         for other in context.area.regions:  # the sidebar's live statistics
             if other.type == "UI":

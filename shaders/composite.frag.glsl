@@ -1,7 +1,8 @@
 /* Copies the renderer's colour into the caller's framebuffer with its depth, so that the
  * molecules depth-test against what the caller has drawn; empty pixels are left alone.
- * The colour is linear and premultiplied; a display-referred target (Blender's 3D view
- * where add-ons draw) gets it sRGB-encoded. */
+ * The colour is linear and premultiplied. Blender shows what add-ons draw into a 3D view
+ * through a 2.2 power, so for that target the sRGB encoding of the colour is written raised
+ * to 2.2: the screen then shows the colour a render shows. */
 
 vec3 srgb_encode(vec3 linear)
 {
@@ -17,8 +18,9 @@ void main()
     discard;
   }
   vec4 colour = texture(tColor, vUv);
-  if (uToDisplay != 0 && colour.a > 0.0) {
-    colour.rgb = srgb_encode(clamp(colour.rgb / colour.a, 0.0, 1.0)) * colour.a;
+  if (uOverlayTarget != 0 && colour.a > 0.0) {
+    vec3 encoded = srgb_encode(clamp(colour.rgb / colour.a, 0.0, 1.0));
+    colour.rgb = pow(encoded, vec3(2.2)) * colour.a;
   }
   outColor = colour;
   gl_FragDepth = depth;

@@ -84,8 +84,9 @@ def test_import_builds_once_then_reuses_and_adds_a_centred_empty(saved_scene, tm
     assert tuple(holder.scale) == pytest.approx((0.01,) * 3)
     from molod_addon.engine import open_dataset
 
-    bounds = open_dataset(cached[0]).metadata["bounds"]
-    low, high = np.array(bounds["min"]), np.array(bounds["max"])
+    dataset = open_dataset(cached[0])
+    low, high = dataset.level_box_min[:, 0].min(0), dataset.level_box_max[:, 0].max(0)
+    assert (high - low).max() == pytest.approx(300, abs=15)  # 1f2n: a 300 Å capsid
     assert holder.empty_display_size == pytest.approx((high - low).max() / 2, rel=1e-5)
     assert np.array(holder.molod.origin_offset) == pytest.approx(-(low + high) / 2, abs=1e-3)
 
@@ -194,8 +195,7 @@ def test_hidden_duplicated_and_deleted_data_sets_render_as_users_expect(lod_1f2n
 
 def test_viewport_composite_depth_tests_against_what_the_view_has_drawn(tmp_path):
     """The 3D view's path: draw_scene() into a framebuffer that already holds the scene's
-    colour and depth. Where the scene is nearer, it stays; elsewhere the molecule shows,
-    sRGB-encoded as the display-referred target expects."""
+    colour and depth. Where the scene is nearer, it stays; elsewhere the molecule shows."""
     import bpy
     import gpu
 
@@ -228,10 +228,10 @@ def test_viewport_composite_depth_tests_against_what_the_view_has_drawn(tmp_path
     blue = np.all(np.isclose(pixels, [0, 0, 1, 1], atol=1e-3), axis=-1)
     assert in_front.sum() > 50 and (covered & behind).sum() > 50
     assert not blue[in_front].any() and blue[behind].all()
-    # display-referred: the composite encodes the linear colour as sRGB
+    # Blender shows this framebuffer through a 2.2 power: sRGB(colour) ** 2.2 is written
     centre = own["colour"][48, 48, :3]
     encoded = np.where(centre <= 0.0031308, centre * 12.92, 1.055 * centre ** (1 / 2.4) - 0.055)
-    assert pixels[48, 48, :3] == pytest.approx(encoded, abs=2e-3)
+    assert pixels[48, 48, :3] == pytest.approx(encoded ** 2.2, abs=2e-3)
 
 
 def test_realize_turns_the_cameras_selection_into_points_with_radius_and_colour(lod_1f2n,

@@ -1,0 +1,940 @@
+"""
+Runs inside a real Blender window (``blender --factory-startup --python viewport_check.py``,
+started by ``tests/gui/run.py`` through ``../shared/tools/blender-gui-rig.sh``).
+
+It installs molod from the extension zip, imports 1f2n assembly 1 through the modal import
+operator, orbits the 3D view and checks the renderer's statistics of every redraw, then takes
+screenshots of the window and checks from their pixels that the molecule is depth-composited
+with the default cube and which colour space the 3D view's framebuffer is in where POST_VIEW
+handlers draw. Every check lands in ``/out/result.json`` (written after each check, so a run
+killed by the rig's timeout still says how far it got); the script then quits Blender.
+
+Inputs (in ``$MOLOD_SRC``, default ``/src``): ``config.json`` with ``zip`` and ``structure``
+(file names beside it) and ``assembly``.
+
+Nothing here imports pytest: the rig's Blender has only its own Python and numpy.
+"""
+
+import importlib
+import json
+import math
+import os
+import sys
+import time
+import traceback
+from pathlib import Path
+
+import bpy
+import gpu
+import numpy as np
+from mathutils import Euler, Matrix, Vector
+
+SRC = Path(os.environ.get("MOLOD_SRC", "/src"))
+OUT = Path("/out")
+CONFIG = json.loads((SRC / "config.json").read_text())
+ZIP = SRC / CONFIG["zip"]
+STRUCTURE = SRC / CONFIG["structure"]
+ASSEMBLY = CONFIG.get("assembly", "1")
+OBJECT_NAME = f"{STRUCTURE.name.split('.')[0]} assembly {ASSEMBLY}"
+REPO = "user_default"
+PACKAGE = f"bl_ext.{REPO}.molod"
+
+# Reference patches drawn by this script into the 3D view's framebuffer in POST_VIEW, as
+# molod's composite does: a shader writing these values verbatim (the screenshot shows what
+# the display made of them, i.e. the target's transfer curve), then two drawn with Blender's
+# builtin UNIFORM_COLOR shader (which takes sRGB colours), for comparison.
+PATCH_VALUES = [0.002, 0.01, 0.05, 0.2, 0.5, 0.8]
+BUILTIN_PATCHES = [0.2, 0.5]
+PATCHES = [(v, v, v) for v in PATCH_VALUES + BUILTIN_PATCHES]
+PATCH_SIZE = 24  # pixels, a row of them in the region's top-left corner
+# pixels of the region's top-left corner excluded from the scene analysis (the patches)
+PATCH_BOX = (len(PATCHES) * (PATCH_SIZE + 8) + 16, PATCH_SIZE + 24)
+
+RESULT = {"blender": bpy.app.version_string, "zip": str(ZIP), "checks": [], "stats": [],
+          "colour": {}, "composite": {}, "timings": {}, "screenshots": {}, "notes": []}
+T0 = time.time()
+
+
+class Failed(Exception):
+    """A check that the rest of the run depends on failed."""
+
+
+def save():
+    RESULT["timings"]["total_s"] = round(time.time() - T0, 1)
+    RESULT["ok"] = bool(RESULT["checks"]) and all(c["ok"] for c in RESULT["checks"])
+    (OUT / "result.json").write_text(json.dumps(RESULT, indent=1, default=_plain))
+
+
+def _plain(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+def check(name, ok, detail="", fatal=False):
+    ok = bool(ok)
+    RESULT["checks"].append({"name": name, "ok": ok, "detail": detail})
+    print(f"molod-gui: {'PASS' if ok else 'FAIL'} {name}: {detail}", flush=True)
+    save()
+    if fatal and not ok:
+        raise Failed(name)
+    return ok
+
+
+def note(text):
+    RESULT["notes"].append(text)
+    print(f"molod-gui: note: {text}", flush=True)
+
+
+# --- the window, the 3D view --------------------------------------------------------------
+
+def window():
+    return bpy.context.window_manager.windows[0]
+
+
+def view3d():
+    area = next(a for a in window().screen.areas if a.type == "VIEW_3D")
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    return area, region, area.spaces.active
+
+
+def override():
+    area, region, _ = view3d()
+    return bpy.context.temp_override(window=window(), area=area, region=region)
+
+
+# --- draw handlers: frame counter, captures, reference patches ----------------------------
+
+class Frames:
+    count = 0
+    stats = {}  # object name -> stats of the last frame
+    first = {}  # object name -> stats of its first frame
+    history = []  # {"count", "stats"} of every frame
+    patches = True  # draw the reference patches
+    capture = None  # set of what to capture in the next frame: {"depth", "molod"}
+    captured = {}
+    scene_depth = None  # depth before molod's handler ran, when capture asks for it
+
+
+def _read_depth(width, height):
+    buffer = gpu.types.Buffer("FLOAT", width * height)
+    gpu.state.active_framebuffer_get().read_depth(0, 0, width, height, data=buffer)
+    return np.frombuffer(buffer, np.float32).reshape(height, width).copy()
+
+
+def _pre_view():
+    """Registered before molod: reads the scene's depth before molod composites into it."""
+    if Frames.capture and "depth" in Frames.capture:
+        region = bpy.context.region
+        Frames.scene_depth = _read_depth(region.width, region.height)
+
+
+def _post_view():
+    """Registered after molod: counts frames, keeps their statistics, captures, draws the
+    reference patches."""
+    region = bpy.context.region
+    viewport = sys.modules.get(f"{PACKAGE}.molod_addon.viewport")
+    if Frames.capture:
+        captured = {"size": (region.width, region.height)}
+        if "depth" in Frames.capture:
+            captured["scene_depth"] = Frames.scene_depth
+            captured["final_depth"] = _read_depth(region.width, region.height)
+        if "molod" in Frames.capture and viewport is not None and viewport._renderer:
+            colour, depth = viewport._renderer.read_frame()
+            captured["molod_colour"], captured["molod_depth"] = colour, depth
+        Frames.captured = captured
+        Frames.capture = None
+    if Frames.patches:
+        _draw_patches(region)
+    if viewport is not None:
+        Frames.stats = {name: dict(s) for name, s in viewport.last_stats.items()}
+        for name, stats in Frames.stats.items():
+            Frames.first.setdefault(name, dict(stats, frame=Frames.count))
+    Frames.history.append({"count": Frames.count, "stats": Frames.stats})
+    del Frames.history[:-200]
+    Frames.count += 1
+
+
+_PATCH_SHADERS = {}
+
+
+def _patch_shaders():
+    if not _PATCH_SHADERS:
+        info = gpu.types.GPUShaderCreateInfo()
+        info.push_constant("VEC4", "uColour")
+        info.vertex_in(0, "VEC2", "pos")
+        info.fragment_out(0, "VEC4", "fragColour")
+        info.vertex_source("void main() { gl_Position = vec4(pos, 0.0, 1.0); }")
+        info.fragment_source("void main() { fragColour = uColour; }")
+        _PATCH_SHADERS["verbatim"] = (gpu.shader.create_from_info(info), "uColour")
+        _PATCH_SHADERS["builtin"] = (gpu.shader.from_builtin("UNIFORM_COLOR"), "color")
+    return _PATCH_SHADERS
+
+
+def _draw_patches(region):
+    from gpu_extras.batch import batch_for_shader
+
+    shaders = _patch_shaders()
+    w, h = region.width, region.height
+    gpu.state.depth_test_set("NONE")
+    gpu.state.blend_set("NONE")
+    with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
+        gpu.matrix.load_identity()
+        gpu.matrix.load_projection_matrix(Matrix.Identity(4))
+        for i, colour in enumerate(PATCHES):
+            shader, uniform = shaders["verbatim" if i < len(PATCH_VALUES) else "builtin"]
+            x0 = 8 + i * (PATCH_SIZE + 8)
+            y0 = h - 8 - PATCH_SIZE
+            corners = [(x0, y0), (x0 + PATCH_SIZE, y0), (x0 + PATCH_SIZE, y0 + PATCH_SIZE),
+                       (x0, y0 + PATCH_SIZE)]
+            ndc = [(2 * x / w - 1, 2 * y / h - 1) for x, y in corners]
+            batch = batch_for_shader(shader, "TRIS", {"pos": ndc},
+                                     indices=[(0, 1, 2), (0, 2, 3)])
+            shader.bind()
+            shader.uniform_float(uniform, (*colour, 1.0))
+            batch.draw(shader)
+
+
+def patch_pixels(shot, region):
+    """Mean screenshot value (0-255) inside each reference patch."""
+    h = region.height
+    values = []
+    for i in range(len(PATCHES)):
+        x0 = 8 + i * (PATCH_SIZE + 8)
+        y0 = h - 8 - PATCH_SIZE
+        block = shot[y0 + 4:y0 + PATCH_SIZE - 4, x0 + 4:x0 + PATCH_SIZE - 4, :3]
+        values.append(block.reshape(-1, 3).mean(0).round(2).tolist())
+    return values
+
+
+def redraw(capture=None, frames=1, timeout=120):
+    """Generator: tag the 3D view for redraw and wait until it has drawn `frames` times;
+    returns the frames drawn meanwhile (Frames.history entries), first first."""
+    area, _, _ = view3d()
+    Frames.capture = set(capture) if capture else None
+    start = Frames.count
+    target = Frames.count + frames
+    started = time.time()
+    area.tag_redraw()
+    while Frames.count < target:
+        if time.time() - started > timeout:
+            raise Failed(f"the 3D view did not redraw within {timeout} s")
+        area.tag_redraw()
+        yield 0.05
+    # let the window finish drawing and swap before anything reads it
+    yield 0.3
+    return [frame for frame in Frames.history if frame["count"] >= start]
+
+
+def screenshot(name):
+    """Generator: a screenshot of the X screen (what the display shows) into OUT/name.png;
+    the 3D view region's pixels are left in Frames.shot (int16, (h, w, 4), row 0 at the
+    bottom, as the region's framebuffer).
+
+    ImageMagick's ``import`` reads the X server; ``bpy.ops.screen.screenshot`` reads the
+    window's front buffer, which is black with Mesa llvmpipe under Xvfb."""
+    import subprocess
+
+    path = OUT / f"{name}.png"
+    command = ["import", "-window", "root", "-depth", "8", f"PNG24:{path}"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=60)
+    if done.returncode != 0 or not path.is_file():
+        raise Failed(f"screenshot {name}: {' '.join(command)} exited {done.returncode}: "
+                     f"{done.stderr.strip()}")
+    yield 0.05
+    image = bpy.data.images.load(str(path), check_existing=False)
+    width, height = image.size
+    channels = image.channels
+    pixels = np.empty(width * height * channels, np.float32)
+    image.pixels.foreach_get(pixels)
+    bpy.data.images.remove(image)
+    full = np.rint(pixels.reshape(height, width, channels) * 255).astype(np.int16)
+    if channels == 3:
+        full = np.concatenate([full, np.full((height, width, 1), 255, np.int16)], 2)
+    win = window()
+    if (width, height) != (win.width, win.height):
+        note(f"screenshot {name}: screen {width}x{height}, window {win.width}x{win.height}")
+    _, region, _ = view3d()
+    Frames.shot = full[region.y:region.y + region.height, region.x:region.x + region.width]
+    if Frames.shot.max() == 0:
+        raise Failed(f"screenshot {name} is black")
+    RESULT["screenshots"][name] = str(path)
+    save()
+
+
+# --- colour ---------------------------------------------------------------------------------
+
+def srgb_encode(linear):
+    linear = np.clip(linear, 0.0, 1.0)
+    return np.where(linear <= 0.0031308, linear * 12.92,
+                    1.055 * np.power(linear, 1 / 2.4) - 0.055)
+
+
+def srgb_decode(srgb):
+    srgb = np.asarray(srgb, np.float64)
+    return np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+
+
+# --- the scene --------------------------------------------------------------------------
+
+V0 = {"location": (0.5, 0.0, 0.0), "distance": 6.0, "rotation": (math.radians(80), 0.0,
+                                                                  math.radians(12))}
+
+
+def set_view(location, distance, rotation):
+    _, _, space = view3d()
+    r3d = space.region_3d
+    r3d.view_perspective = "PERSP"
+    r3d.view_location = Vector(location)
+    r3d.view_distance = distance
+    r3d.view_rotation = Euler(rotation).to_quaternion()
+
+
+def prepare_scene():
+    scene = bpy.context.scene
+    cube = bpy.data.objects["Cube"]
+    cube.location = (1.0, 0.0, 0.0)
+    for obj in bpy.data.objects:
+        obj.select_set(False)
+    scene.render.dither_intensity = 0.0  # exact pixel comparisons
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure = 0.0
+    scene.view_settings.gamma = 1.0
+    _, _, space = view3d()
+    space.shading.type = "SOLID"
+    space.overlay.show_overlays = False
+    space.show_gizmo = False
+    for attribute in ("show_region_toolbar", "show_region_header", "show_region_tool_header",
+                      "show_region_ui", "show_region_hud", "show_region_asset_shelf"):
+        if hasattr(space, attribute):
+            setattr(space, attribute, False)
+    set_view(**V0)
+
+
+# --- the run ------------------------------------------------------------------------------
+
+def install():
+    import addon_utils
+
+    target = Path(bpy.utils.user_resource("EXTENSIONS")) / REPO / "molod"
+    RESULT["install_dir"] = str(target)
+    started = time.time()
+    messages = ""
+    try:
+        with bpy.context.temp_override(window=window()):
+            returned = bpy.ops.extensions.package_install_files(
+                filepath=str(ZIP), repo=REPO, enable_on_install=True)
+    except Exception as error:  # Blender raises its reports of errors as RuntimeError
+        returned, messages = {"EXCEPTION"}, str(error)
+    RESULT["timings"]["install_s"] = round(time.time() - started, 1)
+    enabled = PACKAGE in bpy.context.preferences.addons
+    loaded = addon_utils.check(PACKAGE)
+    check("extension installs from the zip and is enabled",
+          returned == {"FINISHED"} and enabled and hasattr(bpy.types, "MOLOD_OT_import_structure"),
+          f"operator returned {sorted(returned)}; enabled: {enabled}; "
+          f"addon_utils.check: {loaded}; installed in {target} "
+          f"({'exists' if target.is_dir() else 'missing'}); "
+          f"Blender said: {messages or '(nothing; see blender.log)'}", fatal=True)
+    sitepackages = [p for p in sys.path if "extensions" in p and "site-packages" in p]
+    spec = importlib.util.find_spec("biotite")
+    spec_fc = importlib.util.find_spec("fastcluster")
+    origin = [getattr(s, "origin", None) for s in (spec, spec_fc)]
+    check("bundled wheels (biotite, fastcluster) come from the extension's site-packages",
+          all(o and "/extensions/" in o for o in origin),
+          f"biotite: {origin[0]}; fastcluster: {origin[1]}; extension paths: {sitepackages}")
+
+
+def import_structure():
+    operators = importlib.import_module(f"{PACKAGE}.molod_addon.operators")
+    cache = Path(operators._user_cache_dir())
+    RESULT["cache_dir"] = str(cache)
+    for old in cache.glob("*.lod"):  # a clean build, not a reused one
+        old.unlink()
+    started = time.time()
+    with override():
+        returned = bpy.ops.molod.import_structure(
+            filepath=str(STRUCTURE), assembly=ASSEMBLY, cache_location="USER")
+    call_s = time.time() - started
+    jobs = list(operators._RUNNING)
+    check("import operator goes modal (build in a child process)",
+          returned == {"RUNNING_MODAL"} and call_s < 5 and len(jobs) == 1,
+          f"returned {sorted(returned)} after {call_s:.2f} s; running imports: "
+          + ", ".join(f"{job.source.name} -> {job.output.name}" for job in jobs))
+    ticks = 0
+    ended = None
+    while OBJECT_NAME not in bpy.data.objects:
+        if time.time() - started > 300:
+            raise Failed(f"no object '{OBJECT_NAME}' 300 s after the import started")
+        if jobs and jobs[0].state != "running":
+            ended = ended or time.time()
+            if time.time() - ended > 5:  # the modal operator should have added it by now
+                raise Failed(f"the import ended '{jobs[0].state}' without adding "
+                             f"'{OBJECT_NAME}': {jobs[0].error}")
+        ticks += 1
+        yield 0.25
+    build_s = time.time() - started
+    RESULT["timings"]["import_s"] = round(build_s, 1)
+    obj = bpy.data.objects[OBJECT_NAME]
+    lods = sorted(cache.glob("*.lod"))
+    check("import finishes and adds the data set object",
+          obj.type == "EMPTY" and obj.molod.lod_path and lods
+          and Path(bpy.path.abspath(obj.molod.lod_path)).resolve() == lods[0].resolve()
+          and all(abs(s - 0.01) < 1e-9 for s in obj.scale) and obj.location.length < 1e-9,
+          f"'{obj.name}' after {build_s:.1f} s ({ticks} timer ticks while it ran, so the UI "
+          f"was live); scale {tuple(round(s, 4) for s in obj.scale)}; lod {obj.molod.lod_path}; "
+          f"cache holds {[p.name for p in lods]}", fatal=True)
+    check("the UI stayed responsive during the import",
+          ticks >= min(8, 2 * build_s), f"{ticks} timer ticks of 0.25 s in {build_s:.1f} s")
+    return obj
+
+
+def stats_of(label, obj, frames):
+    """The statistics of `obj` in the first of `frames` (the frames a redraw() returned), that
+    is the first frame drawn after the change before it."""
+    drawn = [f["stats"][obj.name] for f in frames if obj.name in f["stats"]]
+    if not drawn:
+        raise Failed(f"{label}: no statistics for '{obj.name}' after a redraw")
+    _, _, space = view3d()
+    r3d = space.region_3d
+    stats = dict(drawn[0], label=label, frames_seen=len(drawn),
+                 view_distance=round(r3d.view_distance, 3),
+                 view_rotation=[round(v, 4) for v in r3d.view_rotation])
+    RESULT["stats"].append(stats)
+    save()
+    return stats
+
+
+# inside the capsid near its shell, looking outwards: a few pages in view
+CLOSE = {"location": (0.0, -1.6, 0.0), "distance": 0.5,
+         "rotation": (math.radians(90), 0, math.radians(180))}
+
+
+def orbit(obj):
+    """Redraws after each change of view or settings; checks the statistics of each frame."""
+    initial = Frames.first.get(obj.name)
+    if initial is None:
+        yield from redraw()
+        initial = Frames.first.get(obj.name)
+    RESULT["stats"].append(dict(initial, label="first frame after the import"))
+    check("the first frame after the import draws the molecule and uploads its pages",
+          initial["points_drawn"] > 0 and initial["pages_visible"] > 0
+          and initial["pages_uploaded"] == initial["pages_resident"] > 0
+          and initial["points_total"] > 250_000, _brief(initial))
+    problems = []
+
+    def expect(label, condition, stats):
+        if not condition:
+            problems.append(f"{label}: {_brief(stats)}")
+
+    def unchanged(label, before):
+        """A redraw of the same view uploads nothing and draws the same."""
+        again = stats_of(f"{label}, again", obj, (yield from redraw()))
+        expect(f"{label}, redrawn unchanged", again["pages_uploaded"] == 0
+               and again["points_drawn"] == before["points_drawn"]
+               and again["pages_visible"] == before["pages_visible"], again)
+        return again
+
+    # a fresh page cache (a new colour scheme rebuilds the slots), close to the capsid
+    set_view(**CLOSE)
+    obj.molod.colour_scheme = "CHAIN"
+    close = stats_of("close view, new colour scheme", obj, (yield from redraw()))
+    check("a close view culls pages and uploads exactly the visible ones",
+          0 < close["pages_visible"] < close["pages_total"]
+          and close["pages_uploaded"] == close["pages_visible"] == close["pages_resident"],
+          _brief(close))
+    previous = yield from unchanged("close view", close)
+
+    # the whole molecule: only the pages that were not resident yet are uploaded
+    set_view(**V0)
+    wide = stats_of("whole molecule", obj, (yield from redraw()))
+    new_pages = wide["pages_resident"] - previous["pages_resident"]
+    same_levels = set(wide["points_drawn_per_level"]) == set(previous["points_drawn_per_level"])
+    check("zooming out uploads only the pages that become visible",
+          wide["pages_visible"] == wide["pages_total"] and new_pages > 0
+          and (wide["pages_uploaded"] == new_pages if same_levels
+               else new_pages <= wide["pages_uploaded"] <= wide["pages_visible"]),
+          f"{_brief(wide)}; {new_pages} pages newly resident"
+          + ("" if same_levels else " (levels changed too)"))
+    previous = yield from unchanged("whole molecule", wide)
+
+    # orbit: every page is resident at its level, nothing to upload
+    views = [(V0["location"], 6.0, (math.radians(80), 0, math.radians(12 + 60 * k)))
+             for k in range(1, 5)]
+    views.append(((0.0, 0.0, 0.0), 3.0, (math.radians(35), 0, math.radians(200))))
+    # far away: coarser levels meet the 1-pixel error bound
+    views.append((V0["location"], 40.0, (math.radians(110), 0, math.radians(300))))
+    orbit_frames = []
+    for k, (location, distance, rotation) in enumerate(views):
+        set_view(location, distance, rotation)
+        now = stats_of(f"orbit {k + 1}", obj, (yield from redraw()))
+        orbit_frames.append(now)
+        label = f"orbit {k + 1} (distance {distance})"
+        expect(label, now["points_drawn"] > 0 and now["pages_visible"] > 0, now)
+        expect(f"{label}: uploads <= visible pages",
+               now["pages_uploaded"] <= now["pages_visible"], now)
+        expect(f"{label}: resident pages never fall within the GPU budget",
+               now["pages_resident"] >= previous["pages_resident"], now)
+        if (now["pages_resident"] == previous["pages_resident"]
+                and set(now["points_drawn_per_level"])
+                == set(previous["points_drawn_per_level"]) == {"0"}):
+            expect(f"{label}: every page resident at level 0, yet uploads",
+                   now["pages_uploaded"] == 0, now)
+        previous = yield from unchanged(label, now)
+    check("orbiting: uploads only for new pages or levels; unchanged redraws upload 0",
+          not problems, "; ".join(problems) or " | ".join(
+              f"{s['label']}: {_brief(s)}" for s in orbit_frames))
+    drawn = {s["points_drawn"] for s in orbit_frames}
+    check("orbiting changes what is drawn (the level of detail follows the distance)",
+          len(drawn) > 1, f"distinct points_drawn: {sorted(drawn)}")
+
+    # a manual level refills every visible slot once; back to Auto refills them again
+    set_view(**V0)
+    yield from redraw()
+    obj.molod.lod_mode = "MANUAL"
+    obj.molod.render_level = 2.0
+    manual = stats_of("manual level 2", obj, (yield from redraw()))
+    manual_again = stats_of("manual level 2, again", obj, (yield from redraw()))
+    obj.molod.lod_mode = "AUTO"
+    auto = stats_of("auto again", obj, (yield from redraw()))
+    auto_again = stats_of("auto again, again", obj, (yield from redraw()))
+    check("a new render level refills the visible slots once",
+          manual["pages_uploaded"] == manual["pages_visible"]
+          and set(manual["points_drawn_per_level"]) == {"2"}
+          and manual["points_drawn"] < auto["points_drawn"]
+          and manual_again["pages_uploaded"] == 0
+          and auto["pages_uploaded"] == auto["pages_visible"]
+          and auto_again["pages_uploaded"] == 0,
+          f"manual 2: {_brief(manual)} | again: uploaded {manual_again['pages_uploaded']} | "
+          f"auto: {_brief(auto)} | again: uploaded {auto_again['pages_uploaded']}")
+
+
+def _brief(s):
+    levels = ",".join(f"L{k}:{v}" for k, v in sorted(s["points_drawn_per_level"].items()))
+    return (f"drawn {s['points_drawn']:,}/{s['points_total']:,} ({levels}), pages visible "
+            f"{s['pages_visible']}/{s['pages_total']}, resident {s['pages_resident']}, "
+            f"uploaded {s['pages_uploaded']}, {s['gpu_bytes'] / 1e6:.1f} MB, "
+            f"{s['frame_ms']:.0f} ms")
+
+
+def composite(obj):
+    """Screenshots of the same view with both, only the molecule, only the cube, neither."""
+    cube = bpy.data.objects["Cube"]
+    set_view(**V0)
+    shots = {}
+    captures = {}
+    for name, show_molecule, show_cube in (("viewport", True, True),
+                                           ("molecule-only", True, False),
+                                           ("cube-only", False, True),
+                                           ("empty", False, False)):
+        obj.hide_set(not show_molecule)
+        cube.hide_set(not show_cube)
+        yield from redraw(capture={"depth", "molod"} if show_molecule else {"depth"})
+        captures[name] = Frames.captured
+        yield from screenshot(name)
+        shots[name] = Frames.shot.copy()
+    # the experiment: the same molecule-only frame with molod's composite writing linear
+    # colour (Renderer.draw(target_is_overlay=False)) instead of the overlay encoding
+    renderer = sys.modules[f"{PACKAGE}.molod_addon.renderer"].Renderer
+    original = renderer.draw
+
+    def linear_draw(self, *args, **kwargs):
+        kwargs["target_is_overlay"] = False
+        return original(self, *args, **kwargs)
+
+    obj.hide_set(False)
+    cube.hide_set(True)
+    renderer.draw = linear_draw
+    try:
+        yield from redraw(capture={"molod"})
+        linear_captured = Frames.captured
+        yield from screenshot("experiment-linear-write")
+        linear_shot = Frames.shot.copy()
+    finally:
+        renderer.draw = original
+    obj.hide_set(False)
+    cube.hide_set(False)
+    _, region, _ = view3d()
+    analyse_composite(shots, captures, region)
+    analyse_colour(shots, captures, region, (linear_shot, linear_captured))
+    return shots
+
+
+def _analysis_mask(shape):
+    h, w = shape
+    mask = np.ones((h, w), bool)
+    mask[h - PATCH_BOX[1]:, :PATCH_BOX[0]] = False  # the reference patches
+    return mask
+
+
+def analyse_composite(shots, captures, region):
+    both, mol, cube, empty = (shots[k][..., :3] for k in ("viewport", "molecule-only",
+                                                          "cube-only", "empty"))
+    keep = _analysis_mask(both.shape[:2])
+
+    def differs(a, b, levels=6):
+        return np.abs(a - b).max(-1) > levels
+
+    def same(a, b, levels=3):
+        return np.abs(a - b).max(-1) <= levels
+
+    mol_px = differs(mol, empty) & keep
+    cube_px = differs(cube, empty) & keep
+    overlap = mol_px & cube_px & differs(mol, cube, 12)
+    shows_mol = overlap & same(both, mol) & ~same(both, cube)
+    shows_cube = overlap & same(both, cube) & ~same(both, mol)
+    n = int(overlap.sum())
+    info = {"molecule_pixels": int(mol_px.sum()), "cube_pixels": int(cube_px.sum()),
+            "overlap_pixels": n, "overlap_shows_molecule": int(shows_mol.sum()),
+            "overlap_shows_cube": int(shows_cube.sum())}
+    outside = keep & ~(mol_px | cube_px)
+    info["unchanged_background"] = float(same(both, empty)[outside].mean())
+    check("screenshot: the molecule's colours are in the 3D view",
+          info["molecule_pixels"] > 20_000, f"{info['molecule_pixels']} pixels differ from the "
+          "empty view in the molecule-only screenshot")
+    fraction_mol = shows_mol.sum() / max(n, 1)
+    fraction_cube = shows_cube.sum() / max(n, 1)
+    check("screenshot: depth composited with the cube (each in front somewhere)",
+          n > 5000 and fraction_mol > 0.1 and fraction_cube > 0.1
+          and fraction_mol + fraction_cube > 0.97,
+          f"of {n} pixels where both are seen, {fraction_mol:.1%} show the molecule and "
+          f"{fraction_cube:.1%} the cube ({1 - fraction_mol - fraction_cube:.1%} neither)")
+
+    # the depth order the GPU saw: the scene's depth before molod drew, molod's own depth,
+    # and the depth after molod composited
+    got = captures["viewport"]
+    scene_depth, final_depth = got.get("scene_depth"), got.get("final_depth")
+    molod_depth = got.get("molod_depth")
+    if scene_depth is None or final_depth is None or molod_depth is None:
+        check("depth buffers readable in the draw handler", False, f"captured {sorted(got)}")
+        RESULT["composite"] = info
+        return
+    both_depth = (scene_depth < 1) & (molod_depth < 1) & keep
+    expected = np.minimum(scene_depth, molod_depth)
+    error = np.abs(final_depth - expected)[keep]
+    info["depth_max_error"] = float(error.max())
+    mol_front = both_depth & (molod_depth < scene_depth - 1e-6)
+    cube_front = both_depth & (scene_depth < molod_depth - 1e-6)
+    info["depth_molecule_front"] = int(mol_front.sum())
+    info["depth_cube_front"] = int(cube_front.sum())
+    check("depth: the 3D view's depth after molod is the nearer of the scene's and molod's",
+          info["depth_max_error"] < 1e-4 and mol_front.sum() > 1000 and cube_front.sum() > 1000,
+          f"max |final - min(scene, molod)| = {info['depth_max_error']:.2e}; molecule nearer "
+          f"at {int(mol_front.sum())} px, cube nearer at {int(cube_front.sum())} px")
+    # the screenshot shows whichever is nearer
+    discriminating = differs(mol, cube, 12)
+    a = mol_front & discriminating
+    b = cube_front & discriminating
+    agree_mol = float(same(both, mol)[a].mean()) if a.any() else 0.0
+    agree_cube = float(same(both, cube)[b].mean()) if b.any() else 0.0
+    info["nearer_molecule_shows_molecule"] = agree_mol
+    info["nearer_cube_shows_cube"] = agree_cube
+    check("screenshot shows whichever is nearer",
+          a.sum() > 1000 and b.sum() > 1000 and agree_mol > 0.97 and agree_cube > 0.97,
+          f"where the molecule is nearer ({int(a.sum())} px) {agree_mol:.1%} show it; where "
+          f"the cube is nearer ({int(b.sum())} px) {agree_cube:.1%} show the cube")
+    RESULT["composite"] = info
+    save()
+
+
+# transfer curves a framebuffer value v (0-1) may pass through on its way to the screen
+TRANSFERS = {
+    "display-referred (shown as written)": lambda v: np.clip(v, 0, 1),
+    "linear: sRGB-encoded (piecewise) for the display": srgb_encode,
+    "linear: gamma-2.2-encoded for the display": lambda v: np.clip(v, 0, 1) ** (1 / 2.2),
+}
+
+
+def transfer_fits(measured, written):
+    """Largest difference (levels) between the measured patches and each transfer curve."""
+    measured = np.asarray(measured, np.float64)
+    written = np.asarray(written, np.float64)
+    return {name: float(np.abs(measured - 255 * curve(written)).max())
+            for name, curve in TRANSFERS.items()}
+
+
+def chain_pixels(linear, keep, shown):
+    """Per chain colour of the palette: the screenshot at the pixel whose linear colour (as
+    molod drew it) is nearest the colour itself, i.e. fully lit and without rim."""
+    palette = importlib.import_module(f"{PACKAGE}.molod_addon.palette")
+    packed = palette._CHAIN_PACKED
+    stored = np.stack([(packed >> s) & 0xFF for s in (0, 8, 16)], 1) / 255.0  # linear bytes
+    nominal = np.asarray(palette._CHAIN_RGB, np.float64)
+    pixels, shown = linear[keep], shown[keep]
+    chains = []
+    for k, q in enumerate(stored):
+        distance = np.abs(pixels - q).max(1)
+        best = int(np.argmin(distance))
+        if distance[best] > 0.004:  # this colour is not on screen fully lit
+            continue
+        chains.append({"chain_colour": k, "palette_srgb": nominal[k].tolist(),
+                       "stored_linear_in_srgb": np.rint(255 * srgb_encode(q)).tolist(),
+                       "screenshot": shown[best].tolist(),
+                       "linear_distance": round(float(distance[best]), 5),
+                       "max_levels_off": float(np.abs(shown[best] - nominal[k]).max())})
+    return chains
+
+
+def _chains_text(chains):
+    return "; ".join(f"{c['palette_srgb']} -> {c['screenshot']}" for c in chains)
+
+
+def analyse_colour(shots, captures, region, linear_write=None):
+    """What the screenshots say about colour. `linear_write`: (shot, captured) of a frame where
+    molod's composite wrote linear colour instead (an experiment, not molod's behaviour)."""
+    got = captures["molecule-only"]
+    shot = shots["molecule-only"][..., :3].astype(np.float64)
+    colour = got.get("molod_colour")
+    if colour is None:
+        check("colour: molod's frame readable in the draw handler", False,
+              f"captured {sorted(got)}")
+        return
+    keep = _analysis_mask(shot.shape[:2]) & (colour[..., 3] > 0.999)
+    linear = colour[..., :3].astype(np.float64)
+    result = {"pixels": int(keep.sum())}
+
+    # 1. the target's transfer curve, from values written verbatim in POST_VIEW
+    measured = patch_pixels(shots["molecule-only"], region)
+    verbatim = [m[0] for m in measured[:len(PATCH_VALUES)]]
+    fits = transfer_fits(verbatim, PATCH_VALUES)
+    best = min(fits, key=fits.get)
+    result["post_view_target"] = best if fits[best] <= 2.5 else "no known curve fits"
+    result["transfer_fits_max_levels"] = fits
+    result["patches_verbatim"] = [
+        {"written": v, "screenshot": m, **{name: round(255 * float(curve(v)), 1)
+                                          for name, curve in TRANSFERS.items()}}
+        for v, m in zip(PATCH_VALUES, measured)]
+    result["patches_builtin_uniform_color"] = [
+        {"srgb_colour": v, "screenshot": m}
+        for v, m in zip(BUILTIN_PATCHES, measured[len(PATCH_VALUES):])]
+    check("colour: the POST_VIEW target's transfer curve is measured",
+          fits[best] <= 2.5,
+          f"values written verbatim {PATCH_VALUES} show as {verbatim}: "
+          f"{result['post_view_target']} (max error per curve: "
+          + ", ".join(f"{name}: {error:.1f}" for name, error in fits.items()) + ")")
+
+    # 2. molod's pixels, against each curve applied to what molod writes (sRGB-encoded
+    #    linear colour, as viewport.py asks the renderer for)
+    written = srgb_encode(linear)
+    result["molod_pixels_vs_curves"] = {}
+    for name, curve in TRANSFERS.items():
+        difference = np.abs(shot - np.rint(255 * curve(written)))[keep]
+        result["molod_pixels_vs_curves"][name] = {
+            "mean_levels": round(float(difference.mean()), 2),
+            "max_levels": float(difference.max()),
+            "within_2_levels": round(float((difference.max(-1) <= 2).mean()), 4)}
+    fitting = min(result["molod_pixels_vs_curves"],
+                  key=lambda n: result["molod_pixels_vs_curves"][n]["mean_levels"])
+    result["molod_pixels_best_fit"] = fitting
+
+    # 3. the palette on screen
+    chains = chain_pixels(linear, keep, shot)
+    result["chains"] = chains
+
+    # 4. the experiment: molod writing linear colour
+    if linear_write is not None:
+        shot2, captured2 = linear_write
+        shot2 = shot2[..., :3].astype(np.float64)
+        colour2 = captured2.get("molod_colour")
+        if colour2 is not None:
+            keep2 = _analysis_mask(shot2.shape[:2]) & (colour2[..., 3] > 0.999)
+            linear2 = colour2[..., :3].astype(np.float64)
+            experiment = {"chains": chain_pixels(linear2, keep2, shot2), "vs_curves": {}}
+            for name, curve in TRANSFERS.items():
+                difference = np.abs(shot2 - np.rint(255 * curve(linear2)))[keep2]
+                experiment["vs_curves"][name] = round(float(difference.mean()), 2)
+            result["if_molod_wrote_linear"] = experiment
+            note("experiment, molod's composite writing linear colour (uOverlayTarget 0): palette "
+                 f"-> screenshot {_chains_text(experiment['chains'])}; mean levels off per "
+                 f"curve {experiment['vs_curves']}")
+    RESULT["colour"] = result
+    save()
+
+    curves = result["molod_pixels_vs_curves"]
+    note(f"colour: {result['pixels']} molecule pixels against each curve applied to "
+         "sRGB-encoded linear colour (what the screen shows when it is right), "
+         "mean/max levels off: " + "; ".join(f"{n}: {v['mean_levels']}/{v['max_levels']:.0f}"
+                                              for n, v in curves.items()))
+    check("colour: the molecule shows the palette's sRGB colours (Standard view transform)",
+          len(chains) >= 2 and all(c["max_levels_off"] <= 4 for c in chains),
+          f"palette -> screenshot where fully lit: {_chains_text(chains)}")
+
+
+# overlay options that would draw over the molecule; off while overlays themselves stay on
+_QUIET_OVERLAYS = ("show_floor", "show_axis_x", "show_axis_y", "show_axis_z", "show_cursor",
+                   "show_text", "show_stats", "show_extras", "show_outline_selected",
+                   "show_object_origins", "show_relationship_lines", "show_annotation")
+
+
+def shading_modes(obj):
+    """The molecule in solid mode under two view transforms and in Material Preview (EEVEE)
+    with and without overlays: does the view transform change molod's pixels, and does
+    Material Preview composite it?"""
+    scene = bpy.context.scene
+    cube = bpy.data.objects["Cube"]
+    _, region, space = view3d()
+    overlay = space.overlay
+    saved = {name: getattr(overlay, name) for name in _QUIET_OVERLAYS if hasattr(overlay, name)}
+    for name in saved:
+        setattr(overlay, name, False)
+    cube.hide_set(True)  # molecule pixels only
+    rows = {}
+    base = None
+    modes = (("solid, Standard", "SOLID", "Standard", False),
+             ("solid, AgX", "SOLID", "AgX", False),
+             ("material preview, AgX, overlays on", "MATERIAL", "AgX", True),
+             ("material preview, Standard, overlays on", "MATERIAL", "Standard", True),
+             ("material preview, AgX, overlays off", "MATERIAL", "AgX", False))
+    for label, shading, transform, overlays in modes:
+        scene.view_settings.view_transform = transform
+        space.shading.type = shading
+        overlay.show_overlays = overlays
+        try:
+            yield from redraw(timeout=120)
+            if shading == "MATERIAL":
+                yield 4.0  # EEVEE compiles shaders and accumulates samples: let it settle
+            yield from redraw(capture={"molod", "depth"}, timeout=120)
+        except Failed as error:
+            rows[label] = {"skipped": str(error)}
+            continue
+        captured = Frames.captured
+        name = "mode-" + label.replace(", ", "-").replace(" ", "-").lower()
+        yield from screenshot(name)
+        shot = Frames.shot[..., :3].astype(np.int32)
+        molod_colour = captured.get("molod_colour")
+        mask = _analysis_mask(shot.shape[:2])
+        if molod_colour is not None:
+            mask &= molod_colour[..., 3] > 0.999
+        if base is None:
+            base = (shot, mask)
+        both = mask & base[1]
+        difference = np.abs(shot - base[0]).max(-1)[both]
+        scene_depth = captured.get("scene_depth")
+        rows[label] = {
+            "screenshot": str(OUT / f"{name}.png"),
+            "verbatim_patches": [p[0] for p in
+                                 patch_pixels(Frames.shot, region)[:len(PATCH_VALUES)]],
+            "molecule_mean_levels_vs_solid_standard": round(float(difference.mean()), 3),
+            "molecule_pixels_as_in_solid_standard": round(float((difference <= 3).mean()), 4),
+            "post_view_depth_min_max": None if scene_depth is None else
+            [float(scene_depth.min()), float(scene_depth.max())]}
+    cube.hide_set(False)
+    for name, value in saved.items():
+        setattr(overlay, name, value)
+    overlay.show_overlays = False
+    scene.view_settings.view_transform = "Standard"
+    space.shading.type = "SOLID"
+    RESULT["shading_modes"] = rows
+    save()
+
+    def row_text(label):
+        row = rows.get(label, {})
+        if "skipped" in row:
+            return f"{label}: skipped ({row['skipped']})"
+        return (f"{label}: {row.get('molecule_pixels_as_in_solid_standard', 0):.1%} of the "
+                f"molecule's pixels as in solid/Standard (mean "
+                f"{row.get('molecule_mean_levels_vs_solid_standard')} levels), POST_VIEW depth "
+                f"{row.get('post_view_depth_min_max')}, patches {row.get('verbatim_patches')}")
+
+    agx = rows.get("solid, AgX", {})
+    check("colour: molod's pixels do not depend on the view transform (solid, AgX = Standard)",
+          agx.get("molecule_pixels_as_in_solid_standard", 0) > 0.99, row_text("solid, AgX"))
+    material = [rows.get(label, {}) for label in ("material preview, AgX, overlays on",
+                                                  "material preview, Standard, overlays on")]
+    check("Material Preview (EEVEE) with overlays: the molecule is drawn as in solid mode",
+          all(row.get("molecule_pixels_as_in_solid_standard", 0) > 0.95 for row in material),
+          " | ".join(row_text(label) for label in ("material preview, AgX, overlays on",
+                                                   "material preview, Standard, overlays on")))
+    off = rows.get("material preview, AgX, overlays off", {})
+    if off.get("molecule_pixels_as_in_solid_standard", 1) < 0.5:
+        note("Material Preview with overlays OFF: the molecule is not drawn. Blender gives "
+             "POST_VIEW handlers a depth buffer of "
+             f"{off.get('post_view_depth_min_max')} (min, max) there, so molod's "
+             "depth-tested composite (LESS_EQUAL) is rejected everywhere; with overlays on "
+             f"the depth is the scene's. {row_text('material preview, AgX, overlays off')}")
+
+
+def human_screenshot(obj):
+    """The window as a user sees it: overlays, the sidebar's molod tab, an oblique view."""
+    _, region, space = view3d()
+    space.overlay.show_overlays = True
+    space.show_gizmo = True
+    space.show_region_ui = True
+    space.show_region_header = True
+    space.show_region_tool_header = True
+    space.show_region_toolbar = True
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    Frames.patches = False
+    yield from redraw()
+    area, _, _ = view3d()
+    for other in area.regions:
+        if other.type == "UI":
+            try:
+                other.active_panel_category = "molod"
+            except Exception as error:
+                note(f"cannot switch the sidebar to the molod tab: {error}")
+    set_view((0.5, 0, 0), 6.5, (math.radians(65), 0, math.radians(35)))
+    yield from redraw(frames=2)
+    yield 0.5
+    yield from screenshot("window")
+
+
+def main():
+    prepare_scene()
+    bpy.types.SpaceView3D.draw_handler_add(_pre_view, (), "WINDOW", "POST_VIEW")
+    yield 0.5
+    install()
+    bpy.types.SpaceView3D.draw_handler_add(_post_view, (), "WINDOW", "POST_VIEW")
+    prepare_scene()
+    obj = yield from import_structure()
+    for other in bpy.data.objects:
+        other.select_set(False)
+    started = time.time()
+    yield from orbit(obj)
+    RESULT["timings"]["orbit_s"] = round(time.time() - started, 1)
+    started = time.time()
+    yield from composite(obj)
+    RESULT["timings"]["composite_s"] = round(time.time() - started, 1)
+    started = time.time()
+    yield from shading_modes(obj)
+    RESULT["timings"]["shading_modes_s"] = round(time.time() - started, 1)
+    yield from human_screenshot(obj)
+
+
+def _drive():
+    generator = main()
+
+    def tick():
+        try:
+            return max(0.01, float(next(generator) or 0.01))
+        except StopIteration:
+            pass
+        except Failed as error:
+            RESULT["fatal"] = str(error)
+            print(f"molod-gui: stopped: {error}", flush=True)
+        except Exception:
+            RESULT["fatal"] = traceback.format_exc()
+            check("script ran to the end", False, RESULT["fatal"])
+        save()
+        bpy.app.timers.register(_quit, first_interval=0.5)
+        return None
+
+    bpy.app.timers.register(tick, first_interval=1.0)
+
+
+def _quit():
+    print(f"molod-gui: done, ok={RESULT.get('ok')}", flush=True)
+    bpy.context.preferences.view.use_save_prompt = False  # no "save changes?" dialog
+    with bpy.context.temp_override(window=window()):
+        bpy.ops.wm.quit_blender()
+
+
+OUT.mkdir(parents=True, exist_ok=True)
+# the first-start "Quick Setup" splash would cover the 3D view (Blender opens it after
+# --python scripts have run, unless the preference says no)
+bpy.context.preferences.view.show_splash = False
+save()
+_drive()
