@@ -190,7 +190,10 @@ class Renderer:
             for item in items:
                 if not item.dataset.available():
                     self.forget(item.dataset)  # its file is gone: free its GPU pages
-                    stats["items"].append(_empty_stats())
+                    gone = _empty_stats()
+                    gone["errors"].append(
+                        f"{item.dataset.path}: the .lod file is gone; it is no longer drawn")
+                    _add_stats(stats, gone)
                     continue
                 item_stats = _empty_stats()
                 try:

@@ -233,9 +233,13 @@ def test_a_file_that_disappears_stops_drawing_with_a_warning(tmp_path):
     view, projection = camera_at(20), perspective(np.radians(30), 1.0, 0.5, 100)
     assert scene.render(view, projection, (64, 64))["stats"]["points_drawn"] == 1
     os.remove(path)
+    from molod_addon import engine
+
     with pytest.warns(UserWarning, match="gone.lod: the .lod file is gone"):
-        frame = scene.render(view, projection, (64, 64))
-    assert frame["stats"]["points_drawn"] == 0
+        with pytest.raises(RuntimeError, match="gone.lod: the .lod file is gone; it is no "
+                                               "longer drawn"):
+            scene.render(view, projection, (64, 64))  # reported by the engine
+    assert engine.last_frame["stats"]["points_drawn"] == 0
 
 
 @pytest.mark.parametrize("blend", [0.0, 0.25, 0.5, 0.75])
