@@ -44,8 +44,10 @@ extension: $(STAMP)
 
 # The extension in a real Blender window (../shared/tools/blender-gui-rig.sh: Debian's Blender
 # 4.3 under Xvfb, as root): builds the linux-x64 zip, installs it, imports 1f2n assembly 1,
-# checks statistics and screenshots (build/gui/). Skips, saying why, only when the rig cannot
-# be set up. Not part of `make test`.
+# checks statistics and screenshots (build/gui/); then, in a second Blender, bad input, a
+# cancelled import, a deleted .lod, a tiny GPU budget, undo/redo, F3, F12, save and reopen
+# (build/gui/faults/). Skips, saying why, only when the rig cannot be set up. Not part of
+# `make test`.
 gui-test: $(STAMP)
 	$(PY) tests/gui/run.py
 

@@ -66,6 +66,12 @@ class Dataset:
         """Level-0 points (atoms) of the data set."""
         return int(self.counts[:, 0].sum())
 
+    @property
+    def gone(self):
+        """The file disappeared while open (see :meth:`available`); open it anew to draw it
+        again once it is back."""
+        return self._gone
+
     def available(self):
         """False once the file has disappeared from disk; warns the first time."""
         if not self._gone and not os.path.exists(self.path):

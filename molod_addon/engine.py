@@ -31,7 +31,7 @@ CAMERA_OVERRIDE = "molod_camera"
 
 def open_dataset(path):
     """The :class:`Dataset` of a ``.lod`` path, opened once per session and again when the
-    file is rebuilt."""
+    file is rebuilt or comes back after it was gone."""
     path = os.path.abspath(bpy.path.abspath(os.fspath(path)))
     try:
         stat = os.stat(path)
@@ -39,7 +39,7 @@ def open_dataset(path):
     except OSError:
         version = None  # gone: the opened dataset (if any) warns and stops drawing
     opened = _DATASETS.get(path)
-    if opened is None or (version is not None and opened[0] != version):
+    if opened is None or (version is not None and (opened[0] != version or opened[1].gone)):
         opened = _DATASETS[path] = (version, Dataset(path))
     return opened[1]
 

@@ -33,8 +33,9 @@ def _load_post(*args):
 
 @persistent
 def _save_pre(*args):
-    """Store data set paths relative to the .blend being saved, so the two can move
-    together (Blender's "make paths relative" knows only its own file paths)."""
+    """Store the paths of data sets inside the .blend's folder relative to it, so the two
+    can move together (Blender's "make paths relative" knows only its own file paths);
+    files elsewhere, such as the user cache, keep absolute paths."""
     filepath = next((a for a in args if isinstance(a, str) and a), bpy.data.filepath)
     if not filepath:
         return
@@ -42,11 +43,9 @@ def _save_pre(*args):
     for obj in bpy.data.objects:
         path = obj.molod.lod_path
         if path and not path.startswith("//") and not obj.library:
-            try:
-                relative = os.path.relpath(os.path.abspath(path), folder)
-            except ValueError:  # another drive (Windows)
-                continue
-            obj.molod.lod_path = "//" + relative.replace(os.sep, "/")
+            relative = operators.blend_relative(path, folder)
+            if relative is not None:
+                obj.molod.lod_path = relative
 
 
 _HANDLERS = ((bpy.app.handlers.load_pre, _load_pre), (bpy.app.handlers.load_post, _load_post),

@@ -16,10 +16,10 @@ import numpy as np
 
 from . import BLENDER_UNITS_PER_ANGSTROM, engine, import_job
 from ._preprocess import InputError, PREPROCESS_VERSION, list_assemblies
-from .dataset import Dataset, DatasetError
+from .dataset import DatasetError
 from .realize import realized_points
 
-__all__ = ["add_dataset_object", "cancel_imports", "CLASSES"]
+__all__ = ["add_dataset_object", "blend_relative", "cancel_imports", "CLASSES"]
 
 #: Imports still running: cancelled when a file is loaded or the extension unregisters.
 _RUNNING = set()
@@ -69,14 +69,28 @@ def cancel_imports():
     _RUNNING.clear()
 
 
+def blend_relative(path, folder):
+    """``//``-relative form of `path` when it lies inside `folder` (a .blend's), else None:
+    a file outside, such as the user cache, is better kept absolute, so that the .blend can
+    move without losing it."""
+    path = os.path.abspath(path)
+    try:
+        inside = os.path.commonpath([path, folder]) == folder
+    except ValueError:  # another drive (Windows)
+        return None
+    if not inside:
+        return None
+    return "//" + os.path.relpath(path, folder).replace(os.sep, "/")
+
+
 def _stored_path(path):
-    """`path` relative to the .blend where it is saved (``//...``), else absolute."""
+    """`path` relative to the saved .blend (``//...``) when it lies inside its folder, else
+    absolute."""
     path = os.path.abspath(path)
     if bpy.data.filepath:
-        try:
-            return bpy.path.relpath(path)
-        except ValueError:  # another drive (Windows)
-            pass
+        relative = blend_relative(path, os.path.dirname(os.path.abspath(bpy.data.filepath)))
+        if relative is not None:
+            return relative
     return path
 
 
@@ -188,10 +202,17 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
 
     def cancel(self, context):  # Blender ends the operator (file loaded, window closed)
         job = getattr(self, "_job", None)  # None: the file browser was cancelled
-        if job is not None:
-            job.cancel()
-            _RUNNING.discard(job)
-            context.window_manager.progress_end()
+        if job is None:
+            return
+        job.cancel()
+        _RUNNING.discard(job)
+        context.window_manager.event_timer_remove(self._timer)
+        context.window_manager.progress_end()
+        if getattr(context, "workspace", None) is not None:
+            context.workspace.status_text_set(None)
+        # reports of an operator Blender ends itself are not shown: the console gets it
+        print(f"molod: warning: {job.source}: import cancelled (Blender ended it); "
+              "nothing written")
 
     def _status(self, context):
         context.workspace.status_text_set(

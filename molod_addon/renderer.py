@@ -110,6 +110,7 @@ class _DatasetState:
         self.cache = PageCache(dataset.n_pages, min(n_slots, dataset.n_pages))
         self.slots = {}
         self.framerate = FrameRateLevel(basic, dataset.n_levels - 1)
+        self.frame = 0  # the renderer's last draw that used this state
 
     @property
     def nbytes(self):
@@ -126,6 +127,7 @@ class Renderer:
         self._states = {}
         self._targets = None
         self._targets_by_size = {}
+        self._frame = 0  # draws so far
         self._quad = None
         self._fullscreen = None
         self._frame_buffer = None
@@ -173,6 +175,7 @@ class Renderer:
         started = time.perf_counter()
         frame_seconds = None if self._previous_start is None else started - self._previous_start
         self._previous_start = started
+        self._frame += 1
         view = np.asarray(view, dtype=np.float64)
         projection = np.asarray(projection, dtype=np.float64)
         self._supersampling = int(supersampling)
@@ -327,12 +330,19 @@ class Renderer:
         stats["slots"] += state.cache.n_slots
 
     def _state(self, item):
+        """The GPU state of an item's data set and slot parameters, shared by every item
+        with the same ones (duplicated objects share their pages)."""
         key = (item.dataset, min(item.lod.basic_level, item.dataset.n_levels - 1),
                item.colour_scheme, float(item.gpu_budget_mb))
         if key not in self._states:
-            self.forget(item.dataset)  # a new basic level, scheme or budget rebuilds the slots
+            # a new basic level, scheme or budget rebuilds the slots; the file's other states
+            # go unless another item drew with them this frame
+            for other in [k for k in self._states if k[0].path == item.dataset.path]:
+                if self._states[other].frame != self._frame:
+                    del self._states[other]
             self._states[key] = _DatasetState(item.dataset, item.lod, item.colour_scheme,
                                               item.gpu_budget_mb)
+        self._states[key].frame = self._frame
         return self._states[key]
 
     # --- GPU resources ---

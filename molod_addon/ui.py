@@ -31,8 +31,8 @@ class MOLOD_PT_data_sets(bpy.types.Panel):
         layout.prop(settings, "lod_path", text="")
         path = os.path.abspath(bpy.path.abspath(settings.lod_path))
         for message in viewport.last_errors:
-            if message.startswith(path):
-                layout.label(text=message, icon="ERROR")
+            if message.startswith(path):  # the path is shown above: the problem alone
+                layout.label(text=message[len(path):].lstrip(": ").capitalize(), icon="ERROR")
 
 
 class MOLOD_PT_level_of_detail(bpy.types.Panel):

@@ -153,6 +153,8 @@ def test_saved_data_sets_come_back_relative_to_the_blend_and_warn_when_missing(
     moved = tmp_path / "data" / "1f2n.lod"
     moved.parent.mkdir()
     shutil.copy(lod_1f2n, moved)
+    bpy.ops.molod.open_lod(filepath=str(lod_1f2n))  # outside the .blend's folder
+    elsewhere = bpy.context.active_object
     bpy.ops.molod.open_lod(filepath=str(moved))  # unsaved .blend: an absolute path
     holder = bpy.context.active_object
     holder.location = (1.0, 0.0, 0.0)
@@ -161,6 +163,7 @@ def test_saved_data_sets_come_back_relative_to_the_blend_and_warn_when_missing(
     blend = tmp_path / "saved.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     assert holder.molod.lod_path == "//data/1f2n.lod"
+    assert elsewhere.molod.lod_path == str(lod_1f2n)  # the .blend can move without losing it
 
     name = holder.name
     bpy.ops.wm.open_mainfile(filepath=str(blend))

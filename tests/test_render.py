@@ -206,6 +206,7 @@ def test_gpu_memory_running_out_below_the_budget_draws_coarser_and_says_so(sprea
     assert stats["pages_visible"] == 8 and stats["pages_overflow"] == 6
     assert stats["points_drawn_per_level"]["7"] == 6 and len(allocated) == 2
     assert (engine.last_frame["colour"][..., 3] > 0).sum() > 0
+    engine.release()  # its retired slots would stay with the data set for later tests
 
 
 def test_missing_and_corrupt_lod_are_reported_and_draw_nothing(tmp_path, one_atom):
@@ -240,6 +241,30 @@ def test_a_file_that_disappears_stops_drawing_with_a_warning(tmp_path):
                                                "longer drawn"):
             scene.render(view, projection, (64, 64))  # reported by the engine
     assert engine.last_frame["stats"]["points_drawn"] == 0
+
+
+def test_a_file_that_comes_back_draws_again(tmp_path):
+    path = atoms_lod(tmp_path / "away.lod", [[0, 0, 0]])
+    scene = Scene()
+    scene.add(path)
+    view, projection = camera_at(20), perspective(np.radians(30), 1.0, 0.5, 100)
+    scene.render(view, projection, (64, 64))
+    os.rename(path, tmp_path / "elsewhere.lod")
+    with pytest.warns(UserWarning), pytest.raises(RuntimeError, match="is gone"):
+        scene.render(view, projection, (64, 64))
+    os.rename(tmp_path / "elsewhere.lod", path)  # the same file again, same date and size
+    assert scene.render(view, projection, (64, 64))["stats"]["points_drawn"] == 1
+
+
+def test_two_objects_of_one_file_in_different_colours_keep_their_pages(spread_pages):
+    scene = Scene()
+    scene.add(spread_pages, colour_scheme="ELEMENT")
+    scene.add(spread_pages, colour_scheme="CHAIN")
+    view, projection = camera_at(600, x=50, y=50), perspective(np.radians(40), 1.0, 1, 5000)
+    first = scene.render(view, projection, (120, 120))["stats"]
+    assert first["pages_visible"] == 2 * 8 and first["pages_resident"] == 2 * 8
+    again = scene.render(view, projection, (120, 120))["stats"]
+    assert again["pages_uploaded"] == 0 and again["points_drawn"] == first["points_drawn"]
 
 
 @pytest.mark.parametrize("blend", [0.0, 0.25, 0.5, 0.75])

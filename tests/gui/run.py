@@ -10,9 +10,15 @@ molod in a real Blender window: ``make gui-test`` runs this.
 2. builds the extension zip with ``tools/build_extension.py --platform linux-x64`` (unless
    ``--zip`` names one),
 3. runs ``tests/gui/viewport_check.py`` in the rig's Blender against the zip and
-   ``../shared/data/1f2n.cif`` (assembly 1), with a clean user extension folder,
-4. prints every check of ``OUT/result.json`` and where the screenshots are, and exits 1 when a
-   check failed, the script did not finish or the screenshots are missing.
+   ``../shared/data/1f2n.cif`` (assembly 1), with a clean user extension folder (results in
+   OUT),
+4. runs ``tests/gui/faults_check.py`` the same way, in a Blender of its own (bad input, a
+   cancelled import of ``../shared/data/1sva.cif.gz`` assembly 1, a deleted .lod, a tiny GPU
+   budget, undo/redo, F3, F12, save and reopen; results in OUT/faults),
+5. prints every check of both ``result.json`` files and where the screenshots are, and exits 1
+   when a check failed, a script did not finish or screenshots are missing.
+
+``--only viewport`` or ``--only faults`` runs one of the two scripts.
 
 No pytest: the plain suite (``make test``) does not run this.
 """
@@ -30,9 +36,16 @@ ROOT = Path(__file__).resolve().parents[2]
 RIG = Path(os.environ.get("MOLOD_GUI_RIG", ROOT.parent / "shared" / "tools" / "blender-gui-rig.sh"))
 RIG_ROOT = Path(os.environ.get("RIG_ROOT", Path.home() / ".cache" / "molod-gui-rig"))
 DATA = ROOT.parent / "shared" / "data"
-SCRIPT = Path(__file__).resolve().parent / "viewport_check.py"
+HERE = Path(__file__).resolve().parent
 STRUCTURE, ASSEMBLY = "1f2n.cif", "1"
-SCREENSHOTS = ("viewport", "molecule-only", "cube-only", "window")
+CANCEL_STRUCTURE, CANCEL_ASSEMBLY = "1sva.cif.gz", "1"  # ~12 s to build: time to press Esc
+# name -> (script, results folder under OUT ("" is OUT), screenshots it must write)
+RUNS = {
+    "viewport": (HERE / "viewport_check.py", "",
+                 ("viewport", "molecule-only", "cube-only", "window")),
+    "faults": (HERE / "faults_check.py", "faults",
+               ("cancel-during", "budget-tiny", "lod-gone-sidebar", "reopened")),
+}
 
 
 def skip(reason):
@@ -78,19 +91,23 @@ def build_zip():
 
 
 def stage(zip_path, src):
-    """The folder the rig copies to /src: the zip, the structure, config.json."""
-    structure = DATA / STRUCTURE
-    if not structure.is_file():
-        fail(f"{structure} is missing (the GUI test imports it)")
+    """The folder the rig copies to /src: the zip, the structures, config.json and
+    viewport_check.py (faults_check.py imports its helpers)."""
+    structures = [DATA / STRUCTURE, DATA / CANCEL_STRUCTURE]
+    for structure in structures:
+        if not structure.is_file():
+            fail(f"{structure} is missing (the GUI test imports it)")
     shutil.rmtree(src, ignore_errors=True)
     src.mkdir(parents=True)
-    for path in (zip_path, structure):
+    for path in (zip_path, *structures):
         try:
             os.link(path, src / path.name)
         except OSError:
             shutil.copy2(path, src / path.name)
+    shutil.copy2(RUNS["viewport"][0], src / RUNS["viewport"][0].name)
     (src / "config.json").write_text(json.dumps(
-        {"zip": zip_path.name, "structure": structure.name, "assembly": ASSEMBLY}))
+        {"zip": zip_path.name, "structure": STRUCTURE, "assembly": ASSEMBLY,
+         "cancel_structure": CANCEL_STRUCTURE, "cancel_assembly": CANCEL_ASSEMBLY}))
 
 
 def clean_blender_user_state():
@@ -101,11 +118,13 @@ def clean_blender_user_state():
         shutil.rmtree(extensions)
 
 
-def report(out, wall):
+def report(label, out, screenshots, wall):
+    """Print the checks of one script's run; returns what went wrong (empty when nothing)."""
     result_path = out / "result.json"
+    print(f"gui-test: {label}: {result_path}", flush=True)
     if not result_path.is_file():
         _log_tail(out)
-        fail(f"{result_path} was not written: Blender did not run the script")
+        return [f"{label}: {result_path} was not written: Blender did not run the script"]
     result = json.loads(result_path.read_text())
     failed = [c for c in result["checks"] if not c["ok"]]
     for c in result["checks"]:
@@ -116,18 +135,22 @@ def report(out, wall):
     if colour.get("post_view_target"):
         print(f"gui-test: colour: the 3D view's framebuffer where POST_VIEW handlers draw is "
               f"{colour['post_view_target']}")
-    missing = [name for name in SCREENSHOTS if not (out / f"{name}.png").is_file()]
-    for name in SCREENSHOTS:
-        if name not in missing:
-            print(f"gui-test: screenshot {name}: {out / (name + '.png')}")
-    _check_png(out / "viewport.png")
+    missing = [name for name in screenshots if not (out / f"{name}.png").is_file()]
+    shots = sorted(set(result.get("screenshots", {})) | set(screenshots) - set(missing))
+    print(f"gui-test: screenshots in {out}: " + ", ".join(f"{name}.png" for name in shots))
+    _check_png(out / f"{screenshots[0]}.png")
     timings = result.get("timings", {})
-    print(f"gui-test: Blender {result.get('blender')}, script {timings.get('total_s')} s "
-          f"(install {timings.get('install_s')} s, import {timings.get('import_s')} s), "
-          f"whole run {wall:.0f} s; rig screenshots every 15 s: {out}/screen-*.png")
+    print(f"gui-test: {label}: Blender {result.get('blender')}, script "
+          f"{timings.get('total_s')} s (" + ", ".join(
+              f"{key[:-2]} {value} s" for key, value in timings.items()
+              if key not in ("total_s",)) + f"), rig run {wall:.0f} s; rig screenshots "
+          f"every 15 s: {out}/screen-*.png")
     problems = []
     if "fatal" in result:
         problems.append(f"the script stopped: {result['fatal'].strip().splitlines()[-1]}")
+    elif not result.get("finished"):
+        problems.append("the script did not finish (Blender crashed, hung or was killed: see "
+                        "blender.log)")
     if failed:
         problems.append(f"{len(failed)} of {len(result['checks'])} checks failed: "
                         + "; ".join(c["name"] for c in failed))
@@ -137,8 +160,9 @@ def report(out, wall):
         problems.append("no checks ran")
     if problems:
         _log_tail(out)
-        fail(" | ".join(problems))
-    print(f"gui-test: OK, {len(result['checks'])} checks passed", flush=True)
+    else:
+        print(f"gui-test: {label}: {len(result['checks'])} checks passed", flush=True)
+    return [f"{label}: {problem}" for problem in problems]
 
 
 def _check_png(path):
@@ -165,7 +189,9 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=ROOT / "build" / "gui",
                         help="results and screenshots (default build/gui)")
     parser.add_argument("--timeout", type=int, default=600,
-                        help="seconds before the rig kills Blender (default 600)")
+                        help="seconds before the rig kills Blender, per script (default 600)")
+    parser.add_argument("--only", choices=sorted(RUNS), action="append",
+                        help="run only this script (may be given twice)")
     args = parser.parse_args(argv)
     started = time.time()
     setup_rig()
@@ -173,18 +199,33 @@ def main(argv=None):
     out = args.out.resolve()
     src = out.parent / (out.name + "-src")
     stage(zip_path, src)
-    clean_blender_user_state()
     shutil.rmtree(out, ignore_errors=True)
-    print(f"gui-test: running {SCRIPT.name} in Blender with {zip_path.name} "
-          f"(up to {args.timeout} s)", flush=True)
     environment = dict(os.environ, RIG_TIMEOUT=str(args.timeout), RIG_SHOT_EVERY="15")
-    rig = subprocess.run(["sh", str(RIG), "run", str(src), str(SCRIPT), str(out)],
-                         env=environment, capture_output=True, text=True)
-    shutil.rmtree(src, ignore_errors=True)
-    if rig.returncode != 0:
-        print(rig.stdout + rig.stderr)
-        fail(f"the rig exited {rig.returncode}")
-    report(out, time.time() - started)
+    problems, checks = [], 0
+    try:
+        for label in [name for name in RUNS if not args.only or name in args.only]:
+            script, folder, screenshots = RUNS[label]
+            run_out = out / folder if folder else out
+            clean_blender_user_state()
+            print(f"gui-test: running {script.name} in Blender with {zip_path.name} "
+                  f"(up to {args.timeout} s)", flush=True)
+            run_started = time.time()
+            rig = subprocess.run(["sh", str(RIG), "run", str(src), str(script), str(run_out)],
+                                 env=environment, capture_output=True, text=True)
+            if rig.returncode != 0:
+                print(rig.stdout + rig.stderr)
+                problems.append(f"{label}: the rig exited {rig.returncode}")
+                continue
+            problems += report(label, run_out, screenshots, time.time() - run_started)
+            result_path = run_out / "result.json"
+            if result_path.is_file():
+                checks += len(json.loads(result_path.read_text()).get("checks", []))
+    finally:
+        shutil.rmtree(src, ignore_errors=True)
+    wall = time.time() - started
+    if problems:
+        fail(" | ".join(problems) + f" (whole run {wall:.0f} s)")
+    print(f"gui-test: OK, {checks} checks passed, whole run {wall:.0f} s", flush=True)
 
 
 if __name__ == "__main__":

@@ -231,7 +231,7 @@ def redraw(capture=None, frames=1, timeout=120):
 def screenshot(name):
     """Generator: a screenshot of the X screen (what the display shows) into OUT/name.png;
     the 3D view region's pixels are left in Frames.shot (int16, (h, w, 4), row 0 at the
-    bottom, as the region's framebuffer).
+    bottom, as the region's framebuffer), the whole screen's in Frames.full.
 
     ImageMagick's ``import`` reads the X server; ``bpy.ops.screen.screenshot`` reads the
     window's front buffer, which is black with Mesa llvmpipe under Xvfb."""
@@ -257,6 +257,7 @@ def screenshot(name):
     if (width, height) != (win.width, win.height):
         note(f"screenshot {name}: screen {width}x{height}, window {win.width}x{win.height}")
     _, region, _ = view3d()
+    Frames.full = full
     Frames.shot = full[region.y:region.y + region.height, region.x:region.x + region.width]
     if Frames.shot.max() == 0:
         raise Failed(f"screenshot {name} is black")
@@ -847,13 +848,12 @@ def shading_modes(obj):
           all(row.get("molecule_pixels_as_in_solid_standard", 0) > 0.95 for row in material),
           " | ".join(row_text(label) for label in ("material preview, AgX, overlays on",
                                                    "material preview, Standard, overlays on")))
+    # Blender 4.3 gives POST_VIEW handlers no depth there (all 0): molod draws over the scene
     off = rows.get("material preview, AgX, overlays off", {})
-    if off.get("molecule_pixels_as_in_solid_standard", 1) < 0.5:
-        note("Material Preview with overlays OFF: the molecule is not drawn. Blender gives "
-             "POST_VIEW handlers a depth buffer of "
-             f"{off.get('post_view_depth_min_max')} (min, max) there, so molod's "
-             "depth-tested composite (LESS_EQUAL) is rejected everywhere; with overlays on "
-             f"the depth is the scene's. {row_text('material preview, AgX, overlays off')}")
+    check("Material Preview without overlays: the molecule is drawn (over the scene)",
+          off.get("molecule_pixels_as_in_solid_standard", 0) > 0.95,
+          f"POST_VIEW depth (min, max) {off.get('post_view_depth_min_max')}; "
+          f"{row_text('material preview, AgX, overlays off')}")
 
 
 def human_screenshot(obj):
@@ -918,6 +918,7 @@ def _drive():
         except Exception:
             RESULT["fatal"] = traceback.format_exc()
             check("script ran to the end", False, RESULT["fatal"])
+        RESULT["finished"] = True  # (run.py: a crash leaves this out)
         save()
         bpy.app.timers.register(_quit, first_interval=0.5)
         return None
@@ -932,9 +933,17 @@ def _quit():
         bpy.ops.wm.quit_blender()
 
 
-OUT.mkdir(parents=True, exist_ok=True)
-# the first-start "Quick Setup" splash would cover the 3D view (Blender opens it after
-# --python scripts have run, unless the preference says no)
-bpy.context.preferences.view.show_splash = False
-save()
-_drive()
+def start(drive):
+    """Before the first step: no splash, an empty result."""
+    OUT.mkdir(parents=True, exist_ok=True)
+    # the first-start "Quick Setup" splash would cover the 3D view (Blender opens it after
+    # --python scripts have run, unless the preference says no)
+    bpy.context.preferences.view.show_splash = False
+    save()
+    drive()
+
+
+# tests/gui/faults_check.py imports this module for its helpers (Blender runs the --python
+# script as __main__)
+if __name__ == "__main__":
+    start(_drive)
