@@ -856,6 +856,44 @@ def shading_modes(obj):
           f"{row_text('material preview, AgX, overlays off')}")
 
 
+def projections(obj):
+    """Orthographic and camera views: the molecule is drawn and composited with the cube by
+    depth as in the perspective view."""
+    cube = bpy.data.objects["Cube"]
+    obj.hide_set(False)
+    cube.hide_set(False)
+    for label, perspective in (("orthographic view", "ORTHO"), ("camera view", "CAMERA")):
+        set_view(**V0)
+        _, _, space = view3d()
+        space.region_3d.view_perspective = perspective
+        frames = yield from redraw(capture={"depth", "molod"}, frames=2)
+        got = Frames.captured
+        stats = frames[-1]["stats"].get(obj.name, {}) if frames else {}
+        window_matrix = np.array(space.region_3d.window_matrix)
+        scene_depth, final_depth = got.get("scene_depth"), got.get("final_depth")
+        molod_depth = got.get("molod_depth")
+        if scene_depth is None or final_depth is None or molod_depth is None:
+            check(f"{label}: depth buffers readable", False, f"captured {sorted(got)}")
+            continue
+        both = (scene_depth < 1) & (molod_depth < 1)
+        error = float(np.abs(final_depth - np.minimum(scene_depth, molod_depth)).max())
+        mol_front = int((both & (molod_depth < scene_depth - 1e-6)).sum())
+        cube_front = int((both & (scene_depth < molod_depth - 1e-6)).sum())
+        orthographic = window_matrix[3, 3] == 1.0
+        check(f"{label}: the molecule is drawn and depth-composited with the cube",
+              stats.get("points_drawn", 0) > 0 and error < 1e-4 and mol_front > 500
+              and cube_front > 500 and orthographic == (perspective == "ORTHO"),
+              f"projection {'orthographic' if orthographic else 'perspective'}; "
+              f"{stats.get('points_drawn', 0):,} points drawn; max |final - min(scene, molod)| "
+              f"= {error:.2e}; molecule nearer at {mol_front} px, cube nearer at "
+              f"{cube_front} px")
+        yield from screenshot(f"projection-{perspective.lower()}")
+    _, _, space = view3d()
+    space.region_3d.view_perspective = "PERSP"
+    set_view(**V0)
+    yield from redraw()
+
+
 def human_screenshot(obj):
     """The window as a user sees it: overlays, the sidebar's molod tab, an oblique view."""
     _, region, space = view3d()
@@ -898,6 +936,7 @@ def main():
     started = time.time()
     yield from composite(obj)
     RESULT["timings"]["composite_s"] = round(time.time() - started, 1)
+    yield from projections(obj)
     started = time.time()
     yield from shading_modes(obj)
     RESULT["timings"]["shading_modes_s"] = round(time.time() - started, 1)
