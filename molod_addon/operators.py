@@ -247,7 +247,8 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
 
     def _name(self):
         stem = self.pdb_id.strip().upper() or Path(self.filepath).name.split(".")[0]
-        return f"{stem} assembly {self.assembly}" if self.assembly.strip() else stem
+        assembly = self.assembly.strip()
+        return f"{stem} assembly {assembly}" if assembly else stem
 
     def _source(self):
         """The structure file: the chosen one, or the PDB entry fetched into the cache."""
