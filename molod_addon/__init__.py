@@ -19,7 +19,7 @@ def register():
     global _registered
     import bpy
 
-    from . import engine, handlers, operators, properties, ui, viewport
+    from . import handlers, properties, ui, viewport
 
     if _registered:
         return

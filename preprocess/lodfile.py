@@ -26,7 +26,6 @@ from pathlib import Path
 import numpy as np
 
 from .errors import LodFormatError
-from .pointcode import POINT_DTYPE
 
 __all__ = ["MAGIC", "VERSION", "page_dtype", "LodWriter", "LodFile"]
 

@@ -1,5 +1,3 @@
-import gzip
-
 import biotite.structure.io.pdbx as pdbx
 import numpy as np
 import pytest
