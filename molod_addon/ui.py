@@ -35,8 +35,9 @@ class MOLOD_PT_data_sets(bpy.types.Panel):
                 layout.label(text=message[len(path):].lstrip(": ").capitalize(), icon="ERROR")
 
 
-class MOLOD_PT_level_of_detail(bpy.types.Panel):
-    bl_label = "Level of detail"
+class _DataSetSubpanel:
+    """A subpanel of the molod tab about the active data set, shown only when there is one."""
+
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "molod"
@@ -45,6 +46,10 @@ class MOLOD_PT_level_of_detail(bpy.types.Panel):
     @classmethod
     def poll(cls, context):
         return context.active_object is not None and bool(context.active_object.molod.lod_path)
+
+
+class MOLOD_PT_level_of_detail(_DataSetSubpanel, bpy.types.Panel):
+    bl_label = "Level of detail"
 
     def draw(self, context):
         layout = self.layout
@@ -69,16 +74,8 @@ class MOLOD_PT_level_of_detail(bpy.types.Panel):
         layout.operator(operators.MOLOD_OT_realize.bl_idname, icon="POINTCLOUD_DATA")
 
 
-class MOLOD_PT_statistics(bpy.types.Panel):
+class MOLOD_PT_statistics(_DataSetSubpanel, bpy.types.Panel):
     bl_label = "Last frame"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "molod"
-    bl_parent_id = "MOLOD_PT_data_sets"
-
-    @classmethod
-    def poll(cls, context):
-        return context.active_object is not None and bool(context.active_object.molod.lod_path)
 
     def draw(self, context):
         layout = self.layout

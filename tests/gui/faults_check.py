@@ -982,28 +982,5 @@ def main():
         save()
 
 
-def _drive():
-    """As viewport_check's, with a persistent timer: the run opens files."""
-    generator = main()
-
-    def tick():
-        try:
-            return max(0.01, float(next(generator) or 0.01))
-        except StopIteration:
-            pass
-        except Failed as error:
-            RESULT["fatal"] = str(error)
-            print(f"molod-gui: stopped: {error}", flush=True)
-        except Exception:
-            RESULT["fatal"] = traceback.format_exc()
-            check("script ran to the end", False, RESULT["fatal"])
-        RESULT["finished"] = True  # (run.py: a crash leaves this out)
-        save()
-        bpy.app.timers.register(base._quit, first_interval=0.5, persistent=True)
-        return None
-
-    bpy.app.timers.register(tick, first_interval=1.0, persistent=True)
-
-
 if __name__ == "__main__":
-    base.start(_drive)
+    base.start(main, persistent=True)  # the run opens files

@@ -943,7 +943,10 @@ def main():
     yield from human_screenshot(obj)
 
 
-def _drive():
+def drive(main, persistent=False):
+    """Run the generator `main` step by step from a Blender timer (each step yields the
+    seconds to wait), record how it ended, and quit Blender. `persistent`: the timer
+    survives loading a .blend (for runs that open files)."""
     generator = main()
 
     def tick():
@@ -959,11 +962,10 @@ def _drive():
             check("script ran to the end", False, RESULT["fatal"])
         RESULT["finished"] = True  # (run.py: a crash leaves this out)
         save()
-        bpy.app.timers.register(_quit, first_interval=0.5)
+        bpy.app.timers.register(_quit, first_interval=0.5, persistent=persistent)
         return None
 
-    bpy.app.timers.register(tick, first_interval=1.0)
-
+    bpy.app.timers.register(tick, first_interval=1.0, persistent=persistent)
 
 def _quit():
     print(f"molod-gui: done, ok={RESULT.get('ok')}", flush=True)
@@ -972,17 +974,17 @@ def _quit():
         bpy.ops.wm.quit_blender()
 
 
-def start(drive):
-    """Before the first step: no splash, an empty result."""
+def start(main, persistent=False):
+    """Before the first step: no splash, an empty result; then :func:`drive`."""
     OUT.mkdir(parents=True, exist_ok=True)
     # the first-start "Quick Setup" splash would cover the 3D view (Blender opens it after
     # --python scripts have run, unless the preference says no)
     bpy.context.preferences.view.show_splash = False
     save()
-    drive()
+    drive(main, persistent)
 
 
 # tests/gui/faults_check.py imports this module for its helpers (Blender runs the --python
 # script as __main__)
 if __name__ == "__main__":
-    start(_drive)
+    start(main)
