@@ -2,13 +2,14 @@
 Benchmark of rendering: speed against accuracy for every LOD mode.
 
 For 1sva assembly 1 (958,980 atoms) and 1M4X assembly 1 (16,284,240 atoms), in a full view and
-a close view at 1920×1080, renders level 0 (the reference), each fixed level, DISTANCE and AUTO
-through ``python -m molod_addon render`` (the MOLOD engine in the bpy wheel, Mesa llvmpipe) from
-the reference's exact camera, and measures each image against the reference: SSIM and PSNR of
-colour, silhouette IoU and mean depth error in Å. In the close view, level 0 without frustum
-culling checks that culling changes nothing. Frame times are the median of three warm frames
-(a static camera: nothing uploaded after the first), so they compare drawing, not uploading;
-the first, cold frame is reported too. Colour by chain.
+a close view at 1920×1080, renders level 0 with every point drawn (the reference: frustum
+culling only), level 0 with occlusion culling, each fixed level, DISTANCE, AUTO (the default)
+and AUTO without occlusion culling through ``python -m molod_addon render`` (the MOLOD engine in
+the bpy wheel, Mesa llvmpipe) from the reference's exact camera, and measures each image
+against the reference: SSIM and PSNR of colour, silhouette IoU and mean depth error in Å. In
+the close view, level 0 without any culling checks that culling changes nothing. Frame times
+are the median of three warm frames (a static camera: nothing uploaded after the first), so
+they compare drawing, not uploading; the first, cold frame is reported too. Colour by chain.
 Writes ``render.csv`` and ``render.png`` to ``--out``. Run with ``make bench-render``.
 """
 
@@ -40,7 +41,12 @@ def main():
     parser.add_argument("--width", type=int, default=1920)
     parser.add_argument("--height", type=int, default=1080)
     parser.add_argument("--only", help="one data set (1sva or 1M4X)")
+    parser.add_argument("--chart-only", action="store_true",
+                        help="redraw render.png from the render.csv in --out")
     args = parser.parse_args()
+    if args.chart_only:
+        chart(read_rows(args.out / "render.csv"), args.out / "render.png")
+        return
     args.out.mkdir(parents=True, exist_ok=True)
     args.cache.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -68,15 +74,18 @@ def ensure_lod(cache, name, file, assembly):
 
 
 def bench_view(lod, name, view, scratch, width, height):
-    reference = render(lod, scratch / f"{name}-{view}-0", ["--lod", "0", "--view", view,
+    reference = render(lod, scratch / f"{name}-{view}-0", ["--lod", "0", "--no-occlusion",
+                                                         "--view", view,
                                                          "--width", str(width),
                                                          "--height", str(height)])
     camera = ["--camera-from", str(reference["stats_path"])]
-    variants = [(f"level {level}", ["--lod", level]) for level in FIXED_LEVELS]
+    variants = [("level 0 occlusion", ["--lod", "0"])]
+    variants += [(f"level {level}", ["--lod", level]) for level in FIXED_LEVELS]
     variants += [("distance", ["--lod", "distance"]), ("auto 1 px", ["--lod", "auto"]),
-                 ("auto 2 px", ["--lod", "auto", "--error-pixels", "2"])]
+                 ("auto 2 px", ["--lod", "auto", "--error-pixels", "2"]),
+                 ("auto 1 px no occlusion", ["--lod", "auto", "--no-occlusion"])]
     if view == "close":
-        variants.append(("level 0 unculled", ["--lod", "0", "--no-cull"]))
+        variants.append(("level 0 unculled", ["--lod", "0", "--no-cull", "--no-occlusion"]))
     rows = [row_of(name, view, "level 0", reference, reference)]
     for label, options in variants:
         stem = scratch / f"{name}-{view}-{label.replace(' ', '_')}"
@@ -109,6 +118,7 @@ def row_of(name, view, label, result, reference):
         "data_set": name, "view": view, "variant": label,
         "points_drawn": stats["points_drawn"],
         "points_fraction": stats["points_drawn"] / reference["stats"]["points_drawn"],
+        "points_occluded": stats["points_occluded"], "occlusion_passes": stats["occlusion_passes"],
         "pages_visible": stats["pages_visible"], "pages_total": stats["pages_total"],
         "frame_ms_warm": warm_ms(stats), "frame_ms_cold": stats["frame_ms_all"][0],
         "frame_time_ratio": warm_ms(stats) / warm_ms(reference["stats"]),
@@ -148,21 +158,35 @@ def chart(rows, path):
             if not mine:
                 continue
             for axis, key in zip(axes, ("frame_time_ratio", "points_fraction")):
-                axis.plot([r[key] for r in mine], [r["ssim"] for r in mine], markers[view],
-                          label=f"{name} {view}", alpha=0.8)
-                for r in mine:
-                    if r["variant"].startswith(("auto", "distance", "level 0 unculled")):
-                        axis.annotate(r["variant"], (r[key], r["ssim"]), fontsize=7,
-                                      textcoords="offset points", xytext=(4, 2))
+                line, = axis.plot([r[key] for r in mine], [r["ssim"] for r in mine],
+                                  markers[view], label=f"{name} {view}", alpha=0.75)
+                auto = [r for r in mine if r["variant"] == "auto 1 px"]
+                axis.plot([r[key] for r in auto], [r["ssim"] for r in auto], "*", ms=16,
+                          color=line.get_color(), markeredgecolor="black")
+    for axis, limit in zip(axes, (0.4, 0.3)):
+        axis.axhline(0.97, color="grey", ls="--", lw=0.8)
+        axis.axvline(limit, color="grey", ls="--", lw=0.8)
+        axis.text(limit, 0.972, f" 1M4X full-view bars: SSIM ≥ 0.97, ≤ {limit}", fontsize=7,
+                  color="grey", va="bottom")
     axes[0].set(xscale="log", xlabel="frame time / level-0 frame time (median warm, llvmpipe)",
-                ylabel="SSIM against level 0", title="speed against accuracy")
+                ylabel="SSIM against level 0 (every point drawn)",
+                title="speed against accuracy (star: Auto, the default)")
     axes[1].set(xscale="log", xlabel="points drawn / level-0 points drawn",
-                ylabel="SSIM against level 0", title="points drawn against accuracy")
+                ylabel="SSIM against level 0 (every point drawn)",
+                title="points drawn against accuracy (star: Auto, the default)")
     for axis in axes:
         axis.grid(alpha=0.3)
-        axis.legend(fontsize=8)
+        axis.legend(fontsize=8, loc="lower right")
     figure.tight_layout()
     figure.savefig(path, dpi=110)
+
+
+def read_rows(path):
+    """The rows of a render.csv, numbers as floats."""
+    with open(path, newline="") as file:
+        rows = list(csv.DictReader(file))
+    text = ("data_set", "view", "variant")
+    return [{k: (v if k in text else float(v)) for k, v in row.items()} for row in rows]
 
 
 if __name__ == "__main__":

@@ -56,6 +56,8 @@ def main(argv=None):
                              "the image and stats are those of the last")
     render.add_argument("--no-cull", action="store_true",
                         help="draw pages outside the view too (for comparisons)")
+    render.add_argument("--no-occlusion", action="store_true",
+                        help="draw hidden blocks of points too (for comparisons)")
     args = parser.parse_args(argv)
     return _render(args)
 
@@ -106,6 +108,7 @@ def _render(args):
     settings.debug_overlay = args.overlay
     settings.error_pixels = args.error_pixels
     settings.frustum_culling = not args.no_cull
+    settings.occlusion_culling = not args.no_occlusion
     _set_lod(settings, args.lod, dataset, scene)
     if args.distance_threshold is not None:
         settings.distance_threshold = args.distance_threshold

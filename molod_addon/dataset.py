@@ -39,7 +39,8 @@ class Dataset:
     counts : ndarray, dtype=int64, shape=(n_pages, n_levels)
         Points per page and level.
     error : ndarray, dtype=float32, shape=(n_pages, n_levels)
-        Mean displacement of each level against its atoms (Å), see :mod:`preprocess.levels`.
+        Largest deviation of each level's spheres from their atoms (Å): the Hausdorff
+        distance between an atom's ball and its sphere, at most; see :mod:`preprocess.levels`.
     """
 
     def __init__(self, path):
@@ -56,7 +57,7 @@ class Dataset:
         self.level_box_min = pages["level_box_min"].copy()
         self.level_box_max = pages["level_box_max"].copy()
         self.counts = pages["count"].astype(np.int64)
-        self.error = pages["error_mean"].copy()
+        self.error = pages["error_max"].copy()
         self.metadata = self._lod.metadata
         self._element_colours = palette.element_colours(self.metadata["element_symbols"])
         self._gone = False

@@ -78,7 +78,8 @@ def scene_items(depsgraph, report, visible=None):
             dataset=dataset, model_matrix=np.array(instance.matrix_world) @ offset,
             lod=settings.lod_settings(), colour_scheme=settings.colour_scheme.lower(),
             gpu_budget_mb=settings.gpu_budget_mb, overlay=settings.debug_overlay,
-            cull=settings.frustum_culling, name=original.name))
+            cull=settings.frustum_culling, occlusion=settings.occlusion_culling,
+            name=original.name))
     return items
 
 

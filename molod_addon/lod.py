@@ -8,9 +8,12 @@ for the page, its fraction is how far the page has blended towards ``L + 1``. No
 Modes
 -----
 AUTO
-    Per page, the coarsest level whose recorded error projects to at most ``error_pixels`` on
-    screen at the page's nearest point; fractional between levels, so pages blend as the camera
-    moves. This is how "model no more than a scene needs" is met.
+    Per page, the coarsest level whose recorded error (the largest deviation of a sphere from
+    its atoms) projects to at most ``error_pixels`` on screen at the page's nearest point. A
+    page blends towards the next level only while that level's error is within the last
+    quarter of the budget, so pages blend as the camera moves and a page stays exactly at a
+    level until the next one nearly fits. This is how "model no more than a scene needs" is
+    met.
 MANUAL
     One render level (a float, at least the basic level) for every page.
 DISTANCE
@@ -27,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["MODES", "LodSettings", "FrameRateLevel", "page_levels", "auto_levels"]
+__all__ = ["MODES", "LodSettings", "FrameRateLevel", "page_levels", "auto_levels", "BLEND_START"]
 
 MODES = ("AUTO", "MANUAL", "DISTANCE", "FRAMERATE")
 
@@ -103,13 +106,21 @@ def page_levels(settings, n_levels, near_distance, pixels_per_angstrom, error, f
     return np.clip(level, basic, top)
 
 
+#: AUTO: a page blends towards the next level once the budget exceeds this fraction of
+#: that level's error. Blending starts to change the image at once (at 1M4X's full view a
+#: blend of 0.1 towards level 1 lowers SSIM against level 0 from 1 to 0.86), so it starts late.
+BLEND_START = 0.75
+
+
 def auto_levels(error, pixels_per_angstrom, error_pixels):
     """
-    Per page the coarsest level whose error stays within `error_pixels`, with the fraction
-    towards the next level at which the blended error reaches the budget.
+    Per page the coarsest level whose error stays within `error_pixels`, and the fraction
+    towards the next level.
 
-    Errors grow with the level; blending a fraction f of the way from level L to L + 1 moves
-    points by about ``e_L + f (e_{L+1} - e_L)``, which sets f.
+    Errors grow with the level. Blending a fraction f of the way from level L to L + 1 moves
+    points by about ``e_L + f (e_{L+1} - e_L)``; f rises from 0 where the budget is
+    ``max(e_L, BLEND_START e_{L+1})`` to 1 where it is ``e_{L+1}``, so the blended error
+    stays within the budget.
     """
     allowed = error_pixels / np.maximum(pixels_per_angstrom, 1e-12)  # Å
     error = np.maximum.accumulate(np.asarray(error, dtype=np.float64), axis=1)
@@ -119,9 +130,10 @@ def auto_levels(error, pixels_per_angstrom, error_pixels):
     top = error.shape[1] - 1
     coarser = np.minimum(finer + 1, top)
     rows = np.arange(len(error))
-    e_fine, e_coarse = error[rows, finer], error[rows, coarser]
-    span = e_coarse - e_fine
-    fraction = np.where(span > 0, (allowed - e_fine) / np.where(span > 0, span, 1), 0.0)
+    e_coarse = error[rows, coarser]
+    start = np.maximum(error[rows, finer], BLEND_START * e_coarse)
+    span = e_coarse - start
+    fraction = np.where(span > 0, (allowed - start) / np.where(span > 0, span, 1), 0.0)
     fraction = np.where(within[rows, finer], np.clip(fraction, 0.0, 0.999), 0.0)
     return finer + fraction
 

@@ -69,6 +69,10 @@ class MolodDatasetSettings(bpy.types.PropertyGroup):
     frustum_culling: bpy.props.BoolProperty(
         name="Frustum culling", default=True, update=_redraw_3d_views,
         description="Skip pages outside the view (off only to compare images)")
+    occlusion_culling: bpy.props.BoolProperty(
+        name="Occlusion culling", default=True, update=_redraw_3d_views,
+        description="Draw front to back and skip blocks of points hidden behind nearer "
+                    "ones; the image stays the same")
     debug_overlay: bpy.props.EnumProperty(
         name="Debug overlay", default="NONE", update=_redraw_3d_views,
         items=[("NONE", "None", "No overlay"),

@@ -1,7 +1,9 @@
 """
 The points a view needs, as plain arrays: what "Realize for Cycles/EEVEE" turns into Blender
-geometry. The same culling and LOD choice as the renderer (:mod:`.selection`); each page
-gives the level nearest its blended level. No ``bpy``, no ``gpu``.
+geometry. The same culling of pages and LOD choice as the renderer (:mod:`.selection`); each
+page gives the level nearest its blended level. Points the camera cannot see are kept (no
+occlusion culling): a path tracer shows them in reflections and shadows. No ``bpy``, no
+``gpu``.
 """
 
 import numpy as np

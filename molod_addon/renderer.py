@@ -4,8 +4,9 @@ The renderer: draws opened data sets for a view, a projection, a viewport size a
 It knows nothing of who calls it (the MOLOD render engine, the viewport draw handler, a
 script). Per frame and data set it culls page boxes, chooses levels (:mod:`.lod`), plans the
 GPU page slots (:mod:`.page_cache`), uploads what changed and draws the impostor pass into its
-own framebuffer (colour, normal, depth); the result is then read back or composited into the
-caller's framebuffer with depth. Needs a GPU context (``gpu``).
+own framebuffer (colour, normal, depth), front to back in depth bands that skip blocks of
+points hidden behind what is already drawn (:mod:`.occlusion`); the result is then read back
+or composited into the caller's framebuffer with depth. Needs a GPU context (``gpu``).
 """
 
 import time
@@ -14,9 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import shaders
+from ._preprocess import unpack_points
 from .dataset import DatasetError
 from .frustum import box_corners
 from .lod import FrameRateLevel, LodSettings
+from .occlusion import (BLOCK_POINTS, DEPTH_TEXEL, MAX_BANDS, DepthPyramid, block_boxes,
+                        box_windows, depth_layers, outside_screen)
 from .page_cache import PageCache
 from .selection import select_pages
 
@@ -47,6 +51,9 @@ class DrawItem:
         Debug overlay of page boxes: by LRU age (green recent, red old) or by level drawn.
     cull : bool
         Skip pages whose boxes lie outside the view frustum.
+    occlusion : bool
+        Skip blocks of points hidden behind points drawn nearer (:mod:`.occlusion`); the
+        image stays the same.
     name : str
         What the caller calls it (the Blender object's name), for its statistics.
     """
@@ -58,12 +65,13 @@ class DrawItem:
     gpu_budget_mb: float = 2048.0
     overlay: str = "NONE"
     cull: bool = True
+    occlusion: bool = True
     name: str = ""
 
 
 class _GpuPage:
     """The textures of one page at one level: its points and colours and those of the next
-    coarser level (the parents)."""
+    coarser level (the parents); and the bounding boxes of its blocks (Å, object space)."""
 
     def __init__(self, dataset, page, level, colour_scheme):
         parent_level = min(level + 1, dataset.n_levels - 1)
@@ -79,6 +87,10 @@ class _GpuPage:
         self.parent_colours = _r_texture(
             dataset.colours(page, parent_level, colour_scheme), self.width)
         self.nbytes = BYTES_PER_POINT * (len(points) + len(parents))
+        position, radius, parent, _ = unpack_points(points)
+        parent_position, parent_radius, _, _ = unpack_points(parents)
+        self.blocks, self.blended_blocks = block_boxes(
+            position, radius, parent_position[parent], parent_radius[parent])
 
 
 class _Overview:
@@ -94,6 +106,35 @@ class _Overview:
         self.points = _rgba_texture(points, self.width)
         self.colours = _r_texture(colours, self.width)
         self.nbytes = BYTES_PER_POINT * len(points)
+
+
+class _PageDraw:
+    """The draw calls of one data set's pages with the impostor program, whose frame data,
+    scale and blending mode are already set."""
+
+    def __init__(self, program, quad, ubo, frame_data, lod):
+        self.program, self.quad, self.ubo, self.frame_data, self.lod = (
+            program, quad, ubo, frame_data, lod)
+
+    def whole(self, page_blend, gpu_page):
+        """Every point of the page."""
+        self._bind(page_blend, gpu_page)
+        self.quad.draw_instanced(self.program, instance_start=0, instance_count=gpu_page.count)
+
+    def blocks(self, page_blend, gpu_page, offset, n_blocks):
+        """The page's blocks listed in the bound block list from `offset` on."""
+        self._bind(page_blend, gpu_page)
+        self.program.uniform_int("uBlockOffset", offset)
+        self.program.uniform_int("uCount", gpu_page.count)
+        self.quad.draw_instanced(self.program, instance_start=0,
+                                 instance_count=n_blocks * BLOCK_POINTS)
+
+    def _bind(self, page_blend, gpu_page):
+        self.program.uniform_float("uBlend", page_blend)
+        _bind_textures(self.program, gpu_page.width, gpu_page.points, gpu_page.parents,
+                       gpu_page.colours, gpu_page.parent_colours)
+        if self.lod.mode == "DISTANCE":
+            _set_level_offset(self.ubo, self.frame_data, gpu_page.level - self.lod.basic_level)
 
 
 class _DatasetState:
@@ -130,6 +171,8 @@ class Renderer:
         self._frame = 0  # draws so far
         self._quad = None
         self._fullscreen = None
+        self._no_blocks = None
+        self._band_blocks = None
         self._frame_buffer = None
         self._ubo = None
         self._previous_start = None
@@ -288,18 +331,12 @@ class Renderer:
         program.uniform_block("frame", ubo)
         program.uniform_float("uScale", scale)
         program.uniform_int("uBlendByDistance", int(lod.mode == "DISTANCE"))
+        program.uniform_int("uUseBlocks", 0)
+        if self._no_blocks is None:  # what tBlocks is bound to while no block list is used
+            self._no_blocks = self._block_list(np.zeros(1, np.uint32))
+        program.uniform_sampler("tBlocks", self._no_blocks)
         quad = self._corner_quad()
-        index_of = {page: i for i, page in enumerate(visible)}
         per_level = np.zeros(dataset.n_levels, np.int64)
-        for page in drawn:
-            gpu_page = state.slots[state.cache.page_slot[page]]
-            program.uniform_float("uBlend", float(blend[index_of[page]]))
-            _bind_textures(program, gpu_page.width, gpu_page.points, gpu_page.parents,
-                           gpu_page.colours, gpu_page.parent_colours)
-            if lod.mode == "DISTANCE":
-                _set_level_offset(ubo, frame_data, gpu_page.level - lod.basic_level)
-            quad.draw_instanced(program, instance_start=0, instance_count=gpu_page.count)
-            per_level[gpu_page.level] += gpu_page.count
         if len(overflow):
             overview = state.overview
             program.uniform_float("uBlend", 0.0)
@@ -311,6 +348,17 @@ class Renderer:
             for page in overflow:
                 quad.draw_instanced(program, instance_start=int(page), instance_count=1)
             per_level[top] += len(overflow)
+        blend_of = dict(zip(visible.tolist(), blend.tolist()))
+        pages = [(float(blend_of[page]), state.slots[state.cache.page_slot[page]])
+                 for page in drawn]
+        draw = _PageDraw(program, quad, ubo, frame_data, lod)
+        if item.occlusion:
+            self._draw_front_to_back(pages, draw, model_view, projection, width, height,
+                                     per_level, stats)
+        else:
+            for page_blend, gpu_page in pages:
+                draw.whole(page_blend, gpu_page)
+                per_level[gpu_page.level] += gpu_page.count
         if item.overlay != "NONE":
             self._draw_boxes(dataset, state, visible, plan, projection @ model_view, item.overlay)
 
@@ -326,8 +374,90 @@ class Renderer:
         stats["pages_resident"] += state.cache.resident
         stats["pages_uploaded"] += len(plan.uploads) - len(retired)
         stats["pages_overflow"] += len(overflow)
+        stats["points_selected"] += int(per_level.sum()) + stats["points_occluded"]
         stats["gpu_bytes"] += state.nbytes
         stats["slots"] += state.cache.n_slots
+
+    def _draw_front_to_back(self, pages, draw, model_view, projection, width, height,
+                            per_level, stats):
+        """Draw the blocks of `pages` ((blend, _GpuPage) pairs) in depth bands, nearest first;
+        a block hidden behind the depth drawn by earlier bands is skipped (:mod:`.occlusion`)."""
+        if not pages:
+            return
+        boxes = np.concatenate([
+            gpu_page.blocks if page_blend == 0 and draw.lod.mode != "DISTANCE"
+            else gpu_page.blended_blocks for page_blend, gpu_page in pages])
+        owner = np.repeat(np.arange(len(pages)), [len(p.blocks) for _, p in pages])
+        block = np.concatenate([np.arange(len(p.blocks)) for _, p in pages])
+        points = np.minimum(BLOCK_POINTS, np.array([p.count for _, p in pages])[owner]
+                            - block * BLOCK_POINTS)
+        rectangle, near_depth, near, far, testable = box_windows(boxes, model_view, projection,
+                                                                 width, height)
+        off = outside_screen(rectangle, testable, width, height)
+        stats["points_occluded"] += int(points[off].sum())
+        kept = np.flatnonzero(~off)
+        # a band about one block deep: what hides a block mostly lies a block nearer
+        band = depth_layers(near[kept], rectangle[kept], np.median(far - near), width, height)
+        order = np.lexsort((owner[kept], band))
+        kept, band = kept[order], band[order]
+        bounds = np.flatnonzero(np.diff(band, prepend=-1, append=MAX_BANDS))
+        pyramid = None
+        for start, stop in zip(bounds[:-1], bounds[1:]):
+            chosen = kept[start:stop]  # one band, by page
+            if pyramid is not None:
+                hidden = pyramid.hidden(rectangle[chosen], near_depth[chosen], testable[chosen])
+                stats["points_occluded"] += int(points[chosen[hidden]].sum())
+                chosen = chosen[~hidden]
+            if len(chosen) == 0:
+                continue
+            program = draw.program
+            # kept until the next band's: the texture must outlive the draws that read it
+            self._band_blocks = self._block_list(block[chosen].astype(np.uint32))
+            program.uniform_sampler("tBlocks", self._band_blocks)
+            program.uniform_int("uUseBlocks", 1)
+            runs = np.flatnonzero(np.diff(owner[chosen], prepend=-1, append=-1))
+            for first, end in zip(runs[:-1], runs[1:]):  # the blocks of one page
+                page_blend, gpu_page = pages[owner[chosen[first]]]
+                draw.blocks(page_blend, gpu_page, int(first), int(end - first))
+                per_level[gpu_page.level] += int(points[chosen[first:end]].sum())
+            program.uniform_int("uUseBlocks", 0)
+            stats["occlusion_passes"] += 1
+            if stop < len(kept):
+                pyramid = self._depth_pyramid(width, height)
+
+    @staticmethod
+    def _block_list(blocks):
+        """A texture of block ids (uint32 bits in R32F)."""
+        return _float_texture(blocks.view(np.float32).reshape(-1, 1),
+                              shaders.BLOCK_TEXTURE_WIDTH, "R32F")
+
+    def _depth_pyramid(self, width, height):
+        """The farthest depth drawn so far over every DEPTH_TEXEL² pixels, reduced on the GPU
+        and read back, as a :class:`~.occlusion.DepthPyramid`."""
+        import gpu
+
+        targets = self._targets
+        size = (-(-width // DEPTH_TEXEL), -(-height // DEPTH_TEXEL))
+        if "reduced" not in targets:
+            targets["reduced"] = gpu.types.GPUTexture(size, format="R32F")
+        # a new frame buffer each time: one kept from an earlier render read back only zeros
+        # (bpy 5.0 wheel, whose render engine draws each render in a new GPU context)
+        reduced = gpu.types.GPUFrameBuffer(color_slots=(targets["reduced"],))
+        program = shaders.program(shaders.DEPTH_REDUCE)
+        depth = gpu.types.Buffer("FLOAT", size[0] * size[1])
+        gpu.state.depth_test_set("NONE")
+        gpu.state.depth_mask_set(False)
+        with reduced.bind():
+            gpu.state.viewport_set(0, 0, *size)
+            program.bind()
+            program.uniform_sampler("tDepth", targets["depth"])
+            self._fullscreen_triangle().draw(program)
+            reduced.read_color(0, 0, size[0], size[1], 1, 0, "FLOAT", data=depth)
+        gpu.state.viewport_set(0, 0, width, height)
+        gpu.state.depth_test_set("LESS")
+        gpu.state.depth_mask_set(True)
+        shaders.program(shaders.IMPOSTOR).bind()
+        return DepthPyramid(np.frombuffer(depth, np.float32).reshape(size[1], size[0]))
 
     def _state(self, item):
         """The GPU state of an item's data set and slot parameters, shared by every item
@@ -378,6 +508,17 @@ class Renderer:
             self._quad = gpu.types.GPUBatch(type="TRI_STRIP", buf=vbo)
         return self._quad
 
+    def _fullscreen_triangle(self):
+        import gpu
+
+        if self._fullscreen is None:
+            fmt = gpu.types.GPUVertFormat()
+            fmt.attr_add(id="aPosition", comp_type="F32", len=2, fetch_mode="FLOAT")
+            vbo = gpu.types.GPUVertBuf(fmt, 3)
+            vbo.attr_fill("aPosition", [(-1, -1), (3, -1), (-1, 3)])
+            self._fullscreen = gpu.types.GPUBatch(type="TRIS", buf=vbo)
+        return self._fullscreen
+
     def _uniform_buffer(self, data):
         """The FrameData uniform buffer, created once and refilled per data set."""
         import gpu
@@ -390,12 +531,8 @@ class Renderer:
 
     def _composite(self, target, target_is_overlay, target_has_depth):
         import gpu
-        from gpu_extras.batch import batch_for_shader
 
         program = shaders.program(shaders.COMPOSITE)
-        if self._fullscreen is None:
-            self._fullscreen = batch_for_shader(
-                program, "TRIS", {"aPosition": [(-1, -1), (3, -1), (-1, 3)]})
         with target.bind():
             gpu.state.depth_test_set("LESS_EQUAL" if target_has_depth else "ALWAYS")
             gpu.state.depth_mask_set(True)
@@ -404,7 +541,7 @@ class Renderer:
             program.uniform_int("uOverlayTarget", int(target_is_overlay))
             program.uniform_sampler("tColor", self._targets["colour"])
             program.uniform_sampler("tDepth", self._targets["depth"])
-            self._fullscreen.draw(program)
+            self._fullscreen_triangle().draw(program)
             gpu.state.blend_set("NONE")
             gpu.state.depth_test_set("NONE")
             gpu.state.depth_mask_set(False)
@@ -437,6 +574,7 @@ class Renderer:
 
 def _empty_stats():
     return {"points_total": 0, "points_drawn": 0, "points_drawn_per_level": {},
+            "points_selected": 0, "points_occluded": 0, "occlusion_passes": 0,
             "pages_total": 0, "pages_visible": 0, "pages_resident": 0, "pages_uploaded": 0,
             "pages_overflow": 0, "gpu_bytes": 0, "slots": 0, "frame_ms": 0.0, "errors": [],
             "items": []}

@@ -10,8 +10,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ._preprocess import RADIUS_MAX, RADIUS_MIN
+from .occlusion import BLOCK_POINTS, DEPTH_TEXEL
 
-__all__ = ["ProgramSpec", "IMPOSTOR", "BOX", "COMPOSITE", "program", "release", "SHADER_DIR"]
+__all__ = ["ProgramSpec", "IMPOSTOR", "BOX", "COMPOSITE", "DEPTH_REDUCE", "program", "release",
+           "SHADER_DIR", "BLOCK_TEXTURE_WIDTH"]
 
 SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
 
@@ -33,6 +35,8 @@ class ProgramSpec:
 
 
 _GBUFFER_OUT = ((0, "VEC4", "outColor"), (1, "VEC4", "outNormal"))
+#: Texels per row of the block list texture of occlusion culling.
+BLOCK_TEXTURE_WIDTH = 4096
 
 IMPOSTOR = ProgramSpec(
     name="impostor",
@@ -42,15 +46,18 @@ IMPOSTOR = ProgramSpec(
     interface=(("flat", "VEC3", "vCentre"), ("flat", "FLOAT", "vRadius"),
                ("flat", "VEC4", "vColor")),
     samplers=((0, "FLOAT_2D", "tPoints"), (1, "FLOAT_2D", "tParents"),
-              (2, "FLOAT_2D", "tColors"), (3, "FLOAT_2D", "tParentColors")),
+              (2, "FLOAT_2D", "tColors"), (3, "FLOAT_2D", "tParentColors"),
+              (4, "FLOAT_2D", "tBlocks")),
     uniform_buffers=((0, "FrameData", "frame"),),
     push_constants=(("FLOAT", "uBlend"), ("FLOAT", "uScale"), ("INT", "uTexWidth"),
-                    ("INT", "uBlendByDistance")),
+                    ("INT", "uBlendByDistance"), ("INT", "uUseBlocks"), ("INT", "uBlockOffset"),
+                    ("INT", "uCount")),
     fragment_out=_GBUFFER_OUT,
     typedefs=("frame_data.glsl",),
     # the radius code of preprocess.pointcode, so that the shader decodes what was encoded
     defines={"RADIUS_LOG_MIN": f"{math.log(RADIUS_MIN):.9g}",
-             "RADIUS_LOG_STEP": f"{(math.log(RADIUS_MAX) - math.log(RADIUS_MIN)) / 65535:.9g}"},
+             "RADIUS_LOG_STEP": f"{(math.log(RADIUS_MAX) - math.log(RADIUS_MIN)) / 65535:.9g}",
+             "BLOCK_POINTS": str(BLOCK_POINTS), "BLOCK_TEXTURE_WIDTH": str(BLOCK_TEXTURE_WIDTH)},
     writes_depth=True,
 )
 
@@ -74,6 +81,17 @@ COMPOSITE = ProgramSpec(
     push_constants=(("INT", "uOverlayTarget"),),
     fragment_out=((0, "VEC4", "outColor"),),
     writes_depth=True,
+)
+
+DEPTH_REDUCE = ProgramSpec(
+    name="depth_reduce",
+    vertex="fullscreen.vert.glsl",
+    fragment="depth_reduce.frag.glsl",
+    vertex_in=((0, "VEC2", "aPosition"),),
+    interface=(("smooth", "VEC2", "vUv"),),
+    samplers=((0, "FLOAT_2D", "tDepth"),),
+    fragment_out=((0, "VEC4", "outDepth"),),
+    defines={"DEPTH_TEXEL": str(DEPTH_TEXEL)},
 )
 
 _COMPILED = {}

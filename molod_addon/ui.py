@@ -70,6 +70,7 @@ class MOLOD_PT_level_of_detail(_DataSetSubpanel, bpy.types.Panel):
         layout.prop(settings, "gpu_budget_mb")
         layout.prop(settings, "colour_scheme")
         layout.prop(settings, "frustum_culling")
+        layout.prop(settings, "occlusion_culling")
         layout.prop(settings, "debug_overlay")
         layout.operator(operators.MOLOD_OT_realize.bl_idname, icon="POINTCLOUD_DATA")
 
@@ -90,6 +91,9 @@ class MOLOD_PT_statistics(_DataSetSubpanel, bpy.types.Panel):
                           "atoms")
         for level, count in sorted(stats["points_drawn_per_level"].items()):
             column.label(text=f"    level {level}: {count:,}")
+        if stats["points_occluded"]:
+            column.label(text=f"Hidden, not drawn: {stats['points_occluded']:,} "
+                              f"({stats['occlusion_passes']} passes)")
         column.label(text=f"Uploaded: {stats['pages_uploaded']} pages; "
                           f"GPU {stats['gpu_bytes'] / 1e6:,.0f} MB")
         if stats["pages_overflow"]:

@@ -2,6 +2,9 @@
  * coarser level and both colours are fetched from textures. Blending (thesis 4.2): children
  * migrate to their parent and shrink to nothing, the heir grows to the parent's radius.
  *
+ * With occlusion culling the instances are the points of a list of blocks (tBlocks, block ids
+ * from uBlockOffset on, BLOCK_POINTS points each) instead of all points of the page.
+ *
  * The strip covers the exact screen-space bounds of the perspective-projected sphere
  * (M. Mara, M. McGuire, "2D Polyhedral Bounds of a Clipped, Perspective-Projected 3D Sphere",
  * JCGT 2013), so the fragment shader can trace the true sphere. */
@@ -32,6 +35,16 @@ vec2 tangent_bounds(float centre_axis, float depth, float r)
 void main()
 {
   int index = gpu_InstanceIndex;
+  if (uUseBlocks != 0) {
+    int entry = uBlockOffset + index / BLOCK_POINTS;
+    ivec2 texel = ivec2(entry % BLOCK_TEXTURE_WIDTH, entry / BLOCK_TEXTURE_WIDTH);
+    int block = int(floatBitsToUint(texelFetch(tBlocks, texel, 0).r));
+    index = block * BLOCK_POINTS + index % BLOCK_POINTS;
+    if (index >= uCount) { /* past the end of the page's last, partial block */
+      gl_Position = vec4(2.0, 2.0, 2.0, 1.0);
+      return;
+    }
+  }
   vec4 point = texelFetch(tPoints, texel_of(index), 0);
   uint bits = floatBitsToUint(point.w);
   int parent_index = int((bits >> 16) & 0x7FFFu);

@@ -255,7 +255,9 @@ def test_realize_turns_the_cameras_selection_into_points_with_radius_and_colour(
     assert bpy.ops.molod.realize() == {"FINISHED"}
     points = bpy.data.objects["1f2n-assembly1 (realized)"]
     mesh = points.data
-    assert len(mesh.vertices) == drawn["points_drawn_per_level"]["2"] == drawn["points_drawn"]
+    # the render skips hidden blocks; Realize keeps them (other views, reflections, shadows)
+    assert set(drawn["points_drawn_per_level"]) == {"2"}
+    assert len(mesh.vertices) == drawn["points_selected"] >= drawn["points_drawn"]
     radius = np.zeros(len(mesh.vertices), np.float32)
     mesh.attributes["radius"].data.foreach_get("value", radius)
     assert radius.min() > 1.0 and radius.max() < 40.0  # level-2 clusters, Å

@@ -349,3 +349,66 @@ def test_render_command_line_writes_image_and_stats_and_fails_in_one_line(tmp_pa
     assert missing.returncode == 2 and "Traceback" not in missing.stderr
     assert "molod: error:" in missing.stderr and "absent.lod: no such file" in missing.stderr
     assert not (tmp_path / "x.png").exists()
+
+
+def _sheet_and_clump(path):
+    """A 40 x 40 sheet of carbon atoms 1.5 Å apart in the plane z = 0 (no gaps), stored in
+    4 x 4 patches (compact blocks, as pieces of chain are) and, 30 Å behind its middle, a
+    clump of 96 atoms: 100 blocks of the sheet, then 6 of the clump."""
+    patch = np.arange(4)
+    x, y = np.meshgrid(patch, patch)
+    corners = np.arange(0, 40, 4)
+    px, py = np.meshgrid(corners, corners)
+    grid = np.stack([(px.ravel()[:, None] + x.ravel()).ravel(),
+                     (py.ravel()[:, None] + y.ravel()).ravel()], axis=1)
+    sheet = np.concatenate([(grid - 19.5) * 1.5, np.zeros((len(grid), 1))], axis=1)
+    clump = np.random.default_rng(5).normal(scale=3.0, size=(96, 3)) + [0, 0, -30]
+    return atoms_lod(path, np.concatenate([sheet, clump]))
+
+
+def test_occlusion_culling_skips_the_hidden_clump_and_changes_no_pixel(tmp_path):
+    scene = Scene()
+    holder = scene.add(_sheet_and_clump(tmp_path / "sheet.lod"), lod_mode="MANUAL")
+    # 0.48 px per Å: the sheet's blocks lie 3 px apart, one in every 4-px tile
+    view, projection = camera_at(500), perspective(np.radians(30), 1.0, 1, 1000)
+    frames = {}
+    for name, occlusion in (("culled", True), ("again", True), ("full", False)):
+        holder.molod.occlusion_culling = occlusion
+        frames[name] = scene.render(view, projection, (128, 128))
+    full = frames["full"]["stats"]
+    assert full["points_drawn"] == 1696 and full["points_occluded"] == 0
+    for name in ("culled", "again"):  # the second frame reuses the GPU pages and targets
+        stats = frames[name]["stats"]
+        assert stats["points_occluded"] == 96 and stats["points_drawn"] == 1600
+        assert stats["points_selected"] == 1696 and stats["occlusion_passes"] == 1
+        np.testing.assert_array_equal(frames[name]["colour"], frames["full"]["colour"])
+        np.testing.assert_array_equal(frames[name]["depth"], frames["full"]["depth"])
+    # seen from behind, the clump is in front and the sheet shows around it
+    behind = np.diag([-1.0, 1.0, -1.0, 1.0]) @ camera_at(-530)
+    seen = {}
+    for occlusion in (True, False):
+        holder.molod.occlusion_culling = occlusion
+        seen[occlusion] = scene.render(behind, projection, (128, 128))
+    assert seen[True]["stats"]["points_drawn"] >= 1500
+    np.testing.assert_array_equal(seen[True]["colour"], seen[False]["colour"])
+
+
+def test_occlusion_culling_leaves_a_capsid_the_same_and_draws_its_front(lod_1f2n):
+    dataset = Dataset(lod_1f2n)
+    centre = (dataset.box_min.min(0) + dataset.box_max.max(0)) / 2
+    scene = Scene()
+    holder = scene.add(lod_1f2n, lod_mode="MANUAL", render_level=0.0)
+    view = camera_at(centre[2] + 700, centre[0], centre[1])
+    projection = perspective(np.radians(30), 1.0, 100, 2000)
+    culled = scene.render(view, projection, (320, 320))
+    holder.molod.occlusion_culling = False
+    full = scene.render(view, projection, (320, 320))
+    stats = culled["stats"]
+    assert full["stats"]["points_drawn"] == 283_800
+    # a closed shell: its back half, and what lies under its surface, are hidden
+    assert stats["points_drawn"] < 0.6 * 283_800 and stats["occlusion_passes"] > 2
+    assert stats["points_drawn"] + stats["points_occluded"] == 283_800
+    np.testing.assert_array_equal(culled["colour"][..., 3], full["colour"][..., 3])
+    differ = np.abs(culled["colour"] - full["colour"]).max(axis=-1) > 1e-3
+    assert differ.sum() <= 3  # equal depths of two atoms may resolve the other way
+    np.testing.assert_allclose(culled["depth"], full["depth"], atol=1e-6)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from molod_addon.frustum import box_view_depth, boxes_visible, pixels_per_unit
-from molod_addon.lod import FrameRateLevel, LodSettings, auto_levels, page_levels
+from molod_addon.lod import BLEND_START, FrameRateLevel, LodSettings, auto_levels, page_levels
 from molod_addon.page_cache import PageCache
 
 
@@ -45,13 +45,26 @@ def test_box_depth_and_pixel_scale():
 
 
 def test_auto_picks_the_coarsest_level_within_the_pixel_budget():
-    error = np.array([[0.0, 1.0, 3.0, 9.0]] * 3)  # Å per level
-    pixels_per_angstrom = np.array([10.0, 0.5, 0.05])  # near, middle, far
+    error = np.array([[0.0, 1.0, 3.0, 9.0]] * 4)  # Å per level
+    pixels_per_angstrom = np.array([10.0, 0.5, 0.4, 0.05])  # near, middle, middle, far
     level = auto_levels(error, pixels_per_angstrom, error_pixels=1.0)
-    # 0.1 Å allowed: 10 % of the way to level 1; 2 Å: level 1 and half-way to 2; 20 Å: top
-    np.testing.assert_allclose(level, [0.1, 1.5, 3.0])
+    # 0.1 Å allowed: level 0, as level 1 (1 Å) is far from fitting; 2 Å: level 1, short of
+    # the band where level 2 (3 Å) blends in (from 2.25 Å); 2.5 Å: a third of the way to
+    # level 2; 20 Å: the top
+    np.testing.assert_allclose(level, [0.0, 1.0, 1 + 1 / 3, 3.0])
     # closer pages never get coarser levels
     assert np.all(np.diff(level) >= 0)
+
+
+def test_auto_blend_keeps_the_blended_error_within_the_budget():
+    error = np.array([[0.0, 2.8, 8.0, 17.6, 36.0, 66.0, 117.0, 158.0]])
+    for allowed in np.geomspace(0.5, 200, 400):
+        level = auto_levels(error, np.array([1 / allowed]), error_pixels=1.0)[0]
+        fine = int(level)
+        blended = error[0, fine] + (level - fine) * (error[0, min(fine + 1, 7)] - error[0, fine])
+        assert blended <= allowed * (1 + 1e-9)
+        if level - fine > 0:
+            assert allowed >= BLEND_START * error[0, fine + 1]
 
 
 def test_manual_and_distance_modes():

@@ -63,7 +63,7 @@ BROKEN_FILES = {
 }
 SETTINGS = ("origin_offset", "lod_mode", "basic_level", "render_level", "error_pixels",
             "distance_threshold", "distance_tolerance", "target_fps", "gpu_budget_mb",
-            "colour_scheme", "frustum_culling", "debug_overlay")
+            "colour_scheme", "frustum_culling", "occlusion_culling", "debug_overlay")
 
 
 def module(name):
