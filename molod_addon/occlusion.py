@@ -167,8 +167,9 @@ def depth_layers(near_distance, rectangle, band_width, width, height, tile=TILE)
     if len(near_distance) == 0:
         return np.zeros(0, np.int64)
     columns, rows = -(-width // tile), -(-height // tile)
-    centre = np.stack([rectangle[:, 0] + rectangle[:, 2], rectangle[:, 1] + rectangle[:, 3]]) / 2
-    x, y = _cells(np.concatenate([centre, centre]).T, tile, columns, rows)[:2]
+    centre = (rectangle[:, :2] + rectangle[:, 2:]) / 2
+    x = np.clip(centre[:, 0] // tile, 0, columns - 1).astype(np.int64)
+    y = np.clip(centre[:, 1] // tile, 0, rows - 1).astype(np.int64)
     cell = y * columns + x
     front = np.full(rows * columns, np.inf)
     np.minimum.at(front, cell, near_distance)
@@ -184,7 +185,7 @@ def _cells(rectangle, size, columns, rows):
     return np.clip(cells, 0, limits).astype(np.int64)
 
 
-def _corner_cells(cells, n_levels, gather=2):
+def _corner_cells(cells, n_levels, gather):
     """For each pyramid level: the rectangles whose cells span at most `gather` cells each way
     there (and not at a finer level), and the (row, column) index arrays covering them."""
     x0, y0, x1, y1 = cells
@@ -200,12 +201,12 @@ def _corner_cells(cells, n_levels, gather=2):
         yield number, chosen, corners
 
 
-def _reduce_2x2(grid, reduce, fill):
-    """`reduce` (np.minimum or np.maximum) over 2 x 2 cells, an odd edge padded with `fill`."""
-    h, w = grid.shape
-    padded = np.full((h + h % 2, w + w % 2), fill, grid.dtype)
-    padded[:h, :w] = grid
-    return reduce.reduce(reduce.reduce(padded.reshape(h // 2 + h % 2, 2, -1, 2), axis=3), axis=1)
+def _max_2x2(depth):
+    """The farthest depth of each 2 x 2 texels; an odd edge counts as empty (1)."""
+    h, w = depth.shape
+    padded = np.ones((h + h % 2, w + w % 2), depth.dtype)
+    padded[:h, :w] = depth
+    return padded.reshape(padded.shape[0] // 2, 2, padded.shape[1] // 2, 2).max(axis=(1, 3))
 
 
 class DepthPyramid:
@@ -225,7 +226,7 @@ class DepthPyramid:
         self.texel = texel
         self.levels = [np.asarray(depth, np.float32)]
         while max(self.levels[-1].shape) > 1:
-            self.levels.append(_reduce_2x2(self.levels[-1], np.maximum, 1.0))
+            self.levels.append(_max_2x2(self.levels[-1]))
 
     def hidden(self, rectangle, near_depth, testable):
         """
