@@ -498,25 +498,13 @@ class Renderer:
         return self._frame_buffer
 
     def _corner_quad(self):
-        import gpu
-
         if self._quad is None:
-            fmt = gpu.types.GPUVertFormat()
-            fmt.attr_add(id="aCorner", comp_type="F32", len=2, fetch_mode="FLOAT")
-            vbo = gpu.types.GPUVertBuf(fmt, 4)
-            vbo.attr_fill("aCorner", [(-1, -1), (1, -1), (-1, 1), (1, 1)])
-            self._quad = gpu.types.GPUBatch(type="TRI_STRIP", buf=vbo)
+            self._quad = _vertex_batch("TRI_STRIP", "aCorner", [(-1, -1), (1, -1), (-1, 1), (1, 1)])
         return self._quad
 
     def _fullscreen_triangle(self):
-        import gpu
-
         if self._fullscreen is None:
-            fmt = gpu.types.GPUVertFormat()
-            fmt.attr_add(id="aPosition", comp_type="F32", len=2, fetch_mode="FLOAT")
-            vbo = gpu.types.GPUVertBuf(fmt, 3)
-            vbo.attr_fill("aPosition", [(-1, -1), (3, -1), (-1, 3)])
-            self._fullscreen = gpu.types.GPUBatch(type="TRIS", buf=vbo)
+            self._fullscreen = _vertex_batch("TRIS", "aPosition", [(-1, -1), (3, -1), (-1, 3)])
         return self._fullscreen
 
     def _uniform_buffer(self, data):
@@ -630,6 +618,17 @@ def _matrix_for_uniform(matrix):
 def _level_colours(t):
     """Blue (level 0) to red (coarsest), RGBA, shape (n, 4)."""
     return np.stack([t, 0.3 * np.ones_like(t), 1 - t, np.ones_like(t)], 1)
+
+
+def _vertex_batch(kind, attribute, positions):
+    """A batch of 2D float vertices in one attribute, for programs that compute the rest."""
+    import gpu
+
+    fmt = gpu.types.GPUVertFormat()
+    fmt.attr_add(id=attribute, comp_type="F32", len=2, fetch_mode="FLOAT")
+    vbo = gpu.types.GPUVertBuf(fmt, len(positions))
+    vbo.attr_fill(attribute, positions)
+    return gpu.types.GPUBatch(type=kind, buf=vbo)
 
 
 def _rgba_texture(points, width):
