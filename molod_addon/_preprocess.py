@@ -12,18 +12,21 @@ if __package__.count(".") >= 1:
     from .. import preprocess as _package
     from ..preprocess.errors import InputError, LodFormatError
     from ..preprocess.lodfile import LodFile
+    from ..preprocess.names import file_name_part, structure_stem
     from ..preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, unpack_points
 else:
     import preprocess as _package
     from preprocess.errors import InputError, LodFormatError
     from preprocess.lodfile import LodFile
+    from preprocess.names import file_name_part, structure_stem
     from preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, unpack_points
 
 #: Version of the preprocessing code (part of the import cache's key).
 PREPROCESS_VERSION = _package.__version__
 
 __all__ = ["InputError", "LodFile", "LodFormatError", "RADIUS_MAX", "RADIUS_MIN",
-           "unpack_points", "list_assemblies", "PREPROCESS_VERSION"]
+           "file_name_part", "structure_stem", "unpack_points", "list_assemblies",
+           "PREPROCESS_VERSION"]
 
 
 def list_assemblies(path):

@@ -21,6 +21,8 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
+from ._preprocess import file_name_part, structure_stem
+
 __all__ = ["BuildParameters", "cache_path", "BuildJob", "STAGES"]
 
 #: Build stages as ``preprocess build`` reports them, with the share of the whole build each
@@ -61,8 +63,9 @@ def cache_path(cache_dir, source, parameters, format_version):
     Returns
     -------
     Path
-        ``cache_dir / NAME-KEY.lod``, KEY 16 hex digits of a SHA-256 over the source's
-        SHA-256, the parameters and `format_version`.
+        ``cache_dir / NAME[-assemblyID]-KEY.lod``: NAME and ID made safe as parts of a file
+        name (an id from the file cannot lead out of `cache_dir`), KEY 16 hex digits of a
+        SHA-256 over the source's SHA-256, the parameters and `format_version`.
     """
     digest = hashlib.sha256()
     with open(source, "rb") as file:
@@ -70,8 +73,8 @@ def cache_path(cache_dir, source, parameters, format_version):
             digest.update(block)
     key = hashlib.sha256(
         f"{digest.hexdigest()} {parameters} {format_version}".encode()).hexdigest()[:16]
-    name = Path(source).name.split(".")[0] or "structure"
-    suffix = f"-assembly{parameters.assembly}" if parameters.assembly else ""
+    name = structure_stem(source)
+    suffix = f"-assembly{file_name_part(parameters.assembly)}" if parameters.assembly else ""
     return Path(cache_dir) / f"{name}{suffix}-{key}.lod"
 
 

@@ -15,7 +15,7 @@ import bpy
 import numpy as np
 
 from . import BLENDER_UNITS_PER_ANGSTROM, engine, import_job
-from ._preprocess import InputError, PREPROCESS_VERSION, list_assemblies
+from ._preprocess import InputError, PREPROCESS_VERSION, list_assemblies, structure_stem
 from .dataset import DatasetError
 from .realize import realized_points
 
@@ -127,7 +127,11 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
 
     bl_idname = "molod.import_structure"
     bl_label = "Molecular structure (molod)"
-    bl_options = {"REGISTER", "UNDO"}
+    # Not REGISTER: the build finishes asynchronously (modal), and Blender's redo (Adjust Last
+    # Operation) calls execute() again after undoing, where an operator cannot go modal (it
+    # crashed Blender). As Blender's own FBX and OBJ importers, the settings are chosen in the
+    # file browser; the data set added is still one undo step.
+    bl_options = {"UNDO"}
 
     filepath: bpy.props.StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"})
     filter_glob: bpy.props.StringProperty(
@@ -246,7 +250,7 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
                                           self.method)
 
     def _name(self):
-        stem = self.pdb_id.strip().upper() or Path(self.filepath).name.split(".")[0]
+        stem = self.pdb_id.strip().upper() or structure_stem(self.filepath)
         assembly = self.assembly.strip()
         return f"{stem} assembly {assembly}" if assembly else stem
 

@@ -84,6 +84,7 @@ def _structure_arguments(parser):
 
 def _build(args):
     from .build import DEFAULT_METHOD, build_lod
+    from .names import default_output_name
 
     output = args.output or Path(default_output_name(args.input, args.assembly))
     if output.resolve() == args.input.resolve():
@@ -116,15 +117,6 @@ def _built(output, metadata, started):
           f"{time.perf_counter() - started:.1f} s", file=sys.stderr)
     print(level_table(metadata))
     return 0
-
-
-def default_output_name(source, assembly):
-    """``1sva.cif.gz`` + assembly 1 -> ``1sva-assembly1.lod``."""
-    name = Path(source).name
-    for suffix in (".gz", ".pdb", ".ent", ".cif", ".mmcif", ".bcif"):
-        if name.lower().endswith(suffix):
-            name = name[: -len(suffix)]
-    return f"{name}-assembly{assembly}.lod" if assembly else f"{name}.lod"
 
 
 def _info(args):

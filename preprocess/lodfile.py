@@ -19,6 +19,7 @@ and atom indices) and one over its atom fields, so a reader checks exactly what 
 
 import json
 import os
+import secrets
 import struct
 import zlib
 from pathlib import Path
@@ -34,6 +35,9 @@ VERSION = 1
 _HEADER = struct.Struct("<8sIIQQQI")  # magic, version, header size, file size, meta off/size/crc
 _HEADER_SIZE = 64
 _ALIGN = 64
+# flags of the temporary file: a new file, failing where any file or link is at its name
+_CREATE_NEW = (os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0)
+               | getattr(os, "O_BINARY", 0))
 
 #: Per-atom sections and their dtypes.
 ATOM_FIELDS = {"element": np.dtype("u1"), "chain": np.dtype("<u4"), "residue": np.dtype("<i4")}
@@ -85,15 +89,19 @@ class LodWriter:
 
     def __init__(self, path):
         self.path = Path(path)
-        self._temporary = self.path.with_name(f".{self.path.name}.{os.getpid()}.partial")
+        # unpredictable, and created only where nothing is (not even a link): a link planted
+        # at the name cannot make the build write through it
+        self._temporary = self.path.with_name(
+            f".{self.path.name}.{os.getpid()}.{secrets.token_hex(8)}.partial")
         self._sections = {}
         self._file = None
 
     def __enter__(self):
         try:
-            self._file = open(self._temporary, "wb")
+            descriptor = os.open(self._temporary, _CREATE_NEW, 0o666)
         except OSError as error:
             raise LodFormatError(f"{self.path}: cannot write ({error.strerror})") from None
+        self._file = os.fdopen(descriptor, "wb")
         self._file.write(bytes(_HEADER_SIZE))
         return self
 

@@ -16,7 +16,8 @@ checking that Blender keeps the user's scene and saying what happened with numbe
 3. a GPU budget of 0.001 MB: every page drawn at the coarsest level, the molecule still seen;
 4. the .lod deleted while open: drawn no more, one message (not one per redraw), drawn again
    when the file is back;
-5. undo and redo over an Open .lod;
+5. undo and redo over an Open .lod, and over a fresh import, which Blender must not offer
+   for Adjust Last Operation (its redo crashed Blender);
 6. F3 (Reload Scripts): no orphan draw handler (one molod draw per frame), one molod
    application handler each, the settings kept, the molecule drawn;
 7. F12 with the MOLOD engine in the GUI session, and the viewport afterwards;
@@ -644,6 +645,52 @@ def undo_redo():
     yield from redraw()
 
 
+def import_not_redone():
+    """A fresh import (1f2n at 16384 atoms per page, as a user would set it in Adjust Last
+    Operation): Blender must not offer it for redo, whose execute() after an undo cannot go
+    modal and crashed Blender; the data set it adds is one undo step."""
+    operators = module("operators")
+    before = set(bpy.data.objects.keys())
+    started = time.time()
+    with override():
+        returned = bpy.ops.molod.import_structure(
+            filepath=str(base.STRUCTURE), assembly=base.ASSEMBLY, max_atoms_per_page=16384,
+            cache_location="USER")
+    while list(operators._RUNNING) or import_running()[1]:
+        if time.time() - started > 300:
+            raise Failed("the import at 16384 atoms per page still runs after 300 s")
+        yield 0.25
+    built_s = time.time() - started
+    added = sorted(set(bpy.data.objects.keys()) - before)
+    registered = [op.bl_idname for op in bpy.context.window_manager.operators]
+    offered = [name for name in registered if "import_structure" in name.lower()]
+    check("a finished import is not offered for redo (Adjust Last Operation crashed Blender)",
+          returned == {"RUNNING_MODAL"} and len(added) == 1 and not offered,
+          f"import returned {sorted(returned)}, built in {built_s:.1f} s, added {added}; "
+          f"operators Blender offers for redo and repeat: {registered[-5:]}")
+    if len(added) != 1:
+        return
+    name = added[0]
+    with override():
+        undone = bpy.ops.ed.undo()
+    after_undo = sorted(set(bpy.data.objects.keys()) - before)
+    lost = scene_lost()
+    yield from redraw()
+    with override():
+        redone = bpy.ops.ed.redo()
+    mark = Draws.total
+    yield from redraw(frames=3)
+    check("the import is one undo step: undo removes its data set, redo brings it back drawn",
+          undone == redone == {"FINISHED"} and not after_undo and not lost
+          and name in bpy.data.objects and last_points(mark, name),
+          f"ed.undo: {sorted(undone)}, objects it left of the import {after_undo}, user "
+          f"objects missing {lost}; ed.redo: {sorted(redone)}, '{name}' there: "
+          f"{name in bpy.data.objects}, {last_points(mark, name)} points drawn")
+    if name in bpy.data.objects:
+        bpy.data.objects.remove(bpy.data.objects[name])
+    yield from redraw()
+
+
 def reload_scripts():
     name = OBJECT_NAME
     set_view(**V0)
@@ -948,8 +995,8 @@ def file_open_during_import():
           "open-after-import.png")
 
 
-STEPS = (broken_imports, cancelled_import, tiny_budget, lod_gone, undo_redo, reload_scripts,
-         render_f12, save_reopen, file_open_during_import)
+STEPS = (broken_imports, cancelled_import, tiny_budget, lod_gone, undo_redo, import_not_redone,
+         reload_scripts, render_f12, save_reopen, file_open_during_import)
 
 
 def main():
