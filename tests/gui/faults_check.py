@@ -206,21 +206,34 @@ def import_running():
 
 
 def processes():
-    done = subprocess.run(["ps", "-eo", "pid=,sid=,args="], capture_output=True, text=True,
-                          timeout=30)
+    done = subprocess.run(["ps", "-eo", "pid=,ppid=,sid=,args="], capture_output=True,
+                          text=True, timeout=30)
     rows = []
     for line in done.stdout.splitlines():
-        parts = line.split(None, 2)
-        if len(parts) == 3 and parts[0].isdigit():
-            rows.append({"pid": int(parts[0]), "sid": int(parts[1]), "args": parts[2]})
+        parts = line.split(None, 3)
+        if len(parts) == 4 and parts[0].isdigit():
+            rows.append({"pid": int(parts[0]), "ppid": int(parts[1]), "sid": int(parts[2]),
+                         "args": parts[3]})
     return rows
 
 
 def build_processes(session=None):
-    """`preprocess build` processes and their workers (the build's own session)."""
-    return [p for p in processes()
+    """This Blender's `preprocess build` processes and their workers: those of the build's
+    own session, and builds descending from this Blender. Builds that others run on the
+    machine are not ours to count."""
+    rows = processes()
+    parent = {row["pid"]: row["ppid"] for row in rows}
+
+    def ours(pid):
+        while pid > 1:
+            if pid == os.getpid():
+                return True
+            pid = parent.get(pid, 0)
+        return False
+
+    return [p for p in rows
             if (session is not None and p["sid"] == session)
-            or ("preprocess" in p["args"] and " build " in p["args"])]
+            or ("preprocess" in p["args"] and " build " in p["args"] and ours(p["pid"]))]
 
 
 def molod_app_handlers():
@@ -650,6 +663,8 @@ def import_not_redone():
     Operation): Blender must not offer it for redo, whose execute() after an undo cannot go
     modal and crashed Blender; the data set it adds is one undo step."""
     operators = module("operators")
+    with override():  # the step undo goes back to (earlier steps changed data without one)
+        bpy.ops.ed.undo_push(message="molod gui: before the import at 16384 atoms per page")
     before = set(bpy.data.objects.keys())
     started = time.time()
     with override():
@@ -662,18 +677,25 @@ def import_not_redone():
         yield 0.25
     built_s = time.time() - started
     added = sorted(set(bpy.data.objects.keys()) - before)
-    registered = [op.bl_idname for op in bpy.context.window_manager.operators]
-    offered = [name for name in registered if "import_structure" in name.lower()]
+    # Blender lists operators with UNDO too, but redoes (Adjust Last Operation, ed.undo_redo)
+    # only the last one that is REGISTER and UNDO
+    registered = [(op.bl_idname, sorted(op.bl_options))
+                  for op in bpy.context.window_manager.operators]
+    redoable = [name for name, options in registered if {"REGISTER", "UNDO"} <= set(options)]
+    imports = [(name, options) for name, options in registered
+               if "import_structure" in name.lower()]
     check("a finished import is not offered for redo (Adjust Last Operation crashed Blender)",
-          returned == {"RUNNING_MODAL"} and len(added) == 1 and not offered,
-          f"import returned {sorted(returned)}, built in {built_s:.1f} s, added {added}; "
-          f"operators Blender offers for redo and repeat: {registered[-5:]}")
+          returned == {"RUNNING_MODAL"} and len(added) == 1 and imports
+          and not any("import_structure" in name.lower() for name in redoable),
+          f"import returned {sorted(returned)}, built in {built_s:.1f} s, added {added}; the "
+          f"import as Blender lists it: {imports[-1:]}; what Blender would redo: "
+          f"{redoable[-1:] or 'nothing'}")
     if len(added) != 1:
         return
     name = added[0]
     with override():
         undone = bpy.ops.ed.undo()
-    after_undo = sorted(set(bpy.data.objects.keys()) - before)
+    after_undo = sorted(set(bpy.data.objects.keys()) ^ before)
     lost = scene_lost()
     yield from redraw()
     with override():
@@ -683,8 +705,8 @@ def import_not_redone():
     check("the import is one undo step: undo removes its data set, redo brings it back drawn",
           undone == redone == {"FINISHED"} and not after_undo and not lost
           and name in bpy.data.objects and last_points(mark, name),
-          f"ed.undo: {sorted(undone)}, objects it left of the import {after_undo}, user "
-          f"objects missing {lost}; ed.redo: {sorted(redone)}, '{name}' there: "
+          f"ed.undo: {sorted(undone)}, objects differing from before the import "
+          f"{after_undo}, user objects missing {lost}; ed.redo: {sorted(redone)}, '{name}' there: "
           f"{name in bpy.data.objects}, {last_points(mark, name)} points drawn")
     if name in bpy.data.objects:
         bpy.data.objects.remove(bpy.data.objects[name])
