@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import BLENDER_UNITS_PER_ANGSTROM as WORLD_SCALE
+from .core.units import BLENDER_UNITS_PER_ANGSTROM as WORLD_SCALE
 _VIEW_DIRECTION = np.array([0.45, -0.75, 0.48])  # from the data set towards the camera
 
 
@@ -62,41 +62,70 @@ def main(argv=None):
     return _render(args)
 
 
+class _Failed(Exception):
+    """A render that cannot be made; the message is the one line printed."""
+
+
 def _render(args):
     import bpy
-    import mathutils
 
-    from . import engine, register
-    from .dataset import Dataset, DatasetError
+    from . import register
+    from .blender import scene as molod_scene
+    from .core.dataset import Dataset
+    from .core.errors import LodFormatError
 
     try:
         dataset = Dataset(args.file)
-    except DatasetError as error:
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        register()
+        scene = bpy.context.scene
+        size = _place_camera(args, scene, dataset)
+        _add_dataset(args, scene, dataset)
+        _set_output(args, scene, size)
+        stats = _render_frames(args, size)
+    except (LodFormatError, _Failed) as error:
         print(f"molod: error: {error}", file=sys.stderr)
         return 2
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    register()
-    scene = bpy.context.scene
-    size = (args.width, args.height)
-    if args.camera_from:
-        try:
-            camera = json.loads(args.camera_from.read_text())
-            camera = camera.get("camera", camera)
-            camera["view"], camera["projection"], camera["size"]
-        except (OSError, ValueError, KeyError, AttributeError) as error:
-            print(f"molod: error: {args.camera_from}: not a camera JSON ({error})",
-                  file=sys.stderr)
-            return 2
-        size = tuple(camera["size"])
-        scene[engine.CAMERA_OVERRIDE] = json.dumps(
-            {"view": camera["view"], "projection": camera["projection"]})
-        # Blender renders only scenes with a camera: one placed where the view matrix says
-        placed = bpy.data.objects.new("molod camera", bpy.data.cameras.new("molod camera"))
-        placed.matrix_world = mathutils.Matrix(np.linalg.inv(camera["view"]).tolist())
-        scene.collection.objects.link(placed)
-        scene.camera = placed
-    else:
+    if args.stats:
+        args.stats.write_text(json.dumps(stats, indent=1))
+    molod_scene.release()  # free GPU resources before Blender's exit-time leak check
+    print(f"molod: wrote {args.output} ({stats['points_drawn']:,} of {stats['points_total']:,}"
+          f" points, {stats['pages_visible']} of {stats['pages_total']} pages visible, "
+          f"{stats['frame_ms']:.0f} ms)", file=sys.stderr)
+    return 0
+
+
+def _place_camera(args, scene, dataset):
+    """The scene camera: from ``--camera-from`` exactly, or framing the data set; returns
+    the image size."""
+    import bpy
+    import mathutils
+
+    from .blender.scene import CAMERA_OVERRIDE
+
+    if not args.camera_from:
+        size = (args.width, args.height)
         _add_camera(scene, dataset, args.view, args.orthographic, size)
+        return size
+    try:
+        camera = json.loads(args.camera_from.read_text())
+        camera = camera.get("camera", camera)
+        camera["view"], camera["projection"], camera["size"]
+    except (OSError, ValueError, KeyError, AttributeError) as error:
+        raise _Failed(f"{args.camera_from}: not a camera JSON ({error})") from None
+    scene[CAMERA_OVERRIDE] = json.dumps(
+        {"view": camera["view"], "projection": camera["projection"]})
+    # Blender renders only scenes with a camera: one placed where the view matrix says
+    placed = bpy.data.objects.new("molod camera", bpy.data.cameras.new("molod camera"))
+    placed.matrix_world = mathutils.Matrix(np.linalg.inv(camera["view"]).tolist())
+    scene.collection.objects.link(placed)
+    scene.camera = placed
+    return tuple(camera["size"])
+
+
+def _add_dataset(args, scene, dataset):
+    """The data set's Empty with the command line's settings."""
+    import bpy
 
     holder = bpy.data.objects.new(dataset.metadata["source"].get("name") or "molod", None)
     holder.scale = (WORLD_SCALE,) * 3
@@ -115,6 +144,9 @@ def _render(args):
     if args.distance_tolerance is not None:
         settings.distance_tolerance = args.distance_tolerance
 
+
+def _set_output(args, scene, size):
+    """The MOLOD engine, the image size and the PNG to write, colours as drawn."""
     scene.render.engine = "MOLOD"
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
@@ -124,17 +156,24 @@ def _render(args):
     scene.render.image_settings.color_mode = "RGBA"
     scene.view_settings.view_transform = "Standard"  # colours as drawn, no tone mapping
     scene.render.filepath = str(args.output.resolve())
+
+
+def _render_frames(args, size):
+    """Render ``--repeat`` times; the last frame's statistics, with every frame's time and
+    the camera. Writes the depth (``--depth-out``)."""
+    import bpy
+
+    from .blender import engine
+
     frame_ms = []
     for _ in range(max(args.repeat, 1)):
         engine.last_frame.clear()
         try:
             bpy.ops.render.render(write_still=True)
         except RuntimeError as error:  # what the engine reported, e.g. an unreadable page
-            print(f"molod: error: {' '.join(str(error).split())}", file=sys.stderr)
-            return 2
+            raise _Failed(" ".join(str(error).split())) from None
         if not engine.last_frame:
-            print(f"molod: error: {args.file}: nothing was rendered", file=sys.stderr)
-            return 2
+            raise _Failed(f"{args.file}: nothing was rendered")
         frame_ms.append(engine.last_frame["stats"]["frame_ms"])
     stats = dict(engine.last_frame["stats"], frame_ms_all=frame_ms)
     if args.depth_out:
@@ -143,13 +182,7 @@ def _render(args):
     stats["camera"] = {"view": engine.last_frame["view"].tolist(),
                        "projection": engine.last_frame["projection"].tolist(),
                        "size": list(size)}
-    if args.stats:
-        args.stats.write_text(json.dumps(stats, indent=1))
-    engine.release()  # free GPU resources before Blender's exit-time leak check
-    print(f"molod: wrote {args.output} ({stats['points_drawn']:,} of {stats['points_total']:,}"
-          f" points, {stats['pages_visible']} of {stats['pages_total']} pages visible, "
-          f"{stats['frame_ms']:.0f} ms)", file=sys.stderr)
-    return 0
+    return stats
 
 
 def _set_lod(settings, lod, dataset, scene):

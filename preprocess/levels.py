@@ -95,9 +95,15 @@ def page_levels(position, radius, method="centroid", cutoffs=CUTOFFS,
     coarser = _cut_labels(finest_centre, method, cutoffs[1:])[:, finest]
     labels = np.vstack([np.arange(n)[None], finest[None], coarser, np.zeros((1, n), np.int64)])
     labels = np.array([_renumber(label) for label in labels])
+    centres, radii, errors = _spheres(labels, position, radius)
+    return _linked_levels(labels, centres, radii, errors)
 
-    centres, radii = [], []
-    errors = []
+
+def _spheres(labels, position, radius):
+    """Centre, radius and (largest, mean) error of each cluster of every level, from the
+    cluster of each atom per level (`labels`, (n_levels, n)): the atoms themselves at level
+    0, the last level one sphere around everything below it."""
+    centres, radii, errors = [], [], []
     for level, label in enumerate(labels):
         count = np.bincount(label)
         centre = _means(label, position)
@@ -113,9 +119,14 @@ def page_levels(position, radius, method="centroid", cutoffs=CUTOFFS,
         centres.append(centre)
         radii.append(sphere)
         errors.append((float(error.max()), float(error.mean())))
+    return centres, radii, errors
 
+
+def _linked_levels(labels, centres, radii, errors):
+    """The :class:`Level` list: each point's parent in the next level, the heir of each
+    parent (its nearest child) and each point's representative atom."""
     levels = []
-    atom = np.arange(n)
+    atom = np.arange(labels.shape[1])
     for level, label in enumerate(labels):
         if level + 1 < len(labels):
             first = _first_member(label)

@@ -2,27 +2,24 @@
 Reading molecular structures (PDB, mmCIF, BinaryCIF, each optionally gzip-compressed) into
 compact atom arrays, with biological assemblies expanded.
 
-Files are parsed by biotite. Assemblies are expanded here rather than with biotite's
+Files are parsed by biotite, through the reader of their format (:mod:`preprocess.formats`),
+which also describes each assembly as parts: atom selections, each with its operators
+(:class:`~preprocess.formats.Part`). Assemblies are expanded here rather than with biotite's
 ``get_assembly`` because that builds every copy as a full ``AtomArray`` with string
 annotations, which does not fit in memory for assemblies of 10^7 atoms; we keep only the
 fields molod draws and transform coordinates in vectorised chunks.
 """
 
-import gzip
-import itertools
 import warnings
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from .elements import canonical_symbols, vdw_radii
 from .errors import InputError
+from .formats import FORMATS, Part, open_structure
 
 __all__ = ["Atoms", "read_structure", "inspect_structure", "list_assemblies", "FORMATS"]
-
-#: Recognised file name endings (before an optional ``.gz``) and the format each means.
-FORMATS = {".pdb": "PDB", ".ent": "PDB", ".cif": "mmCIF", ".mmcif": "mmCIF", ".bcif": "BinaryCIF"}
 
 # Largest number of atoms transformed in one vectorised step while expanding an assembly;
 # bounds the float64 temporaries to ~100 MB.
@@ -94,7 +91,7 @@ def read_structure(path, assembly=None, model=1):
         The file is missing, empty, of an unknown format, not a structure, has no atoms,
         non-finite coordinates, or no such model or assembly.
     """
-    source = _Source.open(path)
+    source = open_structure(path)
     asym = source.model_atoms(model)
     if assembly is None:
         parts = [_identity_part(asym)]
@@ -115,7 +112,7 @@ def list_assemblies(path):
     dict
         Assembly id -> description (empty for PDB files, whose REMARK 350 has none).
     """
-    return _Source.open(path).list_assemblies()
+    return open_structure(path).list_assemblies()
 
 
 def inspect_structure(path, assembly=None, model=1):
@@ -130,7 +127,7 @@ def inspect_structure(path, assembly=None, model=1):
         (symbol -> count) and ``assemblies`` (each with ``id``, ``name``, ``operators`` and
         ``atoms``).
     """
-    source = _Source.open(path)
+    source = open_structure(path)
     asym = source.model_atoms(model)
     assemblies = []
     for assembly_id, name in source.list_assemblies().items():
@@ -160,264 +157,29 @@ def inspect_structure(path, assembly=None, model=1):
     }
 
 
-@dataclass(frozen=True)
-class _Part:
-    """Atoms of the model that a set of operators copies (one REMARK 350 chain list or one
-    ``pdbx_struct_assembly_gen`` row)."""
-
-    mask: np.ndarray          # bool, shape=(m,): which model atoms the operators apply to
-    rotation: np.ndarray      # float64, shape=(k, 3, 3)
-    translation: np.ndarray   # float64, shape=(k, 3), Å
-    operator_names: tuple     # k names, e.g. "12" or "1x61" for a product
-
-
 def _identity_part(asym):
-    return _Part(np.ones(asym.array_length(), bool), np.eye(3)[None], np.zeros((1, 3)), ("",))
-
-
-class _Source:
-    """One opened structure file; hides the differences between PDB and PDBx formats."""
-
-    def __init__(self, path, format, file):
-        self.path = path
-        self.format = format
-        self.file = file
-
-    @classmethod
-    def open(cls, path):
-        path = Path(path)
-        if not path.is_file():
-            raise InputError(f"{path}: no such file")
-        if path.stat().st_size == 0:
-            raise InputError(f"{path}: file is empty")
-        suffixes = [s.lower() for s in path.suffixes]
-        compressed = bool(suffixes) and suffixes[-1] == ".gz"
-        ending = suffixes[-2] if compressed and len(suffixes) > 1 else (
-            suffixes[-1] if suffixes and not compressed else "")
-        if ending not in FORMATS:
-            raise InputError(
-                f"{path}: unknown format '{''.join(path.suffixes) or path.name}' "
-                "(expected .pdb, .ent, .cif, .mmcif or .bcif, optionally .gz)"
-            )
-        format = FORMATS[ending]
-        try:
-            file = _parse(path, format, compressed)
-        except Exception as error:  # biotite raises many types for malformed input
-            raise InputError(f"{path}: cannot be read as {format}: {_one_line(error)}") from None
-        return cls(path, format, file)
-
-    def model_count(self):
-        if self.format == "PDB":
-            return self.file.get_model_count()
-        import biotite.structure.io.pdbx as pdbx
-        return pdbx.get_model_count(self.file)
-
-    def model_atoms(self, model):
-        """Model `model` as a biotite AtomArray, with ``label_asym_id`` for PDBx files."""
-        import biotite.structure.io.pdbx as pdbx
-
-        try:
-            count = self.model_count()
-        except Exception as error:
-            raise InputError(f"{self.path}: not a structure ({_one_line(error)})") from None
-        if count == 0:
-            raise InputError(f"{self.path}: contains no atoms")
-        if not 1 <= model <= count:
-            raise InputError(f"{self.path}: no model {model} (the file has {count})")
-        try:
-            if self.format == "PDB":
-                atoms = self.file.get_structure(model=model)
-            else:
-                atoms = pdbx.get_structure(self.file, model=model, extra_fields=["label_asym_id"])
-        except Exception as error:
-            raise InputError(f"{self.path}: cannot read model {model}: {_one_line(error)}") from None
-        if atoms.array_length() == 0:
-            raise InputError(f"{self.path}: contains no atoms")
-        finite = np.isfinite(atoms.coord).all(axis=1)
-        if not finite.all():
-            first = int(np.flatnonzero(~finite)[0])
-            raise InputError(
-                f"{self.path}: {int((~finite).sum())} atom(s) with non-finite coordinates "
-                f"(first: atom {first + 1}, {atoms.atom_name[first]} of residue "
-                f"{atoms.res_name[first]} {atoms.res_id[first]})"
-            )
-        return atoms
-
-    def list_assemblies(self):
-        """Assembly id -> description (PDB files have no descriptions)."""
-        if self.format == "PDB":
-            return {assembly_id: "" for assembly_id in _pdb_remark_350(self.path, self.file)}
-        import biotite.structure.io.pdbx as pdbx
-        block = self.file.block
-        if "pdbx_struct_assembly_gen" not in block or "pdbx_struct_oper_list" not in block:
-            return {}
-        return pdbx.list_assemblies(self.file)
-
-    def assembly_parts(self, assembly_id, asym):
-        """The parts (atom selection + operators) that build assembly `assembly_id`."""
-        assembly_id = str(assembly_id)
-        if self.format == "PDB":
-            groups = _pdb_remark_350(self.path, self.file).get(assembly_id)
-            if groups is None:
-                self._missing_assembly(assembly_id)
-            return [
-                _Part(np.isin(asym.chain_id, chains), rotation, translation, names)
-                for chains, rotation, translation, names in groups
-            ]
-        if assembly_id not in self.list_assemblies():
-            self._missing_assembly(assembly_id)
-        return _pdbx_parts(self.path, self.file.block, assembly_id, asym)
-
-    def _missing_assembly(self, assembly_id):
-        available = ", ".join(self.list_assemblies()) or "none"
-        raise InputError(f"{self.path}: no assembly '{assembly_id}' (available: {available})")
-
-
-def _parse(path, format, compressed):
-    import biotite.structure.io.pdb as pdb
-    import biotite.structure.io.pdbx as pdbx
-
-    opener = gzip.open if compressed else open
-    if format == "BinaryCIF":
-        with opener(path, "rb") as stream:
-            return pdbx.BinaryCIFFile.read(stream)
-    with opener(path, "rt") as stream:
-        return pdb.PDBFile.read(stream) if format == "PDB" else pdbx.CIFFile.read(stream)
-
-
-def _one_line(error):
-    text = " ".join(str(error).split())
-    return text or type(error).__name__
-
-
-def _pdb_remark_350(path, pdb_file):
-    """
-    Assemblies of a PDB file from its REMARK 350 BIOMT records.
-
-    Returns
-    -------
-    dict
-        Assembly id -> list of ``(chains, rotation (k, 3, 3), translation (k, 3), names)``,
-        one entry per "APPLY THE FOLLOWING TO CHAINS" block.
-    """
-    lines = pdb_file.get_remark(350) or []
-    assemblies = {}
-    chains, rows, serials = None, [], []
-
-    def close_group():
-        if chains is None or not rows:
-            return
-        if len(rows) % 3:
-            raise InputError(f"{path}: REMARK 350 BIOMT rows do not come in threes")
-        matrix = np.array(rows, dtype=np.float64).reshape(-1, 3, 4)
-        assemblies[current].append(
-            (chains, matrix[:, :, :3], matrix[:, :, 3], tuple(serials[::3]))
-        )
-
-    current = None
-    for line in lines:
-        text = line.strip()
-        if text.startswith("BIOMOLECULE:"):
-            close_group()
-            current, chains, rows, serials = text.split(":", 1)[1].strip(), None, [], []
-            assemblies[current] = []
-        elif current is None:
-            continue
-        elif text.startswith("APPLY THE FOLLOWING TO CHAINS:"):
-            close_group()
-            chains, rows, serials = _chain_list(text), [], []
-        elif text.startswith("AND CHAINS:") and chains is not None and not rows:
-            chains = chains + _chain_list(text)
-        elif text.startswith("BIOMT"):
-            fields = text.split()
-            try:
-                serials.append(fields[1])
-                rows.append([float(v) for v in fields[2:6]])
-            except (IndexError, ValueError):
-                raise InputError(f"{path}: malformed REMARK 350 line '{text}'") from None
-    close_group()
-    return {key: groups for key, groups in assemblies.items() if groups}
-
-
-def _chain_list(text):
-    return [c.strip() for c in text.split(":", 1)[1].split(",") if c.strip()]
-
-
-def _pdbx_parts(path, block, assembly_id, asym):
-    gen = block["pdbx_struct_assembly_gen"]
-    operators = _pdbx_operators(path, block["pdbx_struct_oper_list"])
-    parts = []
-    for row_id, expression, asym_ids in zip(
-        gen["assembly_id"].as_array(str),
-        gen["oper_expression"].as_array(str),
-        gen["asym_id_list"].as_array(str),
-    ):
-        if row_id != assembly_id:
-            continue
-        steps = _operator_expression(path, expression)
-        missing = {op for step in steps for op in step} - operators.keys()
-        if missing:
-            raise InputError(
-                f"{path}: assembly '{assembly_id}' uses undefined operators {sorted(missing)}"
-            )
-        products = list(itertools.product(*steps))
-        matrices = np.array([_compose(operators, product) for product in products])
-        mask = np.isin(asym.label_asym_id, [a.strip() for a in asym_ids.split(",")])
-        parts.append(_Part(
-            mask, matrices[:, :3, :3], matrices[:, :3, 3], tuple("x".join(p) for p in products)
-        ))
-    return parts
-
-
-def _pdbx_operators(path, category):
-    """Operator id -> 4×4 affine matrix (Å) from ``pdbx_struct_oper_list``."""
-    try:
-        ids = category["id"].as_array(str)
-        matrix = np.zeros((len(ids), 4, 4))
-        matrix[:, 3, 3] = 1
-        for i in range(3):
-            matrix[:, i, 3] = category[f"vector[{i + 1}]"].as_array(np.float64)
-            for j in range(3):
-                matrix[:, i, j] = category[f"matrix[{i + 1}][{j + 1}]"].as_array(np.float64)
-    except (KeyError, ValueError) as error:
-        raise InputError(f"{path}: malformed pdbx_struct_oper_list ({_one_line(error)})") from None
-    return dict(zip(ids, matrix))
-
-
-def _operator_expression(path, expression):
-    """
-    Split an ``oper_expression`` into its factors.
-
-    ``"(1-60)(61-88)"`` -> ``[["1", ..., "60"], ["61", ..., "88"]]``; ``"1,3,5-7"`` -> one factor.
-    A product applies its factors right to left, as a product of matrices does.
-    """
-    groups = [g for g in expression.replace(")", "(").split("(") if g.strip()]
-    steps = []
-    for group in groups:
-        ids = []
-        for item in group.split(","):
-            item = item.strip()
-            if "-" in item:
-                first, last = item.split("-", 1)
-                try:
-                    ids.extend(str(i) for i in range(int(first), int(last) + 1))
-                except ValueError:
-                    raise InputError(f"{path}: bad operator range '{item}'") from None
-            elif item:
-                ids.append(item)
-        steps.append(ids)
-    return steps
-
-
-def _compose(operators, product):
-    matrix = np.eye(4)
-    for op_id in product:
-        matrix = matrix @ operators[op_id]
-    return matrix
+    """The deposited model as one part: every atom, copied once, unmoved."""
+    return Part(np.ones(asym.array_length(), bool), np.eye(3)[None], np.zeros((1, 3)), ("",))
 
 
 def _expand(path, asym, parts):
-    """Apply each part's operators to its atoms; returns :class:`Atoms`."""
+    """
+    Apply each part's operators to its atoms.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file, for error messages.
+    asym : AtomArray, shape=(m,)
+        The model, coordinates in Å.
+    parts : list of Part
+        Masks of shape ``(m,)``; copies are laid out part by part, operator by operator, each
+        copy in the model's atom order.
+
+    Returns
+    -------
+    Atoms
+    """
     symbols = canonical_symbols(asym.element)
     element_symbols, element_code = np.unique(symbols, return_inverse=True)
     radius_by_symbol, untabulated = vdw_radii(element_symbols)

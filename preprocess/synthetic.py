@@ -46,6 +46,35 @@ def icosahedral_rotations():
     return np.array([group[k] for k in sorted(group)])
 
 
+def _unit_chain(rng, residues_per_chain, frame, centre):
+    """
+    One chain of the asymmetric unit: a confined random walk of Cα positions, each with the
+    backbone N, CA, C, O and 0–7 side-chain atoms around it.
+
+    Returns
+    -------
+    position : ndarray, shape=(k, 3), Å
+    element : ndarray, dtype=int, shape=(k,)
+        Indices into the element symbols.
+    residue : ndarray, dtype=int, shape=(k,)
+    """
+    start = rng.normal(scale=10.0, size=3) * [1.0, 1.0, 0.4]
+    trace = _confined_walk(rng, start, residues_per_chain, semi_axes=(50.0, 50.0, 18.0))
+    side_counts = rng.integers(0, 8, residues_per_chain)
+    per_residue = 4 + side_counts
+    residue = np.repeat(np.arange(1, residues_per_chain + 1), per_residue)
+    offset = rng.normal(scale=1.6, size=(per_residue.sum(), 3))
+    is_first = np.zeros(per_residue.sum(), bool)
+    is_first[np.cumsum(per_residue) - per_residue] = True
+    offset[is_first] = 0.0  # the Cα itself
+    element = _SIDE_CHAIN_ELEMENTS[rng.integers(0, len(_SIDE_CHAIN_ELEMENTS), len(offset))]
+    backbone = (np.arange(len(offset)) - np.repeat(np.cumsum(per_residue) - per_residue,
+                                                   per_residue)) < 4
+    element[backbone] = np.tile([1, 0, 0, 2], residues_per_chain)[: backbone.sum()]
+    local = np.repeat(trace, per_residue, axis=0) + offset
+    return local @ frame + centre, element, residue
+
+
 def synthetic_capsid(residues_per_chain=700, seed=2020):
     """
     Build the synthetic capsid.
@@ -62,37 +91,18 @@ def synthetic_capsid(residues_per_chain=700, seed=2020):
         About ``60 * 3 * 7.5 * residues_per_chain`` atoms (943,680 for the default).
     """
     rng = np.random.default_rng(seed)
-    unit_position, unit_element, unit_chain, unit_residue = [], [], [], []
     centre_direction = np.array([0.31, 0.17, 0.94])
     centre_direction /= np.linalg.norm(centre_direction)
     tangent_u = np.cross(centre_direction, [0.0, 0.0, 1.0])
     tangent_u /= np.linalg.norm(tangent_u)
     tangent_v = np.cross(centre_direction, tangent_u)
     frame = np.stack([tangent_u, tangent_v, centre_direction])  # rows: local axes
-    for chain in range(3):
-        start = rng.normal(scale=10.0, size=3) * [1.0, 1.0, 0.4]
-        trace = _confined_walk(rng, start, residues_per_chain, semi_axes=(50.0, 50.0, 18.0))
-        # backbone N, CA, C, O plus 0–7 side-chain atoms around each Cα
-        side_counts = rng.integers(0, 8, residues_per_chain)
-        per_residue = 4 + side_counts
-        residue = np.repeat(np.arange(1, residues_per_chain + 1), per_residue)
-        offset = rng.normal(scale=1.6, size=(per_residue.sum(), 3))
-        is_first = np.zeros(per_residue.sum(), bool)
-        is_first[np.cumsum(per_residue) - per_residue] = True
-        offset[is_first] = 0.0  # the Cα itself
-        element = _SIDE_CHAIN_ELEMENTS[rng.integers(0, len(_SIDE_CHAIN_ELEMENTS), len(offset))]
-        backbone = (np.arange(len(offset)) - np.repeat(np.cumsum(per_residue) - per_residue,
-                                                       per_residue)) < 4
-        element[backbone] = np.tile([1, 0, 0, 2], residues_per_chain)[: backbone.sum()]
-        local = np.repeat(trace, per_residue, axis=0) + offset
-        unit_position.append(local @ frame + 200.0 * centre_direction)
-        unit_element.append(element)
-        unit_chain.append(np.full(len(local), chain))
-        unit_residue.append(residue)
-    unit_position = np.concatenate(unit_position)
-    unit_element = np.concatenate(unit_element)
-    unit_chain = np.concatenate(unit_chain)
-    unit_residue = np.concatenate(unit_residue)
+    chains = [_unit_chain(rng, residues_per_chain, frame, 200.0 * centre_direction)
+              for _ in range(3)]
+    unit_position = np.concatenate([position for position, _, _ in chains])
+    unit_element = np.concatenate([element for _, element, _ in chains])
+    unit_residue = np.concatenate([residue for _, _, residue in chains])
+    unit_chain = np.repeat(np.arange(3), [len(position) for position, _, _ in chains])
 
     rotations = icosahedral_rotations()
     copies = len(rotations)

@@ -4,13 +4,6 @@
  * through a 2.2 power, so for that target the sRGB encoding of the colour is written raised
  * to 2.2: the screen then shows the colour a render shows. */
 
-vec3 srgb_encode(vec3 linear)
-{
-  vec3 low = linear * 12.92;
-  vec3 high = 1.055 * pow(linear, vec3(1.0 / 2.4)) - 0.055;
-  return mix(high, low, vec3(lessThanEqual(linear, vec3(0.0031308))));
-}
-
 void main()
 {
   float depth = texture(tDepth, vUv).r;

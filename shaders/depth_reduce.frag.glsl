@@ -1,5 +1,5 @@
 /* One texel of the coarse maximum-depth image that occlusion culling tests blocks against
- * (molod_addon/occlusion.py): the farthest depth of the DEPTH_TEXEL x DEPTH_TEXEL pixels it
+ * (molod_addon/core/occlusion.py): the farthest depth of the DEPTH_TEXEL x DEPTH_TEXEL pixels it
  * covers. */
 
 void main()

@@ -14,16 +14,6 @@ ivec2 texel_of(int index)
   return ivec2(index % uTexWidth, index / uTexWidth);
 }
 
-float decode_radius(uint code)
-{
-  return exp(RADIUS_LOG_MIN + float(code) * RADIUS_LOG_STEP);
-}
-
-vec4 decode_colour(vec4 texel)
-{
-  return unpackUnorm4x8(floatBitsToUint(texel.r));
-}
-
 /* Bounds of x / depth over a sphere at (centre_axis, depth) of radius r, depth > r. */
 vec2 tangent_bounds(float centre_axis, float depth, float r)
 {
@@ -56,8 +46,8 @@ void main()
   float blend = uBlend;
   if (uBlendByDistance == 1) {
     float distance = length((frame.model_view * vec4(point.xyz, 1.0)).xyz) / uScale;
-    vec4 band = frame.distance_band;
-    blend = clamp(clamp((distance - band.x) / band.y, 0.0, 1.0) - band.z, 0.0, 1.0);
+    vec2 band = frame.distance_band;
+    blend = clamp(clamp((distance - band.x) / band.y, 0.0, 1.0) - frame.level_offset, 0.0, 1.0);
   }
   vec3 centre = mix(point.xyz, parent.xyz, blend);
   float r = (heir ? mix(radius, parent_radius, blend) : radius * (1.0 - blend)) * uScale;

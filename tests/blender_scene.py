@@ -83,8 +83,8 @@ class Scene:
         """Render with exact matrices; returns the engine's last frame (colour, depth, stats)."""
         import bpy
 
-        from molod_addon import engine
-        from molod_addon.engine import CAMERA_OVERRIDE
+        from molod_addon.blender import engine
+        from molod_addon.blender.scene import CAMERA_OVERRIDE
 
         self.scene[CAMERA_OVERRIDE] = json.dumps(
             {"view": np.asarray(view).tolist(), "projection": np.asarray(projection).tolist()})

@@ -7,7 +7,9 @@ import pytest
 
 from preprocess.build import build_lod
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+#: The project's root folder.
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT.parent / "shared" / "data"
 
 
 def data_file(name):
@@ -34,5 +36,5 @@ def release_gpu_resources():
     yield
     import sys
 
-    if "molod_addon.engine" in sys.modules:
-        sys.modules["molod_addon.engine"].release()
+    if "molod_addon.blender.scene" in sys.modules:
+        sys.modules["molod_addon.blender.scene"].release()

@@ -86,7 +86,7 @@ class Draws:
 
 def watch_renderer():
     """Wrap the draw method of the renderer module's Renderer class (once per class)."""
-    cls = module("renderer").Renderer
+    cls = module("render.renderer").Renderer
     if cls in Draws.wrapped:
         return cls
     original = cls.draw
@@ -96,10 +96,9 @@ def watch_renderer():
         Draws.calls.append({
             "n": Draws.total, "frame": Frames.count, "cls": id(cls), "renderer": id(self),
             "names": [item.name for item in items],
-            "points": {item.name: s["points_drawn"] for item, s in zip(items, stats["items"])},
-            "uploaded": {item.name: s["pages_uploaded"]
-                         for item, s in zip(items, stats["items"])},
-            "errors": list(stats["errors"])})
+            "points": {item.name: s.points_drawn for item, s in zip(items, stats.items)},
+            "uploaded": {item.name: s.pages_uploaded for item, s in zip(items, stats.items)},
+            "errors": list(stats.errors)})
         Draws.total += 1
         del Draws.calls[:-500]
         return stats
@@ -121,7 +120,7 @@ def last_points(mark, name):
 
 def stats_now(name):
     """The viewport's statistics of `name` after the last frame (a copy), or None."""
-    stats = module("viewport").last_stats.get(name)
+    stats = module("blender.viewport").last_stats.get(name)
     return dict(stats) if stats is not None else None
 
 
@@ -182,7 +181,7 @@ def log_lines(containing):
 # --- state of the session --------------------------------------------------------------------
 
 def cache_dir():
-    return Path(module("operators")._user_cache_dir())
+    return Path(module("blender.operators")._user_cache_dir())
 
 
 def cache_entries():
@@ -199,7 +198,7 @@ def scene_lost(*extra):
 
 def import_running():
     """molod imports still running, and molod operators still modal in the window."""
-    running = list(module("operators")._RUNNING)
+    running = list(module("blender.operators")._RUNNING)
     modal = [op.bl_idname for op in getattr(window(), "modal_operators", ())
              if "import_structure" in op.bl_idname.lower()]
     return running, modal
@@ -353,7 +352,7 @@ def broken_imports():
 
 
 def cancelled_import():
-    operators = module("operators")
+    operators = module("blender.operators")
     source = CANCEL_STRUCTURE
     cache_before = cache_entries()
     objects_before = set(bpy.data.objects.keys())
@@ -385,7 +384,7 @@ def cancelled_import():
         yield 0.1
     running_s = time.time() - started
     # F3 while the import runs: Blender refuses (its modal operator would lose its class)
-    handle = module("viewport")._handle
+    handle = module("blender.viewport")._handle
     refused = None
     try:
         with override():
@@ -394,7 +393,7 @@ def cancelled_import():
         reloaded, refused = {"RAISED"}, str(error).strip()
     yield 1.0
     f3_ok = (refused is not None and job.state == "running"
-             and module("viewport")._handle is handle and list(operators._RUNNING) == [job])
+             and module("blender.viewport")._handle is handle and list(operators._RUNNING) == [job])
     check("F3 while an import runs is refused with a message; the import goes on",
           f3_ok, f"script.reload: {sorted(reloaded)}: {refused}; 1 s later the build is "
           f"'{job.state}' ({job.stage} {100 * job.fraction:.0f} %), molod's draw handler "
@@ -467,7 +466,7 @@ def tiny_budget():
     obj.hide_set(False)
     set_view(**V0)
     saved = obj.molod.gpu_budget_mb
-    n_levels = module("engine").open_dataset(obj.molod.lod_path).n_levels
+    n_levels = module("blender.scene").open_dataset(obj.molod.lod_path).n_levels
     top = str(n_levels - 1)
     yield from redraw()
     normal = stats_now(name)
@@ -485,7 +484,7 @@ def tiny_budget():
     except Failed as error:
         raised = str(error)
     tiny = stats_now(name) or {}
-    errors = list(module("viewport").last_errors)
+    errors = list(module("blender.viewport").last_errors)
     yield from screenshot("budget-tiny")
     seen = int((np.abs(Frames.shot[..., :3] - hidden).max(-1) > 12).sum())
     colour = Frames.captured.get("molod_colour")
@@ -552,7 +551,7 @@ def lod_gone():
     for _ in range(3):
         yield from redraw()
         points.append(stats_now(name)["points_drawn"])
-        messages.append([m for m in module("viewport").last_errors if GONE in m])
+        messages.append([m for m in module("blender.viewport").last_errors if GONE in m])
     gone_lines = log_lines(GONE)
     printed = [line for line in gone_lines if line.startswith("molod: ")]
     warned = [line for line in gone_lines if "Warning" in line]
@@ -575,7 +574,7 @@ def lod_gone():
     yield from redraw()
     yield from redraw()
     moved_back = stats_now(name)["points_drawn"]
-    moved_errors = [m for m in module("viewport").last_errors if GONE in m]
+    moved_errors = [m for m in module("blender.viewport").last_errors if GONE in m]
     RESULT["lod_moved_back"] = {"points_drawn": moved_back, "errors": moved_errors}
     check("a .lod moved back in place (same mtime and size) is drawn again",
           moved_back > 0 and not moved_errors,
@@ -588,7 +587,7 @@ def lod_gone():
     yield from redraw()
     yield from redraw()
     restored = stats_now(name)
-    errors = list(module("viewport").last_errors)
+    errors = list(module("blender.viewport").last_errors)
     check("the .lod copied back (a new mtime) is drawn again",
           restored["points_drawn"] > 0 and not errors,
           f"after the copy: drawn {restored['points_drawn']:,} ({_level_text(restored)}), "
@@ -662,7 +661,7 @@ def import_not_redone():
     """A fresh import (1f2n at 16384 atoms per page, as a user would set it in Adjust Last
     Operation): Blender must not offer it for redo, whose execute() after an undo cannot go
     modal and crashed Blender; the data set it adds is one undo step."""
-    operators = module("operators")
+    operators = module("blender.operators")
     with override():  # the step undo goes back to (earlier steps changed data without one)
         bpy.ops.ed.undo_push(message="molod gui: before the import at 16384 atoms per page")
     before = set(bpy.data.objects.keys())
@@ -717,7 +716,7 @@ def reload_scripts():
     name = OBJECT_NAME
     set_view(**V0)
     yield from redraw()
-    old_viewport, old_renderer = module("viewport"), module("renderer")
+    old_viewport, old_renderer = module("blender.viewport"), module("render.renderer")
     old_stats = old_viewport.last_stats
     settings = settings_of(name)
     handlers_before = molod_app_handlers()
@@ -737,7 +736,8 @@ def reload_scripts():
         bpy.types.SpaceView3D.draw_handler_remove(extra, "WINDOW")
     per_frame_extra = _calls_per_frame(mark, frames_extra)
     old_handle = old_viewport._handle
-    old_draw_renderer = old_viewport._renderer  # (kept alive: its id stays unique)
+    # (kept alive: its id stays unique)
+    old_draw_renderer = module("blender.scene")._RENDERERS.get("viewport")
     old_stats.clear()
     mark_reload = Draws.total
     started = time.time()
@@ -746,7 +746,7 @@ def reload_scripts():
     # Blender 4.3's script.reload runs bpy.utils.load_scripts(reload_scripts=True) from a
     # timer: wait for molod's new draw handler
     while True:
-        new_viewport = module("viewport")
+        new_viewport = module("blender.viewport")
         reregistered = (new_viewport is not None and new_viewport._handle is not None
                         and new_viewport._handle is not old_handle)
         if reregistered or time.time() - started > 30:
@@ -794,7 +794,7 @@ def reload_scripts():
           f"{per_frame_extra}), after {per_frame}; molod application handlers "
           f"before {handlers_before}, after {handlers}; molod entries in File > Import "
           f"before {menu_before}, after {menu}; {orphan_text}; Renderer class "
-          f"{'new' if module('renderer') is not old_renderer else 'the same'}")
+          f"{'new' if module('render.renderer') is not old_renderer else 'the same'}")
     check("after F3 the data set keeps its settings and is drawn",
           kept and drawn is not None and drawn["points_drawn"] > 0 and not scene_lost()
           and uploaded_first,
@@ -827,7 +827,7 @@ def render_f12():
     render.filepath = str(OUT / "render-f12")
     for old in OUT.glob("render-f12*.png"):
         old.unlink()
-    engine = module("engine")
+    engine = module("blender.engine")
     started = time.time()
     raised = None
     try:
@@ -940,7 +940,7 @@ class Handles:
 def file_open_during_import():
     """File > Open (without its UI, so this window's workspace stays) while an import runs:
     Blender cancels the modal operator, molod's load_pre handler stops the build."""
-    operators = module("operators")
+    operators = module("blender.operators")
     cache_before = cache_entries()
     name = f"{CANCEL_STRUCTURE.name.split('.')[0]} assembly {CANCEL_ASSEMBLY}"
     yield from redraw()

@@ -135,14 +135,16 @@ def _post_view():
     """Registered after molod: counts frames, keeps their statistics, captures, draws the
     reference patches."""
     region = bpy.context.region
-    viewport = sys.modules.get(f"{PACKAGE}.molod_addon.viewport")
+    viewport = sys.modules.get(f"{PACKAGE}.molod_addon.blender.viewport")
+    scene = sys.modules.get(f"{PACKAGE}.molod_addon.blender.scene")
     if Frames.capture:
         captured = {"size": (region.width, region.height)}
         if "depth" in Frames.capture:
             captured["scene_depth"] = Frames.scene_depth
             captured["final_depth"] = _read_depth(region.width, region.height)
-        if "molod" in Frames.capture and viewport is not None and viewport._renderer:
-            colour, depth = viewport._renderer.read_frame()
+        renderer = scene._RENDERERS.get("viewport") if scene is not None else None
+        if "molod" in Frames.capture and renderer is not None:
+            colour, depth = renderer.read_frame()
             captured["molod_colour"], captured["molod_depth"] = colour, depth
         Frames.captured = captured
         Frames.capture = None
@@ -349,7 +351,7 @@ def install():
 
 
 def import_structure():
-    operators = importlib.import_module(f"{PACKAGE}.molod_addon.operators")
+    operators = importlib.import_module(f"{PACKAGE}.molod_addon.blender.operators")
     cache = Path(operators._user_cache_dir())
     RESULT["cache_dir"] = str(cache)
     for old in cache.glob("*.lod"):  # a clean build, not a reused one
@@ -538,7 +540,7 @@ def composite(obj):
         shots[name] = Frames.shot.copy()
     # the experiment: the same molecule-only frame with molod's composite writing linear
     # colour (Renderer.draw(target_is_overlay=False)) instead of the overlay encoding
-    renderer = sys.modules[f"{PACKAGE}.molod_addon.renderer"].Renderer
+    renderer = sys.modules[f"{PACKAGE}.molod_addon.render.renderer"].Renderer
     original = renderer.draw
 
     def linear_draw(self, *args, **kwargs):
@@ -659,7 +661,7 @@ def transfer_fits(measured, written):
 def chain_pixels(linear, keep, shown):
     """Per chain colour of the palette: the screenshot at the pixel whose linear colour (as
     molod drew it) is nearest the colour itself, i.e. fully lit and without rim."""
-    palette = importlib.import_module(f"{PACKAGE}.molod_addon.palette")
+    palette = importlib.import_module(f"{PACKAGE}.molod_addon.core.palette")
     packed = palette._CHAIN_PACKED
     stored = np.stack([(packed >> s) & 0xFF for s in (0, 8, 16)], 1) / 255.0  # linear bytes
     nominal = np.asarray(palette._CHAIN_RGB, np.float64)

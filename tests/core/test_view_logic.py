@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from molod_addon.frustum import box_view_depth, boxes_visible, pixels_per_unit
-from molod_addon.lod import BLEND_START, FrameRateLevel, LodSettings, auto_levels, page_levels
-from molod_addon.page_cache import PageCache
+from molod_addon.core.frustum import box_view_depth, boxes_visible, pixels_per_unit
+from molod_addon.core.lod import BLEND_START, FrameRateLevel, LodSettings, auto_levels, page_levels
+from molod_addon.core.page_cache import PageCache
 
 
 def perspective(fov_y, aspect, near, far):

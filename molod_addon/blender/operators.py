@@ -4,7 +4,7 @@ the current level-of-detail selection as Blender geometry for Cycles and EEVEE.
 
 A data set is an Empty whose ``molod`` settings name its ``.lod`` file; the file's
 coordinates (Å) are centred on the Empty's origin and scaled by
-:data:`molod_addon.BLENDER_UNITS_PER_ANGSTROM`, so moving, rotating, scaling, hiding, duplicating and
+:data:`~..core.units.BLENDER_UNITS_PER_ANGSTROM`, so moving, rotating, scaling, hiding, duplicating and
 deleting the Empty do what they do to any object.
 """
 
@@ -14,10 +14,12 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from . import BLENDER_UNITS_PER_ANGSTROM, engine, import_job
-from ._preprocess import InputError, PREPROCESS_VERSION, list_assemblies, structure_stem
-from .dataset import DatasetError
-from .realize import realized_points
+from . import scene as molod_scene
+from ..core import import_job
+from ..core._preprocess import PREPROCESS_VERSION, list_assemblies, structure_stem
+from ..core.errors import InputError, LodFormatError
+from ..core.realize import realized_points
+from ..core.units import BLENDER_UNITS_PER_ANGSTROM
 
 __all__ = ["add_dataset_object", "blend_relative", "cancel_imports", "CLASSES"]
 
@@ -25,7 +27,7 @@ __all__ = ["add_dataset_object", "blend_relative", "cancel_imports", "CLASSES"]
 _RUNNING = set()
 # Assembly lists of structure files, by (path, mtime); the import dialog asks on every redraw.
 _ASSEMBLIES = {}
-_PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+_PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 _METHODS = [("centroid", "Centroid", "Lowest error for its size; the default"),
             ("median", "Median", "Like centroid, weighted by cluster count"),
             ("ward", "Ward", "More, rounder clusters; 30 % slower"),
@@ -39,10 +41,10 @@ def add_dataset_object(context, path, name=None):
 
     Raises
     ------
-    DatasetError
+    LodFormatError
         The file cannot be opened (message names it).
     """
-    dataset = engine.open_dataset(path)
+    dataset = molod_scene.open_dataset(path)
     # the atoms' spheres (level 0), not the coarse levels' larger ones
     low = dataset.level_box_min[:, 0].min(axis=0).astype(np.float64)
     high = dataset.level_box_max[:, 0].max(axis=0).astype(np.float64)
@@ -236,10 +238,10 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
     def _add(self, context, path, reused):
         try:
             holder = add_dataset_object(context, path, name=self._name())
-        except DatasetError as error:
+        except LodFormatError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        dataset = engine.open_dataset(path)
+        dataset = molod_scene.open_dataset(path)
         verb = "reused" if reused else "built"
         self.report({"INFO"}, f"molod: {holder.name}: {dataset.points_total:,} atoms in "
                               f"{dataset.n_pages} pages ({verb} {path})")
@@ -299,7 +301,7 @@ class MOLOD_OT_open_lod(bpy.types.Operator):
     def execute(self, context):
         try:
             holder = add_dataset_object(context, self.filepath)
-        except DatasetError as error:
+        except LodFormatError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         self.report({"INFO"}, f"molod: added {holder.name}")
@@ -325,20 +327,20 @@ class MOLOD_OT_realize(bpy.types.Operator):
         depsgraph = context.evaluated_depsgraph_get()
         scale = scene.render.resolution_percentage / 100
         size = (int(scene.render.resolution_x * scale), int(scene.render.resolution_y * scale))
-        view, projection = engine.camera_matrices(depsgraph, *size)
-        item = next((i for i in engine.scene_items(depsgraph, lambda m: None)
+        view, projection = molod_scene.camera_matrices(depsgraph, *size)
+        item = next((i for i in molod_scene.scene_items(depsgraph, lambda m: None)
                      if i.name == source.name), None)
         if item is None:
             try:
-                engine.open_dataset(source.molod.lod_path)
-            except DatasetError as error:
+                molod_scene.open_dataset(source.molod.lod_path)
+            except LodFormatError as error:
                 self.report({"ERROR"}, str(error))
                 return {"CANCELLED"}
             self.report({"ERROR"}, f"{source.name} is hidden: nothing to realize")
             return {"CANCELLED"}
         try:
             position, radius, colour = realized_points(item, view, projection, size[1])
-        except DatasetError as error:
+        except LodFormatError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         position = position + np.array(source.molod.origin_offset, np.float32)

@@ -11,14 +11,9 @@ import warnings
 import numpy as np
 
 from . import palette
-from ._preprocess import LodFile, LodFormatError
+from ._preprocess import LodFile
 
-__all__ = ["Dataset", "DatasetError"]
-
-
-class DatasetError(Exception):
-    """A ``.lod`` file that cannot be drawn (missing, truncated, corrupt, or gone while open);
-    the message is one line that names the file."""
+__all__ = ["Dataset"]
 
 
 class Dataset:
@@ -27,6 +22,12 @@ class Dataset:
     ----------
     path : str or Path
         A ``.lod`` file.
+
+    Raises
+    ------
+    LodFormatError
+        Here and from every read of a page: the file is missing, truncated or corrupt (the
+        message is one line that names it).
 
     Attributes
     ----------
@@ -45,10 +46,7 @@ class Dataset:
 
     def __init__(self, path):
         self.path = os.path.abspath(os.fspath(path))
-        try:
-            self._lod = LodFile(self.path)
-        except LodFormatError as error:
-            raise DatasetError(str(error)) from None
+        self._lod = LodFile(self.path)
         pages = self._lod.pages
         self.n_pages = len(pages)
         self.n_levels = self._lod.n_levels
@@ -83,10 +81,7 @@ class Dataset:
     def points(self, page, level):
         """Packed points (uint32, shape (k, 4)) of one page and level; see
         :mod:`preprocess.pointcode`."""
-        try:
-            return np.ascontiguousarray(self._lod.points(page, level))
-        except LodFormatError as error:
-            raise DatasetError(str(error)) from None
+        return np.ascontiguousarray(self._lod.points(page, level))
 
     def colours(self, page, level, scheme):
         """
@@ -97,7 +92,7 @@ class Dataset:
 
         Parameters
         ----------
-        scheme : {"element", "chain"}
+        scheme : {"ELEMENT", "CHAIN"}
 
         Returns
         -------
@@ -105,17 +100,14 @@ class Dataset:
             RGBA8 packed little-endian (red in the lowest byte), as GLSL's
             ``unpackUnorm4x8`` reads it.
         """
-        try:
-            atom = self._lod.representative_atoms(page, level)
-            fields = self._lod.atom_fields(page)
-        except LodFormatError as error:
-            raise DatasetError(str(error)) from None
-        if scheme == "element":
+        atom = self._lod.representative_atoms(page, level)
+        fields = self._lod.atom_fields(page)
+        if scheme == "ELEMENT":
             atom_colours = self._element_colours[fields["element"]]
             if level == 0:
                 return atom_colours
             return palette.mean_colours(atom_colours, self._atom_clusters(page, level))
-        if scheme == "chain":
+        if scheme == "CHAIN":
             return palette.chain_colours(fields["chain"][atom])
         raise ValueError(f"unknown colour scheme '{scheme}'")
 

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from molod_addon.dataset import Dataset, DatasetError
-from molod_addon.palette import chain_colours, element_colours
+from molod_addon.core.dataset import Dataset
+from molod_addon.core.errors import LodFormatError
+from molod_addon.core.palette import chain_colours, element_colours
 
 
 def _rgb(packed):
@@ -14,13 +15,13 @@ def _rgb(packed):
 def test_coarse_levels_keep_the_atoms_mean_element_colour(lod_1f2n):
     dataset = Dataset(lod_1f2n)
     page = int(np.argmax(dataset.counts[:, 0]))
-    atoms = _rgb(dataset.colours(page, 0, "element")).mean(axis=0)
+    atoms = _rgb(dataset.colours(page, 0, "ELEMENT")).mean(axis=0)
     for level in (1, 2, 4, dataset.n_levels - 1):
         # each point stands for its atoms: weighting point colours by atom count gives back
         # the mean colour of the page's atoms (to the rounding of 8-bit channels)
         cluster = dataset._atom_clusters(page, level)
         weight = np.bincount(cluster)
-        points = _rgb(dataset.colours(page, level, "element"))
+        points = _rgb(dataset.colours(page, level, "ELEMENT"))
         assert np.abs((points * weight[:, None]).sum(0) / weight.sum() - atoms).max() < 0.6
 
 
@@ -29,7 +30,7 @@ def test_chain_colours_come_from_an_atom_of_the_cluster(lod_1f2n):
     page = 0
     cluster = dataset._atom_clusters(page, 3)
     chain = dataset._lod.atom_fields(page)["chain"]
-    colours = dataset.colours(page, 3, "chain")
+    colours = dataset.colours(page, 3, "CHAIN")
     for point in range(len(colours)):
         assert colours[point] in chain_colours(chain[cluster == point])
 
@@ -56,5 +57,5 @@ def test_element_palette_is_cpk():
 def test_not_a_lod(tmp_path):
     path = tmp_path / "x.lod"
     path.write_bytes(b"\x00" * 100)
-    with pytest.raises(DatasetError, match="x.lod: not a .lod file"):
+    with pytest.raises(LodFormatError, match="x.lod: not a .lod file"):
         Dataset(path)

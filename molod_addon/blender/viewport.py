@@ -11,19 +11,18 @@ renderer keeps its pages between redraws, so a redraw of an unchanged view uploa
 import bpy
 import numpy as np
 
-from . import engine
-from .renderer import Renderer
+from . import scene as molod_scene
 
 __all__ = ["register", "unregister", "draw_scene", "last_stats", "last_errors"]
 
-#: Statistics of each data set's last viewport frame, by object name (the panel shows them).
+#: Statistics of each data set's last viewport frame, by object name, in the JSON form of
+#: ``FrameStats.as_dict`` (the panel shows them).
 last_stats = {}
 #: Messages of the last viewport frame about data sets that could not be drawn (each names
 #: its file).
 last_errors = []
 
 _handle = None
-_renderer = None
 
 
 def register():
@@ -33,11 +32,11 @@ def register():
 
 
 def unregister():
-    global _handle, _renderer
+    global _handle
     if _handle is not None:
         bpy.types.SpaceView3D.draw_handler_remove(_handle, "WINDOW")
         _handle = None
-    _renderer = None  # its GPU pages go with it
+    molod_scene.release_renderer("viewport")  # its GPU pages go with it
     last_stats.clear()
     last_errors.clear()
 
@@ -54,7 +53,8 @@ def draw_scene(depsgraph, view, projection, size, target, visible=None, target_h
     size : (int, int)
         The region's width and height in pixels.
     target : GPUFrameBuffer
-        The 3D view's framebuffer, where add-ons draw (see :meth:`Renderer.draw`).
+        The 3D view's framebuffer, where add-ons draw (see
+        :meth:`~..render.renderer.Renderer.draw`).
     visible : callable, optional
         ``visible(object)`` -> bool, the 3D view's own visibility of an object.
     target_has_depth : bool
@@ -62,17 +62,15 @@ def draw_scene(depsgraph, view, projection, size, target, visible=None, target_h
 
     Returns
     -------
-    dict
+    FrameStats
         The renderer's statistics of the frame.
     """
-    global _renderer
-    if _renderer is None:
-        _renderer = Renderer()
     errors = []
-    items = engine.scene_items(depsgraph, errors.append, visible)
-    stats = _renderer.draw(items, view, projection, size, target=target,
-                           target_is_overlay=True, target_has_depth=target_has_depth)
-    _remember([item.name for item in items], stats, errors + stats["errors"])
+    items = molod_scene.scene_items(depsgraph, errors.append, visible)
+    stats = molod_scene.renderer("viewport").draw(
+        items, view, projection, size, target=target, target_is_overlay=True,
+        target_has_depth=target_has_depth)
+    _remember([item.name for item in items], stats, errors + stats.errors)
     return stats
 
 
@@ -92,7 +90,7 @@ def _draw():
         np.array(region_data.window_matrix), (region.width, region.height),
         gpu.state.active_framebuffer_get(),
         visible=lambda obj: obj.visible_in_viewport_get(space), target_has_depth=has_depth)
-    if stats["items"]:
+    if stats.items:
         for other in context.area.regions:  # the sidebar's live statistics
             if other.type == "UI":
                 other.tag_redraw()
@@ -103,5 +101,5 @@ def _remember(names, stats, errors):
         if message not in last_errors:  # once, not on every redraw
             print(f"molod: {message}")
     last_errors[:] = errors
-    for name, item in zip(names, stats["items"]):
-        last_stats[name] = dict(item, frame_ms=stats["frame_ms"])
+    for name, item in zip(names, stats.items):
+        last_stats[name] = dict(item.as_dict(), frame_ms=stats.frame_ms)

@@ -2,7 +2,7 @@
 
 import bpy
 
-from .lod import LodSettings
+from ..core.lod import LodSettings
 
 __all__ = ["MolodDatasetSettings", "MolodSceneSettings", "CLASSES"]
 

@@ -6,7 +6,8 @@ import os
 import numpy as np
 import pytest
 
-from molod_addon.dataset import Dataset, DatasetError
+from molod_addon.core.dataset import Dataset
+from molod_addon.core.errors import LodFormatError
 
 from blender_scene import Scene, atoms_lod, camera_at, orthographic, perspective
 from conftest import data_file
@@ -184,37 +185,39 @@ def test_gpu_memory_running_out_below_the_budget_draws_coarser_and_says_so(sprea
                                                                          monkeypatch):
     """Blender raises RuntimeError when it cannot allocate a texture; llvmpipe never runs
     out, so the allocation of the third page fails here by arrangement."""
-    from molod_addon import renderer
+    from molod_addon.render import pages
 
-    allocate, allocated = renderer._GpuPage, []
+    allocate, allocated = pages.GpuPage, []
 
-    def failing_after_two(*args):
+    def failing_after_two(arrays):
         if len(allocated) == 2:
             raise RuntimeError("gpu.texture.new(...) failed with 'unknown error. See console'")
-        allocated.append(args[1])
-        return allocate(*args)
+        allocated.append(arrays.level)
+        return allocate(arrays)
 
-    monkeypatch.setattr(renderer, "_GpuPage", failing_after_two)
+    monkeypatch.setattr(pages, "GpuPage", failing_after_two)
     scene = Scene()
     scene.add(spread_pages, lod_mode="MANUAL", render_level=0.0)
     view, projection = camera_at(600, x=50, y=50), perspective(np.radians(40), 1.0, 1, 5000)
     with pytest.raises(RuntimeError, match="the GPU ran out of memory below the budget"):
         scene.render(view, projection, (120, 120))  # the engine reports it as an error
-    from molod_addon import engine
+    from molod_addon.blender import engine
 
     stats = engine.last_frame["stats"]
     assert stats["pages_visible"] == 8 and stats["pages_overflow"] == 6
     assert stats["points_drawn_per_level"]["7"] == 6 and len(allocated) == 2
     assert (engine.last_frame["colour"][..., 3] > 0).sum() > 0
-    engine.release()  # its retired slots would stay with the data set for later tests
+    from molod_addon.blender import scene
+
+    scene.release()  # its retired slots would stay with the data set for later tests
 
 
 def test_missing_and_corrupt_lod_are_reported_and_draw_nothing(tmp_path, one_atom):
-    with pytest.raises(DatasetError, match="absent.lod: no such file"):
+    with pytest.raises(LodFormatError, match="absent.lod: no such file"):
         Dataset(tmp_path / "absent.lod")
     broken = tmp_path / "broken.lod"
     broken.write_bytes(one_atom.read_bytes()[:200])
-    with pytest.raises(DatasetError, match="broken.lod: truncated"):
+    with pytest.raises(LodFormatError, match="broken.lod: truncated"):
         Dataset(broken)
     scene = Scene()
     scene.add(broken)
@@ -222,7 +225,7 @@ def test_missing_and_corrupt_lod_are_reported_and_draw_nothing(tmp_path, one_ato
     # the render reports the broken file as an error and still draws the good one
     with pytest.raises(RuntimeError, match="broken.lod: truncated"):
         scene.render(camera_at(20), perspective(np.radians(30), 1.0, 0.5, 100), (64, 64))
-    from molod_addon import engine
+    from molod_addon.blender import engine
 
     assert engine.last_frame["stats"]["points_drawn"] == 1
 
@@ -234,7 +237,7 @@ def test_a_file_that_disappears_stops_drawing_with_a_warning(tmp_path):
     view, projection = camera_at(20), perspective(np.radians(30), 1.0, 0.5, 100)
     assert scene.render(view, projection, (64, 64))["stats"]["points_drawn"] == 1
     os.remove(path)
-    from molod_addon import engine
+    from molod_addon.blender import engine
 
     with pytest.warns(UserWarning, match="gone.lod: the .lod file is gone"):
         with pytest.raises(RuntimeError, match="gone.lod: the .lod file is gone; it is no "
@@ -325,7 +328,8 @@ def test_render_command_line_writes_image_and_stats_and_fails_in_one_line(tmp_pa
     import sys
     from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1]
+    from conftest import ROOT as root
+
     run = lambda *args: subprocess.run(
         [sys.executable, "-m", "molod_addon", "render", *map(str, args)], cwd=root,
         capture_output=True, text=True)

@@ -4,13 +4,12 @@ import os
 import time
 from pathlib import Path
 
-from molod_addon.import_job import BuildJob, BuildParameters, cache_path
+from molod_addon.core.import_job import BuildJob, BuildParameters, cache_path
 from preprocess import __version__
 from preprocess.lodfile import LodFile
 
-from conftest import data_file
+from conftest import ROOT, data_file
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _leftovers(folder):

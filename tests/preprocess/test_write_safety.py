@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from molod_addon.import_job import BuildParameters, cache_path
+from molod_addon.core.import_job import BuildParameters, cache_path
 from preprocess import __version__
 from preprocess.build import build_lod_from_atoms
 from preprocess.errors import LodFormatError
@@ -16,9 +16,8 @@ from preprocess.lodfile import LodFile
 from preprocess.names import default_output_name, file_name_part, structure_stem
 from preprocess.structure import read_structure
 
-from conftest import data_file
+from conftest import ROOT, data_file
 
-ROOT = Path(__file__).resolve().parents[1]
 # an assembly id as a hostile file could give it: three folders up, then a name
 ESCAPING_ID = "2/../../../x"
 

@@ -3,33 +3,37 @@ The GPU programs: each declared once as a :class:`ProgramSpec` (the single sourc
 its interface), built from the GLSL files in ``shaders/`` through ``GPUShaderCreateInfo``, and
 compiled once per session. Compiled programs are kept for the life of the session: freeing a
 bound shader makes Blender reuse its program for the next one.
+
+A stage is a list of files, concatenated: helpers shared by several programs live in
+``shaders/lib/`` and are listed before the stage's own file. Uniform blocks are declared in
+:mod:`.uniforms`, which writes their GLSL structs.
 """
 
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ._preprocess import RADIUS_MAX, RADIUS_MIN
-from .occlusion import BLOCK_POINTS, DEPTH_TEXEL
+from ..core._preprocess import RADIUS_MAX, RADIUS_MIN
+from ..core.occlusion import BLOCK_POINTS, DEPTH_TEXEL
+from .uniforms import FRAME_DATA
 
 __all__ = ["ProgramSpec", "IMPOSTOR", "BOX", "COMPOSITE", "DEPTH_REDUCE", "program", "release",
            "SHADER_DIR", "BLOCK_TEXTURE_WIDTH"]
 
-SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
+SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
 
 
 @dataclass(frozen=True)
 class ProgramSpec:
     name: str
-    vertex: str
-    fragment: str
+    vertex: tuple                    # GLSL files in shaders/, concatenated
+    fragment: tuple
     vertex_in: tuple = ()            # (slot, type, name)
     interface: tuple = ()            # (qualifier, type, name), qualifier "flat" or "smooth"
     samplers: tuple = ()             # (slot, type, name)
-    uniform_buffers: tuple = ()      # (slot, struct, name)
+    uniform_buffers: tuple = ()      # (slot, UniformBlock, name)
     push_constants: tuple = ()       # (type, name)
     fragment_out: tuple = ()         # (slot, type, name)
-    typedefs: tuple = ()             # GLSL files with struct definitions
     defines: dict = field(default_factory=dict)
     writes_depth: bool = False
 
@@ -40,20 +44,19 @@ BLOCK_TEXTURE_WIDTH = 4096
 
 IMPOSTOR = ProgramSpec(
     name="impostor",
-    vertex="impostor.vert.glsl",
-    fragment="impostor.frag.glsl",
+    vertex=("lib/points.glsl", "impostor.vert.glsl"),
+    fragment=("impostor.frag.glsl",),
     vertex_in=((0, "VEC2", "aCorner"),),
     interface=(("flat", "VEC3", "vCentre"), ("flat", "FLOAT", "vRadius"),
                ("flat", "VEC4", "vColor")),
     samplers=((0, "FLOAT_2D", "tPoints"), (1, "FLOAT_2D", "tParents"),
               (2, "FLOAT_2D", "tColors"), (3, "FLOAT_2D", "tParentColors"),
               (4, "FLOAT_2D", "tBlocks")),
-    uniform_buffers=((0, "FrameData", "frame"),),
+    uniform_buffers=((0, FRAME_DATA, "frame"),),
     push_constants=(("FLOAT", "uBlend"), ("FLOAT", "uScale"), ("INT", "uTexWidth"),
                     ("INT", "uBlendByDistance"), ("INT", "uUseBlocks"), ("INT", "uBlockOffset"),
                     ("INT", "uCount")),
     fragment_out=_GBUFFER_OUT,
-    typedefs=("frame_data.glsl",),
     # the radius code of preprocess.pointcode, so that the shader decodes what was encoded
     defines={"RADIUS_LOG_MIN": f"{math.log(RADIUS_MIN):.9g}",
              "RADIUS_LOG_STEP": f"{(math.log(RADIUS_MAX) - math.log(RADIUS_MIN)) / 65535:.9g}",
@@ -63,8 +66,8 @@ IMPOSTOR = ProgramSpec(
 
 BOX = ProgramSpec(
     name="box",
-    vertex="box.vert.glsl",
-    fragment="box.frag.glsl",
+    vertex=("box.vert.glsl",),
+    fragment=("box.frag.glsl",),
     vertex_in=((0, "VEC3", "aPosition"), (1, "VEC4", "aColor")),
     interface=(("smooth", "VEC4", "vColor"),),
     push_constants=(("MAT4", "uModelViewProjection"),),
@@ -73,8 +76,8 @@ BOX = ProgramSpec(
 
 COMPOSITE = ProgramSpec(
     name="composite",
-    vertex="fullscreen.vert.glsl",
-    fragment="composite.frag.glsl",
+    vertex=("fullscreen.vert.glsl",),
+    fragment=("lib/colour.glsl", "composite.frag.glsl"),
     vertex_in=((0, "VEC2", "aPosition"),),
     interface=(("smooth", "VEC2", "vUv"),),
     samplers=((0, "FLOAT_2D", "tColor"), (1, "FLOAT_2D", "tDepth")),
@@ -85,8 +88,8 @@ COMPOSITE = ProgramSpec(
 
 DEPTH_REDUCE = ProgramSpec(
     name="depth_reduce",
-    vertex="fullscreen.vert.glsl",
-    fragment="depth_reduce.frag.glsl",
+    vertex=("fullscreen.vert.glsl",),
+    fragment=("depth_reduce.frag.glsl",),
     vertex_in=((0, "VEC2", "aPosition"),),
     interface=(("smooth", "VEC2", "vUv"),),
     samplers=((0, "FLOAT_2D", "tDepth"),),
@@ -114,8 +117,8 @@ def release():
         _COMPILED.clear()
 
 
-def _source(name):
-    return (SHADER_DIR / name).read_text()
+def _source(names):
+    return "\n".join((SHADER_DIR / name).read_text() for name in names)
 
 
 def _compile(spec):
@@ -131,10 +134,10 @@ def _compile(spec):
         info.vertex_in(slot, kind, name)
     for slot, kind, name in spec.samplers:
         info.sampler(slot, kind, name)
-    if spec.typedefs:
-        info.typedef_source("\n".join(_source(name) for name in spec.typedefs))
-    for slot, struct, name in spec.uniform_buffers:
-        info.uniform_buf(slot, struct, name)
+    if spec.uniform_buffers:
+        info.typedef_source("\n".join(block.glsl() for _, block, _ in spec.uniform_buffers))
+    for slot, block, name in spec.uniform_buffers:
+        info.uniform_buf(slot, block.struct, name)
     for kind, name in spec.push_constants:
         info.push_constant(kind, name)
     for slot, kind, name in spec.fragment_out:

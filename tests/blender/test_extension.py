@@ -20,7 +20,8 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 SCRIPT = ROOT / "tools" / "build_extension.py"
 ZIP = ROOT / "build" / "extension" / "molod-0.1.0-linux_x64.zip"
 EXTENSION = "bl_ext.user_default.molod"
@@ -68,9 +69,12 @@ def test_zip_holds_the_extension_and_its_wheels_only(linux_zip):
         manifest = tomllib.loads(zf.read("blender_manifest.toml").decode())
 
     assert {"blender_manifest.toml", "__init__.py", "molod_addon/__init__.py",
-            "molod_addon/engine.py", "preprocess/__init__.py",
+            "molod_addon/blender/engine.py", "molod_addon/core/frame.py",
+            "molod_addon/render/passes/impostor.py", "preprocess/__init__.py",
             "preprocess/lodfile.py"} <= set(names)
-    shaders = {f"shaders/{p.name}" for p in (ROOT / "shaders").glob("*.glsl")}
+    shaders = {f"shaders/{p.relative_to(ROOT / 'shaders').as_posix()}"
+               for p in (ROOT / "shaders").rglob("*.glsl")}
+    assert "shaders/lib/points.glsl" in shaders
     assert shaders and shaders <= set(names)
 
     top = {name.split("/")[0] for name in names}

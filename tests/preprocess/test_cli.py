@@ -10,10 +10,9 @@ import pytest
 
 from preprocess.lodfile import LodFile
 
-from conftest import data_file
+from conftest import ROOT, data_file
 
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def run(*args, cwd=None):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from blender_scene import orthographic, perspective
-from molod_addon.occlusion import (BLOCK_POINTS, MAX_BANDS, DepthPyramid, block_boxes,
+from molod_addon.core.occlusion import (BLOCK_POINTS, MAX_BANDS, DepthPyramid, block_boxes,
                                    box_windows, depth_layers, outside_screen)
 
 

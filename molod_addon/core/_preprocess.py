@@ -2,18 +2,20 @@
 The one place the Blender layer imports :mod:`preprocess` from.
 
 Inside the installed extension both packages are subpackages of the extension
-(``bl_ext.<repository>.molod.preprocess``); when ``molod_addon`` is used from a checkout (tests,
-scripts, ``python -m molod_addon``) they are top-level packages side by side. Reading
+(``bl_ext.<repository>.molod.preprocess``, this module
+``bl_ext.<repository>.molod.molod_addon.core._preprocess``); when ``molod_addon`` is used from
+a checkout (tests, scripts, ``python -m molod_addon``) they are top-level packages side by
+side. Reading
 structure files needs biotite, whose import takes a second: :func:`list_assemblies` imports
 it when first called, not when Blender registers the extension.
 """
 
-if __package__.count(".") >= 1:
-    from .. import preprocess as _package
-    from ..preprocess.errors import InputError, LodFormatError
-    from ..preprocess.lodfile import LodFile
-    from ..preprocess.names import file_name_part, structure_stem
-    from ..preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, unpack_points
+if __package__.count(".") >= 2:  # molod_addon.core inside a package
+    from ... import preprocess as _package
+    from ...preprocess.errors import InputError, LodFormatError
+    from ...preprocess.lodfile import LodFile
+    from ...preprocess.names import file_name_part, structure_stem
+    from ...preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, unpack_points
 else:
     import preprocess as _package
     from preprocess.errors import InputError, LodFormatError

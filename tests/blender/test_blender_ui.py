@@ -24,7 +24,7 @@ def test_register_twice_unregister_and_register_again_leaves_one_of_everything()
     import bpy
 
     import molod_addon
-    from molod_addon import ui, viewport
+    from molod_addon.blender import ui, viewport
 
     molod_addon.register()
     molod_addon.register()
@@ -82,7 +82,7 @@ def test_import_builds_once_then_reuses_and_adds_a_centred_empty(saved_scene, tm
     assert holder.molod.lod_path == "//molod_cache/" + cached[0].name
     assert holder.type == "EMPTY" and holder.empty_display_type == "CUBE"
     assert tuple(holder.scale) == pytest.approx((0.01,) * 3)
-    from molod_addon.engine import open_dataset
+    from molod_addon.blender.scene import open_dataset
 
     dataset = open_dataset(cached[0])
     low, high = dataset.level_box_min[:, 0].min(0), dataset.level_box_max[:, 0].max(0)
@@ -202,7 +202,7 @@ def test_viewport_composite_depth_tests_against_what_the_view_has_drawn(tmp_path
     import bpy
     import gpu
 
-    from molod_addon import viewport
+    from molod_addon.blender import viewport
 
     scene = Scene()
     scene.add(atoms_lod(tmp_path / "one.lod", [[0, 0, 0]]))
@@ -225,7 +225,7 @@ def test_viewport_composite_depth_tests_against_what_the_view_has_drawn(tmp_path
         pixels = np.array(framebuffer.read_color(0, 0, *size, 4, 0, "FLOAT").to_list(),
                           np.float32).reshape(size[1], size[0], 4)
     offscreen.free()
-    assert stats["points_drawn"] == 1 and viewport.last_stats["one"]["points_drawn"] == 1
+    assert stats.points_drawn == 1 and viewport.last_stats["one"]["points_drawn"] == 1
     in_front = covered & (atom_depth < wall - 0.02)
     behind = ~covered | (atom_depth > wall + 0.02)
     blue = np.all(np.isclose(pixels, [0, 0, 1, 1], atol=1e-3), axis=-1)
@@ -273,7 +273,7 @@ def test_realize_turns_the_cameras_selection_into_points_with_radius_and_colour(
     assert np.allclose(np.array(points.matrix_world), np.array(holder.matrix_world))
 
     # Cycles draws the realized points where MOLOD draws the spheres
-    from molod_addon import engine
+    from molod_addon.blender import engine
 
     ours = engine.last_frame["colour"][..., 3] > 0.5
     cycles = _cycles_alpha(scene, tmp_path / "cycles.png") > 0.5
@@ -303,7 +303,7 @@ def _cycles_alpha(scene, path):
 def _rendered_by_camera(scene):
     import bpy
 
-    from molod_addon import engine
+    from molod_addon.blender import engine
 
     engine.last_frame.clear()
     bpy.ops.render.render()
@@ -313,7 +313,7 @@ def _rendered_by_camera(scene):
 def test_the_import_dialog_offers_the_files_assemblies():
     from types import SimpleNamespace
 
-    from molod_addon.operators import _search_assemblies
+    from molod_addon.blender.operators import _search_assemblies
 
     dialog = SimpleNamespace(filepath=str(data_file("1f2n.cif")))
     offered = _search_assemblies(dialog, None, "")

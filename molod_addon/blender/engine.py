@@ -1,0 +1,78 @@
+"""
+The MOLOD render engine: F12, ``bpy.ops.render.render()`` and ``blender -b ... -E MOLOD``.
+
+It renders the scene camera at the render resolution with the same renderer as the viewport
+and writes the Combined pass (transparent film supported) and the Depth pass.
+"""
+
+import bpy
+import numpy as np
+
+from . import scene as molod_scene
+
+__all__ = ["MolodRenderEngine", "last_frame", "CLASSES"]
+
+#: The last frame an engine rendered: "colour" (h, w, 4), "depth" (h, w, view distance in
+#: Blender units, 1e10 where empty), "stats" (:meth:`FrameStats.as_dict`), "view",
+#: "projection". For scripts and tests.
+last_frame = {}
+
+
+class MolodRenderEngine(bpy.types.RenderEngine):
+    bl_idname = "MOLOD"
+    bl_label = "molod"
+    bl_use_gpu_context = True
+    bl_use_preview = False
+
+    def update_render_passes(self, scene=None, renderlayer=None):
+        self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", "COLOR")
+        if renderlayer.use_pass_z:
+            self.register_pass(scene, renderlayer, "Depth", 1, "Z", "VALUE")
+
+    def render(self, depsgraph):
+        scene = depsgraph.scene
+        scale = scene.render.resolution_percentage / 100
+        width = int(scene.render.resolution_x * scale)
+        height = int(scene.render.resolution_y * scale)
+        view, projection = molod_scene.camera_matrices(depsgraph, width, height)
+        if view is None:
+            self.report({"ERROR"}, "molod: the scene has no camera to render from")
+            return
+        items = molod_scene.scene_items(depsgraph,
+                                        lambda message: self.report({"ERROR"}, message))
+        renderer = molod_scene.renderer("render")
+        stats = renderer.draw(items, view, projection, (width, height),
+                              supersampling=scene.molod.supersampling)
+        for message in stats.errors:
+            self.report({"ERROR"}, message)
+        colour, window_depth = renderer.read_frame()
+        depth = _view_distance(window_depth, projection)
+        if not scene.render.film_transparent:  # premultiplied colour over the world colour
+            background = np.array(list(scene.world.color) + [1.0] if scene.world
+                                  else [0.05, 0.05, 0.05, 1.0], np.float32)
+            colour = colour + background * (1 - colour[..., 3:4])
+        last_frame.clear()
+        last_frame.update(colour=colour, depth=depth, stats=stats.as_dict(), view=view,
+                          projection=projection)
+
+        result = self.begin_result(0, 0, width, height)
+        layer = result.layers[0]
+        layer.passes["Combined"].rect = colour.reshape(-1, 4)
+        if "Depth" in layer.passes:
+            layer.passes["Depth"].rect = depth.reshape(-1, 1)
+        self.end_result(result)
+
+
+def _view_distance(window_depth, projection):
+    """Blender's Z pass: distance along the view axis (Blender units), 1e10 where empty."""
+    ndc = window_depth.astype(np.float64) * 2 - 1
+    inverse = np.linalg.inv(projection)
+    # only z and w of the unprojected point matter; x = y = 0 gives the same depth
+    z = inverse[2, 2] * ndc + inverse[2, 3]
+    w = inverse[3, 2] * ndc + inverse[3, 3]
+    distance = (-z / w).astype(np.float32)
+    distance[window_depth >= 1.0] = 1e10
+    return distance
+
+
+CLASSES = (MolodRenderEngine,)

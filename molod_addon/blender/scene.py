@@ -1,0 +1,130 @@
+"""
+Blender scenes as the renderer sees them: the one cache of data sets opened this session,
+the renderers of the 3D views and of the render engine, and the draw items and camera
+matrices of a scene.
+"""
+
+import json
+import os
+
+import bpy
+import numpy as np
+
+from ..core.dataset import Dataset
+from ..core.errors import LodFormatError
+from ..core.frame import DrawItem
+from ..render import shaders
+from ..render.renderer import Renderer
+
+__all__ = ["open_dataset", "renderer", "scene_items", "camera_matrices", "release",
+           "release_renderer", "CAMERA_OVERRIDE"]
+
+#: Scenes may carry an exact camera as JSON {"view": 4x4, "projection": 4x4} (row-major) in
+#: this custom property, so that two renders can be compared pixel for pixel.
+CAMERA_OVERRIDE = "molod_camera"
+
+# path -> ((mtime_ns, size) or None, Dataset)
+_DATASETS = {}
+# "viewport" or "render" -> Renderer: each keeps its own GPU pages
+_RENDERERS = {}
+
+
+def open_dataset(path):
+    """
+    The :class:`~..core.dataset.Dataset` of a ``.lod`` path (``//`` relative to the .blend
+    allowed), opened once per session and again when the file is rebuilt or comes back after
+    it was gone.
+
+    Raises
+    ------
+    LodFormatError
+        The file cannot be opened (the message names it).
+    """
+    path = os.path.abspath(bpy.path.abspath(os.fspath(path)))
+    try:
+        stat = os.stat(path)
+        version = (stat.st_mtime_ns, stat.st_size)
+    except OSError:
+        version = None  # gone: the opened dataset (if any) warns and stops drawing
+    opened = _DATASETS.get(path)
+    if opened is None or (version is not None and (opened[0] != version or opened[1].gone)):
+        opened = _DATASETS[path] = (version, Dataset(path))
+    return opened[1]
+
+
+def renderer(name):
+    """The session's renderer `name` ("viewport" for the 3D views, "render" for the render
+    engine), made on first use."""
+    if name not in _RENDERERS:
+        _RENDERERS[name] = Renderer()
+    return _RENDERERS[name]
+
+
+def release_renderer(name):
+    """Drop renderer `name` and its GPU pages."""
+    _RENDERERS.pop(name, None)
+
+
+def release():
+    """Drop the renderers' GPU pages, the opened data sets and the compiled programs."""
+    _RENDERERS.clear()
+    _DATASETS.clear()
+    shaders.release()
+
+
+def scene_items(depsgraph, report, visible=None):
+    """
+    A :class:`~..core.frame.DrawItem` per visible data set object of the evaluated scene.
+
+    Parameters
+    ----------
+    depsgraph : bpy.types.Depsgraph
+    report : callable
+        Called with a message for each data set that cannot be drawn.
+    visible : callable, optional
+        ``visible(object)`` -> bool, a further filter on the original objects (a 3D view's
+        local view and collection visibility).
+    """
+    items = []
+    for instance in depsgraph.object_instances:
+        # settings from the original object: the evaluated copy does not see settings that
+        # scripts change until something else re-evaluates the object
+        original = instance.object.original
+        settings = getattr(original, "molod", None)
+        if settings is None or not settings.lod_path:
+            continue
+        if visible is not None and not visible(original):
+            continue
+        try:
+            dataset = open_dataset(settings.lod_path)
+        except LodFormatError as error:
+            report(str(error))
+            continue
+        offset = np.eye(4)
+        offset[:3, 3] = settings.origin_offset
+        items.append(DrawItem(
+            dataset=dataset, model_matrix=np.array(instance.matrix_world) @ offset,
+            lod=settings.lod_settings(), colour_scheme=settings.colour_scheme,
+            gpu_budget_mb=settings.gpu_budget_mb, overlay=settings.debug_overlay,
+            cull=settings.frustum_culling, occlusion=settings.occlusion_culling,
+            name=original.name))
+    return items
+
+
+def camera_matrices(depsgraph, width, height):
+    """
+    View and projection matrices of the scene camera for a `width` × `height` render (or of
+    the scene's exact-camera override); (None, None) without a camera.
+    """
+    scene = depsgraph.scene
+    if CAMERA_OVERRIDE in scene:
+        camera = json.loads(scene[CAMERA_OVERRIDE])
+        return np.array(camera["view"]), np.array(camera["projection"])
+    if scene.camera is None:
+        return None, None
+    camera = scene.camera.evaluated_get(depsgraph)
+    view = np.array(camera.matrix_world.inverted())
+    projection = np.array(camera.calc_matrix_camera(
+        depsgraph, x=width, y=height, scale_x=scene.render.pixel_aspect_x,
+        scale_y=scene.render.pixel_aspect_y))
+    return view, projection

@@ -1,0 +1,9 @@
+"""
+The pure logic of the add-on: numpy only, no ``bpy``, ``gpu`` or ``mathutils``.
+
+A ``.lod`` as the renderer sees it (:mod:`.dataset`), culling (:mod:`.frustum`,
+:mod:`.occlusion`), the choice of levels (:mod:`.lod`, :mod:`.selection`), the LRU page cache
+(:mod:`.page_cache`), colours (:mod:`.palette`), the frame plan and its statistics
+(:mod:`.frame`), the points Realize makes (:mod:`.realize`), the preprocessing child process
+(:mod:`.import_job`) and units (:mod:`.units`). Everything here is unit-tested without Blender.
+"""

@@ -1,0 +1,308 @@
+"""
+The frame plan: what one frame draws of each item, and the arrays each GPU upload needs, all
+worked out without a GPU; and the frame's statistics.
+
+Per item (a data set with its placement and settings) and frame, :func:`plan_item` culls the
+page boxes and chooses the levels (:mod:`.selection`), and lets the data set's
+:class:`Residency` (its LRU cache of page slots, :mod:`.page_cache`, and its frame-rate level)
+assign slots. The render layer turns the plan into textures and draw calls; it reads points
+and colours only through :func:`page_arrays` and :func:`overview_arrays`.
+
+Pure numpy: no ``bpy``, no ``gpu``.
+"""
+
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from ._preprocess import unpack_points
+from .lod import FrameRateLevel, LodSettings
+from .occlusion import block_boxes
+from .page_cache import CachePlan, PageCache
+from .selection import PageSelection, select_pages
+
+__all__ = ["DrawItem", "Residency", "ItemPlan", "plan_item", "PageArrays", "page_arrays",
+           "overview_arrays", "FrameStats", "BYTES_PER_POINT"]
+
+#: GPU bytes per point: 16 for the packed point and 4 for its colour.
+BYTES_PER_POINT = 20
+
+
+@dataclass(frozen=True)
+class DrawItem:
+    """
+    One data set to draw.
+
+    Attributes
+    ----------
+    dataset : Dataset
+    model_matrix : ndarray, shape=(4, 4)
+        Object space (Å) to world space.
+    lod : LodSettings
+    colour_scheme : {"ELEMENT", "CHAIN"}
+        Upper case, as every enumeration of molod (LOD modes, overlays) and Blender's.
+    gpu_budget_mb : float
+        GPU memory for this data set's page slots, MB.
+    overlay : {"NONE", "AGE", "LEVEL"}
+        Debug overlay of page boxes: by LRU age (green recent, red old) or by level drawn.
+    cull : bool
+        Skip pages whose boxes lie outside the view frustum.
+    occlusion : bool
+        Skip blocks of points hidden behind points drawn nearer (:mod:`.occlusion`); the
+        image stays the same.
+    name : str
+        What the caller calls it (the Blender object's name), for its statistics.
+    """
+
+    dataset: object
+    model_matrix: np.ndarray
+    lod: LodSettings = LodSettings()
+    colour_scheme: str = "ELEMENT"
+    gpu_budget_mb: float = 2048.0
+    overlay: str = "NONE"
+    cull: bool = True
+    occlusion: bool = True
+    name: str = ""
+
+    @property
+    def residency_key(self):
+        """What the page slots depend on: items with the same key share their GPU pages
+        (duplicated objects, one data set in two views)."""
+        return (self.dataset, min(self.lod.basic_level, self.dataset.n_levels - 1),
+                self.colour_scheme, float(self.gpu_budget_mb))
+
+
+class Residency:
+    """
+    What a data set keeps between frames for one set of slot parameters
+    (:attr:`DrawItem.residency_key`): the LRU cache of its page slots and its frame-rate
+    level. Slots are sized for the basic level and the next coarser one; the overview (one
+    sphere per page, always resident) comes out of the budget first.
+    """
+
+    def __init__(self, item):
+        dataset, lod = item.dataset, item.lod
+        basic = min(lod.basic_level, dataset.n_levels - 1)
+        coarser = min(basic + 1, dataset.n_levels - 1)
+        self.slot_bytes = BYTES_PER_POINT * int(
+            dataset.counts[:, basic].max() + dataset.counts[:, coarser].max())
+        self.overview_bytes = BYTES_PER_POINT * int(dataset.counts[:, -1].sum())
+        budget = item.gpu_budget_mb * 1e6 - self.overview_bytes
+        n_slots = int(max(budget, 0) // self.slot_bytes)
+        self.cache = PageCache(dataset.n_pages, min(n_slots, dataset.n_pages))
+        self.framerate = FrameRateLevel(basic, dataset.n_levels - 1)
+
+
+@dataclass
+class ItemPlan:
+    """
+    What one frame draws of one item.
+
+    Attributes
+    ----------
+    item : DrawItem
+    residency : Residency
+    model_view : ndarray, shape=(4, 4)
+        Object (Å) to view.
+    selection : PageSelection
+        Visible pages, nearest first, with their levels and blends.
+    cache : CachePlan
+        Slots to fill, pages drawn from slots and pages drawn from the overview.
+    drawn, overflow : ndarray, dtype=int64
+        Pages drawn from their slots, and visible pages drawn at the coarsest level (over
+        the budget, or their upload failed); see :meth:`retire`.
+    """
+
+    item: DrawItem
+    residency: Residency
+    model_view: np.ndarray
+    selection: PageSelection
+    cache: CachePlan
+    drawn: np.ndarray
+    overflow: np.ndarray
+
+    def upload_arrays(self):
+        """The uploads of the plan, one at a time: ``(page, slot, PageArrays)``."""
+        item = self.item
+        for page, slot, level in self.cache.uploads:
+            yield page, slot, page_arrays(item.dataset, page, level, item.colour_scheme)
+
+    def retire(self, pages):
+        """`pages` could not be uploaded (their slots are retired): draw them as overflow."""
+        if len(pages):
+            self.drawn = self.drawn[self.residency.cache.page_slot[self.drawn] >= 0]
+            self.overflow = np.concatenate([self.overflow, np.asarray(pages, np.int64)])
+
+    def blends(self):
+        """Blend (0..1) of each page of :attr:`drawn`, in that order."""
+        blend_of = dict(zip(self.selection.pages.tolist(), self.selection.blend.tolist()))
+        return [float(blend_of[page]) for page in self.drawn.tolist()]
+
+
+def plan_item(item, residency, view, projection, output_height, frame_seconds=None, now=0.0):
+    """
+    Plan one item's frame: cull, choose levels, assign slots (the cache's LRU state moves on).
+
+    Parameters
+    ----------
+    item : DrawItem
+    residency : Residency
+        The item's, kept by the caller between frames.
+    view, projection : ndarray, shape=(4, 4)
+        World to view, view to clip.
+    output_height : int
+        Height in pixels of the image the levels are chosen for.
+    frame_seconds : float, optional
+        Duration of the previous frame (FRAMERATE mode), None for the first.
+    now : float
+        Seconds on a monotonic clock (FRAMERATE mode).
+
+    Returns
+    -------
+    ItemPlan
+    """
+    lod = item.lod
+    model_view = np.asarray(view, np.float64) @ np.asarray(item.model_matrix, np.float64)
+    if lod.mode == "FRAMERATE" and frame_seconds is not None:
+        residency.framerate.update(frame_seconds, now, lod.target_fps)
+    selection = select_pages(item.dataset, lod, model_view, projection, output_height,
+                             item.cull, residency.framerate.level)
+    cache = residency.cache.plan(selection.pages, selection.fine)
+    return ItemPlan(item, residency, model_view, selection, cache, cache.drawn, cache.overflow)
+
+
+@dataclass(frozen=True)
+class PageArrays:
+    """
+    What the GPU holds of one page at one level.
+
+    Attributes
+    ----------
+    level : int
+    points, parents : ndarray, dtype=uint32, shape=(k, 4) and (m, 4)
+        Packed points of the level and of the next coarser one (:mod:`preprocess.pointcode`).
+    colours, parent_colours : ndarray, dtype=uint32, shape=(k,) and (m,)
+        RGBA8 of each (:meth:`~.dataset.Dataset.colours`).
+    blocks, blended_blocks : ndarray, dtype=float32, shape=(b, 2, 3)
+        Boxes (Å) of the level's blocks, unblended and around every blend towards the
+        parents (:func:`~.occlusion.block_boxes`).
+    """
+
+    level: int
+    points: np.ndarray
+    parents: np.ndarray
+    colours: np.ndarray
+    parent_colours: np.ndarray
+    blocks: np.ndarray
+    blended_blocks: np.ndarray
+
+    @property
+    def nbytes(self):
+        """GPU bytes of the page's two levels."""
+        return BYTES_PER_POINT * (len(self.points) + len(self.parents))
+
+
+def page_arrays(dataset, page, level, colour_scheme):
+    """The :class:`PageArrays` of `page` at `level` of `dataset`."""
+    parent_level = min(level + 1, dataset.n_levels - 1)
+    points = dataset.points(page, level)
+    parents = dataset.points(page, parent_level)
+    position, radius, parent, _ = unpack_points(points)
+    parent_position, parent_radius, _, _ = unpack_points(parents)
+    blocks, blended_blocks = block_boxes(position, radius, parent_position[parent],
+                                         parent_radius[parent])
+    return PageArrays(level, points, parents, dataset.colours(page, level, colour_scheme),
+                      dataset.colours(page, parent_level, colour_scheme), blocks,
+                      blended_blocks)
+
+
+def overview_arrays(dataset, colour_scheme):
+    """
+    The coarsest level of every page, page after page: packed points (uint32, (n_pages, 4))
+    and their RGBA8 colours (uint32, (n_pages,)).
+    """
+    top = dataset.n_levels - 1
+    points = np.concatenate([dataset.points(p, top) for p in range(dataset.n_pages)])
+    colours = np.concatenate([dataset.colours(p, top, colour_scheme)
+                              for p in range(dataset.n_pages)])
+    return points, colours
+
+
+@dataclass
+class FrameStats:
+    """
+    What a frame did, summed over its items; :attr:`items` holds each item's own. The keys
+    of :meth:`as_dict` are those of ``python -m molod_addon render --stats``.
+
+    Attributes
+    ----------
+    points_total, pages_total : int
+        Atoms and pages of the data sets.
+    points_drawn : int
+        Points drawn, at every level.
+    points_drawn_per_level : dict of int to int
+        Points drawn by level.
+    points_selected : int
+        Points of the visible pages at their levels (drawn + occluded).
+    points_occluded : int
+        Points of blocks skipped as hidden, or wholly off screen.
+    occlusion_passes : int
+        Depth bands drawn.
+    pages_visible, pages_resident, pages_uploaded, pages_overflow : int
+        Pages inside the view, in GPU slots, uploaded this frame, drawn coarsest for want
+        of a slot.
+    gpu_bytes, slots : int
+        GPU memory of the pages, and page slots.
+    frame_ms : float
+        Wall time of the frame, GPU included.
+    errors : list of str
+        One line for each data set that could not be drawn (each names its file).
+    items : list of FrameStats
+    """
+
+    points_total: int = 0
+    points_drawn: int = 0
+    points_drawn_per_level: dict = field(default_factory=dict)
+    points_selected: int = 0
+    points_occluded: int = 0
+    occlusion_passes: int = 0
+    pages_total: int = 0
+    pages_visible: int = 0
+    pages_resident: int = 0
+    pages_uploaded: int = 0
+    pages_overflow: int = 0
+    gpu_bytes: int = 0
+    slots: int = 0
+    frame_ms: float = 0.0
+    errors: list = field(default_factory=list)
+    items: list = field(default_factory=list)
+
+    def count_level(self, level, points):
+        """Add `points` drawn at `level`."""
+        if points:
+            self.points_drawn_per_level[level] = (
+                self.points_drawn_per_level.get(level, 0) + int(points))
+            self.points_drawn += int(points)
+
+    def add(self, item):
+        """Add an item's statistics to the frame's (all but frame_ms) and keep them."""
+        for name in _COUNTS:
+            setattr(self, name, getattr(self, name) + getattr(item, name))
+        for level, points in item.points_drawn_per_level.items():
+            self.points_drawn_per_level[level] = self.points_drawn_per_level.get(level, 0) + points
+        self.errors.extend(item.errors)
+        self.items.append(item)
+
+    def as_dict(self):
+        """The documented JSON form: levels as strings, in increasing order; items without
+        their own items."""
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        values["points_drawn_per_level"] = {
+            str(level): points for level, points in sorted(self.points_drawn_per_level.items())}
+        values["errors"] = list(self.errors)
+        values["items"] = [{key: value for key, value in item.as_dict().items()
+                            if key != "items"} for item in self.items]
+        return values
+
+
+_COUNTS = tuple(f.name for f in fields(FrameStats) if f.type is int)

@@ -1,0 +1,34 @@
+"""
+The composite pass: the frame's colour into the caller's frame buffer with its depth, so that
+the molecules depth-test against what the caller drew (the scene, in a 3D view). Runs only
+when the caller gave a frame buffer; otherwise the frame is read back
+(:meth:`~..renderer.Renderer.read_frame`).
+"""
+
+from .. import shaders
+
+__all__ = ["CompositePass"]
+
+
+class CompositePass:
+    reads = ("colour", "depth")
+    writes = ("output",)
+
+    def run(self, frame):
+        import gpu
+
+        if frame.output is None:
+            return
+        program = shaders.program(shaders.COMPOSITE)
+        with frame.output.bind():
+            gpu.state.depth_test_set("LESS_EQUAL" if frame.output_has_depth else "ALWAYS")
+            gpu.state.depth_mask_set(True)
+            gpu.state.blend_set("ALPHA_PREMULT")
+            program.bind()
+            program.uniform_int("uOverlayTarget", int(frame.output_is_overlay))
+            program.uniform_sampler("tColor", frame.targets["colour"])
+            program.uniform_sampler("tDepth", frame.targets["depth"])
+            frame.resources.fullscreen_triangle.draw(program)
+            gpu.state.blend_set("NONE")
+            gpu.state.depth_test_set("NONE")
+            gpu.state.depth_mask_set(False)

@@ -1,0 +1,174 @@
+"""
+The renderer: draws data sets for a view, a projection, a viewport size and a target.
+
+It knows nothing of who calls it (the MOLOD render engine, the viewport draw handler, a
+script). Per frame it plans each item without the GPU (:mod:`..core.frame`: culling, levels,
+slots), uploads what the plans ask for (:mod:`.pages`), then runs the passes of
+:mod:`.passes` in order over the frame's targets (:mod:`.targets`); the result is read back
+or composited into the caller's frame buffer with depth. Needs a GPU context (``gpu``).
+"""
+
+import time
+
+import numpy as np
+
+from ..core.errors import LodFormatError
+from ..core.frame import FrameStats, plan_item
+from .context import DrawnItem, FrameContext, FrameResources
+from .pages import PageStore
+from .passes import PASSES
+from .targets import Targets
+
+__all__ = ["Renderer"]
+
+
+class Renderer:
+    """
+    Draws :class:`~..core.frame.DrawItem` lists. Keep one per GPU context; it holds the GPU
+    pages between frames, so a static camera uploads nothing.
+    """
+
+    def __init__(self):
+        self._store = PageStore()
+        self._targets = Targets()
+        self._resources = FrameResources()
+        self._passes = [kind() for kind in PASSES]
+        self._previous_start = None
+        self._supersampling = 1
+
+    def draw(self, items, view, projection, size, target=None, supersampling=1,
+             target_is_overlay=False, target_has_depth=True):
+        """
+        Draw one frame.
+
+        Parameters
+        ----------
+        items : list of DrawItem
+        view, projection : ndarray, shape=(4, 4)
+            World to view, view to clip.
+        size : (int, int)
+            Viewport width and height in pixels.
+        target : GPUFrameBuffer, optional
+            Where to composite the frame (with depth); when omitted, read it with
+            :meth:`read_frame`.
+        supersampling : int
+            Draw at this many times the size in each direction; :meth:`read_frame` averages
+            the samples (antialiasing). LOD choices are made for the output pixels.
+        target_is_overlay : bool
+            `target` is a Blender 3D view's framebuffer where add-ons draw: Blender shows its
+            colour through a 2.2 power (measured in Blender 4.3, ``tests/gui``), so the
+            composite writes the sRGB-encoded colour raised to 2.2 and the screen shows the
+            colour a render shows.
+        target_has_depth : bool
+            `target`'s depth holds the scene, and the molecules depth-test against it; False
+            where Blender gives none (Material Preview without overlays): they are drawn
+            over the scene.
+
+        Returns
+        -------
+        FrameStats
+            Summed over the items, and those of each item in order under ``items``.
+        """
+        import gpu
+
+        caller_viewport = gpu.state.viewport_get()
+        started = time.perf_counter()
+        frame_seconds = None if self._previous_start is None else started - self._previous_start
+        self._previous_start = started
+        self._store.next_frame()
+        view = np.asarray(view, dtype=np.float64)
+        projection = np.asarray(projection, dtype=np.float64)
+        self._supersampling = int(supersampling)
+        output_height = int(size[1])
+        width, height = int(size[0]) * self._supersampling, output_height * self._supersampling
+        item_stats = [FrameStats() for _ in items]
+        drawn = [prepared for prepared in (
+            self._prepare(item, view, projection, output_height, frame_seconds, started, stats)
+            for item, stats in zip(items, item_stats)) if prepared is not None]
+        targets = self._targets.ensure(width, height)
+        with targets.gbuffer.bind():
+            targets.gbuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+        frame = FrameContext(drawn, projection, width, height, targets, self._resources,
+                             target, target_is_overlay, target_has_depth)
+        for render_pass in self._passes:
+            render_pass.run(frame)
+        with targets.gbuffer.bind():
+            # one pixel read waits for the GPU, so frame_ms is the real cost
+            targets.gbuffer.read_color(0, 0, 1, 1, 4, 0, "FLOAT")
+        gpu.state.viewport_set(*caller_viewport)
+        stats = FrameStats()
+        for item in item_stats:
+            item.points_selected = item.points_drawn + item.points_occluded
+            stats.add(item)
+        stats.frame_ms = 1000 * (time.perf_counter() - started)
+        return stats
+
+    def read_frame(self):
+        """
+        The last frame.
+
+        Returns
+        -------
+        colour : ndarray, dtype=float32, shape=(height, width, 4)
+            Linear RGBA premultiplied by alpha, row 0 at the bottom; alpha 0 where nothing was
+            drawn, fractional on antialiased edges.
+        depth : ndarray, dtype=float32, shape=(height, width)
+            Window depth 0..1 of the nearest sample (1 where nothing was drawn).
+        """
+        import gpu
+
+        targets = self._targets.current
+        width, height = targets.size
+        colour = gpu.types.Buffer("FLOAT", width * height * 4)
+        depth = gpu.types.Buffer("FLOAT", width * height)
+        with targets.gbuffer.bind():
+            targets.gbuffer.read_color(0, 0, width, height, 4, 0, "FLOAT", data=colour)
+            targets.gbuffer.read_depth(0, 0, width, height, data=depth)
+        colour = np.frombuffer(colour, np.float32).reshape(height, width, 4)
+        depth = np.frombuffer(depth, np.float32).reshape(height, width)
+        s = self._supersampling
+        if s == 1:
+            return colour.copy(), depth.copy()
+        blocks = (height // s, s, width // s, s)
+        return (colour.reshape(*blocks, 4).mean(axis=(1, 3)),
+                depth.reshape(*blocks).min(axis=(1, 3)))
+
+    def forget(self, dataset):
+        """Drop the GPU pages of every data set opened from `dataset`'s file."""
+        self._store.forget(dataset)
+
+    def _prepare(self, item, view, projection, output_height, frame_seconds, now, stats):
+        """Plan one item and upload what the plan needs; None (and an error in `stats`) when
+        its file is gone or cannot be read."""
+        try:
+            return self._plan_and_upload(item, view, projection, output_height, frame_seconds,
+                                         now, stats)
+        except LodFormatError as error:
+            stats.errors.append(str(error))
+            return None
+
+    def _plan_and_upload(self, item, view, projection, output_height, frame_seconds, now,
+                         stats):
+        dataset = item.dataset
+        if not dataset.available():
+            self.forget(dataset)  # its file is gone: free its GPU pages
+            stats.errors.append(
+                f"{dataset.path}: the .lod file is gone; it is no longer drawn")
+            return None
+        pages = self._store.pages_for(item)
+        plan = plan_item(item, pages.residency, view, projection, output_height,
+                         frame_seconds, now)
+        uploaded, error = pages.upload(plan)
+        if error:
+            stats.errors.append(error)
+        cache = pages.residency.cache
+        stats.points_total = dataset.points_total
+        stats.pages_total = dataset.n_pages
+        stats.pages_visible = len(plan.selection.pages)
+        stats.pages_resident = cache.resident
+        stats.pages_uploaded = uploaded
+        stats.pages_overflow = len(plan.overflow)
+        stats.gpu_bytes = pages.nbytes
+        stats.slots = cache.n_slots
+        return DrawnItem(plan, pages, stats)
+

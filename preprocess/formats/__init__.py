@@ -1,0 +1,80 @@
+"""
+Structure file formats: one module per format, one reader class each, and the one table that
+maps a file's ending to its format.
+
+Every reader has the same methods (see :class:`~preprocess.formats._common.Reader`):
+``model_count()``, ``model_atoms(model)``, ``list_assemblies()`` and
+``assembly_parts(assembly_id, asym)``, so that nothing outside this package asks which format
+a file is. biotite is imported only when a file is read.
+"""
+
+from pathlib import Path
+
+from ..errors import InputError
+from ._common import Part, Reader, one_line
+from .pdb import PDBReader
+from .pdbx import BinaryCIFReader, CIFReader
+
+__all__ = ["FORMATS", "open_structure", "Part", "Reader"]
+
+#: Recognised file name endings (before an optional ``.gz``) and the format each means.
+FORMATS = {".pdb": "PDB", ".ent": "PDB", ".cif": "mmCIF", ".mmcif": "mmCIF", ".bcif": "BinaryCIF"}
+
+#: The reader of each format named in :data:`FORMATS`.
+_READERS = {reader.format: reader for reader in (PDBReader, CIFReader, BinaryCIFReader)}
+
+# What an unknown ending is told to be instead: ".pdb, .ent, .cif, .mmcif or .bcif".
+_EXPECTED = ", ".join(list(FORMATS)[:-1]) + " or " + list(FORMATS)[-1]
+
+
+def open_structure(path):
+    """
+    Open a structure file with the reader of its format.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.pdb``/``.ent``, ``.cif``/``.mmcif`` or ``.bcif`` file, each optionally ``.gz``
+        (the ending decides the format, case-insensitively).
+
+    Returns
+    -------
+    Reader
+        A :class:`~preprocess.formats.pdb.PDBReader`,
+        :class:`~preprocess.formats.pdbx.CIFReader` or
+        :class:`~preprocess.formats.pdbx.BinaryCIFReader` holding the parsed file.
+
+    Raises
+    ------
+    InputError
+        The file is missing, empty, of an unknown format or cannot be parsed as its format.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    if path.stat().st_size == 0:
+        raise InputError(f"{path}: file is empty")
+    ending, compressed = _ending(path)
+    if ending not in FORMATS:
+        raise InputError(
+            f"{path}: unknown format '{''.join(path.suffixes) or path.name}' "
+            f"(expected {_EXPECTED}, optionally .gz)"
+        )
+    format = FORMATS[ending]
+    try:
+        return _READERS[format].read(path, compressed)
+    except Exception as error:  # biotite raises many types for malformed input
+        raise InputError(f"{path}: cannot be read as {format}: {one_line(error)}") from None
+
+
+def _ending(path):
+    """
+    The format ending of `path`, lower case, and whether a ``.gz`` follows it.
+
+    ``1sva.CIF.gz`` -> ``(".cif", True)``; ``x.gz`` -> ``("", True)``; ``x`` -> ``("", False)``.
+    """
+    suffixes = [s.lower() for s in path.suffixes]
+    compressed = suffixes[-1:] == [".gz"]
+    if compressed:
+        suffixes = suffixes[:-1]
+    return (suffixes[-1] if suffixes else ""), compressed

@@ -1,0 +1,172 @@
+"""
+What every format reader shares: the :class:`Part` it describes an assembly with, the
+:class:`Reader` base that checks a model the same way for every format, and the one-line
+rendering of biotite's errors.
+"""
+
+import gzip
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["Part", "Reader", "one_line"]
+
+
+@dataclass(frozen=True)
+class Part:
+    """
+    Atoms of a model that a set of operators copies (one REMARK 350 chain list or one
+    ``pdbx_struct_assembly_gen`` row).
+
+    Attributes
+    ----------
+    mask : ndarray, dtype=bool, shape=(m,)
+        Which of the model's `m` atoms the operators apply to.
+    rotation : ndarray, dtype=float64, shape=(k, 3, 3)
+        Rotation (or any linear part) of each of the `k` operators.
+    translation : ndarray, dtype=float64, shape=(k, 3)
+        Translation of each operator, in Å, applied after `rotation`.
+    operator_names : tuple of str
+        `k` names, e.g. ``"12"``, or ``"1x61"`` for a product of operators; ``""`` for the
+        identity of the deposited model.
+    """
+
+    mask: np.ndarray
+    rotation: np.ndarray
+    translation: np.ndarray
+    operator_names: tuple
+
+
+class Reader:
+    """
+    One opened structure file of one format.
+
+    A subclass sets `format` (its name in :data:`preprocess.formats.FORMATS`) and `mode` (how
+    its files are opened), and implements :meth:`_parse`, :meth:`model_count`,
+    :meth:`_structure`, :meth:`list_assemblies` and :meth:`_parts`; the checks every format
+    needs (model range, empty models, non-finite coordinates, unknown assemblies) live here
+    so that they, and their messages, are the same for all formats.
+
+    Attributes
+    ----------
+    path : Path
+        The file, for error messages.
+    file : object
+        The biotite file object parsed from it.
+    """
+
+    #: The format's name, as in :data:`preprocess.formats.FORMATS`.
+    format = None
+    #: The mode files of this format are opened in (``"rt"`` or ``"rb"``).
+    mode = "rt"
+
+    def __init__(self, path, file):
+        self.path = path
+        self.file = file
+
+    @classmethod
+    def read(cls, path, compressed):
+        """
+        Parse `path` (gzip-compressed when `compressed`) as this format.
+
+        Raises whatever the parser raises for malformed input; the caller words it.
+        """
+        opener = gzip.open if compressed else open
+        with opener(path, cls.mode) as stream:
+            return cls(path, cls._parse(stream))
+
+    def model_atoms(self, model):
+        """
+        Model `model` as a biotite ``AtomArray`` (with ``label_asym_id`` for PDBx files).
+
+        Parameters
+        ----------
+        model : int
+            Model number, starting at 1.
+
+        Raises
+        ------
+        InputError
+            The file is not a structure, has no atoms, no such model, or non-finite
+            coordinates.
+        """
+        try:
+            count = self.model_count()
+        except Exception as error:
+            raise InputError(f"{self.path}: not a structure ({one_line(error)})") from None
+        if count == 0:
+            raise InputError(f"{self.path}: contains no atoms")
+        if not 1 <= model <= count:
+            raise InputError(f"{self.path}: no model {model} (the file has {count})")
+        try:
+            atoms = self._structure(model)
+        except Exception as error:
+            raise InputError(f"{self.path}: cannot read model {model}: {one_line(error)}") from None
+        if atoms.array_length() == 0:
+            raise InputError(f"{self.path}: contains no atoms")
+        finite = np.isfinite(atoms.coord).all(axis=1)
+        if not finite.all():
+            first = int(np.flatnonzero(~finite)[0])
+            raise InputError(
+                f"{self.path}: {int((~finite).sum())} atom(s) with non-finite coordinates "
+                f"(first: atom {first + 1}, {atoms.atom_name[first]} of residue "
+                f"{atoms.res_name[first]} {atoms.res_id[first]})"
+            )
+        return atoms
+
+    def assembly_parts(self, assembly_id, asym):
+        """
+        The parts (atom selection + operators) that build assembly `assembly_id`.
+
+        Parameters
+        ----------
+        assembly_id : str or int
+        asym : AtomArray, shape=(m,)
+            The model the assembly is built from, as :meth:`model_atoms` returns it.
+
+        Returns
+        -------
+        list of Part
+            Their masks have shape ``(m,)``.
+
+        Raises
+        ------
+        InputError
+            The file defines no such assembly, or defines it badly.
+        """
+        assembly_id = str(assembly_id)
+        if assembly_id not in self.list_assemblies():
+            available = ", ".join(self.list_assemblies()) or "none"
+            raise InputError(f"{self.path}: no assembly '{assembly_id}' (available: {available})")
+        return self._parts(assembly_id, asym)
+
+    # The format-specific part: one small method each.
+
+    @staticmethod
+    def _parse(stream):
+        """The biotite file object read from the open `stream`."""
+        raise NotImplementedError
+
+    def model_count(self):
+        """Number of models in the file."""
+        raise NotImplementedError
+
+    def list_assemblies(self):
+        """Assembly id -> description (``""`` where the format has none)."""
+        raise NotImplementedError
+
+    def _structure(self, model):
+        """Model `model` (checked to exist) as a biotite ``AtomArray``."""
+        raise NotImplementedError
+
+    def _parts(self, assembly_id, asym):
+        """The parts of assembly `assembly_id` (checked to exist); see :meth:`assembly_parts`."""
+        raise NotImplementedError
+
+
+def one_line(error):
+    """`error`'s message on one line (biotite's span several), or its type when it has none."""
+    text = " ".join(str(error).split())
+    return text or type(error).__name__

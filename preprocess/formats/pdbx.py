@@ -1,0 +1,142 @@
+"""
+PDBx files, as text (mmCIF: ``.cif``, ``.mmcif``) or binary (BinaryCIF: ``.bcif``): both
+hold the same categories, so they share one reader and differ only in how they are parsed.
+Assemblies come from ``pdbx_struct_assembly_gen`` and ``pdbx_struct_oper_list``.
+"""
+
+import itertools
+
+import numpy as np
+
+from ..errors import InputError
+from ._common import Part, Reader, one_line
+
+__all__ = ["PDBxReader", "CIFReader", "BinaryCIFReader"]
+
+
+class PDBxReader(Reader):
+    """A PDBx file of either encoding; atoms carry ``label_asym_id``, which assemblies
+    select by."""
+
+    def model_count(self):
+        import biotite.structure.io.pdbx as pdbx
+        return pdbx.get_model_count(self.file)
+
+    def _structure(self, model):
+        import biotite.structure.io.pdbx as pdbx
+        return pdbx.get_structure(self.file, model=model, extra_fields=["label_asym_id"])
+
+    def list_assemblies(self):
+        import biotite.structure.io.pdbx as pdbx
+        block = self.file.block
+        # an assembly is built from these two categories, so without them there is none to
+        # offer, whatever pdbx_struct_assembly lists
+        if "pdbx_struct_assembly_gen" not in block or "pdbx_struct_oper_list" not in block:
+            return {}
+        return pdbx.list_assemblies(self.file)
+
+    def _parts(self, assembly_id, asym):
+        return _pdbx_parts(self.path, self.file.block, assembly_id, asym)
+
+
+class CIFReader(PDBxReader):
+    """An mmCIF (text) file."""
+
+    format = "mmCIF"
+    mode = "rt"
+
+    @staticmethod
+    def _parse(stream):
+        import biotite.structure.io.pdbx as pdbx
+        return pdbx.CIFFile.read(stream)
+
+
+class BinaryCIFReader(PDBxReader):
+    """A BinaryCIF (MessagePack) file."""
+
+    format = "BinaryCIF"
+    mode = "rb"
+
+    @staticmethod
+    def _parse(stream):
+        import biotite.structure.io.pdbx as pdbx
+        return pdbx.BinaryCIFFile.read(stream)
+
+
+def _pdbx_parts(path, block, assembly_id, asym):
+    """
+    One :class:`Part` per ``pdbx_struct_assembly_gen`` row of assembly `assembly_id`, in the
+    file's order; its atoms are those whose ``label_asym_id`` the row lists.
+    """
+    gen = block["pdbx_struct_assembly_gen"]
+    operators = _pdbx_operators(path, block["pdbx_struct_oper_list"])
+    parts = []
+    for row_id, expression, asym_ids in zip(
+        gen["assembly_id"].as_array(str),
+        gen["oper_expression"].as_array(str),
+        gen["asym_id_list"].as_array(str),
+    ):
+        if row_id != assembly_id:
+            continue
+        steps = _operator_expression(path, expression)
+        missing = {op for step in steps for op in step} - operators.keys()
+        if missing:
+            raise InputError(
+                f"{path}: assembly '{assembly_id}' uses undefined operators {sorted(missing)}"
+            )
+        products = list(itertools.product(*steps))
+        matrices = np.array([_compose(operators, product) for product in products])
+        mask = np.isin(asym.label_asym_id, [a.strip() for a in asym_ids.split(",")])
+        parts.append(Part(
+            mask, matrices[:, :3, :3], matrices[:, :3, 3], tuple("x".join(p) for p in products)
+        ))
+    return parts
+
+
+def _pdbx_operators(path, category):
+    """Operator id -> 4×4 affine matrix (float64, translation in Å) from
+    ``pdbx_struct_oper_list``."""
+    try:
+        ids = category["id"].as_array(str)
+        matrix = np.zeros((len(ids), 4, 4))
+        matrix[:, 3, 3] = 1
+        for i in range(3):
+            matrix[:, i, 3] = category[f"vector[{i + 1}]"].as_array(np.float64)
+            for j in range(3):
+                matrix[:, i, j] = category[f"matrix[{i + 1}][{j + 1}]"].as_array(np.float64)
+    except (KeyError, ValueError) as error:
+        raise InputError(f"{path}: malformed pdbx_struct_oper_list ({one_line(error)})") from None
+    return dict(zip(ids, matrix))
+
+
+def _operator_expression(path, expression):
+    """
+    Split an ``oper_expression`` into its factors.
+
+    ``"(1-60)(61-88)"`` -> ``[["1", ..., "60"], ["61", ..., "88"]]``; ``"1,3,5-7"`` -> one factor.
+    A product applies its factors right to left, as a product of matrices does.
+    """
+    groups = [g for g in expression.replace(")", "(").split("(") if g.strip()]
+    steps = []
+    for group in groups:
+        ids = []
+        for item in group.split(","):
+            item = item.strip()
+            if "-" in item:
+                first, last = item.split("-", 1)
+                try:
+                    ids.extend(str(i) for i in range(int(first), int(last) + 1))
+                except ValueError:
+                    raise InputError(f"{path}: bad operator range '{item}'") from None
+            elif item:
+                ids.append(item)
+        steps.append(ids)
+    return steps
+
+
+def _compose(operators, product):
+    """The 4×4 matrix of applying the operators of `product` right to left."""
+    matrix = np.eye(4)
+    for op_id in product:
+        matrix = matrix @ operators[op_id]
+    return matrix

@@ -1,0 +1,9 @@
+/* Colour encodings. */
+
+/* Linear light to the sRGB transfer curve, per channel. */
+vec3 srgb_encode(vec3 linear)
+{
+  vec3 low = linear * 12.92;
+  vec3 high = 1.055 * pow(linear, vec3(1.0 / 2.4)) - 0.055;
+  return mix(high, low, vec3(lessThanEqual(linear, vec3(0.0031308))));
+}

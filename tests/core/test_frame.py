@@ -1,0 +1,92 @@
+"""The frame plan and the frame statistics, without a GPU."""
+
+import numpy as np
+
+from molod_addon.core.dataset import Dataset
+from molod_addon.core.frame import (BYTES_PER_POINT, DrawItem, FrameStats, Residency,
+                                    page_arrays, plan_item)
+from molod_addon.core.lod import LodSettings
+
+# the keys `python -m molod_addon render --stats` documents (README), in this order
+STATS_KEYS = ["points_total", "points_drawn", "points_drawn_per_level", "points_selected",
+              "points_occluded", "occlusion_passes", "pages_total", "pages_visible",
+              "pages_resident", "pages_uploaded", "pages_overflow", "gpu_bytes", "slots",
+              "frame_ms", "errors", "items"]
+
+
+def _camera(distance):
+    """Looking down -z from `distance` Å on the z axis, 40° field of view, square."""
+    view = np.eye(4)
+    view[2, 3] = -distance
+    f, near, far = 1 / np.tan(np.radians(20)), 10.0, 10 * distance
+    projection = np.array([[f, 0, 0, 0], [0, f, 0, 0],
+                           [0, 0, (far + near) / (near - far), 2 * far * near / (near - far)],
+                           [0, 0, -1, 0]])
+    return view, projection
+
+
+def _item(lod_1f2n, **settings):
+    dataset = Dataset(lod_1f2n)
+    centre = (dataset.box_min.min(axis=0) + dataset.box_max.max(axis=0)) / 2
+    model = np.eye(4)
+    model[:3, 3] = -centre
+    return DrawItem(dataset, model, **settings)
+
+
+def test_a_full_view_uploads_every_visible_page_once(lod_1f2n):
+    item = _item(lod_1f2n, lod=LodSettings(mode="MANUAL", render_level=1.0))
+    residency = Residency(item)
+    view, projection = _camera(1500)
+    plan = plan_item(item, residency, view, projection, 720)
+    visible = plan.selection.pages
+    assert len(visible) == item.dataset.n_pages  # the whole capsid is in view
+    assert sorted(page for page, _, _ in plan.cache.uploads) == sorted(visible.tolist())
+    assert {level for _, _, level in plan.cache.uploads} == {1}
+    assert len(plan.overflow) == 0 and len(plan.drawn) == len(visible)
+    again = plan_item(item, residency, view, projection, 720)
+    assert again.cache.uploads == [] and np.array_equal(again.drawn, plan.drawn)
+
+
+def test_upload_arrays_hold_the_page_and_its_parents(lod_1f2n):
+    item = _item(lod_1f2n, colour_scheme="CHAIN")
+    arrays = page_arrays(item.dataset, 0, 1, "CHAIN")
+    counts = item.dataset.counts[0]
+    assert arrays.points.shape == (counts[1], 4) and arrays.parents.shape == (counts[2], 4)
+    assert arrays.colours.shape == (counts[1],) and arrays.parent_colours.shape == (counts[2],)
+    assert arrays.blocks.shape == (-(-counts[1] // 16), 2, 3)
+    assert arrays.nbytes == BYTES_PER_POINT * (counts[1] + counts[2])
+
+
+def test_a_budget_for_two_slots_draws_the_rest_from_the_overview(lod_1f2n):
+    item = _item(lod_1f2n)
+    dataset = item.dataset
+    slot_mb = (BYTES_PER_POINT * (dataset.counts[:, 0].max() + dataset.counts[:, 1].max())
+               + BYTES_PER_POINT * dataset.n_pages) / 1e6
+    item = _item(lod_1f2n, gpu_budget_mb=2 * slot_mb)
+    residency = Residency(item)
+    assert residency.cache.n_slots == 2
+    plan = plan_item(item, residency, *_camera(1500), 720)
+    assert len(plan.drawn) == 2 and len(plan.overflow) == dataset.n_pages - 2
+    # an upload that fails gives up its slot: the page joins the overflow
+    failed = plan.cache.uploads[0]
+    residency.cache.retire(failed[1])
+    plan.retire([failed[0]])
+    assert len(plan.drawn) == 1 and failed[0] in plan.overflow
+    assert len(plan.overflow) == dataset.n_pages - 1
+
+
+def test_frame_statistics_add_up_and_keep_the_documented_keys():
+    frame, first, second = FrameStats(), FrameStats(points_total=10), FrameStats(points_total=5)
+    first.count_level(0, 7)
+    second.count_level(3, 2)
+    second.count_level(0, 1)
+    second.errors.append("x.lod: the .lod file is gone; it is no longer drawn")
+    frame.add(first)
+    frame.add(second)
+    assert (frame.points_total, frame.points_drawn) == (15, 10)
+    assert frame.points_drawn_per_level == {0: 8, 3: 2}
+    values = frame.as_dict()
+    assert list(values) == STATS_KEYS
+    assert values["points_drawn_per_level"] == {"0": 8, "3": 2}
+    assert values["errors"] == second.errors
+    assert [list(item) for item in values["items"]] == [STATS_KEYS[:-1]] * 2
