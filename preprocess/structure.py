@@ -162,6 +162,24 @@ def _identity_part(asym):
     return Part(np.ones(asym.array_length(), bool), np.eye(3)[None], np.zeros((1, 3)), ("",))
 
 
+def _elements(asym):
+    """
+    The model's element symbols (sorted, unique), each atom's index into them and each
+    symbol's van der Waals radius (Å); warns, with a count, of elements without a tabulated
+    radius.
+    """
+    symbols = canonical_symbols(asym.element)
+    element_symbols, element_code = np.unique(symbols, return_inverse=True)
+    radius_by_symbol, untabulated = vdw_radii(element_symbols)
+    if len(untabulated):
+        count = int(np.isin(symbols, untabulated).sum())
+        warnings.warn(
+            f"{count} atom(s) of element(s) {', '.join(untabulated)} have no tabulated "
+            f"van der Waals radius; drawn at {radius_by_symbol[np.isin(element_symbols, untabulated)][0]:.2f} Å"
+        )
+    return element_symbols, element_code, radius_by_symbol
+
+
 def _expand(path, asym, parts):
     """
     Apply each part's operators to its atoms.
@@ -180,15 +198,7 @@ def _expand(path, asym, parts):
     -------
     Atoms
     """
-    symbols = canonical_symbols(asym.element)
-    element_symbols, element_code = np.unique(symbols, return_inverse=True)
-    radius_by_symbol, untabulated = vdw_radii(element_symbols)
-    if len(untabulated):
-        count = int(np.isin(symbols, untabulated).sum())
-        warnings.warn(
-            f"{count} atom(s) of element(s) {', '.join(untabulated)} have no tabulated "
-            f"van der Waals radius; drawn at {radius_by_symbol[np.isin(element_symbols, untabulated)][0]:.2f} Å"
-        )
+    element_symbols, element_code, radius_by_symbol = _elements(asym)
     chain_ids, chain_code = np.unique(asym.chain_id, return_inverse=True)
     coord = asym.coord.astype(np.float64)
     residue = asym.res_id.astype(np.int32)
