@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 BUILD := build
 
-.PHONY: demo test bench-preprocess bench-render extension gui-test clean
+.PHONY: demo test bench-preprocess bench-render bench-surface extension gui-test clean
 
 $(STAMP): requirements.txt
 	rm -rf $(VENV)
@@ -36,6 +36,11 @@ bench-preprocess: $(STAMP)
 # 1sva and 1M4X at 1920x1080 in every LOD mode; CSV + PNG in bench/results.
 bench-render: $(STAMP)
 	$(PY) bench/bench_render.py --out bench/results
+
+# The Gaussian surface: depth error against the exact surface for each sharpness and influence
+# cut-off, and frame time against the spheres; CSV + PNG in bench/results.
+bench-surface: $(STAMP)
+	$(PY) bench/bench_surface.py --out bench/results
 
 # Installable Blender extension zips, one per platform, in build/extension (wheels cached in
 # build/wheels; the first run downloads them from PyPI). Validated with Blender's own tool.

@@ -44,6 +44,10 @@ def main(argv=None):
     render.add_argument("--orthographic", action="store_true")
     render.add_argument("--camera-from", type=Path, help="JSON with view, projection, size")
     render.add_argument("--colour", choices=("element", "chain"), default="element")
+    render.add_argument("--style", choices=("spheres", "surface"), default="spheres",
+                        help="van der Waals spheres, or the Gaussian surface")
+    render.add_argument("--sharpness", type=float, default=2.5,
+                        help="surface: sharpness of the Gaussians, 0.5..16 (default 2.5)")
     render.add_argument("--gpu-budget-mb", type=float, default=2048.0)
     render.add_argument("--overlay", choices=("NONE", "AGE", "LEVEL"), default="NONE")
     render.add_argument("--transparent", action="store_true", help="transparent film")
@@ -59,6 +63,8 @@ def main(argv=None):
     render.add_argument("--no-occlusion", action="store_true",
                         help="draw hidden blocks of points too (for comparisons)")
     args = parser.parse_args(argv)
+    if not 0.5 <= args.sharpness <= 16:  # (false for nan too)
+        parser.error(f"--sharpness must be within 0.5..16 (got {args.sharpness:g})")
     return _render(args)
 
 
@@ -133,6 +139,8 @@ def _add_dataset(args, scene, dataset):
     settings = holder.molod
     settings.lod_path = str(args.file.resolve())
     settings.colour_scheme = args.colour.upper()
+    settings.style = args.style.upper()
+    settings.sharpness = args.sharpness
     settings.gpu_budget_mb = args.gpu_budget_mb
     settings.debug_overlay = args.overlay
     settings.error_pixels = args.error_pixels

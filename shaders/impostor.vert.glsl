@@ -51,6 +51,11 @@ void main()
   }
   vec3 centre = mix(point.xyz, parent.xyz, blend);
   float r = (heir ? mix(radius, parent_radius, blend) : radius * (1.0 - blend)) * uScale;
+#ifdef SURFACE_LISTS
+  /* the surface's lists: the point's kernel, drawn as its sphere of influence */
+  vKernelRadius = r;
+  r *= uInfluenceScale;
+#endif
   vColor = mix(decode_colour(texelFetch(tColors, texel_of(index), 0)),
                decode_colour(texelFetch(tParentColors, texel_of(parent_index), 0)), blend);
 

@@ -118,9 +118,10 @@ def _search_assemblies(self, context, edit_text):
 def _user_cache_dir():
     """The extension's user folder (kept across updates), or Blender's config folder when
     molod runs as a plain add-on or from a checkout."""
-    package = __package__.rpartition(".")[0]
-    if package.startswith("bl_ext."):
-        return Path(bpy.utils.extension_path_user(package, path="cache", create=True))
+    parts = __package__.split(".")  # bl_ext.REPOSITORY.molod.molod_addon.blender
+    if parts[0] == "bl_ext":
+        return Path(bpy.utils.extension_path_user(".".join(parts[:3]), path="cache",
+                                                  create=True))
     return Path(bpy.utils.user_resource("CONFIG", path="molod/cache", create=True))
 
 

@@ -66,6 +66,15 @@ class MolodDatasetSettings(bpy.types.PropertyGroup):
         name="Colour", default="ELEMENT", update=_redraw_3d_views,
         items=[("ELEMENT", "Element", "CPK colours by element"),
                ("CHAIN", "Chain", "One colour per chain")])
+    style: bpy.props.EnumProperty(
+        name="Style", default="SPHERES", update=_redraw_3d_views,
+        items=[("SPHERES", "Spheres", "Each atom (or cluster) as its van der Waals sphere"),
+               ("SURFACE", "Surface", "The Gaussian molecular surface of the atoms drawn: "
+                                      "smooth, with colours blending at interfaces")])
+    sharpness: bpy.props.FloatProperty(
+        name="Sharpness", min=0.5, max=16.0, default=2.5, update=_redraw_3d_views,
+        description="Surface style: how closely the surface follows the atoms (16: almost "
+                    "the spheres; 0.5: a smooth blob that fills pockets)")
     frustum_culling: bpy.props.BoolProperty(
         name="Frustum culling", default=True, update=_redraw_3d_views,
         description="Skip pages outside the view (off only to compare images)")

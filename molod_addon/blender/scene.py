@@ -107,7 +107,7 @@ def scene_items(depsgraph, report, visible=None):
             lod=settings.lod_settings(), colour_scheme=settings.colour_scheme,
             gpu_budget_mb=settings.gpu_budget_mb, overlay=settings.debug_overlay,
             cull=settings.frustum_culling, occlusion=settings.occlusion_culling,
-            name=original.name))
+            name=original.name, style=settings.style, sharpness=settings.sharpness))
     return items
 
 

@@ -69,6 +69,9 @@ class MOLOD_PT_level_of_detail(_DataSetSubpanel, bpy.types.Panel):
             layout.prop(settings, "target_fps")
         layout.prop(settings, "gpu_budget_mb")
         layout.prop(settings, "colour_scheme")
+        layout.prop(settings, "style")
+        if settings.style == "SURFACE":
+            layout.prop(settings, "sharpness")
         layout.prop(settings, "frustum_culling")
         layout.prop(settings, "occlusion_culling")
         layout.prop(settings, "debug_overlay")

@@ -52,6 +52,11 @@ class DrawItem:
         image stays the same.
     name : str
         What the caller calls it (the Blender object's name), for its statistics.
+    style : {"SPHERES", "SURFACE"}
+        Van der Waals spheres, or the Gaussian surface of the points drawn
+        (:mod:`.surface`).
+    sharpness : float
+        SURFACE: the Gaussian's sharpness s (> 0; larger is closer to the spheres).
     """
 
     dataset: object
@@ -63,6 +68,8 @@ class DrawItem:
     cull: bool = True
     occlusion: bool = True
     name: str = ""
+    style: str = "SPHERES"
+    sharpness: float = 2.5
 
     @property
     def residency_key(self):
@@ -253,6 +260,11 @@ class FrameStats:
         of a slot.
     gpu_bytes, slots : int
         GPU memory of the pages, and page slots.
+    surface_entries, surface_capacity, surface_overflow : int
+        The Gaussian surface's list entries pushed this frame, the entries the storage
+        holds, and those left out for want of room (frame totals; 0 in items).
+    surface_max_list : int
+        Longest list of one pixel.
     frame_ms : float
         Wall time of the frame, GPU included.
     errors : list of str
@@ -273,6 +285,10 @@ class FrameStats:
     pages_overflow: int = 0
     gpu_bytes: int = 0
     slots: int = 0
+    surface_entries: int = 0
+    surface_capacity: int = 0
+    surface_overflow: int = 0
+    surface_max_list: int = 0
     frame_ms: float = 0.0
     errors: list = field(default_factory=list)
     items: list = field(default_factory=list)

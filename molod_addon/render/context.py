@@ -38,6 +38,9 @@ class FrameContext:
         Size of the targets in pixels (the output size times the supersampling).
     targets : TargetSet
     resources : FrameResources
+    stats : FrameStats
+        The frame's own statistics (those of no single item, such as the surface's lists);
+        the renderer adds the items' to them after the passes.
     output : GPUFrameBuffer or None
         The caller's frame buffer, where the frame is composited (None: it is read back).
     output_is_overlay, output_has_depth : bool
@@ -50,6 +53,7 @@ class FrameContext:
     height: int
     targets: object
     resources: object
+    stats: object
     output: object = None
     output_is_overlay: bool = False
     output_has_depth: bool = True

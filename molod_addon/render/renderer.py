@@ -88,15 +88,15 @@ class Renderer:
         targets = self._targets.ensure(width, height)
         with targets.gbuffer.bind():
             targets.gbuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+        stats = FrameStats()
         frame = FrameContext(drawn, projection, width, height, targets, self._resources,
-                             target, target_is_overlay, target_has_depth)
+                             stats, target, target_is_overlay, target_has_depth)
         for render_pass in self._passes:
             render_pass.run(frame)
         with targets.gbuffer.bind():
             # one pixel read waits for the GPU, so frame_ms is the real cost
             targets.gbuffer.read_color(0, 0, 1, 1, 4, 0, "FLOAT")
         gpu.state.viewport_set(*caller_viewport)
-        stats = FrameStats()
         for item in item_stats:
             item.points_selected = item.points_drawn + item.points_occluded
             stats.add(item)

@@ -10,15 +10,16 @@ A stage is a list of files, concatenated: helpers shared by several programs liv
 """
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..core._preprocess import RADIUS_MAX, RADIUS_MIN
 from ..core.occlusion import BLOCK_POINTS, DEPTH_TEXEL
 from .uniforms import FRAME_DATA
 
-__all__ = ["ProgramSpec", "IMPOSTOR", "BOX", "COMPOSITE", "DEPTH_REDUCE", "program", "release",
-           "SHADER_DIR", "BLOCK_TEXTURE_WIDTH"]
+__all__ = ["ProgramSpec", "IMPOSTOR", "SURFACE_LISTS", "SURFACE", "BARRIER", "BOX",
+           "COMPOSITE", "DEPTH_REDUCE", "program", "release", "SHADER_DIR",
+           "BLOCK_TEXTURE_WIDTH", "SURFACE_NODE_WIDTH", "SURFACE_MAX_LIST"]
 
 SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
 
@@ -26,14 +27,16 @@ SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
 @dataclass(frozen=True)
 class ProgramSpec:
     name: str
-    vertex: tuple                    # GLSL files in shaders/, concatenated
-    fragment: tuple
+    vertex: tuple = ()               # GLSL files in shaders/, concatenated
+    fragment: tuple = ()
+    compute: tuple = ()              # a compute program instead of vertex + fragment
     vertex_in: tuple = ()            # (slot, type, name)
     interface: tuple = ()            # (qualifier, type, name), qualifier "flat" or "smooth"
     samplers: tuple = ()             # (slot, type, name)
     uniform_buffers: tuple = ()      # (slot, UniformBlock, name)
     push_constants: tuple = ()       # (type, name)
     fragment_out: tuple = ()         # (slot, type, name)
+    images: tuple = ()               # (slot, format, type, name, qualifiers)
     defines: dict = field(default_factory=dict)
     writes_depth: bool = False
 
@@ -45,7 +48,7 @@ BLOCK_TEXTURE_WIDTH = 4096
 IMPOSTOR = ProgramSpec(
     name="impostor",
     vertex=("lib/points.glsl", "impostor.vert.glsl"),
-    fragment=("impostor.frag.glsl",),
+    fragment=("lib/shading.glsl", "impostor.frag.glsl"),
     vertex_in=((0, "VEC2", "aCorner"),),
     interface=(("flat", "VEC3", "vCentre"), ("flat", "FLOAT", "vRadius"),
                ("flat", "VEC4", "vColor")),
@@ -63,6 +66,48 @@ IMPOSTOR = ProgramSpec(
              "BLOCK_POINTS": str(BLOCK_POINTS), "BLOCK_TEXTURE_WIDTH": str(BLOCK_TEXTURE_WIDTH)},
     writes_depth=True,
 )
+
+#: Entries per row of the surface's node images (their texel at index i is
+#: (i % SURFACE_NODE_WIDTH, i // SURFACE_NODE_WIDTH)).
+SURFACE_NODE_WIDTH = 4096
+#: Entries of one pixel's list the surface pass traces (the nearest ones are kept).
+SURFACE_MAX_LIST = 32
+
+SURFACE_LISTS = replace(
+    IMPOSTOR, name="surface_lists",
+    fragment=("lib/shading.glsl", "surface_lists.frag.glsl"),
+    interface=IMPOSTOR.interface + (("flat", "FLOAT", "vKernelRadius"),),
+    push_constants=IMPOSTOR.push_constants + (("FLOAT", "uInfluenceScale"),
+                                              ("FLOAT", "uSharpness"), ("INT", "uCapacity")),
+    fragment_out=((0, "VEC4", "outScratch"),),
+    images=((0, "R32UI", "UINT_2D_ATOMIC", "heads", ("READ", "WRITE")),
+            (1, "R32UI", "UINT_2D_ATOMIC", "counter", ("READ", "WRITE")),
+            (2, "R32UI", "UINT_2D_ATOMIC", "counts", ("READ", "WRITE")),
+            (3, "RGBA32UI", "UINT_2D", "nodeLinks", ("WRITE",)),
+            (4, "RGBA32F", "FLOAT_2D", "nodeCentres", ("WRITE",))),
+    defines=dict(IMPOSTOR.defines, SURFACE_LISTS="1", NODE_WIDTH=str(SURFACE_NODE_WIDTH)),
+    writes_depth=False,
+)
+
+SURFACE = ProgramSpec(
+    name="surface",
+    vertex=("fullscreen.vert.glsl",),
+    fragment=("lib/shading.glsl", "surface.frag.glsl"),
+    vertex_in=((0, "VEC2", "aPosition"),),
+    interface=(("smooth", "VEC2", "vUv"),),
+    uniform_buffers=((0, FRAME_DATA, "frame"),),
+    push_constants=(("FLOAT", "uInfluenceN"), ("FLOAT", "uStep")),
+    fragment_out=_GBUFFER_OUT,
+    images=((0, "R32UI", "UINT_2D_ATOMIC", "heads", ("READ", "WRITE")),
+            (1, "RGBA32UI", "UINT_2D", "nodeLinks", ("READ",)),
+            (2, "RGBA32F", "FLOAT_2D", "nodeCentres", ("READ",))),
+    defines={"NODE_WIDTH": str(SURFACE_NODE_WIDTH), "MAX_LIST": str(SURFACE_MAX_LIST)},
+    writes_depth=True,
+)
+
+#: Does nothing: dispatching it is how Blender issues a memory barrier between a pass that
+#: writes images and the next one that reads them.
+BARRIER = ProgramSpec(name="barrier", compute=("barrier.comp.glsl",))
 
 BOX = ProgramSpec(
     name="box",
@@ -142,12 +187,18 @@ def _compile(spec):
         info.push_constant(kind, name)
     for slot, kind, name in spec.fragment_out:
         info.fragment_out(slot, kind, name)
+    for slot, format, kind, name, qualifiers in spec.images:
+        info.image(slot, format, kind, name, qualifiers=set(qualifiers))
     for name, value in spec.defines.items():
         info.define(name, value)
     if spec.writes_depth and hasattr(info, "depth_write"):  # Blender 4.2 has no depth_write
         info.depth_write("ANY")
-    info.vertex_source(_source(spec.vertex))
-    info.fragment_source(_source(spec.fragment))
+    if spec.compute:
+        info.local_group_size(1, 1, 1)
+        info.compute_source(_source(spec.compute))
+    else:
+        info.vertex_source(_source(spec.vertex))
+        info.fragment_source(_source(spec.fragment))
     try:
         return gpu.shader.create_from_info(info)
     except Exception as error:

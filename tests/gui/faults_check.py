@@ -397,7 +397,7 @@ def cancelled_import():
     check("F3 while an import runs is refused with a message; the import goes on",
           f3_ok, f"script.reload: {sorted(reloaded)}: {refused}; 1 s later the build is "
           f"'{job.state}' ({job.stage} {100 * job.fraction:.0f} %), molod's draw handler "
-          f"{'unchanged' if module('viewport')._handle is handle else 'replaced'}")
+          f"{'unchanged' if module('blender.viewport')._handle is handle else 'replaced'}")
     if not f3_ok and job.state != "running":
         return
     children = build_processes(job.pid)

@@ -11,8 +11,9 @@ A new pass is a new module here and one entry in :data:`PASSES`.
 from .composite import CompositePass
 from .impostor import ImpostorPass
 from .overlay import OverlayPass
+from .surface import SurfacePass
 
 __all__ = ["PASSES"]
 
 #: The passes of a frame, in order.
-PASSES = (ImpostorPass, OverlayPass, CompositePass)
+PASSES = (ImpostorPass, SurfacePass, OverlayPass, CompositePass)

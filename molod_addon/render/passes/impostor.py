@@ -15,7 +15,7 @@ from .. import shaders
 from ..pages import word_texture
 from ..uniforms import FRAME_DATA
 
-__all__ = ["ImpostorPass"]
+__all__ = ["ImpostorPass", "PageDraw", "block_list"]
 
 
 class ImpostorPass:
@@ -49,20 +49,10 @@ class ImpostorPass:
         shaders.program(shaders.IMPOSTOR).bind()
 
     def _draw_item(self, frame, drawn):
-        plan, lod = drawn.plan, drawn.plan.item.lod
-        program = shaders.program(shaders.IMPOSTOR)
-        frame_data = FRAME_DATA.pack(
-            model_view=plan.model_view, projection=frame.projection,
-            inverse_projection=np.linalg.inv(frame.projection),
-            viewport=(0, 0, frame.width, frame.height),
-            distance_band=_distance_band(lod))
-        draw = _PageDraw(program, frame.resources, frame_data, lod)
-        program.uniform_float("uScale", plan.selection.scale)
-        program.uniform_int("uBlendByDistance", int(lod.mode == "DISTANCE"))
-        program.uniform_int("uUseBlocks", 0)
+        plan = drawn.plan
         if self._no_blocks is None:
-            self._no_blocks = _block_list(np.zeros(1, np.uint32))
-        program.uniform_sampler("tBlocks", self._no_blocks)
+            self._no_blocks = block_list(np.zeros(1, np.uint32))
+        draw = PageDraw(shaders.program(shaders.IMPOSTOR), frame, drawn, self._no_blocks)
         if len(plan.overflow):
             draw.overview(drawn.pages.overview, plan.overflow, plan.item.dataset.n_levels - 1)
             drawn.stats.count_level(plan.item.dataset.n_levels - 1, len(plan.overflow))
@@ -106,7 +96,7 @@ class ImpostorPass:
                 chosen = chosen[~hidden]
             if len(chosen) == 0:
                 continue
-            self._band_blocks = _block_list(block[chosen].astype(np.uint32))
+            self._band_blocks = block_list(block[chosen].astype(np.uint32))
             draw.use_blocks(self._band_blocks)
             runs = np.flatnonzero(np.diff(owner[chosen], prepend=-1, append=-1))
             for first, end in zip(runs[:-1], runs[1:]):  # the blocks of one page
@@ -120,14 +110,36 @@ class ImpostorPass:
                 self._begin(frame)
 
 
-class _PageDraw:
-    """The draw calls of one item's pages with the bound impostor program."""
+class PageDraw:
+    """
+    The draw calls of one item's points with a bound program of the impostor vertex stage
+    (the impostor pass's, or the surface lists'): sets the item's frame data, scale and
+    blending mode, then draws pages whole, by blocks or from the overview.
 
-    def __init__(self, program, resources, frame_data, lod):
-        self.program, self.resources, self.frame_data, self.lod = (
-            program, resources, frame_data, lod)
-        self._ubo = resources.uniform_buffer("frame", frame_data)
+    Parameters
+    ----------
+    program : GPUShader
+        Bound.
+    frame : FrameContext
+    drawn : DrawnItem
+    no_blocks : GPUTexture
+        What the block list is bound to while whole pages are drawn.
+    """
+
+    def __init__(self, program, frame, drawn, no_blocks):
+        plan, lod = drawn.plan, drawn.plan.item.lod
+        self.program, self.resources, self.lod = program, frame.resources, lod
+        self.frame_data = FRAME_DATA.pack(
+            model_view=plan.model_view, projection=frame.projection,
+            inverse_projection=np.linalg.inv(frame.projection),
+            viewport=(0, 0, frame.width, frame.height),
+            distance_band=_distance_band(lod))
+        self._ubo = self.resources.uniform_buffer("frame", self.frame_data)
         program.uniform_block("frame", self._ubo)
+        program.uniform_float("uScale", plan.selection.scale)
+        program.uniform_int("uBlendByDistance", int(lod.mode == "DISTANCE"))
+        program.uniform_int("uUseBlocks", 0)
+        program.uniform_sampler("tBlocks", no_blocks)
 
     def overview(self, overview, pages, top):
         """The overview's sphere of each of `pages` (their coarsest level)."""
@@ -188,7 +200,7 @@ def _bind_textures(program, width, points, parents, colours, parent_colours):
     program.uniform_sampler("tParentColors", parent_colours)
 
 
-def _block_list(blocks):
+def block_list(blocks):
     """A texture of block ids (uint32 bits in R32F)."""
     return word_texture(blocks, shaders.BLOCK_TEXTURE_WIDTH)
 

@@ -1,0 +1,164 @@
+"""
+The Gaussian surface pass (Bruckner 2019, thesis 4.3): the second render style, for items
+whose style is SURFACE. It runs after the impostor pass, whose spheres it needs twice: their
+depth culls what cannot be seen, and where no surface is found their pixels stay.
+
+1. Lists: every point of a surface item is drawn again as its sphere of influence
+   (:func:`~...core.surface.influence_radius`, N = ``INFLUENCE_N`` read each frame) without
+   depth writes, the strip's nearest
+   depth tested early against the spheres; each fragment pushes an entry on its pixel's
+   linked list (head and counter images with atomics, entries in two images used as arrays).
+2. Surface: one full-screen pass sorts each pixel's entries, marches the density through
+   their spheres of influence and writes colour, normal and depth of the first crossing into
+   the frame's targets, so composite, Z pass and depth test work as for spheres.
+
+Capacity never fails silently: the counter counts every entry, stored or not. A frame whose
+entries do not fit is built again with storage grown to fit, up to a quarter of the surface
+items' GPU budget; past that, the entries that did not fit are left out (the surface then
+lies between the spheres and the full surface) and ``surface_overflow`` says how many.
+"""
+
+import numpy as np
+
+from ...core import surface as model
+from .. import shaders
+from .impostor import PageDraw, block_list
+
+__all__ = ["SurfacePass", "ENTRY_BYTES", "INITIAL_CAPACITY"]
+
+#: GPU bytes per list entry (one RGBA32UI and one RGBA32F texel).
+ENTRY_BYTES = 32
+#: Entries the storage starts with.
+INITIAL_CAPACITY = 1 << 20
+#: Share of the surface items' GPU budget the lists may use.
+BUDGET_SHARE = 0.25
+#: March step, in kernel radii over sqrt(sharpness) of the finest kernel of a pixel's list.
+STEP = 0.25
+
+
+class SurfacePass:
+    reads = ("depth",)
+    writes = ("colour", "normal", "depth")
+
+    def __init__(self):
+        self._capacity = 0
+        self._nodes = None  # (links, centres) images of the capacity
+        self._counter = None
+        self._no_blocks = None
+
+    def run(self, frame):
+        items = [drawn for drawn in frame.items if drawn.plan.item.style == "SURFACE"]
+        if not items:
+            return
+        limit = capacity_limit([drawn.plan.item.gpu_budget_mb for drawn in items])
+        capacity = min(max(self._capacity, INITIAL_CAPACITY), limit)
+        while True:
+            entries = self._build_lists(frame, items, capacity)
+            if entries <= capacity or capacity >= limit:
+                break
+            capacity = min(_power_of_two_above(entries), limit)  # again, with room for all
+        stats = frame.stats
+        stats.surface_entries = entries
+        stats.surface_capacity = capacity
+        stats.surface_overflow = max(entries - capacity, 0)
+        stats.surface_max_list = int(np.asarray(
+            frame.targets["surface_counts"].read()).max())
+        self._trace(frame)
+
+    def _build_lists(self, frame, items, capacity):
+        """Clear the lists and push every surface item's entries; the entries counted
+        (stored or not)."""
+        import gpu
+
+        links, centres = self._storage(capacity)
+        heads = frame.targets.texture("surface_heads", (frame.width, frame.height), "R32UI")
+        counts = frame.targets.texture("surface_counts", (frame.width, frame.height), "R32UI")
+        for image in (heads, counts, self._counter):
+            image.clear(format="UINT", value=(0,))
+        # something must be written, or Blender turns on rasterizer discard and the
+        # fragments never run: a scratch target beside the spheres' depth
+        scratch = frame.targets.texture("surface_scratch", (frame.width, frame.height), "R8")
+        framebuffer = gpu.types.GPUFrameBuffer(depth_slot=frame.targets["depth"],
+                                               color_slots=(scratch,))
+        program = shaders.program(shaders.SURFACE_LISTS)
+        if self._no_blocks is None:
+            self._no_blocks = block_list(np.zeros(1, np.uint32))
+        with framebuffer.bind():
+            gpu.state.viewport_set(0, 0, frame.width, frame.height)
+            gpu.state.depth_test_set("LESS_EQUAL")
+            gpu.state.depth_mask_set(False)
+            gpu.state.blend_set("NONE")
+            program.bind()
+            for name, image in (("heads", heads), ("counter", self._counter),
+                                ("counts", counts), ("nodeLinks", links),
+                                ("nodeCentres", centres)):
+                program.image(name, image)
+            program.uniform_int("uCapacity", capacity)
+            for drawn in items:
+                self._push_item(program, frame, drawn)
+            gpu.state.depth_test_set("NONE")
+        gpu.compute.dispatch(shaders.program(shaders.BARRIER), 1, 1, 1)
+        return int(np.asarray(self._counter.read()).ravel()[0])
+
+    def _push_item(self, program, frame, drawn):
+        plan, sharpness = drawn.plan, drawn.plan.item.sharpness
+        draw = PageDraw(program, frame, drawn, self._no_blocks)
+        program.uniform_float("uInfluenceScale", float(
+            model.influence_radius(1.0, sharpness, n=model.INFLUENCE_N)))
+        program.uniform_float("uSharpness", float(sharpness))
+        if len(plan.overflow):
+            draw.overview(drawn.pages.overview, plan.overflow, plan.item.dataset.n_levels - 1)
+        for page_blend, gpu_page in drawn.pages.drawn_pages(plan):
+            draw.whole(page_blend, gpu_page)
+
+    def _trace(self, frame):
+        """The surface of every pixel's list into the frame's targets."""
+        import gpu
+
+        from ..uniforms import FRAME_DATA
+
+        links, centres = self._nodes
+        program = shaders.program(shaders.SURFACE)
+        frame_data = FRAME_DATA.pack(projection=frame.projection,
+                                     inverse_projection=np.linalg.inv(frame.projection),
+                                     viewport=(0, 0, frame.width, frame.height))
+        with frame.targets.gbuffer.bind():
+            gpu.state.viewport_set(0, 0, frame.width, frame.height)
+            gpu.state.depth_test_set("LESS_EQUAL")
+            gpu.state.depth_mask_set(True)
+            gpu.state.blend_set("NONE")
+            program.bind()
+            program.uniform_block("frame", frame.resources.uniform_buffer("frame", frame_data))
+            program.image("heads", frame.targets["surface_heads"])
+            program.image("nodeLinks", links)
+            program.image("nodeCentres", centres)
+            program.uniform_float("uInfluenceN", float(model.INFLUENCE_N))
+            program.uniform_float("uStep", STEP)
+            frame.resources.fullscreen_triangle.draw(program)
+            gpu.state.depth_test_set("NONE")
+            gpu.state.depth_mask_set(False)
+
+    def _storage(self, capacity):
+        """The entry images for `capacity` entries (index 0 means "none"), made anew when
+        the capacity changes."""
+        import gpu
+
+        if self._counter is None:
+            self._counter = gpu.types.GPUTexture((1, 1), format="R32UI")
+        if capacity != self._capacity or self._nodes is None:
+            size = (shaders.SURFACE_NODE_WIDTH,
+                    -(-(capacity + 1) // shaders.SURFACE_NODE_WIDTH))
+            self._nodes = (gpu.types.GPUTexture(size, format="RGBA32UI"),
+                           gpu.types.GPUTexture(size, format="RGBA32F"))
+            self._capacity = capacity
+        return self._nodes
+
+
+def capacity_limit(gpu_budgets_mb):
+    """Most entries the lists may hold: :data:`BUDGET_SHARE` of the surface items' GPU
+    budgets (MB), at least one entry."""
+    return max(int(BUDGET_SHARE * sum(gpu_budgets_mb) * 1e6 // ENTRY_BYTES), 1)
+
+
+def _power_of_two_above(n):
+    return 1 << int(n).bit_length()

@@ -1,0 +1,26 @@
+/* What the programs that trace a surface per pixel share (they bind the FrameData block as
+ * `frame`): the view-space ray through the pixel's centre, the window depth of a view-space
+ * point, and the lighting of a surface point. */
+
+void view_ray(out vec3 origin, out vec3 direction)
+{
+  vec2 ndc = (gl_FragCoord.xy - frame.viewport.xy) / frame.viewport.zw * 2.0 - 1.0;
+  vec4 near = frame.inverse_projection * vec4(ndc, -1.0, 1.0);
+  vec4 far = frame.inverse_projection * vec4(ndc, 1.0, 1.0);
+  origin = near.xyz / near.w;
+  direction = normalize(far.xyz / far.w - origin);
+}
+
+float window_depth(vec3 view_point)
+{
+  vec4 clip = frame.projection * vec4(view_point, 1.0);
+  return clip.z / clip.w * 0.5 + 0.5;
+}
+
+/* Lambert + rim light of a point of `colour` with view-space `normal`, seen along `direction`. */
+vec3 shade(vec3 colour, vec3 normal, vec3 direction)
+{
+  float lambert = max(dot(normal, normalize(vec3(-0.35, 0.45, 1.0))), 0.0);
+  float rim = pow(clamp(1.0 - dot(normal, -direction), 0.0, 1.0), 3.0);
+  return colour * (0.3 + 0.7 * lambert) + 0.12 * rim;
+}
