@@ -5,15 +5,19 @@ the spheres, in one run of the MOLOD engine (bpy wheel, Mesa llvmpipe).
 Accuracy: the GPU surface of a 300-atom cluster and of 1f2n's deposited model (4,730 atoms),
 96×96 pixels, against the CPU ray-caster of :mod:`molod_addon.core.surface` tracing the same
 density with a cut-off of N = 10⁴ (each point's neglected tail below 10⁻⁴ of the iso-value:
-the exact surface), for sharpness s in {0.5, 1, 2, 4, 10} at the GPU's N = 32, and for N in
-{8, 16, 32, 64, 128} at s = 2.5: silhouette IoU and the depth error (mean, 95th percentile,
-max, Å) where both hit.
+the exact surface; the method's error) and with the GPU's own cut-off (the model it draws;
+the implementation's error, columns ``model_*``), for sharpness s in {0.5, 1, 2, 4, 10} at the
+GPU's N = 32, and for N in {8, 16, 32, 64, 128} at s = 2.5: silhouette IoU and the depth error
+(mean, 95th percentile, max, Å) where both hit.
 
 Cost: 1f2n assembly 1 (283,800 atoms) in a full and a close view at 480×270, spheres against
 the surface at each s: the median of two warm frames, the list entries and the longest list.
 
-Writes ``surface_accuracy.csv``, ``surface_cost.csv`` and ``surface.png`` to ``--out``. Run
-with ``make bench-surface``.
+Levels: the same full view at s = 2.5 drawn at each level and by Auto, against the level-0
+surface: silhouette IoU, depth error (Å) and frame time.
+
+Writes ``surface_accuracy.csv``, ``surface_cost.csv``, ``surface_levels.csv`` and
+``surface.png`` to ``--out``. Run with ``make bench-surface``.
 """
 
 import argparse
@@ -51,11 +55,11 @@ def main():
         for s in SHARPNESS:
             accuracy.append(measure_accuracy(name, lod, s, 32))
         for n in INFLUENCE:
-            if n != 32:
-                accuracy.append(measure_accuracy(name, lod, 2.5, n))
+            accuracy.append(measure_accuracy(name, lod, 2.5, n))
     _write(args.out / "surface_accuracy.csv", accuracy)
     cost = measure_cost(_assembly(args.cache))
     _write(args.out / "surface_cost.csv", cost)
+    _write(args.out / "surface_levels.csv", measure_levels(_assembly(args.cache)))
     chart(accuracy, cost, args.out / "surface.png")
 
 
@@ -77,36 +81,31 @@ def measure_accuracy(name, lod, sharpness, influence_n):
     finally:
         surface.INFLUENCE_N = 32
     rays = camera_rays(view, projection, *size)
-    exact = trace_surface(rays.origin, rays.direction, centres, radii, sharpness, n=EXACT_N)
     drawn = frame["colour"][..., 3] > 0
-    both = drawn & exact.hit
-    error = np.abs(frame["depth"][both] - rays.depth(exact.t)[both])
     row = {"structure": name, "atoms": len(centres), "sharpness": sharpness,
-           "influence_n": influence_n,
-           "silhouette_iou": round(float(both.sum() / (drawn | exact.hit).sum()), 5),
-           "depth_error_mean": round(float(error.mean()), 5),
-           "depth_error_p95": round(float(np.percentile(error, 95)), 5),
-           "depth_error_max": round(float(error.max()), 5),
-           "entries": frame["stats"]["surface_entries"],
-           "max_list": frame["stats"]["surface_max_list"]}
+           "influence_n": influence_n}
+    # against the exact surface, and against the model the GPU draws (the same cut-off N):
+    # the first is the method's error, the second the implementation's
+    for label, n in (("", EXACT_N), ("model_", influence_n)):
+        exact = trace_surface(rays.origin, rays.direction, centres, radii, sharpness, n=n)
+        both = drawn & exact.hit
+        error = np.abs(frame["depth"][both] - rays.depth(exact.t)[both])
+        row.update({
+            f"{label}silhouette_iou": round(float(both.sum() / (drawn | exact.hit).sum()), 5),
+            f"{label}depth_error_mean": round(float(error.mean()), 5),
+            f"{label}depth_error_p95": round(float(np.percentile(error, 95)), 5),
+            f"{label}depth_error_max": round(float(error.max()), 5)})
+    row.update(entries=frame["stats"]["surface_entries"],
+               max_list=frame["stats"]["surface_max_list"])
     print(row, flush=True)
     return row
 
 
 def measure_cost(lod):
     """Spheres against the surface at each sharpness, full and close view."""
-    from molod_addon.core.dataset import Dataset
-
-    dataset = Dataset(lod)
-    low, high = dataset.box_min.min(axis=0), dataset.box_max.max(axis=0)
-    centre, radius = (low + high) / 2, float(np.linalg.norm(high - low) / 2)
     size = (480, 270)
-    views = {"full": (camera_at(centre[2] + 2.2 * radius, centre[0], centre[1]),
-                      perspective(np.radians(40), 16 / 9, 0.5 * radius, 5 * radius)),
-             "close": (camera_at(high[2] + 40, centre[0], centre[1]),
-                       perspective(np.radians(40), 16 / 9, 5, 4 * radius))}
     rows = []
-    for view_name, (view, projection) in views.items():
+    for view_name, (view, projection) in _assembly_views(lod).items():
         for style, sharpness in [("SPHERES", 2.5)] + [("SURFACE", s) for s in SHARPNESS]:
             scene = Scene()
             scene.add(lod, style=style, sharpness=sharpness)
@@ -124,6 +123,38 @@ def measure_cost(lod):
     return rows
 
 
+def measure_levels(lod):
+    """The surface of each level (and of Auto) against the level-0 surface, full view."""
+    view, projection = _assembly_views(lod)["full"]
+    size = (480, 270)
+    rows, reference = [], None
+    for label, settings in [("level 0", {"lod_mode": "MANUAL", "render_level": 0.0}),
+                            *[(f"level {n}", {"lod_mode": "MANUAL", "render_level": float(n),
+                                              "basic_level": n}) for n in (1, 2, 3, 4)],
+                            ("auto 1 px", {"lod_mode": "AUTO"}),
+                            ("auto 4 px", {"lod_mode": "AUTO", "error_pixels": 4.0})]:
+        scene = Scene()
+        scene.add(lod, style="SURFACE", sharpness=2.5, **settings)
+        frames = [scene.render(view, projection, size) for _ in range(3)]
+        frame = frames[-1]
+        drawn = frame["colour"][..., 3] > 0
+        if reference is None:
+            reference = frame
+        on_reference = reference["colour"][..., 3] > 0
+        both = drawn & on_reference
+        error = np.abs(frame["depth"][both] - reference["depth"][both])
+        row = {"variant": label, "points_drawn": frame["stats"]["points_drawn"],
+               "frame_ms_warm": round(float(np.median(
+                   [f["stats"]["frame_ms"] for f in frames[1:]])), 1),
+               "silhouette_iou": round(float(both.sum() / (drawn | on_reference).sum()), 5),
+               "depth_error_mean": round(float(error.mean()), 4),
+               "depth_error_p95": round(float(np.percentile(error, 95)), 4),
+               "entries": frame["stats"]["surface_entries"]}
+        print(row, flush=True)
+        rows.append(row)
+    return rows
+
+
 def chart(accuracy, cost, path):
     import matplotlib
 
@@ -132,10 +163,13 @@ def chart(accuracy, cost, path):
 
     figure, (left, middle, right) = plt.subplots(1, 3, figsize=(15, 4.2))
     for name in sorted({row["structure"] for row in accuracy}):
-        rows = [r for r in accuracy if r["structure"] == name and int(r["influence_n"]) == 32]
+        rows = [r for r in accuracy if r["structure"] == name and int(r["influence_n"]) == 32
+                and float(r["sharpness"]) in SHARPNESS]
         s = [float(r["sharpness"]) for r in rows]
         left.plot(s, [float(r["depth_error_mean"]) for r in rows], "o-", label=f"{name} mean")
         left.plot(s, [float(r["depth_error_p95"]) for r in rows], "s--", label=f"{name} p95")
+        left.plot(s, [float(r["model_depth_error_p95"]) for r in rows], "x:",
+                  label=f"{name} p95 to its N = 32 model")
         rows = [r for r in accuracy if r["structure"] == name and float(r["sharpness"]) == 2.5]
         rows.sort(key=lambda r: int(r["influence_n"]))
         middle.plot([int(r["influence_n"]) for r in rows],
@@ -160,6 +194,19 @@ def chart(accuracy, cost, path):
         axis.grid(alpha=0.3, which="both")
     figure.tight_layout()
     figure.savefig(path, dpi=110)
+
+
+def _assembly_views(lod):
+    """A full view and a close view (40 Å above the top) of a data set, looking down -z."""
+    from molod_addon.core.dataset import Dataset
+
+    dataset = Dataset(lod)
+    low, high = dataset.box_min.min(axis=0), dataset.box_max.max(axis=0)
+    centre, radius = (low + high) / 2, float(np.linalg.norm(high - low) / 2)
+    return {"full": (camera_at(centre[2] + 2.2 * radius, centre[0], centre[1]),
+                     perspective(np.radians(40), 16 / 9, 0.5 * radius, 5 * radius)),
+            "close": (camera_at(high[2] + 40, centre[0], centre[1]),
+                      perspective(np.radians(40), 16 / 9, 5, 4 * radius))}
 
 
 def _cluster(cache):

@@ -22,8 +22,10 @@ from .page_cache import CachePlan, PageCache
 from .selection import PageSelection, select_pages
 
 __all__ = ["DrawItem", "Residency", "ItemPlan", "plan_item", "PageArrays", "page_arrays",
-           "overview_arrays", "FrameStats", "BYTES_PER_POINT"]
+           "overview_arrays", "FrameStats", "BYTES_PER_POINT", "STYLES"]
 
+#: Render styles of an item.
+STYLES = ("SPHERES", "SURFACE")
 #: GPU bytes per point: 16 for the packed point and 4 for its colour.
 BYTES_PER_POINT = 20
 
@@ -70,6 +72,12 @@ class DrawItem:
     name: str = ""
     style: str = "SPHERES"
     sharpness: float = 2.5
+
+    def __post_init__(self):
+        if self.style not in STYLES:
+            raise ValueError(f"unknown style '{self.style}' (choose from {', '.join(STYLES)})")
+        if not self.sharpness > 0:  # (false for nan too)
+            raise ValueError(f"the surface's sharpness must be > 0 (got {self.sharpness})")
 
     @property
     def residency_key(self):

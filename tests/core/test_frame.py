@@ -91,3 +91,14 @@ def test_frame_statistics_add_up_and_keep_the_documented_keys():
     assert values["points_drawn_per_level"] == {"0": 8, "3": 2}
     assert values["errors"] == second.errors
     assert [list(item) for item in values["items"]] == [STATS_KEYS[:-1]] * 2
+
+
+def test_a_draw_item_refuses_a_style_or_sharpness_it_cannot_draw(lod_1f2n):
+    import pytest
+
+    dataset = Dataset(lod_1f2n)
+    for settings, message in [({"style": "CARTOON"}, "unknown style 'CARTOON'"),
+                              ({"sharpness": 0.0}, "sharpness must be > 0 (got 0.0)"),
+                              ({"sharpness": float("nan")}, "sharpness must be > 0 (got nan)")]:
+        with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+            DrawItem(dataset, np.eye(4), **settings)

@@ -896,6 +896,52 @@ def projections(obj):
     yield from redraw()
 
 
+def surface_style(obj):
+    """The Gaussian surface style in the 3D view: drawn over the spheres (nearer or equal
+    wherever they are, and wider), depth-composited with the cube as they are."""
+    cube = bpy.data.objects["Cube"]
+    obj.hide_set(False)
+    cube.hide_set(False)
+    set_view(**V0)
+    yield from redraw(capture={"depth", "molod"}, frames=2)
+    spheres = Frames.captured
+    obj.molod.style = "SURFACE"
+    try:
+        yield from redraw(capture={"depth", "molod"}, frames=2)
+        surface = Frames.captured
+        yield from screenshot("surface")
+    finally:
+        obj.molod.style = "SPHERES"
+    sphere_depth, surface_depth = spheres.get("molod_depth"), surface.get("molod_depth")
+    scene_depth, final_depth = surface.get("scene_depth"), surface.get("final_depth")
+    if any(d is None for d in (sphere_depth, surface_depth, scene_depth, final_depth)):
+        check("surface style: depth buffers readable", False, f"captured {sorted(surface)}")
+        return
+    on_spheres = sphere_depth < 1
+    covered = surface_depth < 1
+    over = bool(np.all(covered[on_spheres]))
+    behind = int((surface_depth[on_spheres] > sphere_depth[on_spheres] + 1e-6).sum())
+    nearer = int((surface_depth[on_spheres] < sphere_depth[on_spheres] - 1e-6).sum())
+    both = (scene_depth < 1) & covered
+    error = float(np.abs(final_depth - np.minimum(scene_depth, surface_depth)).max())
+    mol_front = int((both & (surface_depth < scene_depth - 1e-6)).sum())
+    cube_front = int((both & (scene_depth < surface_depth - 1e-6)).sum())
+    RESULT["surface"] = {"sphere_pixels": int(on_spheres.sum()),
+                         "surface_pixels": int(covered.sum()), "nearer": nearer,
+                         "behind": behind, "depth_max_error": error,
+                         "surface_front": mol_front, "cube_front": cube_front}
+    check("surface style: the Gaussian surface covers the spheres, nearer, never behind",
+          over and behind == 0 and nearer > 0.1 * on_spheres.sum()
+          and covered.sum() > on_spheres.sum(),
+          f"spheres cover {int(on_spheres.sum())} px, the surface {int(covered.sum())}; "
+          f"nearer than the spheres at {nearer} px, behind at {behind} (surface.png)")
+    check("surface style: depth-composited with the cube",
+          error < 1e-4 and mol_front > 1000 and cube_front > 1000,
+          f"max |final - min(scene, molod)| = {error:.2e}; surface nearer at {mol_front} px, "
+          f"cube nearer at {cube_front} px")
+    yield from redraw()
+
+
 def human_screenshot(obj):
     """The window as a user sees it: overlays, the sidebar's molod tab, an oblique view."""
     _, region, space = view3d()
@@ -939,6 +985,9 @@ def main():
     yield from composite(obj)
     RESULT["timings"]["composite_s"] = round(time.time() - started, 1)
     yield from projections(obj)
+    started = time.time()
+    yield from surface_style(obj)
+    RESULT["timings"]["surface_s"] = round(time.time() - started, 1)
     started = time.time()
     yield from shading_modes(obj)
     RESULT["timings"]["shading_modes_s"] = round(time.time() - started, 1)

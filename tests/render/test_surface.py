@@ -153,3 +153,29 @@ def test_a_cluster_of_atoms_matches_the_exact_reference(tmp_path):
     # measured: IoU 1.0000, mean 0.0003 Å, 95th percentile 0.0015 Å, max 0.023 Å
     assert iou > 0.995
     assert error.mean() < 0.002 and np.percentile(error, 95) < 0.005 and error.max() < 0.05
+
+
+def test_the_command_line_renders_a_surface_and_refuses_a_sharpness_out_of_range(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    lod = atoms_lod(tmp_path / "two.lod", [[-1.5, 0, 0], [1.5, 0, 0]])
+    run = lambda *args: subprocess.run(
+        [sys.executable, "-m", "molod_addon", "render", lod, *map(str, args)], cwd=ROOT,
+        capture_output=True, text=True)
+    done = run("-o", tmp_path / "two.png", "--width", "64", "--height", "48", "--style",
+               "surface", "--sharpness", "4", "--stats", tmp_path / "two.json")
+    assert done.returncode == 0, done.stderr
+    stats = json.loads((tmp_path / "two.json").read_text())
+    assert stats["surface_entries"] > 0 and stats["surface_overflow"] == 0
+    assert stats["surface_max_list"] == 2 and (tmp_path / "two.png").is_file()
+    for sharpness in ("0", "-1", "nan", "17"):
+        refused = run("-o", tmp_path / "bad.png", "--style", "surface", "--sharpness", sharpness)
+        assert refused.returncode == 2
+        assert refused.stderr.strip().splitlines() == [
+            "molod: error: python -m molod_addon: --sharpness must be within 0.5..16 "
+            f"(got {float(sharpness):g})"]
+        assert not (tmp_path / "bad.png").exists()
