@@ -5,13 +5,10 @@ void main()
   vec3 origin, direction;
   view_ray(origin, direction);
 
-  vec3 offset = origin - vCentre;
-  float b = dot(offset, direction);
-  float h = b * b - (dot(offset, offset) - vRadius * vRadius);
-  if (h < 0.0) {
+  float t, leave;
+  if (!ray_sphere(origin, direction, vCentre, vRadius, t, leave)) {
     discard;
   }
-  float t = -b - sqrt(h);
   if (t < 0.0) {
     discard; /* the near plane cuts this sphere here */
   }

@@ -71,10 +71,11 @@ void main()
     entry = link.x;
     float r = uintBitsToFloat(link.z);
     float influence = r * sqrt(1.0 + log(uInfluenceN) / c.w);
-    vec3 offset = origin - c.xyz;
-    float b = dot(offset, direction);
-    float h = sqrt(max(b * b - (dot(offset, offset) - influence * influence), 0.0));
-    insert(uintBitsToFloat(link.y), -b + h, c, r, link.w);
+    float t_enter, t_leave;
+    if (!ray_sphere(origin, direction, c.xyz, influence, t_enter, t_leave)) {
+      continue; /* pushed for this pixel, so only rounding can tell otherwise */
+    }
+    insert(uintBitsToFloat(link.y), t_leave, c, r, link.w);
     finest = min(finest, r);
     sharpest = max(sharpest, c.w);
   }

@@ -14,13 +14,11 @@ void main()
 {
   vec3 origin, direction;
   view_ray(origin, direction);
-  vec3 offset = origin - vCentre;
-  float b = dot(offset, direction);
-  float h = b * b - (dot(offset, offset) - vRadius * vRadius);
-  if (h < 0.0 || -b + sqrt(h) < 0.0) {
+  float enter, leave;
+  if (!ray_sphere(origin, direction, vCentre, vRadius, enter, leave) || leave < 0.0) {
     discard; /* the ray misses the sphere of influence, or it lies behind the near plane */
   }
-  float enter = max(-b - sqrt(h), 0.0);
+  enter = max(enter, 0.0);
   ivec2 pixel = ivec2(gl_FragCoord.xy);
   imageAtomicAdd(counts, pixel, 1u);
   uint entry = imageAtomicAdd(counter, ivec2(0, 0), 1u) + 1u;

@@ -1,6 +1,6 @@
 /* What the programs that trace a surface per pixel share (they bind the FrameData block as
- * `frame`): the view-space ray through the pixel's centre, the window depth of a view-space
- * point, and the lighting of a surface point. */
+ * `frame`): the view-space ray through the pixel's centre, where it meets a sphere, the window
+ * depth of a view-space point, and the lighting of a surface point. */
 
 void view_ray(out vec3 origin, out vec3 direction)
 {
@@ -9,6 +9,22 @@ void view_ray(out vec3 origin, out vec3 direction)
   vec4 far = frame.inverse_projection * vec4(ndc, 1.0, 1.0);
   origin = near.xyz / near.w;
   direction = normalize(far.xyz / far.w - origin);
+}
+
+/* Whether the ray (unit `direction`) meets the sphere, and the ray parameters where it enters
+ * and leaves it (negative: behind the origin). */
+bool ray_sphere(vec3 origin, vec3 direction, vec3 centre, float radius, out float enter,
+                out float leave)
+{
+  vec3 offset = origin - centre;
+  float b = dot(offset, direction);
+  float h = b * b - (dot(offset, offset) - radius * radius);
+  if (h < 0.0) {
+    return false;
+  }
+  enter = -b - sqrt(h);
+  leave = -b + sqrt(h);
+  return true;
 }
 
 float window_depth(vec3 view_point)
