@@ -102,6 +102,12 @@ class MOLOD_PT_statistics(_DataSetSubpanel, bpy.types.Panel):
         if stats["pages_overflow"]:
             column.label(text=f"{stats['pages_overflow']} pages over the GPU budget drawn "
                               "coarsely", icon="INFO")
+        if context.active_object.molod.style == "SURFACE":
+            column.label(text=f"Surface: {stats['surface_entries']:,} list entries, "
+                              f"longest list {stats['surface_max_list']}")
+            if stats["surface_overflow"]:
+                column.label(text=f"{stats['surface_overflow']:,} entries over the GPU "
+                                  "budget left out", icon="INFO")
         column.label(text=f"Frame: {stats['frame_ms']:.1f} ms")
 
 

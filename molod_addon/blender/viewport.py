@@ -101,5 +101,11 @@ def _remember(names, stats, errors):
         if message not in last_errors:  # once, not on every redraw
             print(f"molod: {message}")
     last_errors[:] = errors
+    # the frame's time and its surface lists (shared by the surface data sets) with each
+    frame = {key: getattr(stats, key) for key in _FRAME_KEYS}
     for name, item in zip(names, stats.items):
-        last_stats[name] = dict(item.as_dict(), frame_ms=stats.frame_ms)
+        last_stats[name] = dict(item.as_dict(), **frame)
+
+
+_FRAME_KEYS = ("frame_ms", "surface_entries", "surface_capacity", "surface_overflow",
+               "surface_max_list")

@@ -237,6 +237,42 @@ def test_viewport_composite_depth_tests_against_what_the_view_has_drawn(tmp_path
     assert pixels[48, 48, :3] == pytest.approx(encoded ** 2.2, abs=2e-3)
 
 
+def test_the_viewport_draws_the_surface_style_and_keeps_its_lists_statistics(tmp_path):
+    import bpy
+    import gpu
+
+    from molod_addon.blender import viewport
+
+    scene = Scene()
+    holder = scene.add(atoms_lod(tmp_path / "two.lod", [[-1.5, 0, 0], [1.5, 0, 0]]),
+                       style="SURFACE")
+    size, view = (96, 96), camera_at(12.0)
+    projection = perspective(np.radians(40), 1.0, 0.5, 100)
+    scene.render(view, projection, size)  # starts the GPU in background mode
+    drawn = {}
+    for style in ("SPHERES", "SURFACE"):
+        holder.molod.style = style
+        offscreen = gpu.types.GPUOffScreen(*size, format="RGBA16F")
+        with offscreen.bind():
+            framebuffer = gpu.state.active_framebuffer_get()
+            framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+            viewport.draw_scene(bpy.context.evaluated_depsgraph_get(), view, projection, size,
+                                framebuffer)
+            pixels = np.array(framebuffer.read_color(0, 0, *size, 4, 0, "FLOAT").to_list(),
+                              np.float32).reshape(size[1], size[0], 4)
+        offscreen.free()
+        drawn[style] = pixels[..., 3] > 0
+        shown = dict(viewport.last_stats["two"])
+        if style == "SPHERES":
+            assert shown["surface_entries"] == 0
+    # the sidebar's numbers: the surface's lists, one entry per pixel and point at most
+    assert 0 < shown["surface_entries"] <= 2 * size[0] * size[1]
+    assert shown["surface_max_list"] == 2 and shown["surface_overflow"] == 0
+    # the surface fills the waist between the two atoms that the spheres leave open
+    assert drawn["SURFACE"].sum() > drawn["SPHERES"].sum()
+    assert np.all(drawn["SURFACE"][drawn["SPHERES"]])
+
+
 def test_realize_turns_the_cameras_selection_into_points_with_radius_and_colour(lod_1f2n,
                                                                              tmp_path):
     import bpy
