@@ -108,4 +108,4 @@ def _remember(names, stats, errors):
 
 
 _FRAME_KEYS = ("frame_ms", "surface_entries", "surface_capacity", "surface_overflow",
-               "surface_max_list")
+               "surface_max_list", "surface_points")

@@ -273,6 +273,8 @@ class FrameStats:
         holds, and those left out for want of room (frame totals; 0 in items).
     surface_max_list : int
         Longest list of one pixel.
+    surface_points : int
+        Points drawn as spheres of influence to build the lists.
     frame_ms : float
         Wall time of the frame, GPU included.
     errors : list of str
@@ -297,6 +299,7 @@ class FrameStats:
     surface_capacity: int = 0
     surface_overflow: int = 0
     surface_max_list: int = 0
+    surface_points: int = 0
     frame_ms: float = 0.0
     errors: list = field(default_factory=list)
     items: list = field(default_factory=list)

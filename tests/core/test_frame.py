@@ -12,7 +12,7 @@ STATS_KEYS = ["points_total", "points_drawn", "points_drawn_per_level", "points_
               "points_occluded", "occlusion_passes", "pages_total", "pages_visible",
               "pages_resident", "pages_uploaded", "pages_overflow", "gpu_bytes", "slots",
               "surface_entries", "surface_capacity", "surface_overflow", "surface_max_list",
-              "frame_ms", "errors", "items"]
+              "surface_points", "frame_ms", "errors", "items"]
 
 
 def _camera(distance):

@@ -179,3 +179,20 @@ def test_the_command_line_renders_a_surface_and_refuses_a_sharpness_out_of_range
             "molod: error: python -m molod_addon: --sharpness must be within 0.5..16 "
             f"(got {float(sharpness):g})"]
         assert not (tmp_path / "bad.png").exists()
+
+
+def test_hidden_blocks_push_nothing_so_culling_them_leaves_the_surface_the_same(lod_1f2n):
+    view, projection, size = _capsid_view(lod_1f2n)
+    scene = Scene()
+    holder = scene.add(lod_1f2n, scale=1.0, style="SURFACE", occlusion_culling=False)
+    every = scene.render(view, projection, size)
+    holder.molod.occlusion_culling = True
+    culled = scene.render(view, projection, size)
+    drawn, kept = every["stats"]["surface_points"], culled["stats"]["surface_points"]
+    # without culling every point the spheres drew; with it, the far side of the capsid is
+    # skipped
+    assert drawn == every["stats"]["points_drawn"] and kept < 0.6 * drawn
+    # the entries culled were rejected by the depth test anyway
+    assert culled["stats"]["surface_entries"] == every["stats"]["surface_entries"]
+    assert np.array_equal(culled["depth"], every["depth"])
+    assert np.array_equal(culled["colour"], every["colour"])

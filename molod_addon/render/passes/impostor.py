@@ -15,7 +15,7 @@ from .. import shaders
 from ..pages import word_texture
 from ..uniforms import FRAME_DATA
 
-__all__ = ["ImpostorPass", "PageDraw", "block_list"]
+__all__ = ["ImpostorPass", "PageDraw", "block_list", "reduce_depth", "block_boxes_of"]
 
 
 class ImpostorPass:
@@ -70,13 +70,7 @@ class ImpostorPass:
         if not pages:
             return
         width, height = frame.width, frame.height
-        boxes = np.concatenate([
-            gpu_page.blocks if page_blend == 0 and draw.lod.mode != "DISTANCE"
-            else gpu_page.blended_blocks for page_blend, gpu_page in pages])
-        owner = np.repeat(np.arange(len(pages)), [len(p.blocks) for _, p in pages])
-        block = np.concatenate([np.arange(len(p.blocks)) for _, p in pages])
-        points = np.minimum(BLOCK_POINTS, np.array([p.count for _, p in pages])[owner]
-                            - block * BLOCK_POINTS)
+        boxes, owner, block, points = block_boxes_of(pages, draw.lod)
         rectangle, near_depth, near, far, testable = box_windows(
             boxes, model_view, frame.projection, width, height)
         off = outside_screen(rectangle, testable, width, height)
@@ -106,7 +100,7 @@ class ImpostorPass:
             draw.use_blocks(None)
             stats.occlusion_passes += 1
             if stop < len(kept):
-                pyramid = _reduce_depth(frame)
+                pyramid = reduce_depth(frame)
                 self._begin(frame)
 
 
@@ -186,6 +180,28 @@ class PageDraw:
             self._ubo.update(self.frame_data)
 
 
+def block_boxes_of(pages, lod):
+    """
+    The blocks of `pages` ((blend, GpuPage) pairs), page after page.
+
+    Returns
+    -------
+    boxes : ndarray, shape=(k, 2, 3)
+        Each block's box (Å, object space): around every blend towards the parents where
+        the page blends.
+    owner, block, points : ndarray, dtype=int, shape=(k,)
+        The index in `pages` of the block's page, the block's index in it, and its points.
+    """
+    boxes = np.concatenate([
+        gpu_page.blocks if page_blend == 0 and lod.mode != "DISTANCE"
+        else gpu_page.blended_blocks for page_blend, gpu_page in pages])
+    owner = np.repeat(np.arange(len(pages)), [len(p.blocks) for _, p in pages])
+    block = np.concatenate([np.arange(len(p.blocks)) for _, p in pages])
+    points = np.minimum(BLOCK_POINTS, np.array([p.count for _, p in pages])[owner]
+                        - block * BLOCK_POINTS)
+    return boxes, owner, block, points
+
+
 def _distance_band(lod):
     """DISTANCE mode's band: where blending starts and how wide it is, Å."""
     tolerance = max(lod.distance_tolerance, 1e-6)
@@ -205,7 +221,7 @@ def block_list(blocks):
     return word_texture(blocks, shaders.BLOCK_TEXTURE_WIDTH)
 
 
-def _reduce_depth(frame):
+def reduce_depth(frame):
     """The farthest depth drawn so far over every DEPTH_TEXEL² pixels, reduced on the GPU and
     read back, as a :class:`~...core.occlusion.DepthPyramid`. Leaves its own GPU state."""
     import gpu

@@ -8,6 +8,9 @@ depth culls what cannot be seen, and where no surface is found their pixels stay
    depth writes, the strip's nearest
    depth tested early against the spheres; each fragment pushes an entry on its pixel's
    linked list (head and counter images with atomics, entries in two images used as arrays).
+   With occlusion culling, blocks of points whose spheres of influence lie behind the spheres
+   over all of their screen rectangle (tested against the spheres' depth reduced to a
+   maximum-depth pyramid) are not drawn at all: they would push nothing.
 2. Surface: one full-screen pass sorts each pixel's entries, marches the density through
    their spheres of influence and writes colour, normal and depth of the first crossing into
    the frame's targets, so composite, Z pass and depth test work as for spheres.
@@ -21,10 +24,11 @@ lies between the spheres and the full surface) and ``surface_overflow`` says how
 import numpy as np
 
 from ...core import surface as model
+from ...core.occlusion import box_windows, outside_screen
 from .. import shaders
-from .impostor import PageDraw, block_list
+from .impostor import PageDraw, block_boxes_of, block_list, reduce_depth
 
-__all__ = ["SurfacePass", "ENTRY_BYTES", "INITIAL_CAPACITY"]
+__all__ = ["SurfacePass", "ENTRY_BYTES", "INITIAL_CAPACITY", "influence_boxes"]
 
 #: GPU bytes per list entry (one RGBA32UI and one RGBA32F texel).
 ENTRY_BYTES = 32
@@ -45,6 +49,7 @@ class SurfacePass:
         self._nodes = None  # (links, centres) images of the capacity
         self._counter = None
         self._no_blocks = None
+        self._blocks = None
 
     def run(self, frame):
         items = [drawn for drawn in frame.items if drawn.plan.item.style == "SURFACE"]
@@ -52,8 +57,9 @@ class SurfacePass:
             return
         limit = capacity_limit([drawn.plan.item.gpu_budget_mb for drawn in items])
         capacity = min(max(self._capacity, INITIAL_CAPACITY), limit)
+        spheres = reduce_depth(frame)  # what hides a sphere of influence: the spheres drawn
         while True:
-            entries = self._build_lists(frame, items, capacity)
+            entries = self._build_lists(frame, items, capacity, spheres)
             if entries <= capacity or capacity >= limit:
                 break
             capacity = min(_power_of_two_above(entries), limit)  # again, with room for all
@@ -65,9 +71,9 @@ class SurfacePass:
             frame.targets["surface_counts"].read()).max())
         self._trace(frame)
 
-    def _build_lists(self, frame, items, capacity):
+    def _build_lists(self, frame, items, capacity, spheres):
         """Clear the lists and push every surface item's entries; the entries counted
-        (stored or not)."""
+        (stored or not). `spheres` is the spheres' depth as a DepthPyramid."""
         import gpu
 
         links, centres = self._storage(capacity)
@@ -94,22 +100,48 @@ class SurfacePass:
                                 ("nodeCentres", centres)):
                 program.image(name, image)
             program.uniform_int("uCapacity", capacity)
+            frame.stats.surface_points = 0
             for drawn in items:
-                self._push_item(program, frame, drawn)
+                self._push_item(program, frame, drawn, spheres)
             gpu.state.depth_test_set("NONE")
         gpu.compute.dispatch(shaders.program(shaders.BARRIER), 1, 1, 1)
         return int(np.asarray(self._counter.read()).ravel()[0])
 
-    def _push_item(self, program, frame, drawn):
+    def _push_item(self, program, frame, drawn, spheres):
         plan, sharpness = drawn.plan, drawn.plan.item.sharpness
         draw = PageDraw(program, frame, drawn, self._no_blocks)
-        program.uniform_float("uInfluenceScale", float(
-            model.influence_radius(1.0, sharpness, n=model.INFLUENCE_N)))
+        scale = float(model.influence_radius(1.0, sharpness, n=model.INFLUENCE_N))
+        program.uniform_float("uInfluenceScale", scale)
         program.uniform_float("uSharpness", float(sharpness))
         if len(plan.overflow):
             draw.overview(drawn.pages.overview, plan.overflow, plan.item.dataset.n_levels - 1)
-        for page_blend, gpu_page in drawn.pages.drawn_pages(plan):
-            draw.whole(page_blend, gpu_page)
+            frame.stats.surface_points += len(plan.overflow)
+        pages = drawn.pages.drawn_pages(plan)
+        if not plan.item.occlusion:
+            for page_blend, gpu_page in pages:
+                draw.whole(page_blend, gpu_page)
+                frame.stats.surface_points += gpu_page.count
+            return
+        if not pages:
+            return
+        # blocks whose spheres of influence lie behind the spheres everywhere they cover
+        # would push nothing (the early depth test rejects each of their fragments): skip them
+        boxes, owner, block, points = block_boxes_of(pages, draw.lod)
+        rectangle, near_depth, _, _, testable = box_windows(
+            influence_boxes(boxes, scale), plan.model_view, frame.projection, frame.width,
+            frame.height)
+        kept = np.flatnonzero(~outside_screen(rectangle, testable, frame.width, frame.height)
+                              & ~spheres.hidden(rectangle, near_depth, testable))
+        if not len(kept):
+            return
+        self._blocks = block_list(block[kept].astype(np.uint32))  # alive while drawn
+        draw.use_blocks(self._blocks)
+        runs = np.flatnonzero(np.diff(owner[kept], prepend=-1, append=-1))
+        for first, end in zip(runs[:-1], runs[1:]):  # the blocks of one page
+            page_blend, gpu_page = pages[owner[kept[first]]]
+            draw.blocks(page_blend, gpu_page, int(first), int(end - first))
+        draw.use_blocks(None)
+        frame.stats.surface_points += int(points[kept].sum())
 
     def _trace(self, frame):
         """The surface of every pixel's list into the frame's targets."""
@@ -152,6 +184,16 @@ class SurfacePass:
                            gpu.types.GPUTexture(size, format="RGBA32F"))
             self._capacity = capacity
         return self._nodes
+
+
+def influence_boxes(boxes, scale):
+    """
+    Boxes (Å, (k, 2, 3)) of blocks of spheres grown to hold their spheres of influence
+    (`scale` times their radii). A sphere inside a box has a radius of at most half the box's
+    smallest side, so growing by ``(scale - 1)`` times that half never leaves one out.
+    """
+    margin = (scale - 1) * (boxes[:, 1] - boxes[:, 0]).min(axis=1) / 2
+    return np.stack([boxes[:, 0] - margin[:, None], boxes[:, 1] + margin[:, None]], axis=1)
 
 
 def capacity_limit(gpu_budgets_mb):
