@@ -350,6 +350,9 @@ class MOLOD_OT_realize(bpy.types.Operator):
         target.matrix_world = source.matrix_world.copy()
         self.report({"INFO"}, f"molod: {target.name}: {len(position):,} points for the "
                               f"scene camera (of {item.dataset.points_total:,} atoms)")
+        if item.style == "SURFACE":
+            self.report({"WARNING"}, f"molod: {source.name} is drawn as a surface, realized "
+                                     "as spheres: a mesh of the surface is not made yet")
         return {"FINISHED"}
 
 
