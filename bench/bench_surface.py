@@ -107,17 +107,15 @@ def measure_cost(lod):
     rows = []
     for view_name, (view, projection) in _assembly_views(lod).items():
         for style, sharpness in [("SPHERES", 2.5)] + [("SURFACE", s) for s in SHARPNESS]:
-            scene = Scene()
-            scene.add(lod, style=style, sharpness=sharpness)
-            frames = [scene.render(view, projection, size) for _ in range(3)]
-            stats = frames[-1]["stats"]
+            frame, warm_ms = _warm_frame(lod, view, projection, size, style=style,
+                                         sharpness=sharpness)
+            stats = frame["stats"]
             row = {"view": view_name, "style": style.lower(), "sharpness": sharpness,
-                   "frame_ms_warm": round(float(np.median(
-                       [f["stats"]["frame_ms"] for f in frames[1:]])), 1),
+                   "frame_ms_warm": warm_ms,
                    "points_drawn": stats["points_drawn"],
                    "entries": stats["surface_entries"], "max_list": stats["surface_max_list"],
                    "overflow": stats["surface_overflow"],
-                   "pixels": int((frames[-1]["colour"][..., 3] > 0).sum())}
+                   "pixels": int((frame["colour"][..., 3] > 0).sum())}
             print(row, flush=True)
             rows.append(row)
     return rows
@@ -133,10 +131,8 @@ def measure_levels(lod):
                                               "basic_level": n}) for n in (1, 2, 3, 4)],
                             ("auto 1 px", {"lod_mode": "AUTO"}),
                             ("auto 4 px", {"lod_mode": "AUTO", "error_pixels": 4.0})]:
-        scene = Scene()
-        scene.add(lod, style="SURFACE", sharpness=2.5, **settings)
-        frames = [scene.render(view, projection, size) for _ in range(3)]
-        frame = frames[-1]
+        frame, warm_ms = _warm_frame(lod, view, projection, size, style="SURFACE",
+                                     sharpness=2.5, **settings)
         drawn = frame["colour"][..., 3] > 0
         if reference is None:
             reference = frame
@@ -144,8 +140,7 @@ def measure_levels(lod):
         both = drawn & on_reference
         error = np.abs(frame["depth"][both] - reference["depth"][both])
         row = {"variant": label, "points_drawn": frame["stats"]["points_drawn"],
-               "frame_ms_warm": round(float(np.median(
-                   [f["stats"]["frame_ms"] for f in frames[1:]])), 1),
+               "frame_ms_warm": warm_ms,
                "silhouette_iou": round(float(both.sum() / (drawn | on_reference).sum()), 5),
                "depth_error_mean": round(float(error.mean()), 4),
                "depth_error_p95": round(float(np.percentile(error, 95)), 4),
@@ -153,6 +148,15 @@ def measure_levels(lod):
         print(row, flush=True)
         rows.append(row)
     return rows
+
+
+def _warm_frame(lod, view, projection, size, **settings):
+    """The last of three renders of `lod` with `settings`, and the median time (ms) of the
+    two warm ones (nothing uploaded after the first)."""
+    scene = Scene()
+    scene.add(lod, **settings)
+    frames = [scene.render(view, projection, size) for _ in range(3)]
+    return frames[-1], round(float(np.median([f["stats"]["frame_ms"] for f in frames[1:]])), 1)
 
 
 def chart(accuracy, cost, path):

@@ -12,6 +12,7 @@ import bpy
 import numpy as np
 
 from . import scene as molod_scene
+from ..core.frame import FRAME_KEYS
 
 __all__ = ["register", "unregister", "draw_scene", "last_stats", "last_errors"]
 
@@ -102,10 +103,6 @@ def _remember(names, stats, errors):
             print(f"molod: {message}")
     last_errors[:] = errors
     # the frame's time and its surface lists (shared by the surface data sets) with each
-    frame = {key: getattr(stats, key) for key in _FRAME_KEYS}
+    frame = {key: getattr(stats, key) for key in FRAME_KEYS}
     for name, item in zip(names, stats.items):
         last_stats[name] = dict(item.as_dict(), **frame)
-
-
-_FRAME_KEYS = ("frame_ms", "surface_entries", "surface_capacity", "surface_overflow",
-               "surface_max_list", "surface_points")

@@ -22,7 +22,7 @@ from .page_cache import CachePlan, PageCache
 from .selection import PageSelection, select_pages
 
 __all__ = ["DrawItem", "Residency", "ItemPlan", "plan_item", "PageArrays", "page_arrays",
-           "overview_arrays", "FrameStats", "BYTES_PER_POINT", "STYLES"]
+           "overview_arrays", "FrameStats", "FRAME_KEYS", "BYTES_PER_POINT", "STYLES"]
 
 #: Render styles of an item.
 STYLES = ("SPHERES", "SURFACE")
@@ -333,3 +333,6 @@ class FrameStats:
 
 
 _COUNTS = tuple(f.name for f in fields(FrameStats) if f.type is int)
+#: What a frame has as a whole rather than per item: its time and its surface lists.
+FRAME_KEYS = ("frame_ms",) + tuple(f.name for f in fields(FrameStats)
+                                   if f.name.startswith("surface_"))

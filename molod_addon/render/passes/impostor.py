@@ -24,7 +24,6 @@ class ImpostorPass:
 
     def __init__(self):
         self._no_blocks = None  # what tBlocks is bound to while no block list is used
-        # kept until the next band's: the texture must outlive the draws that read it
         self._band_blocks = None
 
     def run(self, frame):
@@ -90,14 +89,10 @@ class ImpostorPass:
                 chosen = chosen[~hidden]
             if len(chosen) == 0:
                 continue
-            self._band_blocks = block_list(block[chosen].astype(np.uint32))
-            draw.use_blocks(self._band_blocks)
-            runs = np.flatnonzero(np.diff(owner[chosen], prepend=-1, append=-1))
-            for first, end in zip(runs[:-1], runs[1:]):  # the blocks of one page
-                page_blend, gpu_page = pages[owner[chosen[first]]]
-                draw.blocks(page_blend, gpu_page, int(first), int(end - first))
-                stats.count_level(gpu_page.level, int(points[chosen[first:end]].sum()))
-            draw.use_blocks(None)
+            # kept until the next band's: the texture must outlive the draws that read it
+            self._band_blocks, runs = draw.listed_blocks(pages, owner, block, chosen)
+            for page, first, end in runs:
+                stats.count_level(pages[page][1].level, int(points[chosen[first:end]].sum()))
             stats.occlusion_passes += 1
             if stop < len(kept):
                 pyramid = reduce_depth(frame)
@@ -158,6 +153,29 @@ class PageDraw:
         if block_list is not None:
             self.program.uniform_sampler("tBlocks", block_list)
         self.program.uniform_int("uUseBlocks", int(block_list is not None))
+
+    def listed_blocks(self, pages, owner, block, chosen):
+        """
+        Draw blocks `chosen` (indices into `owner` and `block` of :func:`block_boxes_of`,
+        grouped by page) of `pages`, then whole pages again.
+
+        Returns
+        -------
+        GPUTexture
+            The block list the draws read: keep it until the next one.
+        list of (int, int, int)
+            Per page drawn, its index in `pages` and the range of `chosen` drawn with it.
+        """
+        listed = block_list(block[chosen].astype(np.uint32))
+        self.use_blocks(listed)
+        starts = np.flatnonzero(np.diff(owner[chosen], prepend=-1, append=-1))
+        runs = [(int(owner[chosen[first]]), int(first), int(end))
+                for first, end in zip(starts[:-1], starts[1:])]
+        for page, first, end in runs:
+            page_blend, gpu_page = pages[page]
+            self.blocks(page_blend, gpu_page, first, end - first)
+        self.use_blocks(None)
+        return listed, runs
 
     def blocks(self, page_blend, gpu_page, offset, n_blocks):
         """The page's blocks listed in the bound block list from `offset` on."""

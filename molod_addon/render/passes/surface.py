@@ -26,6 +26,7 @@ import numpy as np
 from ...core import surface as model
 from ...core.occlusion import box_windows, outside_screen
 from .. import shaders
+from ..uniforms import FRAME_DATA
 from .impostor import PageDraw, block_boxes_of, block_list, reduce_depth
 
 __all__ = ["SurfacePass", "ENTRY_BYTES", "INITIAL_CAPACITY", "influence_boxes"]
@@ -134,20 +135,12 @@ class SurfacePass:
                               & ~spheres.hidden(rectangle, near_depth, testable))
         if not len(kept):
             return
-        self._blocks = block_list(block[kept].astype(np.uint32))  # alive while drawn
-        draw.use_blocks(self._blocks)
-        runs = np.flatnonzero(np.diff(owner[kept], prepend=-1, append=-1))
-        for first, end in zip(runs[:-1], runs[1:]):  # the blocks of one page
-            page_blend, gpu_page = pages[owner[kept[first]]]
-            draw.blocks(page_blend, gpu_page, int(first), int(end - first))
-        draw.use_blocks(None)
+        self._blocks, _ = draw.listed_blocks(pages, owner, block, kept)  # alive while drawn
         frame.stats.surface_points += int(points[kept].sum())
 
     def _trace(self, frame):
         """The surface of every pixel's list into the frame's targets."""
         import gpu
-
-        from ..uniforms import FRAME_DATA
 
         links, centres = self._nodes
         program = shaders.program(shaders.SURFACE)
