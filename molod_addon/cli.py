@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .core.surface import DEFAULT_SHARPNESS
 from .core.units import BLENDER_UNITS_PER_ANGSTROM as WORLD_SCALE
 _VIEW_DIRECTION = np.array([0.45, -0.75, 0.48])  # from the data set towards the camera
 
@@ -46,8 +47,10 @@ def main(argv=None):
     render.add_argument("--colour", choices=("element", "chain"), default="element")
     render.add_argument("--style", choices=("spheres", "surface"), default="spheres",
                         help="van der Waals spheres, or the Gaussian surface")
-    render.add_argument("--sharpness", type=float, default=2.5,
-                        help="surface: sharpness of the Gaussians, 0.5..16 (default 2.5)")
+    render.add_argument("--sharpness", type=float, default=DEFAULT_SHARPNESS,
+                        help="surface: sharpness of the Gaussians, 0.5..16 (default "
+                             f"{DEFAULT_SHARPNESS:g}, the closest to the solvent-excluded "
+                             "surface)")
     render.add_argument("--gpu-budget-mb", type=float, default=2048.0)
     render.add_argument("--overlay", choices=("NONE", "AGE", "LEVEL"), default="NONE")
     render.add_argument("--transparent", action="store_true", help="transparent film")

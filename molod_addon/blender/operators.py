@@ -9,6 +9,7 @@ deleting the Empty do what they do to any object.
 """
 
 import os
+import time
 from pathlib import Path
 
 import bpy
@@ -18,7 +19,7 @@ from . import scene as molod_scene
 from ..core import import_job
 from ..core._preprocess import PREPROCESS_VERSION, list_assemblies, structure_stem
 from ..core.errors import InputError, LodFormatError
-from ..core.realize import realized_points
+from ..core.realize import realized_points, realized_surface
 from ..core.units import BLENDER_UNITS_PER_ANGSTROM
 
 __all__ = ["add_dataset_object", "blend_relative", "cancel_imports", "CLASSES"]
@@ -310,8 +311,9 @@ class MOLOD_OT_open_lod(bpy.types.Operator):
 
 
 class MOLOD_OT_realize(bpy.types.Operator):
-    """Turn the points the scene camera needs into a point cloud (mesh + Geometry Nodes)
-    with radius and colour, for Cycles and EEVEE"""
+    """Turn what the scene camera needs into geometry for Cycles and EEVEE: a point cloud
+    (mesh + Geometry Nodes) with radius and colour, or for the surface style a mesh of the
+    same Gaussian surface with vertex colours"""
 
     bl_idname = "molod.realize"
     bl_label = "Realize for Cycles/EEVEE"
@@ -339,20 +341,30 @@ class MOLOD_OT_realize(bpy.types.Operator):
                 return {"CANCELLED"}
             self.report({"ERROR"}, f"{source.name} is hidden: nothing to realize")
             return {"CANCELLED"}
+        offset = np.array(source.molod.origin_offset, np.float32)
+        name = f"{source.name} (realized)"
+        started = time.perf_counter()
         try:
-            position, radius, colour = realized_points(item, view, projection, size[1])
+            if item.style == "SURFACE":
+                surface = realized_surface(item, view, projection, size[1],
+                                           source.molod.mesh_spacing)
+            else:
+                position, radius, colour = realized_points(item, view, projection, size[1])
         except LodFormatError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        position = position + np.array(source.molod.origin_offset, np.float32)
-        target = _points_object(context, f"{source.name} (realized)", position, radius,
-                                colour)
-        target.matrix_world = source.matrix_world.copy()
-        self.report({"INFO"}, f"molod: {target.name}: {len(position):,} points for the "
-                              f"scene camera (of {item.dataset.points_total:,} atoms)")
         if item.style == "SURFACE":
-            self.report({"WARNING"}, f"molod: {source.name} is drawn as a surface, realized "
-                                     "as spheres: a mesh of the surface is not made yet")
+            target = _surface_object(context, name, surface.vertices + offset, surface.quads,
+                                     surface.colour)
+            what = (f"a surface of {len(surface.quads):,} faces from {surface.points:,} points "
+                    f"on a {surface.spacing:.2g} Å grid")
+        else:
+            target = _points_object(context, name, position + offset, radius, colour)
+            what = f"{len(position):,} points"
+        target.matrix_world = source.matrix_world.copy()
+        self.report({"INFO"}, f"molod: {target.name}: {what} for the scene camera (of "
+                              f"{item.dataset.points_total:,} atoms), "
+                              f"{time.perf_counter() - started:.1f} s")
         return {"FINISHED"}
 
 
@@ -374,6 +386,26 @@ def _points_object(context, name, position, radius, colour):
     return target
 
 
+def _surface_object(context, name, vertices, quads, colour):
+    """A smooth-shaded mesh object of quads with a "colour" attribute that its material
+    reads."""
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(len(vertices))
+    mesh.vertices.foreach_set("co", vertices.astype(np.float32).ravel())
+    mesh.loops.add(quads.size)
+    mesh.loops.foreach_set("vertex_index", quads.astype(np.int32).ravel())
+    mesh.polygons.add(len(quads))
+    mesh.polygons.foreach_set("loop_start", np.arange(0, quads.size, 4, dtype=np.int32))
+    mesh.polygons.foreach_set("use_smooth", np.ones(len(quads), bool))
+    colour_attribute = mesh.attributes.new("colour", "FLOAT_COLOR", "POINT")
+    colour_attribute.data.foreach_set("color", colour.astype(np.float32).ravel())
+    mesh.update()
+    mesh.materials.append(_colour_material())
+    target = bpy.data.objects.new(name, mesh)
+    context.collection.objects.link(target)
+    return target
+
+
 def _points_node_group():
     """Mesh to Points with the "radius" attribute, and a material that reads "colour"."""
     name = "molod points"
@@ -390,7 +422,7 @@ def _points_node_group():
     radius.data_type = "FLOAT"
     radius.inputs["Name"].default_value = "radius"
     material = nodes.new("GeometryNodeSetMaterial")
-    material.inputs["Material"].default_value = _points_material()
+    material.inputs["Material"].default_value = _colour_material()
     links.new(inputs.outputs[0], to_points.inputs["Mesh"])
     links.new(radius.outputs["Attribute"], to_points.inputs["Radius"])
     links.new(to_points.outputs["Points"], material.inputs["Geometry"])
@@ -398,8 +430,9 @@ def _points_node_group():
     return group
 
 
-def _points_material():
-    name = "molod points"
+def _colour_material():
+    """A Principled BSDF whose base colour is the "colour" attribute."""
+    name = "molod colour"
     material = bpy.data.materials.get(name)
     if material is not None:
         return material

@@ -3,6 +3,7 @@
 import bpy
 
 from ..core.lod import LodSettings
+from ..core.surface import DEFAULT_SHARPNESS
 
 __all__ = ["MolodDatasetSettings", "MolodSceneSettings", "CLASSES"]
 
@@ -72,9 +73,15 @@ class MolodDatasetSettings(bpy.types.PropertyGroup):
                ("SURFACE", "Surface", "The Gaussian molecular surface of the atoms drawn: "
                                       "smooth, with colours blending at interfaces")])
     sharpness: bpy.props.FloatProperty(
-        name="Sharpness", min=0.5, max=16.0, default=2.5, update=_redraw_3d_views,
+        name="Sharpness", min=0.5, max=16.0, default=DEFAULT_SHARPNESS,
+        update=_redraw_3d_views,
         description="Surface style: how closely the surface follows the atoms (16: almost "
-                    "the spheres; 0.5: a smooth blob that fills pockets)")
+                    "the spheres; 0.5: a smooth blob that fills pockets; 1.5: closest to the "
+                    "solvent-excluded surface)")
+    mesh_spacing: bpy.props.FloatProperty(
+        name="Mesh spacing (Å)", min=0.25, max=16.0, default=1.0,
+        description="Surface style: grid spacing of the mesh Realize makes (finer: more faces "
+                    "and time; raised when the grid would exceed 134M nodes)")
     frustum_culling: bpy.props.BoolProperty(
         name="Frustum culling", default=True, update=_redraw_3d_views,
         description="Skip pages outside the view (off only to compare images)")

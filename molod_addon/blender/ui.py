@@ -72,6 +72,7 @@ class MOLOD_PT_level_of_detail(_DataSetSubpanel, bpy.types.Panel):
         layout.prop(settings, "style")
         if settings.style == "SURFACE":
             layout.prop(settings, "sharpness")
+            layout.prop(settings, "mesh_spacing")
         layout.prop(settings, "frustum_culling")
         layout.prop(settings, "occlusion_culling")
         layout.prop(settings, "debug_overlay")

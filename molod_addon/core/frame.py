@@ -20,6 +20,7 @@ from .lod import FrameRateLevel, LodSettings
 from .occlusion import block_boxes
 from .page_cache import CachePlan, PageCache
 from .selection import PageSelection, select_pages
+from .surface import DEFAULT_SHARPNESS, SURFACE_ERROR_SCALE
 
 __all__ = ["DrawItem", "Residency", "ItemPlan", "plan_item", "PageArrays", "page_arrays",
            "overview_arrays", "FrameStats", "FRAME_KEYS", "BYTES_PER_POINT", "STYLES"]
@@ -71,13 +72,19 @@ class DrawItem:
     occlusion: bool = True
     name: str = ""
     style: str = "SPHERES"
-    sharpness: float = 2.5
+    sharpness: float = DEFAULT_SHARPNESS
 
     def __post_init__(self):
         if self.style not in STYLES:
             raise ValueError(f"unknown style '{self.style}' (choose from {', '.join(STYLES)})")
         if not self.sharpness > 0:  # (false for nan too)
             raise ValueError(f"the surface's sharpness must be > 0 (got {self.sharpness})")
+
+    @property
+    def error_scale(self):
+        """How many times Auto counts a level's recorded error (see
+        :data:`.surface.SURFACE_ERROR_SCALE`)."""
+        return SURFACE_ERROR_SCALE if self.style == "SURFACE" else 1.0
 
     @property
     def residency_key(self):
@@ -181,7 +188,7 @@ def plan_item(item, residency, view, projection, output_height, frame_seconds=No
     if lod.mode == "FRAMERATE" and frame_seconds is not None:
         residency.framerate.update(frame_seconds, now, lod.target_fps)
     selection = select_pages(item.dataset, lod, model_view, projection, output_height,
-                             item.cull, residency.framerate.level)
+                             item.cull, residency.framerate.level, item.error_scale)
     cache = residency.cache.plan(selection.pages, selection.fine)
     return ItemPlan(item, residency, model_view, selection, cache, cache.drawn, cache.overflow)
 

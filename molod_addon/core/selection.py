@@ -36,7 +36,7 @@ class PageSelection:
 
 
 def select_pages(dataset, lod, model_view, projection, output_height, cull=True,
-                 framerate_level=0):
+                 framerate_level=0, error_scale=1.0):
     """
     Parameters
     ----------
@@ -52,6 +52,8 @@ def select_pages(dataset, lod, model_view, projection, output_height, cull=True,
         Skip pages whose boxes lie outside the view frustum.
     framerate_level : int
         FRAMERATE mode: the level of :class:`~.lod.FrameRateLevel`.
+    error_scale : float
+        AUTO counts each level's recorded error this many times.
 
     Returns
     -------
@@ -73,8 +75,8 @@ def select_pages(dataset, lod, model_view, projection, output_height, cull=True,
     order = np.argsort(near, kind="stable")
     pages, near = pages[order], near[order]
     pixels = pixels_per_unit(projection, output_height, np.maximum(near, 1e-6)) * scale
-    level = page_levels(lod, dataset.n_levels, near / scale, pixels, dataset.error[pages],
-                        framerate_level)
+    level = page_levels(lod, dataset.n_levels, near / scale, pixels,
+                        dataset.error[pages] * error_scale, framerate_level)
     top = dataset.n_levels - 1
     fine = np.minimum(np.floor(level).astype(np.int64), top)
     blend = np.where(fine < top, level - fine, 0.0)

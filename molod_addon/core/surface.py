@@ -25,12 +25,23 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["INFLUENCE_N", "MARCH_STEP", "influence_radius", "density", "density_gradient",
+__all__ = ["INFLUENCE_N", "DEFAULT_SHARPNESS", "SURFACE_ERROR_SCALE", "MARCH_STEP",
+           "influence_radius", "density", "density_gradient",
            "CameraRays", "camera_rays", "SurfaceHits", "trace_surface", "AxisCrossings",
            "two_sphere_axis_crossings"]
 
 #: A point's influence sphere is where it adds at least 1/INFLUENCE_N of the iso-value.
 INFLUENCE_N = 32
+#: The sharpness whose surface is closest to the solvent-excluded surface (probe 1.4 Å): the
+#: mean depth error against it is smallest here on 1f2n and 1cd3 (``make bench-surface``,
+#: ``surface_ses.csv``); lower fills pockets the probe enters, higher follows the spheres.
+DEFAULT_SHARPNESS = 1.5
+#: Auto's error budget counts a coarse level's recorded error (the Hausdorff distance between
+#: its spheres and its atoms) this many times for the surface: the coarse surface fills
+#: pockets that the level-0 surface shows, deeper than that distance. At 2.5 times the
+#: distance, 95 % of the level-0 surface lies within the budget at every level and sharpness
+#: measured (at most 2.25 times, at level 1 and s = 1.5; ``surface_kernels.csv``).
+SURFACE_ERROR_SCALE = 2.5
 #: The march step of :func:`trace_surface`, in units of r / sqrt(s) of the smallest radius r
 #: among a ray's points (see there).
 MARCH_STEP = 0.05

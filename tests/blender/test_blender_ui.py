@@ -317,6 +317,42 @@ def test_realize_turns_the_cameras_selection_into_points_with_radius_and_colour(
     assert ours.sum() > 2000 and iou > 0.9
 
 
+def test_realize_of_a_surface_makes_a_mesh_of_the_surface_molod_draws(lod_1f2n, tmp_path):
+    import bpy
+
+    from molod_addon.blender import engine
+
+    scene = Scene()
+    bpy.ops.molod.open_lod(filepath=str(lod_1f2n))
+    holder = bpy.context.active_object
+    holder.molod.lod_mode, holder.molod.basic_level, holder.molod.render_level = \
+        "MANUAL", 2, 2.0
+    holder.molod.style, holder.molod.mesh_spacing = "SURFACE", 1.5
+    scene.scene.camera.location = (0, 0, 6)
+    scene.scene.render.resolution_x, scene.scene.render.resolution_y = 320, 240
+    scene.scene.render.resolution_percentage = 100
+    drawn = _rendered_by_camera(scene)
+    assert bpy.ops.molod.realize() == {"FINISHED"}
+    mesh = bpy.data.objects["1f2n-assembly1 (realized)"].data
+    # a closed quad mesh (no edge on one face only), smooth, coloured by the points
+    assert len(mesh.polygons) > 10_000 and {p.loop_total for p in mesh.polygons} == {4}
+    assert all(p.use_smooth for p in mesh.polygons[:100])
+    edge_of_loop = np.zeros(len(mesh.loops), np.int32)
+    mesh.loops.foreach_get("edge_index", edge_of_loop)
+    faces_per_edge = np.bincount(edge_of_loop, minlength=len(mesh.edges))
+    assert np.all(faces_per_edge % 2 == 0)
+    colour = np.zeros(4 * len(mesh.vertices), np.float32)
+    mesh.attributes["colour"].data.foreach_get("color", colour)
+    assert colour.reshape(-1, 4)[:, :3].std() > 0
+    assert mesh.materials[0].name == "molod colour"
+    assert drawn["points_selected"] > 1000
+    # Cycles shows the mesh where MOLOD draws the surface
+    ours = engine.last_frame["colour"][..., 3] > 0.5
+    cycles = _cycles_alpha(scene, tmp_path / "cycles.png") > 0.5
+    iou = (ours & cycles).sum() / (ours | cycles).sum()
+    assert ours.sum() > 2000 and iou > 0.95
+
+
 def _cycles_alpha(scene, path):
     """Alpha of a quick Cycles render of the scene camera, row 0 at the bottom."""
     import bpy

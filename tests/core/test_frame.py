@@ -102,3 +102,22 @@ def test_a_draw_item_refuses_a_style_or_sharpness_it_cannot_draw(lod_1f2n):
                               ({"sharpness": float("nan")}, "sharpness must be > 0 (got nan)")]:
         with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
             DrawItem(dataset, np.eye(4), **settings)
+
+
+def test_auto_counts_a_levels_error_two_and_a_half_times_for_the_surface(lod_1f2n):
+    """The coarse surface fills pockets deeper than a level's recorded error (README, Gaussian
+    surface): Auto draws the surface as it would draw spheres at 1 / 2.5 of the pixel
+    budget."""
+    view, projection = _camera(3000)
+
+    def levels(style, pixels):
+        item = _item(lod_1f2n, style=style, lod=LodSettings(mode="AUTO", error_pixels=pixels))
+        selection = plan_item(item, Residency(item), view, projection, 720).selection
+        return dict(zip(selection.pages.tolist(), (selection.fine + selection.blend).tolist()))
+
+    spheres, surface = levels("SPHERES", 5.0), levels("SURFACE", 5.0)
+    as_spheres = levels("SPHERES", 2.0)
+    assert surface.keys() == as_spheres.keys()
+    assert np.allclose([surface[p] for p in surface], [as_spheres[p] for p in surface])
+    assert all(surface[page] <= spheres[page] for page in spheres)
+    assert sum(spheres.values()) > sum(surface.values())

@@ -92,7 +92,9 @@ def test_storage_grows_until_a_frame_fits_and_the_image_is_the_same(lod_1f2n, mo
 def test_a_budget_too_small_for_the_lists_leaves_entries_out_and_says_so(lod_1f2n):
     view, projection, size = _capsid_view(lod_1f2n)
     scene = Scene()
-    holder = scene.add(lod_1f2n, scale=1.0, style="SURFACE", gpu_budget_mb=0.5)
+    # one level for both styles (Auto would draw the surface finer)
+    holder = scene.add(lod_1f2n, scale=1.0, style="SURFACE", gpu_budget_mb=0.5,
+                       lod_mode="MANUAL", render_level=0.0)
     tight = scene.render(view, projection, size)
     holder.molod.style = "SPHERES"
     spheres = scene.render(view, projection, size)
