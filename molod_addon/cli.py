@@ -11,11 +11,13 @@ of an earlier ``--stats`` file).
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from .core.dof import MAX_COC_LIMIT
 from .core.surface import DEFAULT_SHARPNESS
 from .core.units import BLENDER_UNITS_PER_ANGSTROM as WORLD_SCALE
 _VIEW_DIRECTION = np.array([0.45, -0.75, 0.48])  # from the data set towards the camera
@@ -56,6 +58,13 @@ def main(argv=None):
     render.add_argument("--transparent", action="store_true", help="transparent film")
     render.add_argument("--supersampling", type=int, default=1, choices=(1, 2, 3, 4),
                         help="samples per pixel edge, averaged (antialiasing; default 1)")
+    render.add_argument("--dof-focus", type=float, metavar="D",
+                        help="depth of field: the focus distance along the view axis, Å "
+                             "(with --dof-fstop; the camera's lens: 50 mm, 36 mm sensor)")
+    render.add_argument("--dof-fstop", type=float, metavar="F",
+                        help="depth of field: the f-stop (with --dof-focus)")
+    render.add_argument("--dof-max-coc", type=float, default=16.0, metavar="PX",
+                        help="depth of field: the largest blur drawn, pixels (default 16)")
     render.add_argument("--stats", type=Path, help="JSON of what the frame did")
     render.add_argument("--depth-out", type=Path, help="the Z pass in Å, as a .npy array")
     render.add_argument("--repeat", type=int, default=1,
@@ -66,13 +75,94 @@ def main(argv=None):
     render.add_argument("--no-occlusion", action="store_true",
                         help="draw hidden blocks of points too (for comparisons)")
     args = parser.parse_args(argv)
-    if not 0.5 <= args.sharpness <= 16:  # (false for nan too)
-        parser.error(f"--sharpness must be within 0.5..16 (got {args.sharpness:g})")
+    try:
+        _check_arguments(args)
+        args.camera = _read_camera(args.camera_from) if args.camera_from else None
+    except _Failed as error:
+        parser.error(str(error))
     return _render(args)
+
+
+#: The focal length of the command line's camera: Blender's default camera (36 mm sensor).
+_LENS_MM = 50.0
+#: The largest entry of a camera matrix: Blender units (1 = 100 Å) far beyond any scene, and
+#: within float32 precision for the products the renderer forms.
+_CAMERA_ENTRY_MAX = 1e9
+#: Image sizes the command line renders: Blender's smallest, and the largest texture side
+#: the GPU module allocates here (supersampling included).
+IMAGE_SIDE = (4, 16384)
 
 
 class _Failed(Exception):
     """A render that cannot be made; the message is the one line printed."""
+
+
+def _check_arguments(args):
+    """Every numeric argument within its range, before anything is opened or written."""
+    low, high = IMAGE_SIDE
+    for name in ("width", "height"):
+        value = getattr(args, name)
+        if not low <= value * args.supersampling <= high:
+            raise _Failed(f"--{name} times --supersampling must be within {low}..{high} pixels "
+                          f"(got {value} × {args.supersampling})")
+    _within("--sharpness", args.sharpness, 0.5, 16)
+    _within("--error-pixels", args.error_pixels, 0.01, 1000)
+    _within("--gpu-budget-mb", args.gpu_budget_mb, 1, 1e6)
+    for name in ("distance_threshold", "distance_tolerance"):
+        if getattr(args, name) is not None:
+            _within(f"--{name.replace('_', '-')}", getattr(args, name), 0, 1e9)
+    if (args.dof_focus is None) != (args.dof_fstop is None):
+        raise _Failed("--dof-focus and --dof-fstop go together")
+    if args.dof_focus is not None:
+        if args.orthographic:
+            raise _Failed("--dof-focus needs a perspective camera (not --orthographic)")
+        focal_length = _LENS_MM / 1000 / WORLD_SCALE  # Å
+        if not focal_length < args.dof_focus <= 1e9:
+            raise _Failed(f"--dof-focus must lie beyond the lens' focal length, "
+                          f"{focal_length:g} Å (got {args.dof_focus:g})")
+        _within("--dof-fstop", args.dof_fstop, 0.1, 1e4)
+    _within("--dof-max-coc", args.dof_max_coc, 1, MAX_COC_LIMIT)
+    if args.repeat < 1:
+        raise _Failed(f"--repeat must be at least 1 (got {args.repeat})")
+    if args.lod not in ("auto", "distance"):
+        try:
+            level = float(args.lod)
+        except ValueError:
+            level = math.nan
+        if not math.isfinite(level) or level < 0:
+            raise _Failed(f"--lod must be auto, distance or a level ≥ 0 (got '{args.lod}')")
+    if not args.output.parent.is_dir():
+        raise _Failed(f"-o {args.output}: the folder {args.output.parent} does not exist")
+
+
+def _within(name, value, low, high):
+    if not low <= value <= high:  # (false for nan too)
+        raise _Failed(f"{name} must be within {low:g}..{high:g} (got {value:g})")
+
+
+def _read_camera(path):
+    """View, projection (4×4, finite, invertible) and size of a camera JSON (the ``camera``
+    of a ``--stats`` file, or that object alone)."""
+    try:
+        camera = json.loads(path.read_text())
+        camera = camera.get("camera", camera)
+        view = np.array(camera["view"], dtype=np.float64)
+        projection = np.array(camera["projection"], dtype=np.float64)
+        width, height = (int(side) for side in camera["size"])
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as error:
+        raise _Failed(f"--camera-from {path}: not a camera JSON ({error})") from None
+    for name, matrix in (("view", view), ("projection", projection)):
+        if matrix.shape != (4, 4) or not (np.abs(matrix) <= _CAMERA_ENTRY_MAX).all():
+            raise _Failed(f"--camera-from {path}: '{name}' must be a 4×4 matrix of numbers "
+                          f"within ±{_CAMERA_ENTRY_MAX:g}")
+        # a camera that maps space onto a plane (or past float precision) shows nothing
+        if not np.linalg.cond(matrix) < 1e12:
+            raise _Failed(f"--camera-from {path}: '{name}' is singular")
+    low, high = IMAGE_SIDE
+    if not (low <= width <= high and low <= height <= high):
+        raise _Failed(f"--camera-from {path}: 'size' must be within {low}..{high} pixels "
+                      f"(got {width}×{height})")
+    return {"view": view.tolist(), "projection": projection.tolist(), "size": [width, height]}
 
 
 def _render(args):
@@ -83,20 +173,31 @@ def _render(args):
     from .core.dataset import Dataset
     from .core.errors import LodFormatError
 
+    # the image is rendered under a temporary name and renamed once the frame succeeded
+    partial = args.output.with_name(f".{args.output.stem}.{os.getpid()}.partial.png")
     try:
         dataset = Dataset(args.file)
         bpy.ops.wm.read_factory_settings(use_empty=True)
         register()
         scene = bpy.context.scene
         size = _place_camera(args, scene, dataset)
+        _set_depth_of_field(args, scene)
         _add_dataset(args, scene, dataset)
-        _set_output(args, scene, size)
+        _set_output(args, scene, size, partial)
         stats = _render_frames(args, size)
+        os.replace(partial, args.output)
     except (LodFormatError, _Failed) as error:
         print(f"molod: error: {error}", file=sys.stderr)
         return 2
+    finally:
+        partial.unlink(missing_ok=True)
     if args.stats:
         args.stats.write_text(json.dumps(stats, indent=1))
+    if stats["pages_overflow"]:
+        print(f"molod: warning: the GPU budget of {args.gpu_budget_mb:g} MB held "
+              f"{stats['pages_visible'] - stats['pages_overflow']} of the "
+              f"{stats['pages_visible']} pages in view; the others were drawn as one sphere "
+              f"per page (raise --gpu-budget-mb)", file=sys.stderr)
     molod_scene.release()  # free GPU resources before Blender's exit-time leak check
     print(f"molod: wrote {args.output} ({stats['points_drawn']:,} of {stats['points_total']:,}"
           f" points, {stats['pages_visible']} of {stats['pages_total']} pages visible, "
@@ -112,16 +213,11 @@ def _place_camera(args, scene, dataset):
 
     from .blender.scene import CAMERA_OVERRIDE
 
-    if not args.camera_from:
+    camera = args.camera
+    if camera is None:
         size = (args.width, args.height)
         _add_camera(scene, dataset, args.view, args.orthographic, size)
         return size
-    try:
-        camera = json.loads(args.camera_from.read_text())
-        camera = camera.get("camera", camera)
-        camera["view"], camera["projection"], camera["size"]
-    except (OSError, ValueError, KeyError, AttributeError) as error:
-        raise _Failed(f"{args.camera_from}: not a camera JSON ({error})") from None
     scene[CAMERA_OVERRIDE] = json.dumps(
         {"view": camera["view"], "projection": camera["projection"]})
     # Blender renders only scenes with a camera: one placed where the view matrix says
@@ -130,6 +226,17 @@ def _place_camera(args, scene, dataset):
     scene.collection.objects.link(placed)
     scene.camera = placed
     return tuple(camera["size"])
+
+
+def _set_depth_of_field(args, scene):
+    """The camera's depth of field from ``--dof-*``, as a Blender user sets it."""
+    camera = scene.camera.data
+    scene.molod.dof_max_coc = args.dof_max_coc
+    if args.dof_focus is None:
+        return
+    camera.dof.use_dof = True
+    camera.dof.focus_distance = args.dof_focus * WORLD_SCALE
+    camera.dof.aperture_fstop = args.dof_fstop
 
 
 def _add_dataset(args, scene, dataset):
@@ -156,8 +263,8 @@ def _add_dataset(args, scene, dataset):
         settings.distance_tolerance = args.distance_tolerance
 
 
-def _set_output(args, scene, size):
-    """The MOLOD engine, the image size and the PNG to write, colours as drawn."""
+def _set_output(args, scene, size, path):
+    """The MOLOD engine, the image size and the PNG to write (`path`), colours as drawn."""
     scene.render.engine = "MOLOD"
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
@@ -166,7 +273,7 @@ def _set_output(args, scene, size):
     scene.render.image_settings.file_format = "PNG"
     scene.render.image_settings.color_mode = "RGBA"
     scene.view_settings.view_transform = "Standard"  # colours as drawn, no tone mapping
-    scene.render.filepath = str(args.output.resolve())
+    scene.render.filepath = str(path.resolve())
 
 
 def _render_frames(args, size):
@@ -208,12 +315,9 @@ def _set_lod(settings, lod, dataset, scene):
         settings.distance_threshold = distance
         settings.distance_tolerance = radius / 4
     else:
-        try:
-            level = float(lod)
-        except ValueError:
-            print(f"molod: error: --lod must be auto, distance or a level (got '{lod}')",
-                  file=sys.stderr)
-            sys.exit(2)
+        level = float(lod)  # a finite level ≥ 0: _check_arguments
+        if level > dataset.n_levels - 1:
+            raise _Failed(f"--lod {lod}: {dataset.path} has levels 0..{dataset.n_levels - 1}")
         settings.lod_mode = "MANUAL"
         settings.basic_level = int(math.floor(level))
         settings.render_level = level

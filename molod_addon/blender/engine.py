@@ -40,9 +40,16 @@ class MolodRenderEngine(bpy.types.RenderEngine):
             return
         items = molod_scene.scene_items(depsgraph,
                                         lambda message: self.report({"ERROR"}, message))
+        try:
+            depth_of_field = molod_scene.camera_depth_of_field(depsgraph, view,
+                                                               scene.molod.dof_max_coc)
+        except ValueError as error:
+            self.report({"ERROR"}, f"molod: {error}; rendered without it")
+            depth_of_field = None
         renderer = molod_scene.renderer("render")
         stats = renderer.draw(items, view, projection, (width, height),
-                              supersampling=scene.molod.supersampling)
+                              supersampling=scene.molod.supersampling,
+                              depth_of_field=depth_of_field)
         for message in stats.errors:
             self.report({"ERROR"}, message)
         colour, window_depth = renderer.read_frame()

@@ -2,6 +2,7 @@
 
 import bpy
 
+from ..core.dof import MAX_COC_LIMIT
 from ..core.lod import LodSettings
 from ..core.surface import DEFAULT_SHARPNESS
 
@@ -108,6 +109,11 @@ class MolodSceneSettings(bpy.types.PropertyGroup):
         name="Supersampling", min=1, max=4, default=1,
         description="Renders (F12) draw this many samples per pixel edge and average them: "
                     "antialiasing at the square of the cost")
+    dof_max_coc: bpy.props.FloatProperty(
+        name="Largest blur (px)", min=1.0, max=MAX_COC_LIMIT, default=16.0,
+        description="Depth of field (the camera's): the largest circle of confusion drawn, "
+                    "in pixels; larger ones are drawn this size (the cost grows with its "
+                    "square)")
 
 
 CLASSES = (MolodDatasetSettings, MolodSceneSettings)

@@ -11,12 +11,14 @@ import bpy
 import numpy as np
 
 from ..core.dataset import Dataset
+from ..core.dof import DepthOfField
 from ..core.errors import LodFormatError
 from ..core.frame import DrawItem
 from ..render import shaders
 from ..render.renderer import Renderer
 
-__all__ = ["open_dataset", "renderer", "scene_items", "camera_matrices", "release",
+__all__ = ["open_dataset", "renderer", "scene_items", "camera_matrices",
+           "camera_depth_of_field", "release",
            "release_renderer", "CAMERA_OVERRIDE"]
 
 #: Scenes may carry an exact camera as JSON {"view": 4x4, "projection": 4x4} (row-major) in
@@ -128,3 +130,32 @@ def camera_matrices(depsgraph, width, height):
         depsgraph, x=width, y=height, scale_x=scene.render.pixel_aspect_x,
         scale_y=scene.render.pixel_aspect_y))
     return view, projection
+
+
+def camera_depth_of_field(depsgraph, view, max_coc):
+    """
+    The thin lens of the scene camera's depth of field (``camera.data.dof``, as Cycles and
+    EEVEE read it), or None when it is off or the camera is not a perspective one.
+
+    The focus distance is the focus object's depth along the view axis, or
+    ``dof.focus_distance``; the focal length is ``lens`` mm in Blender units of 1 m, as Cycles
+    takes it. `max_coc` is the largest circle of confusion drawn (pixels).
+
+    Raises
+    ------
+    ValueError
+        The camera's settings make no lens (a focus nearer than the focal length); the message
+        is one line.
+    """
+    camera = depsgraph.scene.camera
+    if camera is None or camera.data.type != "PERSP" or not camera.data.dof.use_dof:
+        return None
+    dof = camera.data.dof
+    if dof.focus_object is not None:
+        target = dof.focus_object.evaluated_get(depsgraph).matrix_world.translation
+        focus = float(-(np.asarray(view) @ np.array([*target, 1.0]))[2])
+    else:
+        focus = float(dof.focus_distance)
+    return DepthOfField(focus_distance=focus, fstop=float(dof.aperture_fstop),
+                        focal_length=camera.data.lens / 1000, max_coc=float(max_coc))
+

@@ -128,6 +128,7 @@ class MOLOD_PT_render(bpy.types.Panel):
         layout.use_property_split = True
         layout.prop(context.scene.molod, "supersampling")
         layout.prop(context.scene.render, "film_transparent")
+        layout.prop(context.scene.molod, "dof_max_coc")
 
 
 def menu_import(self, context):

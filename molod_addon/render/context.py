@@ -45,6 +45,10 @@ class FrameContext:
         The caller's frame buffer, where the frame is composited (None: it is read back).
     output_is_overlay, output_has_depth : bool
         See :meth:`~.renderer.Renderer.draw`.
+    supersampling : int
+        Target pixels per output pixel along each axis.
+    depth_of_field : DepthOfField or None
+        The thin lens the frame is seen through (:mod:`..core.dof`); None: a pinhole.
     """
 
     items: list
@@ -57,6 +61,8 @@ class FrameContext:
     output: object = None
     output_is_overlay: bool = False
     output_has_depth: bool = True
+    supersampling: int = 1
+    depth_of_field: object = None
 
 
 class FrameResources:

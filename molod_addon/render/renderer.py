@@ -37,7 +37,7 @@ class Renderer:
         self._supersampling = 1
 
     def draw(self, items, view, projection, size, target=None, supersampling=1,
-             target_is_overlay=False, target_has_depth=True):
+             target_is_overlay=False, target_has_depth=True, depth_of_field=None):
         """
         Draw one frame.
 
@@ -63,6 +63,9 @@ class Renderer:
             `target`'s depth holds the scene, and the molecules depth-test against it; False
             where Blender gives none (Material Preview without overlays): they are drawn
             over the scene.
+        depth_of_field : DepthOfField, optional
+            Blur by a thin lens (:mod:`..core.dof`); perspective projections only (an
+            orthographic one is drawn sharp).
 
         Returns
         -------
@@ -90,7 +93,8 @@ class Renderer:
             targets.gbuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
         stats = FrameStats()
         frame = FrameContext(drawn, projection, width, height, targets, self._resources,
-                             stats, target, target_is_overlay, target_has_depth)
+                             stats, target, target_is_overlay, target_has_depth,
+                             self._supersampling, depth_of_field)
         for render_pass in self._passes:
             render_pass.run(frame)
         with targets.gbuffer.bind():

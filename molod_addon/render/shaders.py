@@ -18,7 +18,7 @@ from ..core.occlusion import BLOCK_POINTS, DEPTH_TEXEL
 from .uniforms import FRAME_DATA
 
 __all__ = ["ProgramSpec", "IMPOSTOR", "SURFACE_LISTS", "SURFACE", "BARRIER", "BOX",
-           "COMPOSITE", "DEPTH_REDUCE", "program", "release", "SHADER_DIR",
+           "COMPOSITE", "DEPTH_REDUCE", "DEPTH_OF_FIELD", "COPY", "program", "release", "SHADER_DIR",
            "BLOCK_TEXTURE_WIDTH", "SURFACE_NODE_WIDTH", "SURFACE_MAX_LIST"]
 
 SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
@@ -140,6 +140,28 @@ DEPTH_REDUCE = ProgramSpec(
     samplers=((0, "FLOAT_2D", "tDepth"),),
     fragment_out=((0, "VEC4", "outDepth"),),
     defines={"DEPTH_TEXEL": str(DEPTH_TEXEL)},
+)
+
+DEPTH_OF_FIELD = ProgramSpec(
+    name="depth_of_field",
+    vertex=("fullscreen.vert.glsl",),
+    fragment=("dof.frag.glsl",),
+    vertex_in=((0, "VEC2", "aPosition"),),
+    interface=(("smooth", "VEC2", "vUv"),),
+    samplers=((0, "FLOAT_2D", "tColor"), (1, "FLOAT_2D", "tDepth")),
+    push_constants=(("VEC2", "uDepthParams"), ("FLOAT", "uFocus"), ("FLOAT", "uCocScale"),
+                    ("FLOAT", "uMaxCoc"), ("FLOAT", "uDepthTolerance")),
+    fragment_out=((0, "VEC4", "outColor"),),
+)
+
+COPY = ProgramSpec(
+    name="copy",
+    vertex=("fullscreen.vert.glsl",),
+    fragment=("copy.frag.glsl",),
+    vertex_in=((0, "VEC2", "aPosition"),),
+    interface=(("smooth", "VEC2", "vUv"),),
+    samplers=((0, "FLOAT_2D", "tColor"),),
+    fragment_out=((0, "VEC4", "outColor"),),
 )
 
 _COMPILED = {}

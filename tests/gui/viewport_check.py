@@ -903,15 +903,19 @@ def surface_style(obj):
     obj.hide_set(False)
     cube.hide_set(False)
     set_view(**V0)
-    yield from redraw(capture={"depth", "molod"}, frames=2)
-    spheres = Frames.captured
-    obj.molod.style = "SURFACE"
+    # one level for both styles: Auto draws the surface finer than the spheres
+    mode, level = obj.molod.lod_mode, obj.molod.render_level
+    obj.molod.lod_mode, obj.molod.render_level = "MANUAL", 0.0
     try:
+        yield from redraw(capture={"depth", "molod"}, frames=2)
+        spheres = Frames.captured
+        obj.molod.style = "SURFACE"
         yield from redraw(capture={"depth", "molod"}, frames=2)
         surface = Frames.captured
         yield from screenshot("surface")
     finally:
         obj.molod.style = "SPHERES"
+        obj.molod.lod_mode, obj.molod.render_level = mode, level
     sphere_depth, surface_depth = spheres.get("molod_depth"), surface.get("molod_depth")
     scene_depth, final_depth = surface.get("scene_depth"), surface.get("final_depth")
     if any(d is None for d in (sphere_depth, surface_depth, scene_depth, final_depth)):

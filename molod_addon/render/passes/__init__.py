@@ -9,6 +9,7 @@ A new pass is a new module here and one entry in :data:`PASSES`.
 """
 
 from .composite import CompositePass
+from .dof import DepthOfFieldPass
 from .impostor import ImpostorPass
 from .overlay import OverlayPass
 from .surface import SurfacePass
@@ -16,4 +17,4 @@ from .surface import SurfacePass
 __all__ = ["PASSES"]
 
 #: The passes of a frame, in order.
-PASSES = (ImpostorPass, SurfacePass, OverlayPass, CompositePass)
+PASSES = (ImpostorPass, SurfacePass, OverlayPass, DepthOfFieldPass, CompositePass)

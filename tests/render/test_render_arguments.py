@@ -1,0 +1,134 @@
+"""Bad arguments to ``python -m molod_addon render``: one line naming the argument and its
+range, exit status 2, no traceback, and no image (not even a partial one) left behind; a GPU
+budget too small for the pages in view draws them coarsely and says so."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from blender_scene import atoms_lod
+from conftest import ROOT
+
+PREFIX = "molod: error: python -m molod_addon: "
+
+
+@pytest.fixture
+def one_atom(tmp_path):
+    return atoms_lod(tmp_path / "one.lod", [[0, 0, 0]])
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", "molod_addon", "render", *map(str, args)],
+                          cwd=ROOT, capture_output=True, text=True)
+
+
+def _refused(done, folder, message):
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr
+    assert done.stderr.strip().splitlines() == [message]
+    assert sorted(p.name for p in folder.iterdir() if p.suffix == ".png") == []
+    assert not any(".partial" in p.name for p in folder.iterdir())
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--width", "0"], "--width times --supersampling must be within 4..16384 pixels (got 0 × 1)"),
+    (["--height", "0"], "--height times --supersampling must be within 4..16384 pixels "
+                        "(got 0 × 1)"),
+    (["--width", "-5"], "--width times --supersampling must be within 4..16384 pixels "
+                        "(got -5 × 1)"),
+    (["--width", "70000"], "--width times --supersampling must be within 4..16384 pixels "
+                           "(got 70000 × 1)"),
+    (["--width", "1", "--height", "1"], "--width times --supersampling must be within "
+                                        "4..16384 pixels (got 1 × 1)"),
+    (["--width", "8192", "--supersampling", "4"], "--width times --supersampling must be "
+                                                  "within 4..16384 pixels (got 8192 × 4)"),
+    (["--lod", "nan"], "--lod must be auto, distance or a level ≥ 0 (got 'nan')"),
+    (["--lod", "inf"], "--lod must be auto, distance or a level ≥ 0 (got 'inf')"),
+    (["--lod", "-1"], "--lod must be auto, distance or a level ≥ 0 (got '-1')"),
+    (["--lod", "two"], "--lod must be auto, distance or a level ≥ 0 (got 'two')"),
+    (["--gpu-budget-mb", "nan"], "--gpu-budget-mb must be within 1..1e+06 (got nan)"),
+    (["--gpu-budget-mb", "0"], "--gpu-budget-mb must be within 1..1e+06 (got 0)"),
+    (["--gpu-budget-mb", "-1"], "--gpu-budget-mb must be within 1..1e+06 (got -1)"),
+    (["--error-pixels", "0"], "--error-pixels must be within 0.01..1000 (got 0)"),
+    (["--distance-threshold", "inf"], "--distance-threshold must be within 0..1e+09 (got inf)"),
+    (["--repeat", "0"], "--repeat must be at least 1 (got 0)"),
+    (["--dof-focus", "500"], "--dof-focus and --dof-fstop go together"),
+    (["--dof-fstop", "2"], "--dof-focus and --dof-fstop go together"),
+    (["--dof-focus", "3", "--dof-fstop", "2"], "--dof-focus must lie beyond the lens' focal "
+                                               "length, 5 Å (got 3)"),
+    (["--dof-focus", "nan", "--dof-fstop", "2"], "--dof-focus must lie beyond the lens' focal "
+                                                 "length, 5 Å (got nan)"),
+    (["--dof-focus", "500", "--dof-fstop", "0"], "--dof-fstop must be within 0.1..10000 "
+                                                 "(got 0)"),
+    (["--dof-focus", "500", "--dof-fstop", "2", "--orthographic"],
+     "--dof-focus needs a perspective camera (not --orthographic)"),
+    (["--dof-max-coc", "100"], "--dof-max-coc must be within 1..64 (got 100)"),
+])
+def test_an_argument_out_of_range_is_refused_in_one_line(tmp_path, one_atom, arguments,
+                                                         message):
+    _refused(_run(one_atom, "-o", tmp_path / "x.png", *arguments), tmp_path, PREFIX + message)
+
+
+def test_a_level_the_file_does_not_have_is_refused_after_opening_it(tmp_path, one_atom):
+    done = _run(one_atom, "-o", tmp_path / "x.png", "--lod", "1e300")
+    _refused(done, tmp_path, f"molod: error: --lod 1e300: {one_atom} has levels 0..7")
+
+
+def test_an_output_folder_that_does_not_exist_is_refused(tmp_path, one_atom):
+    done = _run(one_atom, "-o", tmp_path / "no" / "x.png")
+    _refused(done, tmp_path, PREFIX + f"-o {tmp_path / 'no' / 'x.png'}: the folder "
+                                      f"{tmp_path / 'no'} does not exist")
+
+
+_IDENTITY = np.eye(4).tolist()
+
+
+@pytest.mark.parametrize("camera, problem", [
+    ({"view": np.zeros((4, 4)).tolist(), "projection": _IDENTITY, "size": [64, 48]},
+     "'view' is singular"),
+    ({"view": _IDENTITY, "projection": np.diag([1, 1, 0, 1]).tolist(), "size": [64, 48]},
+     "'projection' is singular"),
+    ({"view": np.eye(3).tolist(), "projection": _IDENTITY, "size": [64, 48]},
+     "'view' must be a 4×4 matrix of numbers within ±1e+09"),
+    ({"view": [["a"] * 4] * 4, "projection": _IDENTITY, "size": [64, 48]},
+     "not a camera JSON (could not convert string to float: 'a')"),
+    ({"view": (np.eye(4) * 1e300).tolist(), "projection": _IDENTITY, "size": [64, 48]},
+     "'view' must be a 4×4 matrix of numbers within ±1e+09"),
+    ({"view": _IDENTITY, "projection": _IDENTITY, "size": [100000, 100000]},
+     "'size' must be within 4..16384 pixels (got 100000×100000)"),
+    ({"view": _IDENTITY, "size": [64, 48]}, "not a camera JSON ('projection')"),
+])
+def test_a_camera_file_that_cannot_be_a_camera_is_refused(tmp_path, one_atom, camera, problem):
+    path = tmp_path / "camera.json"
+    path.write_text(json.dumps(camera))
+    done = _run(one_atom, "-o", tmp_path / "x.png", "--camera-from", path)
+    _refused(done, tmp_path, PREFIX + f"--camera-from {path}: {problem}")
+
+
+def test_a_nan_camera_is_refused(tmp_path, one_atom):
+    path = tmp_path / "camera.json"
+    view = np.eye(4)
+    view[0, 3] = np.nan
+    path.write_text(json.dumps({"view": view.tolist(), "projection": _IDENTITY,
+                                "size": [64, 48]}))
+    done = _run(one_atom, "-o", tmp_path / "x.png", "--camera-from", path)
+    _refused(done, tmp_path, PREFIX + f"--camera-from {path}: 'view' must be a 4×4 matrix of "
+                                      "numbers within ±1e+09")
+
+
+def test_a_budget_too_small_for_the_view_renders_coarsely_and_says_so(tmp_path, lod_1f2n):
+    done = _run(lod_1f2n, "-o", tmp_path / "x.png", "--width", "64", "--height", "48",
+                "--gpu-budget-mb", "1", "--stats", tmp_path / "x.json")
+    assert done.returncode == 0, done.stderr
+    stats = json.loads((tmp_path / "x.json").read_text())
+    assert stats["pages_overflow"] > 0
+    warning = [line for line in done.stderr.splitlines() if line.startswith("molod: warning")]
+    assert warning == [f"molod: warning: the GPU budget of 1 MB held "
+                       f"{stats['pages_visible'] - stats['pages_overflow']} of the "
+                       f"{stats['pages_visible']} pages in view; the others were drawn as one "
+                       "sphere per page (raise --gpu-budget-mb)"]
+    assert (tmp_path / "x.png").read_bytes()[:4] == b"\x89PNG"
+    assert not any(".partial" in p.name for p in tmp_path.iterdir())
