@@ -13,6 +13,7 @@ import json
 import math
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -77,7 +78,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     try:
         _check_arguments(args)
-        args.camera = _read_camera(args.camera_from) if args.camera_from else None
+        args.camera = _read_camera(args.camera_from, args) if args.camera_from else None
     except _Failed as error:
         parser.error(str(error))
     return _render(args)
@@ -90,7 +91,7 @@ _LENS_MM = 50.0
 _CAMERA_ENTRY_MAX = 1e9
 #: Image sizes the command line renders: Blender's smallest, and the largest texture side
 #: the GPU module allocates here (supersampling included).
-IMAGE_SIDE = (4, 16384)
+_IMAGE_SIDE = (4, 16384)
 
 
 class _Failed(Exception):
@@ -99,7 +100,7 @@ class _Failed(Exception):
 
 def _check_arguments(args):
     """Every numeric argument within its range, before anything is opened or written."""
-    low, high = IMAGE_SIDE
+    low, high = _IMAGE_SIDE
     for name in ("width", "height"):
         value = getattr(args, name)
         if not low <= value * args.supersampling <= high:
@@ -140,9 +141,9 @@ def _within(name, value, low, high):
         raise _Failed(f"{name} must be within {low:g}..{high:g} (got {value:g})")
 
 
-def _read_camera(path):
+def _read_camera(path, args):
     """View, projection (4×4, finite, invertible) and size of a camera JSON (the ``camera``
-    of a ``--stats`` file, or that object alone)."""
+    of a ``--stats`` file, or that object alone), checked against the other arguments."""
     try:
         camera = json.loads(path.read_text())
         camera = camera.get("camera", camera)
@@ -158,10 +159,13 @@ def _read_camera(path):
         # a camera that maps space onto a plane (or past float precision) shows nothing
         if not np.linalg.cond(matrix) < 1e12:
             raise _Failed(f"--camera-from {path}: '{name}' is singular")
-    low, high = IMAGE_SIDE
-    if not (low <= width <= high and low <= height <= high):
-        raise _Failed(f"--camera-from {path}: 'size' must be within {low}..{high} pixels "
-                      f"(got {width}×{height})")
+    low, high = _IMAGE_SIDE
+    s = args.supersampling
+    if not (low <= width * s <= high and low <= height * s <= high):
+        raise _Failed(f"--camera-from {path}: 'size' times --supersampling must be within "
+                      f"{low}..{high} pixels (got {width}×{height} × {s})")
+    if args.dof_focus is not None and projection[3, 3] != 0:
+        raise _Failed(f"--camera-from {path}: --dof-focus needs a perspective camera")
     return {"view": view.tolist(), "projection": projection.tolist(), "size": [width, height]}
 
 
@@ -173,8 +177,11 @@ def _render(args):
     from .core.dataset import Dataset
     from .core.errors import LodFormatError
 
-    # the image is rendered under a temporary name and renamed once the frame succeeded
-    partial = args.output.with_name(f".{args.output.stem}.{os.getpid()}.partial.png")
+    # the image is rendered into a new file of its own and renamed once the frame succeeded
+    handle, partial = tempfile.mkstemp(suffix=".partial.png", prefix=f".{args.output.stem}.",
+                                       dir=args.output.parent)
+    os.close(handle)
+    partial = Path(partial)
     try:
         dataset = Dataset(args.file)
         bpy.ops.wm.read_factory_settings(use_empty=True)

@@ -98,7 +98,7 @@ _IDENTITY = np.eye(4).tolist()
     ({"view": (np.eye(4) * 1e300).tolist(), "projection": _IDENTITY, "size": [64, 48]},
      "'view' must be a 4×4 matrix of numbers within ±1e+09"),
     ({"view": _IDENTITY, "projection": _IDENTITY, "size": [100000, 100000]},
-     "'size' must be within 4..16384 pixels (got 100000×100000)"),
+     "'size' times --supersampling must be within 4..16384 pixels (got 100000×100000 × 1)"),
     ({"view": _IDENTITY, "size": [64, 48]}, "not a camera JSON ('projection')"),
 ])
 def test_a_camera_file_that_cannot_be_a_camera_is_refused(tmp_path, one_atom, camera, problem):
