@@ -39,6 +39,11 @@ class Part:
     operator_names: tuple
 
 
+#: The largest coordinate magnitude accepted, Å (0.1 mm: beyond whole cells; float32 keeps
+#: 0.01 Å there).
+MAX_COORDINATE = 1e6
+
+
 class Reader:
     """
     One opened structure file of one format.
@@ -46,8 +51,9 @@ class Reader:
     A subclass sets `format` (its name in :data:`preprocess.formats.FORMATS`) and `mode` (how
     its files are opened), and implements :meth:`_parse`, :meth:`model_count`,
     :meth:`_structure`, :meth:`list_assemblies` and :meth:`_parts`; the checks every format
-    needs (model range, empty models, non-finite coordinates, unknown assemblies) live here
-    so that they, and their messages, are the same for all formats.
+    needs (model range, empty models, missing, non-finite or far-off coordinates, unknown
+    assemblies) live here so that they, and their messages, are the same for all formats; a
+    format whose files can leave a coordinate out says where in :meth:`_missing_coordinates`.
 
     Attributes
     ----------
@@ -89,8 +95,9 @@ class Reader:
         Raises
         ------
         InputError
-            The file is not a structure, has no atoms, no such model, or non-finite
-            coordinates.
+            The file is not a structure, has no atoms, no such model, or atoms without
+            coordinates, with non-finite ones or ones beyond ±:data:`MAX_COORDINATE` Å (they
+            would be drawn nowhere, or at the origin, or ruin the precision of all others).
         """
         try:
             count = self.model_count()
@@ -100,6 +107,10 @@ class Reader:
             raise InputError(f"{self.path}: contains no atoms")
         if not 1 <= model <= count:
             raise InputError(f"{self.path}: no model {model} (the file has {count})")
+        missing, where = self._missing_coordinates(model)
+        if missing:
+            raise InputError(f"{self.path}: {missing} atom(s) of model {model} without "
+                             f"coordinates (first: {where})")
         try:
             atoms = self._structure(model)
         except Exception as error:
@@ -114,7 +125,20 @@ class Reader:
                 f"(first: atom {first + 1}, {atoms.atom_name[first]} of residue "
                 f"{atoms.res_name[first]} {atoms.res_id[first]})"
             )
+        far = np.abs(atoms.coord).max(axis=1) > MAX_COORDINATE
+        if far.any():
+            first = int(np.flatnonzero(far)[0])
+            raise InputError(
+                f"{self.path}: {int(far.sum())} atom(s) with coordinates beyond "
+                f"±{MAX_COORDINATE:g} Å (first: atom {first + 1}, {atoms.atom_name[first]} at "
+                f"({', '.join(f'{v:.4g}' for v in atoms.coord[first])}))"
+            )
         return atoms
+
+    def _missing_coordinates(self, model):
+        """How many atoms of `model` the file gives no coordinate for, and where the first
+        is; (0, None) for formats that cannot leave one out."""
+        return 0, None
 
     def assembly_parts(self, assembly_id, asym):
         """

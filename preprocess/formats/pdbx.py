@@ -26,6 +26,22 @@ class PDBxReader(Reader):
         import biotite.structure.io.pdbx as pdbx
         return pdbx.get_structure(self.file, model=model, extra_fields=["label_asym_id"])
 
+    def _missing_coordinates(self, model):
+        # '?' or '.' in a coordinate column: biotite would read it as 0.0, the origin
+        atom_site = self.file.block["atom_site"]
+        rows = np.ones(atom_site.row_count, bool)
+        if "pdbx_PDB_model_num" in atom_site:
+            rows = atom_site["pdbx_PDB_model_num"].as_array(int, -1) == model
+        missing = np.zeros_like(rows)
+        for axis in ("Cartn_x", "Cartn_y", "Cartn_z"):
+            mask = atom_site[axis].mask if axis in atom_site else None
+            if mask is not None:
+                missing |= np.asarray(mask.array) != 0
+        missing &= rows
+        if not missing.any():
+            return 0, None
+        return int(missing.sum()), f"atom_site row {int(np.flatnonzero(missing)[0]) + 1}"
+
     def list_assemblies(self):
         import biotite.structure.io.pdbx as pdbx
         block = self.file.block

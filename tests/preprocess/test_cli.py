@@ -69,6 +69,17 @@ def _expect_one_line_error(result, *fragments):
     ("words.cif", "this is not a structure\n", "not a structure"),
     ("nan.pdb", "ATOM      1  CA  GLY A   1         nan   2.000   3.000  1.00  0.00           C\n",
      "non-finite coordinates"),
+    ("far.pdb", "ATOM      1  CA  GLY A   1       1e+20   2.000   3.000  1.00  0.00           C\n",
+     "1 atom(s) with coordinates beyond ±1e+06 Å (first: atom 1, CA at (1e+20, 2, 3))"),
+    ("unknown.cif", "data_x\nloop_\n" + "".join(
+        f"_atom_site.{name}\n" for name in (
+            "group_PDB", "id", "type_symbol", "label_atom_id", "label_alt_id", "label_comp_id",
+            "label_asym_id", "label_entity_id", "label_seq_id", "pdbx_PDB_ins_code", "Cartn_x",
+            "Cartn_y", "Cartn_z", "auth_seq_id", "auth_asym_id", "pdbx_PDB_model_num"))
+     + "ATOM 1 C CA . ALA A 1 1 ? 1.0 2.0 3.0 1 A 1\n"
+     + "ATOM 2 C CB . ALA A 1 1 ? ? 2.0 3.0 1 A 1\n"
+     + "ATOM 3 O O . ALA A 1 1 ? 4.0 . 3.0 1 A 1\n",
+     "2 atom(s) of model 1 without coordinates (first: atom_site row 2)"),
 ])
 def test_bad_structures_write_nothing(tmp_path, name, content, problem):
     path = tmp_path / name
