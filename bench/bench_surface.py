@@ -13,8 +13,9 @@ GPU's N = 32, and for N in {8, 16, 32, 64, 128} at s = 2.5: silhouette IoU and t
 Cost: 1f2n assembly 1 (283,800 atoms) in a full and a close view at 480×270, spheres against
 the surface at each s: the median of two warm frames, the list entries and the longest list.
 
-Levels: the full views of 1f2n assembly 1, 1sva assembly 1 (958,980 atoms) and 1M4X assembly 1
-(16,284,240 atoms) at the default sharpness drawn at each level, by Auto and by Distance, against the level-0 surface:
+Levels: the full views of 1f2n assembly 1, 1sva assembly 1 (958,980 atoms) and 1M4X
+assembly 1 (16,284,240 atoms) at the default sharpness drawn at each level, by Auto and by
+Distance, against the level-0 surface:
 silhouette IoU, depth error (Å) and frame time.
 
 Against the SES (CPU, no GPU): the solvent-excluded surface (probe 1.4 Å, :mod:`volumes`) of

@@ -67,9 +67,9 @@ def ses_volume(lattice, centres, radii, probe=1.4):
 
 def axis_depths(volume, spacing, iso=0.0):
     """
-    Depth images of the volume ``volume > iso`` seen along each axis from both sides: for each of the six views, the distance (Å)
-    from the lattice's face to the first crossing, interpolated linearly between nodes, and
-    whether the ray hits at all.
+    Depth images of the volume ``volume > iso`` seen along each axis from both sides: for
+    each of the six views, the distance (Å) from the lattice's face to the first crossing,
+    interpolated linearly between nodes, and whether the ray hits at all.
 
     Returns
     -------

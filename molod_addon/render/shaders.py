@@ -18,8 +18,8 @@ from ..core.occlusion import BLOCK_POINTS, DEPTH_TEXEL
 from .uniforms import FRAME_DATA
 
 __all__ = ["ProgramSpec", "IMPOSTOR", "SURFACE_LISTS", "SURFACE", "BARRIER", "BOX",
-           "COMPOSITE", "DEPTH_REDUCE", "DEPTH_OF_FIELD", "COPY", "program", "release", "SHADER_DIR",
-           "BLOCK_TEXTURE_WIDTH", "SURFACE_NODE_WIDTH", "SURFACE_MAX_LIST"]
+           "COMPOSITE", "DEPTH_REDUCE", "DEPTH_OF_FIELD", "COPY", "program", "release",
+           "SHADER_DIR", "BLOCK_TEXTURE_WIDTH", "SURFACE_NODE_WIDTH", "SURFACE_MAX_LIST"]
 
 SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
 

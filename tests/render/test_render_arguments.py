@@ -34,7 +34,8 @@ def _refused(done, folder, message):
 
 
 @pytest.mark.parametrize("arguments, message", [
-    (["--width", "0"], "--width times --supersampling must be within 4..16384 pixels (got 0 × 1)"),
+    (["--width", "0"], "--width times --supersampling must be within 4..16384 pixels "
+                       "(got 0 × 1)"),
     (["--height", "0"], "--height times --supersampling must be within 4..16384 pixels "
                         "(got 0 × 1)"),
     (["--width", "-5"], "--width times --supersampling must be within 4..16384 pixels "
