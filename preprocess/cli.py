@@ -13,7 +13,7 @@ import time
 import warnings
 from pathlib import Path
 
-from .errors import InputError
+from .errors import InputError, LodFormatError
 
 EXIT_ERROR = 2
 EXIT_CORRUPT = 1
@@ -129,7 +129,11 @@ def _info(args):
         summary["verified"] = not problems
         summary["problems"] = problems
     if args.json:
-        print(json.dumps(summary, indent=2))
+        try:
+            print(json.dumps(summary, indent=2, allow_nan=False))
+        except ValueError:  # JSON has no inf or nan
+            raise LodFormatError(f"{args.file}: its levels or bounds hold non-finite numbers, "
+                                 "which JSON cannot carry") from None
     else:
         print(level_table(lod.metadata, title=str(args.file)))
         if args.verify:

@@ -120,3 +120,19 @@ def test_info_refuses_damaged_files(lod_1f2n, tmp_path):
     result = run("info", corrupt, "--verify")
     assert result.returncode == 1
     assert "corrupt" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_info_json_refuses_numbers_json_cannot_carry(tmp_path):
+    """A .lod built from atoms at ±3e38 Å (the readers refuse such files; a script need not)
+    has an infinite error: `info --json` says so instead of printing `Infinity`."""
+    import warnings
+
+    from blender_scene import atoms_lod
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the radius clamp of the page sphere
+        lod = atoms_lod(tmp_path / "huge.lod", [[-3e38, 0, 0], [3e38, 0, 0]])
+    result = run("info", lod, "--json")
+    _expect_one_line_error(result, str(lod), "its levels or bounds hold non-finite numbers, "
+                                             "which JSON cannot carry")
+    assert result.stdout == ""
