@@ -296,7 +296,7 @@ def _render_frames(args, size):
         try:
             bpy.ops.render.render(write_still=True)
         except RuntimeError as error:  # what the engine reported, e.g. an unreadable page
-            raise _Failed(" ".join(str(error).split())) from None
+            raise _Failed(_reported(error)) from None
         if not engine.last_frame:
             raise _Failed(f"{args.file}: nothing was rendered")
         frame_ms.append(engine.last_frame["stats"]["frame_ms"])
@@ -308,6 +308,15 @@ def _render_frames(args, size):
                        "projection": engine.last_frame["projection"].tolist(),
                        "size": list(size)}
     return stats
+
+
+def _reported(error):
+    """The engine's report from the RuntimeError Blender raises for it, on one line and
+    without the prefixes Blender ("Error: ") and the engine ("molod: ") put before it."""
+    message = " ".join(str(error).split())
+    for prefix in ("Error: ", "molod: "):
+        message = message.removeprefix(prefix)
+    return message
 
 
 def _set_lod(settings, lod, dataset, scene):

@@ -133,3 +133,20 @@ def test_a_budget_too_small_for_the_view_renders_coarsely_and_says_so(tmp_path, 
                        "sphere per page (raise --gpu-budget-mb)"]
     assert (tmp_path / "x.png").read_bytes()[:4] == b"\x89PNG"
     assert not any(".partial" in p.name for p in tmp_path.iterdir())
+
+
+def test_a_page_that_cannot_be_read_is_one_error_line_without_blenders_prefixes(tmp_path,
+                                                                              one_atom):
+    from preprocess.lodfile import LodFile
+
+    corrupt = tmp_path / "corrupt.lod"
+    data = bytearray(one_atom.read_bytes())
+    sections = LodFile(one_atom).metadata["sections"]
+    for name in (name for name in sections if name.startswith("points_")):
+        data[sections[name]["offset"]] ^= 0xFF  # every level, the one the view draws too
+    corrupt.write_bytes(bytes(data))
+    done = _run(corrupt, "-o", tmp_path / "x.png", "--width", "64", "--height", "48")
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    errors = [line for line in done.stderr.splitlines() if line.startswith("molod: error")]
+    assert len(errors) == 1 and errors[0].startswith(f"molod: error: {corrupt}"), done.stderr
+    assert not any(p.suffix == ".png" or ".partial" in p.name for p in tmp_path.iterdir())
