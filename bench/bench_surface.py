@@ -360,12 +360,7 @@ def _warm_frame(lod, view, projection, size, **settings):
 
 
 def chart(accuracy, cost, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, (left, middle, right) = plt.subplots(1, 3, figsize=(15, 4.2))
+    figure, (left, middle, right) = _three_panels()
     for name in sorted({row["structure"] for row in accuracy}):
         rows = [r for r in accuracy if r["structure"] == name and int(r["influence_n"]) == 32
                 and float(r["sharpness"]) in SHARPNESS]
@@ -393,21 +388,12 @@ def chart(accuracy, cost, path):
     right.set(xscale="log", yscale="log", xlabel="sharpness s",
               ylabel="surface frame time / spheres frame time",
               title="cost (480×270, llvmpipe)")
-    for axis in (left, middle, right):
-        axis.legend(fontsize=8)
-        axis.grid(alpha=0.3, which="both")
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
+    _save(figure, path, legend_size=8)
 
 
 def chart_models(ses, kernels, levels, path):
     """Against the SES by sharpness; coarse kernels by level; LOD frame time against error."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, (left, middle, right) = plt.subplots(1, 3, figsize=(15, 4.2))
+    figure, (left, middle, right) = _three_panels()
     for name in sorted({row["structure"] for row in ses}):
         rows = [r for r in ses if r["structure"] == name]
         s = [float(r["sharpness"]) for r in rows]
@@ -446,8 +432,23 @@ def chart_models(ses, kernels, levels, path):
     right.set(xlabel="mean depth error to the level-0 surface (Å)",
               ylabel="warm frame / level 0's (480×270, llvmpipe)",
               title="surface LOD: cost and error")
-    for axis in (left, middle, right):
-        axis.legend(fontsize=7)
+    _save(figure, path, legend_size=7)
+
+
+def _three_panels():
+    """A figure of three charts side by side (matplotlib without a display)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(1, 3, figsize=(15, 4.2))
+
+
+def _save(figure, path, legend_size):
+    """Legends and grids on every chart, then the PNG."""
+    for axis in figure.axes:
+        axis.legend(fontsize=legend_size)
         axis.grid(alpha=0.3, which="both")
     figure.tight_layout()
     figure.savefig(path, dpi=110)

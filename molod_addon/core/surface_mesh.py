@@ -53,11 +53,11 @@ def grid_spacing(centres, radii, sharpness, finest, max_nodes=MAX_GRID_NODES, n=
     -------
     float, Å
     """
-    low, high = _bounds(centres, radii, sharpness, n)
-    extent = high - low
-    # nodes = prod(extent / h + 3) <= max_nodes; solve for h on the volume, then step up
-    spacing = max(float(finest), float(np.cbrt(np.prod(extent) / max_nodes)))
-    while np.prod(np.ceil(extent / spacing) + 3) > max_nodes:
+    centres, radii, sharpness, reach = _points(centres, radii, sharpness, n)
+    low, high = _bounds(centres, reach)
+    # nodes ≈ prod(extent / h) <= max_nodes: solve for h on the volume, then step up
+    spacing = max(float(finest), float(np.cbrt(np.prod(high - low) / max_nodes)))
+    while np.prod(_grid_shape(low, high, spacing), dtype=np.float64) > max_nodes:
         spacing *= 1.05
     return spacing
 
@@ -82,14 +82,12 @@ def field_grid(centres, radii, sharpness, spacing, n=INFLUENCE_N):
     -------
     Grid
     """
-    centres = np.asarray(centres, np.float64).reshape(-1, 3)
-    radii = np.asarray(radii, np.float64).reshape(-1)
-    sharpness = np.broadcast_to(np.asarray(sharpness, np.float64), radii.shape)
+    centres, radii, sharpness, reach = _points(centres, radii, sharpness, n)
     if len(radii) == 0:
         raise ValueError("no points to make a surface of")
-    low, high = _bounds(centres, radii, sharpness, n)
+    low, high = _bounds(centres, reach)
     origin = low - spacing
-    shape = tuple(int(k) for k in np.ceil((high - origin) / spacing) + 2)
+    shape = _grid_shape(low, high, spacing)
     if np.prod(shape, dtype=np.float64) > MAX_GRID_NODES:
         raise ValueError(f"a grid of {shape[0]}×{shape[1]}×{shape[2]} nodes at {spacing:.3g} Å "
                          f"is more than {MAX_GRID_NODES:,} nodes")
@@ -106,12 +104,9 @@ def sample_field(origin, spacing, shape, centres, radii, sharpness, n=INFLUENCE_
     -------
     ndarray, dtype=float32, shape=`shape`
     """
-    centres = np.asarray(centres, np.float64).reshape(-1, 3)
-    radii = np.asarray(radii, np.float64).reshape(-1)
-    sharpness = np.broadcast_to(np.asarray(sharpness, np.float64), radii.shape)
+    centres, radii, sharpness, reach = _points(centres, radii, sharpness, n)
     origin = np.asarray(origin, np.float64)
-    reach = influence_radius(radii, sharpness, n=n)
-    low, high = (centres - reach[:, None]).min(axis=0), (centres + reach[:, None]).max(axis=0)
+    low, high = _bounds(centres, reach)
     if (low < origin).any() or (high > origin + (np.array(shape) - 1) * spacing).any():
         raise ValueError("the grid does not hold every sphere of influence")
     field = np.zeros(shape, np.float32)
@@ -135,10 +130,24 @@ def sample_field(origin, spacing, shape, centres, radii, sharpness, n=INFLUENCE_
     return field
 
 
-def _bounds(centres, radii, sharpness, n):
+def _points(centres, radii, sharpness, n):
+    """The points as float64 arrays (m, 3), (m,), (m,) and their spheres' of influence
+    radii (m,)."""
     centres = np.asarray(centres, np.float64).reshape(-1, 3)
-    reach = influence_radius(np.asarray(radii, np.float64), sharpness, n=n)
+    radii = np.asarray(radii, np.float64).reshape(-1)
+    sharpness = np.broadcast_to(np.asarray(sharpness, np.float64), radii.shape)
+    return centres, radii, sharpness, influence_radius(radii, sharpness, n=n)
+
+
+def _bounds(centres, reach):
+    """The box (low, high), Å, that holds every sphere of influence."""
     return (centres - reach[:, None]).min(axis=0), (centres + reach[:, None]).max(axis=0)
+
+
+def _grid_shape(low, high, spacing):
+    """Nodes per axis of :func:`field_grid`'s grid over the box: an empty node to spare on
+    each side."""
+    return tuple(int(k) for k in np.ceil((high - low) / spacing) + 3)
 
 
 def _ball_offsets(k):

@@ -42,6 +42,10 @@ class ProgramSpec:
 
 
 _GBUFFER_OUT = ((0, "VEC4", "outColor"), (1, "VEC4", "outNormal"))
+#: The vertex stage and interface of a program drawn as one full-screen triangle
+#: (:attr:`~.context.FrameResources.fullscreen_triangle`).
+_FULLSCREEN = dict(vertex=("fullscreen.vert.glsl",), vertex_in=((0, "VEC2", "aPosition"),),
+                   interface=(("smooth", "VEC2", "vUv"),))
 #: Texels per row of the block list texture of occlusion culling.
 BLOCK_TEXTURE_WIDTH = 4096
 
@@ -91,10 +95,8 @@ SURFACE_LISTS = replace(
 
 SURFACE = ProgramSpec(
     name="surface",
-    vertex=("fullscreen.vert.glsl",),
     fragment=("lib/shading.glsl", "surface.frag.glsl"),
-    vertex_in=((0, "VEC2", "aPosition"),),
-    interface=(("smooth", "VEC2", "vUv"),),
+    **_FULLSCREEN,
     uniform_buffers=((0, FRAME_DATA, "frame"),),
     push_constants=(("FLOAT", "uInfluenceN"), ("FLOAT", "uStep")),
     fragment_out=_GBUFFER_OUT,
@@ -121,10 +123,8 @@ BOX = ProgramSpec(
 
 COMPOSITE = ProgramSpec(
     name="composite",
-    vertex=("fullscreen.vert.glsl",),
     fragment=("lib/colour.glsl", "composite.frag.glsl"),
-    vertex_in=((0, "VEC2", "aPosition"),),
-    interface=(("smooth", "VEC2", "vUv"),),
+    **_FULLSCREEN,
     samplers=((0, "FLOAT_2D", "tColor"), (1, "FLOAT_2D", "tDepth")),
     push_constants=(("INT", "uOverlayTarget"),),
     fragment_out=((0, "VEC4", "outColor"),),
@@ -133,10 +133,8 @@ COMPOSITE = ProgramSpec(
 
 DEPTH_REDUCE = ProgramSpec(
     name="depth_reduce",
-    vertex=("fullscreen.vert.glsl",),
     fragment=("depth_reduce.frag.glsl",),
-    vertex_in=((0, "VEC2", "aPosition"),),
-    interface=(("smooth", "VEC2", "vUv"),),
+    **_FULLSCREEN,
     samplers=((0, "FLOAT_2D", "tDepth"),),
     fragment_out=((0, "VEC4", "outDepth"),),
     defines={"DEPTH_TEXEL": str(DEPTH_TEXEL)},
@@ -144,10 +142,8 @@ DEPTH_REDUCE = ProgramSpec(
 
 DEPTH_OF_FIELD = ProgramSpec(
     name="depth_of_field",
-    vertex=("fullscreen.vert.glsl",),
     fragment=("dof.frag.glsl",),
-    vertex_in=((0, "VEC2", "aPosition"),),
-    interface=(("smooth", "VEC2", "vUv"),),
+    **_FULLSCREEN,
     samplers=((0, "FLOAT_2D", "tColor"), (1, "FLOAT_2D", "tDepth")),
     push_constants=(("VEC2", "uDepthParams"), ("FLOAT", "uFocus"), ("FLOAT", "uCocScale"),
                     ("FLOAT", "uMaxCoc"), ("FLOAT", "uDepthTolerance")),
@@ -156,10 +152,8 @@ DEPTH_OF_FIELD = ProgramSpec(
 
 COPY = ProgramSpec(
     name="copy",
-    vertex=("fullscreen.vert.glsl",),
     fragment=("copy.frag.glsl",),
-    vertex_in=((0, "VEC2", "aPosition"),),
-    interface=(("smooth", "VEC2", "vUv"),),
+    **_FULLSCREEN,
     samplers=((0, "FLOAT_2D", "tColor"),),
     fragment_out=((0, "VEC4", "outColor"),),
 )
