@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 BUILD := build
 
-.PHONY: demo test bench-preprocess bench-render bench-surface extension gui-test clean
+.PHONY: demo test bench-preprocess bench-render bench-surface bench-effects extension gui-test clean
 
 $(STAMP): requirements.txt
 	rm -rf $(VENV)
@@ -41,6 +41,11 @@ bench-render: $(STAMP)
 # cut-off, and frame time against the spheres; CSV + PNG in bench/results.
 bench-surface: $(STAMP)
 	$(PY) bench/bench_surface.py --out bench/results
+
+# Depth of field against a 64-sample thin-lens reference, ambient occlusion against object
+# space, AO across levels, and each effect's cost; CSV + PNG in bench/results.
+bench-effects: $(STAMP)
+	$(PY) bench/bench_effects.py --out bench/results
 
 # Installable Blender extension zips, one per platform, in build/extension (wheels cached in
 # build/wheels; the first run downloads them from PyPI). Validated with Blender's own tool.

@@ -43,7 +43,6 @@ some parts and charts what is there.
 """
 
 import argparse
-import csv
 import json
 import resource
 import subprocess
@@ -54,9 +53,10 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT.parent / "shared" / "data"
 sys.path[:0] = [str(ROOT), str(ROOT / "tests"), str(ROOT / "bench")]
 
+from bench_scenes import (DATA, built_lod, framing, lod_points, read_csv,  # noqa: E402
+                          write_csv)
 from blender_scene import Scene, atoms_lod, camera_at, perspective  # noqa: E402
 
 from molod_addon.core.surface import DEFAULT_SHARPNESS, SURFACE_ERROR_SCALE  # noqa: E402
@@ -91,28 +91,28 @@ def main():
                 accuracy.append(measure_accuracy(name, lod, s, 32))
             for n in INFLUENCE:
                 accuracy.append(measure_accuracy(name, lod, 2.5, n))
-        _write(args.out / "surface_accuracy.csv", accuracy)
+        write_csv(args.out / "surface_accuracy.csv", accuracy)
     if "cost" in parts:
-        _write(args.out / "surface_cost.csv", measure_cost(_assembly(args.cache)))
+        write_csv(args.out / "surface_cost.csv", measure_cost(_assembly(args.cache)))
     if "levels" in parts:
-        _write(args.out / "surface_levels.csv",
+        write_csv(args.out / "surface_levels.csv",
                measure_levels("1f2n", _assembly(args.cache))
-               + measure_levels("1sva", _built(args.cache, "1sva-assembly1.lod",
+               + measure_levels("1sva", built_lod(args.cache, "1sva-assembly1.lod",
                                                 "1sva.cif.gz", "1"))
-               + measure_levels("1M4X", _built(args.cache, "1M4X-assembly1.lod",
+               + measure_levels("1M4X", built_lod(args.cache, "1M4X-assembly1.lod",
                                                 "1M4X.cif", "1")))
     if "ses" in parts:
-        _write(args.out / "surface_ses.csv",
+        write_csv(args.out / "surface_ses.csv",
                [row for source in ("1f2n.pdb", "1cd3.pdb") for row in measure_ses(source)])
     if "kernels" in parts:
-        _write(args.out / "surface_kernels.csv", measure_kernels("1f2n.pdb"))
+        write_csv(args.out / "surface_kernels.csv", measure_kernels("1f2n.pdb"))
     if "realize" in parts:
-        lod = _built(args.cache, "1sva-assembly1.lod", "1sva.cif.gz", "1")
-        _write(args.out / "surface_realize.csv", [measure_realize(lod, h) for h in (2.0, 1.0)])
-    chart(_read(args.out / "surface_accuracy.csv"), _read(args.out / "surface_cost.csv"),
+        lod = built_lod(args.cache, "1sva-assembly1.lod", "1sva.cif.gz", "1")
+        write_csv(args.out / "surface_realize.csv", [measure_realize(lod, h) for h in (2.0, 1.0)])
+    chart(read_csv(args.out / "surface_accuracy.csv"), read_csv(args.out / "surface_cost.csv"),
           args.out / "surface.png")
-    chart_models(_read(args.out / "surface_ses.csv"), _read(args.out / "surface_kernels.csv"),
-                 _read(args.out / "surface_levels.csv"), args.out / "surface_models.png")
+    chart_models(read_csv(args.out / "surface_ses.csv"), read_csv(args.out / "surface_kernels.csv"),
+                 read_csv(args.out / "surface_levels.csv"), args.out / "surface_models.png")
 
 
 def measure_accuracy(name, lod, sharpness, influence_n):
@@ -121,8 +121,8 @@ def measure_accuracy(name, lod, sharpness, influence_n):
     from molod_addon.core import surface
     from molod_addon.core.surface import camera_rays, trace_surface
 
-    centres, radii = _points(lod)
-    view, projection = _framing(centres, radii)
+    centres, radii = lod_points(lod)
+    view, projection = framing(centres, radii)
     size = (96, 96)
     surface.INFLUENCE_N = influence_n
     try:
@@ -334,7 +334,7 @@ def _realize_child(lod, spacing):
     from molod_addon.core.surface_mesh import (field_grid, grid_spacing, surface_nets,
                                                vertex_colours)
 
-    centres, radii = _points(lod)
+    centres, radii = lod_points(lod)
     colours = np.ones((len(centres), 4), np.float32)
     started = time.perf_counter()
     spacing = grid_spacing(centres, radii, DEFAULT_SHARPNESS, spacing)
@@ -477,52 +477,11 @@ def _cluster(cache):
 
 
 def _model(cache):
-    return _built(cache, "1f2n-model1.lod", "1f2n.pdb", None)
+    return built_lod(cache, "1f2n-model1.lod", "1f2n.pdb", None)
 
 
 def _assembly(cache):
-    return _built(cache, "1f2n-assembly1.lod", "1f2n.cif", "1")
-
-
-def _built(cache, name, source, assembly):
-    from preprocess.build import build_lod
-
-    path = cache / name
-    if not path.is_file():
-        build_lod(DATA / source, path, assembly=assembly, jobs=2)
-    return path
-
-
-def _points(lod):
-    """Centres and radii (Å) of every atom as the .lod holds them."""
-    from preprocess.lodfile import LodFile
-    from preprocess.pointcode import unpack_points
-
-    stored = LodFile(lod)
-    unpacked = [unpack_points(stored.points(page, 0))[:2] for page in range(len(stored))]
-    return (np.concatenate([c for c, _ in unpacked]).astype(np.float64),
-            np.concatenate([r for _, r in unpacked]).astype(np.float64))
-
-
-def _framing(centres, radii):
-    """A camera on +z that frames the points, and its projection."""
-    low, high = (centres - radii[:, None]).min(axis=0), (centres + radii[:, None]).max(axis=0)
-    middle, extent = (low + high) / 2, float(np.linalg.norm(high - low) / 2)
-    distance = extent / np.sin(np.radians(20)) * 1.05
-    return (camera_at(middle[2] + distance, middle[0], middle[1]),
-            perspective(np.radians(40), 1.0, distance - 2 * extent, distance + 2 * extent))
-
-
-def _write(path, rows):
-    with open(path, "w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-
-
-def _read(path):
-    with open(path, newline="") as file:
-        return list(csv.DictReader(file))
+    return built_lod(cache, "1f2n-assembly1.lod", "1f2n.cif", "1")
 
 
 if __name__ == "__main__":

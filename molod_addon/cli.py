@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .core.dof import MAX_COC_LIMIT
+from .core.effects import EDGE_MAX_WIDTH
 from .core.surface import DEFAULT_SHARPNESS
 from .core.units import BLENDER_UNITS_PER_ANGSTROM as WORLD_SCALE
 _VIEW_DIRECTION = np.array([0.45, -0.75, 0.48])  # from the data set towards the camera
@@ -66,6 +67,22 @@ def main(argv=None):
                         help="depth of field: the f-stop (with --dof-focus)")
     render.add_argument("--dof-max-coc", type=float, default=16.0, metavar="PX",
                         help="depth of field: the largest blur drawn, pixels (default 16)")
+    render.add_argument("--ao-radius", type=float, metavar="R",
+                        help="ambient occlusion: how far geometry casts shade, Å (turns it on)")
+    render.add_argument("--ao-intensity", type=float, default=1.0, metavar="I",
+                        help="ambient occlusion: how dark, 0..4 (default 1)")
+    render.add_argument("--edges", action="store_true",
+                        help="outlines where depth jumps and halos behind silhouettes")
+    render.add_argument("--edge-depth-jump", type=float, default=2.0, metavar="D",
+                        help="edges: the smallest depth step outlined, Å; full width from "
+                             "4 D (default 2)")
+    for name, default, high in (("outline-width", 2.0, EDGE_MAX_WIDTH),
+                                ("outline-strength", 0.8, 1),
+                                ("halo-width", 4.0, EDGE_MAX_WIDTH),
+                                ("halo-strength", 0.4, 1)):
+        unit = "pixels" if name.endswith("width") else "darkening"
+        render.add_argument(f"--{name}", type=float, default=default, metavar="X",
+                            help=f"edges: {unit}, 0..{high:g} (default {default:g})")
     render.add_argument("--stats", type=Path, help="JSON of what the frame did")
     render.add_argument("--depth-out", type=Path, help="the Z pass in Å, as a .npy array")
     render.add_argument("--repeat", type=int, default=1,
@@ -123,6 +140,14 @@ def _check_arguments(args):
                           f"{focal_length:g} Å (got {args.dof_focus:g})")
         _within("--dof-fstop", args.dof_fstop, 0.1, 1e4)
     _within("--dof-max-coc", args.dof_max_coc, 1, MAX_COC_LIMIT)
+    if args.ao_radius is not None:
+        _within("--ao-radius", args.ao_radius, 0.1, 1e4)
+    _within("--ao-intensity", args.ao_intensity, 0, 4)
+    _within("--edge-depth-jump", args.edge_depth_jump, 0.01, 1e4)
+    for name in ("outline_width", "halo_width"):
+        _within(f"--{name.replace('_', '-')}", getattr(args, name), 0, EDGE_MAX_WIDTH)
+    for name in ("outline_strength", "halo_strength"):
+        _within(f"--{name.replace('_', '-')}", getattr(args, name), 0, 1)
     if args.repeat < 1:
         raise _Failed(f"--repeat must be at least 1 (got {args.repeat})")
     if args.lod not in ("auto", "distance"):
@@ -189,6 +214,7 @@ def _render(args):
         scene = bpy.context.scene
         size = _place_camera(args, scene, dataset)
         _set_depth_of_field(args, scene)
+        _set_effects(args, scene)
         _add_dataset(args, scene, dataset)
         _set_output(args, scene, size, partial)
         stats = _render_frames(args, size)
@@ -244,6 +270,19 @@ def _set_depth_of_field(args, scene):
     camera.dof.use_dof = True
     camera.dof.focus_distance = args.dof_focus * WORLD_SCALE
     camera.dof.aperture_fstop = args.dof_fstop
+
+
+def _set_effects(args, scene):
+    """Ambient occlusion and edges from ``--ao-*`` and ``--edges``, in the scene's settings."""
+    settings = scene.molod
+    settings.ambient_occlusion = args.ao_radius is not None
+    if args.ao_radius is not None:
+        settings.ao_radius = args.ao_radius
+    settings.ao_intensity = args.ao_intensity
+    settings.edges = args.edges
+    for name in ("edge_depth_jump", "outline_width", "outline_strength", "halo_width",
+                 "halo_strength"):
+        setattr(settings, name, getattr(args, name))
 
 
 def _add_dataset(args, scene, dataset):

@@ -49,7 +49,8 @@ class MolodRenderEngine(bpy.types.RenderEngine):
         renderer = molod_scene.renderer("render")
         stats = renderer.draw(items, view, projection, (width, height),
                               supersampling=scene.molod.supersampling,
-                              depth_of_field=depth_of_field)
+                              depth_of_field=depth_of_field,
+                              **molod_scene.screen_effects(scene))
         for message in stats.errors:
             self.report({"ERROR"}, message)
         colour, window_depth = renderer.read_frame()

@@ -3,6 +3,7 @@
 import bpy
 
 from ..core.dof import MAX_COC_LIMIT
+from ..core.effects import EDGE_MAX_WIDTH
 from ..core.lod import LodSettings
 from ..core.surface import DEFAULT_SHARPNESS
 
@@ -111,9 +112,57 @@ class MolodSceneSettings(bpy.types.PropertyGroup):
                     "antialiasing at the square of the cost")
     dof_max_coc: bpy.props.FloatProperty(
         name="Largest blur (px)", min=1.0, max=MAX_COC_LIMIT, default=16.0,
-        description="Depth of field (the camera's): the largest circle of confusion drawn, "
-                    "in pixels; larger ones are drawn this size (the cost grows with its "
-                    "square)")
+        update=_redraw_3d_views,
+        description="Depth of field: the largest circle of confusion drawn, in pixels; "
+                    "larger ones are drawn this size (the cost grows with its square)")
+    # depth of field in 3D views that do not look through the camera (which has its own)
+    viewport_dof: bpy.props.BoolProperty(
+        name="Depth of field", default=False, update=_redraw_3d_views,
+        description="Blur what lies before and behind the focus in 3D views that do not "
+                    "look through the camera (through the camera, its own depth of field "
+                    "applies)")
+    viewport_dof_focus: bpy.props.EnumProperty(
+        name="Focus", default="CURSOR", update=_redraw_3d_views,
+        items=[("CURSOR", "3D cursor", "Sharp at the 3D cursor's depth: place the cursor on "
+                                       "the part to look at (Shift+right-click)"),
+               ("DISTANCE", "Distance", "Sharp at a distance from the view")])
+    viewport_dof_distance: bpy.props.FloatProperty(
+        name="Focus distance (Å)", min=0.0, default=500.0, update=_redraw_3d_views,
+        description="How far from the view the picture is sharp, along the view axis")
+    viewport_dof_fstop: bpy.props.FloatProperty(
+        name="F-stop", min=0.1, max=1e4, default=2.8, update=_redraw_3d_views,
+        description="Lower: a shallower sharp zone and stronger blur, as on a camera")
+    ambient_occlusion: bpy.props.BoolProperty(
+        name="Ambient occlusion", default=False, update=_redraw_3d_views,
+        description="Darken clefts, pockets and the inside of assemblies by how much nearby "
+                    "geometry hides them")
+    ao_radius: bpy.props.FloatProperty(
+        name="Radius (Å)", min=0.1, max=1e4, default=8.0, update=_redraw_3d_views,
+        description="How far away geometry still casts shade: a few Å shades between atoms, "
+                    "tens of Å whole pockets and grooves")
+    ao_intensity: bpy.props.FloatProperty(
+        name="Intensity", min=0.0, max=4.0, default=1.0, update=_redraw_3d_views,
+        description="How dark the shade is (0: none)")
+    edges: bpy.props.BoolProperty(
+        name="Edges", default=False, update=_redraw_3d_views,
+        description="Outline where depth jumps and darken what lies just behind silhouettes, "
+                    "to separate overlapping parts")
+    edge_depth_jump: bpy.props.FloatProperty(
+        name="Depth jump (Å)", min=0.01, max=1e4, default=2.0, update=_redraw_3d_views,
+        description="Depth steps smaller than this draw no line; lines reach their full "
+                    "width at four times it")
+    outline_width: bpy.props.FloatProperty(
+        name="Outline (px)", min=0.0, max=EDGE_MAX_WIDTH, default=2.0,
+        update=_redraw_3d_views, description="Width of the outlines at the largest depth jumps")
+    outline_strength: bpy.props.FloatProperty(
+        name="Outline strength", min=0.0, max=1.0, default=0.8, subtype="FACTOR",
+        update=_redraw_3d_views, description="How dark the outlines are")
+    halo_width: bpy.props.FloatProperty(
+        name="Halo (px)", min=0.0, max=EDGE_MAX_WIDTH, default=4.0, update=_redraw_3d_views,
+        description="Width of the shade cast onto what lies behind a silhouette")
+    halo_strength: bpy.props.FloatProperty(
+        name="Halo strength", min=0.0, max=1.0, default=0.4, subtype="FACTOR",
+        update=_redraw_3d_views, description="How dark the halos are")
 
 
 CLASSES = (MolodDatasetSettings, MolodSceneSettings)

@@ -12,13 +12,15 @@ import numpy as np
 
 from ..core.dataset import Dataset
 from ..core.dof import DepthOfField
+from ..core.effects import AmbientOcclusion, Edges
 from ..core.errors import LodFormatError
 from ..core.frame import DrawItem
+from ..core.units import BLENDER_UNITS_PER_ANGSTROM
 from ..render import shaders
 from ..render.renderer import Renderer
 
 __all__ = ["open_dataset", "renderer", "scene_items", "camera_matrices",
-           "camera_depth_of_field", "release",
+           "camera_depth_of_field", "view_depth_of_field", "screen_effects", "release",
            "release_renderer", "CAMERA_OVERRIDE"]
 
 #: Scenes may carry an exact camera as JSON {"view": 4x4, "projection": 4x4} (row-major) in
@@ -135,7 +137,7 @@ def camera_matrices(depsgraph, width, height):
 def camera_depth_of_field(depsgraph, view, max_coc):
     """
     The thin lens of the scene camera's depth of field (``camera.data.dof``, as Cycles and
-    EEVEE read it), or None when it is off or the camera is not a perspective one.
+    EEVEE read it), or None when it is off.
 
     The focus distance is the focus object's depth along the view axis, or
     ``dof.focus_distance``; the focal length is ``lens`` mm in Blender units of 1 m, as Cycles
@@ -144,12 +146,15 @@ def camera_depth_of_field(depsgraph, view, max_coc):
     Raises
     ------
     ValueError
-        The camera's settings make no lens (a focus nearer than the focal length); the message
-        is one line.
+        The camera's settings make no lens (a focus nearer than the focal length, a camera
+        that is not a perspective one); the message is one line.
     """
     camera = depsgraph.scene.camera
-    if camera is None or camera.data.type != "PERSP" or not camera.data.dof.use_dof:
+    if camera is None or not camera.data.dof.use_dof:
         return None
+    if camera.data.type != "PERSP":
+        raise ValueError("depth of field needs a perspective camera (this one is "
+                         f"{camera.data.type.lower()})")
     dof = camera.data.dof
     if dof.focus_object is not None:
         target = dof.focus_object.evaluated_get(depsgraph).matrix_world.translation
@@ -158,4 +163,42 @@ def camera_depth_of_field(depsgraph, view, max_coc):
         focus = float(dof.focus_distance)
     return DepthOfField(focus_distance=focus, fstop=float(dof.aperture_fstop),
                         focal_length=camera.data.lens / 1000, max_coc=float(max_coc))
+
+
+def view_depth_of_field(scene, view, lens_mm):
+    """
+    The thin lens of a 3D view that does not look through the camera: the scene's molod
+    settings (focus at the 3D cursor's depth along the view axis, or at a distance), the
+    view's own lens; None when they are off. Raises ValueError as
+    :func:`camera_depth_of_field`.
+    """
+    settings = scene.molod
+    if not settings.viewport_dof:
+        return None
+    if settings.viewport_dof_focus == "CURSOR":
+        focus = float(-(np.asarray(view) @ np.array([*scene.cursor.location, 1.0]))[2])
+    else:
+        focus = settings.viewport_dof_distance * BLENDER_UNITS_PER_ANGSTROM
+    return DepthOfField(focus_distance=focus, fstop=settings.viewport_dof_fstop,
+                        focal_length=lens_mm / 1000, max_coc=settings.dof_max_coc)
+
+
+def screen_effects(scene):
+    """
+    The scene's ambient occlusion and edges (``scene.molod``), as the keyword arguments
+    ``ambient_occlusion`` and ``edges`` of :meth:`~..render.renderer.Renderer.draw`; their
+    lengths in Å at the data sets' import scale.
+    """
+    settings = scene.molod
+    angstrom = BLENDER_UNITS_PER_ANGSTROM
+    occlusion = edges = None
+    if settings.ambient_occlusion:
+        occlusion = AmbientOcclusion(radius=settings.ao_radius * angstrom,
+                                     intensity=settings.ao_intensity)
+    if settings.edges:
+        edges = Edges(depth_jump=settings.edge_depth_jump * angstrom,
+                      outline_width=settings.outline_width,
+                      outline_strength=settings.outline_strength,
+                      halo_width=settings.halo_width, halo_strength=settings.halo_strength)
+    return {"ambient_occlusion": occlusion, "edges": edges}
 

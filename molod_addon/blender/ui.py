@@ -112,6 +112,46 @@ class MOLOD_PT_statistics(_DataSetSubpanel, bpy.types.Panel):
         column.label(text=f"Frame: {stats['frame_ms']:.1f} ms")
 
 
+def _draw_shading(layout, settings):
+    """Ambient occlusion and edges (scene settings), in the sidebar and render settings."""
+    for toggle, names in (("ambient_occlusion", ("ao_radius", "ao_intensity")),
+                          ("edges", ("edge_depth_jump", "outline_width", "outline_strength",
+                                     "halo_width", "halo_strength"))):
+        layout.prop(settings, toggle)
+        column = layout.column()
+        column.active = getattr(settings, toggle)
+        for name in names:
+            column.prop(settings, name)
+
+
+class MOLOD_PT_effects(bpy.types.Panel):
+    bl_label = "Effects"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "molod"
+    bl_parent_id = "MOLOD_PT_data_sets"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        settings = context.scene.molod
+        _draw_shading(layout, settings)
+        region = context.region_data
+        if region is not None and region.view_perspective == "CAMERA":
+            layout.label(text="Depth of field: the camera's (its Object Data properties)",
+                         icon="CAMERA_DATA")
+        else:
+            layout.prop(settings, "viewport_dof")
+            column = layout.column()
+            column.active = settings.viewport_dof
+            column.prop(settings, "viewport_dof_focus")
+            if settings.viewport_dof_focus == "DISTANCE":
+                column.prop(settings, "viewport_dof_distance")
+            column.prop(settings, "viewport_dof_fstop")
+        layout.prop(settings, "dof_max_coc")
+
+
 class MOLOD_PT_render(bpy.types.Panel):
     bl_label = "molod"
     bl_space_type = "PROPERTIES"
@@ -126,9 +166,13 @@ class MOLOD_PT_render(bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
-        layout.prop(context.scene.molod, "supersampling")
+        settings = context.scene.molod
+        layout.prop(settings, "supersampling")
         layout.prop(context.scene.render, "film_transparent")
-        layout.prop(context.scene.molod, "dof_max_coc")
+        _draw_shading(layout, settings)
+        layout.label(text="Depth of field: the camera's (its Object Data properties)",
+                     icon="CAMERA_DATA")
+        layout.prop(settings, "dof_max_coc")
 
 
 def menu_import(self, context):
@@ -137,4 +181,5 @@ def menu_import(self, context):
                          text="Level-of-detail file (molod .lod)")
 
 
-CLASSES = (MOLOD_PT_data_sets, MOLOD_PT_level_of_detail, MOLOD_PT_statistics, MOLOD_PT_render)
+CLASSES = (MOLOD_PT_data_sets, MOLOD_PT_level_of_detail, MOLOD_PT_statistics, MOLOD_PT_effects,
+           MOLOD_PT_render)

@@ -42,9 +42,12 @@ def unregister():
     last_errors.clear()
 
 
-def draw_scene(depsgraph, view, projection, size, target, visible=None, target_has_depth=True):
+def draw_scene(depsgraph, view, projection, size, target, visible=None, target_has_depth=True,
+               view_lens_mm=None):
     """
-    Draw the data sets of `depsgraph` into `target` with depth, as the 3D view does.
+    Draw the data sets of `depsgraph` into `target` with depth, as the 3D view does, with the
+    scene's ambient occlusion and edges, and depth of field: the camera's when the view looks
+    through the scene camera, the scene's viewport setting otherwise.
 
     Parameters
     ----------
@@ -60,6 +63,9 @@ def draw_scene(depsgraph, view, projection, size, target, visible=None, target_h
         ``visible(object)`` -> bool, the 3D view's own visibility of an object.
     target_has_depth : bool
         False where the view gives add-ons no depth (Material Preview without overlays).
+    view_lens_mm : float, optional
+        The focal length of a view that does not look through the scene camera (the 3D
+        view's lens); None: the view is the camera's.
 
     Returns
     -------
@@ -68,9 +74,20 @@ def draw_scene(depsgraph, view, projection, size, target, visible=None, target_h
     """
     errors = []
     items = molod_scene.scene_items(depsgraph, errors.append, visible)
+    scene = depsgraph.scene
+    try:
+        if view_lens_mm is None:
+            depth_of_field = molod_scene.camera_depth_of_field(depsgraph, view,
+                                                               scene.molod.dof_max_coc)
+        else:
+            depth_of_field = molod_scene.view_depth_of_field(scene, view, view_lens_mm)
+    except ValueError as error:
+        errors.append(f"{error}; the view is drawn without it")
+        depth_of_field = None
     stats = molod_scene.renderer("viewport").draw(
         items, view, projection, size, target=target, target_is_overlay=True,
-        target_has_depth=target_has_depth)
+        target_has_depth=target_has_depth, depth_of_field=depth_of_field,
+        **molod_scene.screen_effects(scene))
     _remember([item.name for item in items], stats, errors + stats.errors)
     return stats
 
@@ -90,7 +107,8 @@ def _draw():
         context.evaluated_depsgraph_get(), np.array(region_data.view_matrix),
         np.array(region_data.window_matrix), (region.width, region.height),
         gpu.state.active_framebuffer_get(),
-        visible=lambda obj: obj.visible_in_viewport_get(space), target_has_depth=has_depth)
+        visible=lambda obj: obj.visible_in_viewport_get(space), target_has_depth=has_depth,
+        view_lens_mm=None if region_data.view_perspective == "CAMERA" else space.lens)
     if stats.items:
         for other in context.area.regions:  # the sidebar's live statistics
             if other.type == "UI":

@@ -49,6 +49,9 @@ class FrameContext:
         Target pixels per output pixel along each axis.
     depth_of_field : DepthOfField or None
         The thin lens the frame is seen through (:mod:`..core.dof`); None: a pinhole.
+    ambient_occlusion : AmbientOcclusion or None
+    edges : Edges or None
+        The screen-space shading of :mod:`..core.effects`; None: none.
     """
 
     items: list
@@ -63,6 +66,8 @@ class FrameContext:
     output_has_depth: bool = True
     supersampling: int = 1
     depth_of_field: object = None
+    ambient_occlusion: object = None
+    edges: object = None
 
 
 class FrameResources:

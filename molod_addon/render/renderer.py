@@ -37,7 +37,8 @@ class Renderer:
         self._supersampling = 1
 
     def draw(self, items, view, projection, size, target=None, supersampling=1,
-             target_is_overlay=False, target_has_depth=True, depth_of_field=None):
+             target_is_overlay=False, target_has_depth=True, depth_of_field=None,
+             ambient_occlusion=None, edges=None):
         """
         Draw one frame.
 
@@ -66,6 +67,9 @@ class Renderer:
         depth_of_field : DepthOfField, optional
             Blur by a thin lens (:mod:`..core.dof`); perspective projections only (an
             orthographic one is drawn sharp).
+        ambient_occlusion : AmbientOcclusion, optional
+        edges : Edges, optional
+            Screen-space shading (:mod:`..core.effects`), drawn before the lens blurs.
 
         Returns
         -------
@@ -94,7 +98,7 @@ class Renderer:
         stats = FrameStats()
         frame = FrameContext(drawn, projection, width, height, targets, self._resources,
                              stats, target, target_is_overlay, target_has_depth,
-                             self._supersampling, depth_of_field)
+                             self._supersampling, depth_of_field, ambient_occlusion, edges)
         for render_pass in self._passes:
             render_pass.run(frame)
         with targets.gbuffer.bind():

@@ -14,12 +14,14 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..core._preprocess import RADIUS_MAX, RADIUS_MIN
+from ..core.effects import AO_SAMPLES
 from ..core.occlusion import BLOCK_POINTS, DEPTH_TEXEL
 from .uniforms import FRAME_DATA
 
 __all__ = ["ProgramSpec", "IMPOSTOR", "SURFACE_LISTS", "SURFACE", "BARRIER", "BOX",
-           "COMPOSITE", "DEPTH_REDUCE", "DEPTH_OF_FIELD", "COPY", "program", "release",
-           "SHADER_DIR", "BLOCK_TEXTURE_WIDTH", "SURFACE_NODE_WIDTH", "SURFACE_MAX_LIST"]
+           "COMPOSITE", "DEPTH_REDUCE", "DEPTH_OF_FIELD", "COPY", "AMBIENT_OCCLUSION", "AO_BLUR",
+           "EDGES", "program", "release", "SHADER_DIR", "BLOCK_TEXTURE_WIDTH",
+           "SURFACE_NODE_WIDTH", "SURFACE_MAX_LIST", "AO_BLUR_RADIUS"]
 
 SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
 
@@ -155,6 +157,45 @@ COPY = ProgramSpec(
     fragment=("copy.frag.glsl",),
     **_FULLSCREEN,
     samplers=((0, "FLOAT_2D", "tColor"),),
+    fragment_out=((0, "VEC4", "outColor"),),
+)
+
+#: Pixels each side of the obscurance's blur, in target pixels (the noise of its sampling
+#: spiral is per target pixel).
+AO_BLUR_RADIUS = 4
+
+AMBIENT_OCCLUSION = ProgramSpec(
+    name="ambient_occlusion",
+    fragment=("lib/view.glsl", "ao.frag.glsl"),
+    **_FULLSCREEN,
+    samplers=((0, "FLOAT_2D", "tDepth"), (1, "FLOAT_2D", "tNormal")),
+    push_constants=(("MAT4", "uInverseProjection"), ("FLOAT", "uRadius"),
+                    ("FLOAT", "uIntensity"), ("FLOAT", "uPixelsPerUnit"),
+                    ("FLOAT", "uMaxRadiusPixels"), ("INT", "uPerspective")),
+    fragment_out=((0, "VEC4", "outAo"),),
+    defines={"SAMPLES": str(AO_SAMPLES)},
+)
+
+AO_BLUR = ProgramSpec(
+    name="ao_blur",
+    fragment=("lib/view.glsl", "ao_blur.frag.glsl"),
+    **_FULLSCREEN,
+    samplers=((0, "FLOAT_2D", "tDepth"), (1, "FLOAT_2D", "tAo")),
+    push_constants=(("MAT4", "uInverseProjection"), ("IVEC2", "uDirection"),
+                    ("FLOAT", "uDepthTolerance")),
+    fragment_out=((0, "VEC4", "outColor"),),
+    defines={"BLUR_RADIUS": str(AO_BLUR_RADIUS)},
+)
+
+EDGES = ProgramSpec(
+    name="edges",
+    fragment=("lib/view.glsl", "edges.frag.glsl"),
+    **_FULLSCREEN,
+    samplers=((0, "FLOAT_2D", "tDepth"),),
+    push_constants=(("MAT4", "uInverseProjection"), ("FLOAT", "uPixelsPerUnit"),
+                    ("INT", "uPerspective"), ("FLOAT", "uDepthJump"),
+                    ("FLOAT", "uOutlineWidth"), ("FLOAT", "uOutlineStrength"),
+                    ("FLOAT", "uHaloWidth"), ("FLOAT", "uHaloStrength")),
     fragment_out=((0, "VEC4", "outColor"),),
 )
 

@@ -237,6 +237,75 @@ def test_viewport_composite_depth_tests_against_what_the_view_has_drawn(tmp_path
     assert pixels[48, 48, :3] == pytest.approx(encoded ** 2.2, abs=2e-3)
 
 
+def _viewport_pixels(view, projection, size, **draw_options):
+    """What draw_scene() leaves in a transparent, empty 3D view framebuffer."""
+    import bpy
+    import gpu
+
+    from molod_addon.blender import viewport
+
+    offscreen = gpu.types.GPUOffScreen(*size, format="RGBA16F")
+    with offscreen.bind():
+        framebuffer = gpu.state.active_framebuffer_get()
+        framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+        viewport.draw_scene(bpy.context.evaluated_depsgraph_get(), view, projection, size,
+                            framebuffer, **draw_options)
+        pixels = np.array(framebuffer.read_color(0, 0, *size, 4, 0, "FLOAT").to_list(),
+                          np.float32).reshape(size[1], size[0], 4)
+    offscreen.free()
+    return pixels
+
+
+def test_the_viewport_blurs_by_its_own_setting_or_the_cameras_and_shows_the_blurred_rim(
+        tmp_path):
+    x, y = np.meshgrid(np.arange(-20.0, 20.1), np.arange(-20.0, 20.1))
+    sheet = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
+    scene = Scene()
+    scene.add(atoms_lod(tmp_path / "sheet.lod", sheet), scale=0.01)
+    size, view = (96, 96), camera_at(1.0)  # 100 Å above the sheet
+    lens = 50.0  # mm; the projection of that lens on a 36 mm sensor
+    projection = perspective(2 * np.arctan(18 / lens), 1.0, 0.1, 10.0)
+    scene.render(view, projection, size)  # starts the GPU in background mode
+    settings = scene.scene.molod
+    settings.viewport_dof, settings.viewport_dof_fstop = True, 0.5
+    settings.dof_max_coc = 32.0
+
+    sharp = _viewport_pixels(view, projection, size)  # through the camera: its lens, no DOF
+    settings.viewport_dof_focus, settings.viewport_dof_distance = "DISTANCE", 200.0
+    blurred = _viewport_pixels(view, projection, size, view_lens_mm=lens)
+    scene.scene.cursor.location = (0.0, 0.0, 0.017)  # on the atoms' near side
+    settings.viewport_dof_focus = "CURSOR"
+    focused = _viewport_pixels(view, projection, size, view_lens_mm=lens)
+
+    inside, outside = sharp[..., 3] > 0.99, sharp[..., 3] == 0
+    assert inside.sum() > 1000 and outside.sum() > 1000
+    # out of focus, the sheet's blurred rim spreads over the empty view around it
+    rim = outside & (blurred[..., 3] > 0.05)
+    assert rim.sum() > 0.1 * outside.sum()
+    # focused on the 3D cursor at the sheet, it stays as sharp as without depth of field
+    assert np.abs(focused - sharp).max() < 2e-3
+
+
+def test_effects_settings_are_kept_in_the_blend(tmp_path):
+    import bpy
+
+    scene = Scene()
+    settings = scene.scene.molod
+    values = dict(ambient_occlusion=True, ao_radius=12.5, ao_intensity=2.0, edges=True,
+                  edge_depth_jump=3.0, outline_width=4.0, outline_strength=0.5,
+                  halo_width=6.0, halo_strength=0.25, viewport_dof=True,
+                  viewport_dof_focus="DISTANCE", viewport_dof_distance=250.0,
+                  viewport_dof_fstop=4.0, dof_max_coc=24.0)
+    for name, value in values.items():
+        setattr(settings, name, value)
+    blend = tmp_path / "effects.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    kept = bpy.context.scene.molod
+    assert {name: getattr(kept, name) for name in values} == pytest.approx(values)
+
+
 def test_the_viewport_draws_the_surface_style_and_keeps_its_lists_statistics(tmp_path):
     import bpy
     import gpu

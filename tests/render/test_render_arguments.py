@@ -67,6 +67,14 @@ def _refused(done, folder, message):
     (["--dof-focus", "500", "--dof-fstop", "2", "--orthographic"],
      "--dof-focus needs a perspective camera (not --orthographic)"),
     (["--dof-max-coc", "100"], "--dof-max-coc must be within 1..64 (got 100)"),
+    (["--ao-radius", "0"], "--ao-radius must be within 0.1..10000 (got 0)"),
+    (["--ao-radius", "nan"], "--ao-radius must be within 0.1..10000 (got nan)"),
+    (["--ao-radius", "8", "--ao-intensity", "5"], "--ao-intensity must be within 0..4 (got 5)"),
+    (["--edges", "--edge-depth-jump", "0"], "--edge-depth-jump must be within 0.01..10000 "
+                                            "(got 0)"),
+    (["--edges", "--outline-width", "17"], "--outline-width must be within 0..16 (got 17)"),
+    (["--edges", "--halo-width", "-1"], "--halo-width must be within 0..16 (got -1)"),
+    (["--edges", "--halo-strength", "2"], "--halo-strength must be within 0..1 (got 2)"),
 ])
 def test_an_argument_out_of_range_is_refused_in_one_line(tmp_path, one_atom, arguments,
                                                          message):

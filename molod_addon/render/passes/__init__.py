@@ -8,13 +8,17 @@ buffer it draws into, sets the GPU state it needs and leaves depth test and dept
 A new pass is a new module here and one entry in :data:`PASSES`.
 """
 
+from .ambient_occlusion import AmbientOcclusionPass
 from .composite import CompositePass
 from .dof import DepthOfFieldPass
+from .edges import EdgesPass
 from .impostor import ImpostorPass
 from .overlay import OverlayPass
 from .surface import SurfacePass
 
 __all__ = ["PASSES"]
 
-#: The passes of a frame, in order.
-PASSES = (ImpostorPass, SurfacePass, OverlayPass, DepthOfFieldPass, CompositePass)
+#: The passes of a frame, in order: the geometry, its shading by the screen-space effects
+#: (before the debug overlay, which they leave alone), the lens, the caller's frame buffer.
+PASSES = (ImpostorPass, SurfacePass, AmbientOcclusionPass, EdgesPass, OverlayPass,
+          DepthOfFieldPass, CompositePass)

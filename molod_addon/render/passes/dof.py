@@ -7,6 +7,7 @@ sharp (the Z pass is the scene's depth).
 """
 
 from .. import shaders
+from .screen import draw_over
 
 __all__ = ["DepthOfFieldPass"]
 
@@ -20,33 +21,22 @@ class DepthOfFieldPass:
     writes = ("colour",)
 
     def run(self, frame):
-        import gpu
-
         dof = frame.depth_of_field
         if dof is None or frame.projection[3][3] != 0.0:
             return
-        size = (frame.width, frame.height)
-        blurred = frame.targets.texture("dof_colour", size, "RGBA16F")
-        gpu.state.depth_test_set("NONE")
-        gpu.state.blend_set("NONE")
-        # new frame buffers each time, as for the depth reduction (see impostor.py)
-        with gpu.types.GPUFrameBuffer(color_slots=(blurred,)).bind():
-            gpu.state.viewport_set(0, 0, *size)
-            program = shaders.program(shaders.DEPTH_OF_FIELD)
-            program.bind()
-            program.uniform_sampler("tColor", frame.targets["colour"])
-            program.uniform_sampler("tDepth", frame.targets["depth"])
-            program.uniform_float("uDepthParams", (float(frame.projection[2][2]),
-                                                   float(frame.projection[2][3])))
-            program.uniform_float("uFocus", float(dof.focus_distance))
-            program.uniform_float("uCocScale", float(dof.coc_scale(frame.projection,
-                                                                   frame.width)))
-            program.uniform_float("uMaxCoc", float(dof.max_coc * frame.supersampling))
-            program.uniform_float("uDepthTolerance", DEPTH_TOLERANCE)
-            frame.resources.fullscreen_triangle.draw(program)
-        with gpu.types.GPUFrameBuffer(color_slots=(frame.targets["colour"],)).bind():
-            gpu.state.viewport_set(0, 0, *size)
-            program = shaders.program(shaders.COPY)
-            program.bind()
-            program.uniform_sampler("tColor", blurred)
-            frame.resources.fullscreen_triangle.draw(program)
+        blurred = frame.targets.texture("dof_colour", (frame.width, frame.height), "RGBA16F")
+        program = shaders.program(shaders.DEPTH_OF_FIELD)
+        program.bind()
+        program.uniform_sampler("tColor", frame.targets["colour"])
+        program.uniform_sampler("tDepth", frame.targets["depth"])
+        program.uniform_float("uDepthParams", (float(frame.projection[2][2]),
+                                               float(frame.projection[2][3])))
+        program.uniform_float("uFocus", float(dof.focus_distance))
+        program.uniform_float("uCocScale", float(dof.coc_scale(frame.projection, frame.width)))
+        program.uniform_float("uMaxCoc", float(dof.max_coc * frame.supersampling))
+        program.uniform_float("uDepthTolerance", DEPTH_TOLERANCE)
+        draw_over(frame, blurred, program)
+        program = shaders.program(shaders.COPY)
+        program.bind()
+        program.uniform_sampler("tColor", blurred)
+        draw_over(frame, frame.targets["colour"], program)
