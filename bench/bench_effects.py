@@ -318,6 +318,8 @@ def measure_ao(lod):
 # --- levels ---------------------------------------------------------------------------------
 
 def measure_levels(lod):
+    """Each level's picture, plain and with AO (10 Å), and its AO term, against level 0's:
+    whether the shading changes more between levels than the geometry does."""
     view, projection, _ = _camera(lod, DOF_SIZE)
     frames = {}
     for level in range(4):
@@ -326,15 +328,18 @@ def measure_levels(lod):
             view, projection, DOF_SIZE)
         term = (shaded["colour"][..., :3].sum(-1)
                 / np.maximum(plain["colour"][..., :3].sum(-1), 1e-9))
-        frames[level] = (_display(plain["colour"]), term, plain["colour"][..., 3] > 0.999)
+        frames[level] = (_display(plain["colour"]), _display(shaded["colour"]), term,
+                         plain["colour"][..., 3] > 0.999)
     rows = []
-    base_picture, base_term, base_covered = frames[0]
-    for level, (picture, term, covered) in frames.items():
+    base_plain, base_shaded, base_term, base_covered = frames[0]
+    for level, (plain, shaded, term, covered) in frames.items():
         both = covered & base_covered
+        change = lambda a, b: round(float(np.abs(a - b).mean(axis=-1)[both].mean()), 4)
         rows.append({"level": level,
-                     "picture_ssim": round(ssim(picture, base_picture), 4),
-                     "picture_mean_abs_change": round(float(
-                         np.abs(picture - base_picture).mean(axis=-1)[both].mean()), 4),
+                     "plain_ssim": round(ssim(plain, base_plain), 4),
+                     "shaded_ssim": round(ssim(shaded, base_shaded), 4),
+                     "plain_mean_abs_change": change(plain, base_plain),
+                     "shaded_mean_abs_change": change(shaded, base_shaded),
                      "ao_mean_abs_change": round(float(np.abs(term - base_term)[both].mean()),
                                                  4),
                      "ao_mean": round(float(term[covered].mean()), 4)})
@@ -388,7 +393,7 @@ def chart(out):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    figure, axes = plt.subplots(1, 4, figsize=(20, 4.8))
     if (out / "effects_cost.csv").is_file():
         cost = read_csv(out / "effects_cost.csv")
         plain = next(float(r["frame_ms"]) for r in cost if r["effect"] == "plain")
@@ -396,35 +401,50 @@ def chart(out):
                              ("depth of field", "largest CoC px")):
             rows = [r for r in cost if r["effect"] == effect]
             axes[0].plot([float(r["parameter"]) for r in rows],
-                         [float(r["added_ms"]) for r in rows], "o-",
-                         label=f"{effect} ({unit})")
+                         [float(r["relative"]) for r in rows], "o-", label=f"{effect} ({unit})")
         axes[0].set_xscale("log")
+        axes[0].set_yscale("log")
         axes[0].set_xlabel("parameter")
-        axes[0].set_ylabel("added frame time, ms (llvmpipe)")
-        axes[0].set_title(f"cost over the plain frame ({plain:.0f} ms), 1sva 960×540")
+        axes[0].set_ylabel("frame time / plain frame (llvmpipe)")
+        axes[0].set_title(f"cost, 1sva 960×540 (plain frame {plain:.0f} ms)")
         axes[0].legend(fontsize=8)
     if (out / "effects_dof.csv").is_file():
         dof = read_csv(out / "effects_dof.csv")
-        labels = [f"{r['structure']} {r['focus']}\n{float(r['largest_coc_px']):g} px"
+        labels = [f"{r['structure']} {r['focus']}, {float(r['largest_coc_px']):g} px"
                   for r in dof]
-        x = np.arange(len(dof))
-        for shift, key, label in ((-0.2, "sharp_ssim", "no depth of field"),
-                                  (0.2, "gather_ssim", "gather (molod)")):
-            axes[1].bar(x + shift, [float(r[key]) for r in dof], 0.4, label=label)
-        axes[1].set_xticks(x, labels, fontsize=7)
-        axes[1].set_ylim(0.5, 1.0)
-        axes[1].set_ylabel("SSIM against the 64-sample thin lens")
+        y = np.arange(len(dof))
+        for shift, key, label in ((-0.27, "sharp_ssim", "no depth of field"),
+                                  (0.0, "gather_ssim", "gather (molod)"),
+                                  (0.27, f"reference_{DOF_SAMPLES // 2}_ssim",
+                                   f"reference at {DOF_SAMPLES // 2} samples")):
+            axes[1].barh(y + shift, [float(r[key]) for r in dof], 0.27, label=label)
+        axes[1].set_yticks(y, labels, fontsize=7)
+        axes[1].set_xlim(0.85, 1.0)
+        axes[1].set_xlabel(f"SSIM against the {DOF_SAMPLES}-sample thin lens")
         axes[1].set_title("depth of field against the accumulation reference")
-        axes[1].legend(fontsize=8)
+        axes[1].legend(fontsize=7, loc="lower left")
     if (out / "effects_ao.csv").is_file():
         ao = [r for r in read_csv(out / "effects_ao.csv") if float(r["radius_A"]) == 10.0]
-        labels = [f"{r['view']}\n{r['region']}" for r in ao]
-        axes[2].bar(np.arange(len(ao)), [float(r["correlation"]) for r in ao])
-        axes[2].set_xticks(np.arange(len(ao)), labels, fontsize=7)
-        axes[2].set_ylabel("correlation with object-space AO")
-        axes[2].set_title("ambient occlusion (10 Å) against object space, 1f2n model")
+        y = np.arange(len(ao))
+        axes[2].barh(y, [float(r["correlation"]) for r in ao])
+        axes[2].set_yticks(y, [f"{r['view']} view: {r['region']}" for r in ao], fontsize=7)
+        axes[2].set_xlim(0, 1)
+        axes[2].set_xlabel("correlation with object-space AO")
+        axes[2].set_title("ambient occlusion (10 Å), 1f2n model")
+    if (out / "effects_levels.csv").is_file():
+        levels = read_csv(out / "effects_levels.csv")
+        x = [int(r["level"]) for r in levels]
+        for key, label in (("plain_mean_abs_change", "picture without AO"),
+                           ("shaded_mean_abs_change", "picture with AO"),
+                           ("ao_mean_abs_change", "AO term")):
+            axes[3].plot(x, [float(r[key]) for r in levels], "o-", label=label)
+        axes[3].set_xticks(x)
+        axes[3].set_xlabel("level drawn")
+        axes[3].set_ylabel("mean |change| from level 0")
+        axes[3].set_title("levels: 1sva full view, AO 10 Å")
+        axes[3].legend(fontsize=8)
     figure.tight_layout()
-    figure.savefig(out / "effects.png", dpi=110)
+    figure.savefig(out / "effects.png", dpi=100)
     plt.close(figure)
 
 

@@ -9,11 +9,14 @@ of an earlier ``--stats`` file).
 """
 
 import argparse
+import contextlib
 import json
 import math
 import os
+import re
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -98,7 +101,53 @@ def main(argv=None):
         args.camera = _read_camera(args.camera_from, args) if args.camera_from else None
     except _Failed as error:
         parser.error(str(error))
-    return _render(args)
+    with _without_noise():
+        return _render(args)
+
+
+#: Lines Blender's C code prints during a background render that tell a user nothing: Mesa's
+#: complaint, three times per process, that the EGL context made for offscreen drawing has no
+#: window surface (harmless: nothing is drawn to a window), and Blender's "Saved:" line of the
+#: temporary image (molod says what it wrote).
+_NOISE = (re.compile(rb"EGL Error \(0x3009\): EGL_BAD_MATCH"),
+          re.compile(rb"\|\s*Saved: '.*\.partial\.png'"))
+
+
+@contextlib.contextmanager
+def _without_noise():
+    """Leave out the :data:`_NOISE` lines of what this process writes to its standard output
+    and error meanwhile, at the file descriptors (where Blender's C code writes); everything
+    else passes through unchanged and in order."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    kept, readers = [], []
+    for fd in (1, 2):
+        read_end, write_end = os.pipe()
+        original = os.dup(fd)
+        os.dup2(write_end, fd)
+        os.close(write_end)
+        reader = threading.Thread(target=_pass_lines, args=(read_end, original), daemon=True)
+        reader.start()
+        kept.append((fd, original))
+        readers.append(reader)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        for fd, original in kept:
+            os.dup2(original, fd)  # closes the pipe's write end: its reader reaches the end
+        for reader in readers:
+            reader.join()
+        for _, original in kept:
+            os.close(original)
+
+
+def _pass_lines(read_end, out):
+    with os.fdopen(read_end, "rb") as pipe:
+        for line in pipe:
+            if not any(noise.search(line) for noise in _NOISE):
+                os.write(out, line)
 
 
 #: The focal length of the command line's camera: Blender's default camera (36 mm sensor).

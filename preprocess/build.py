@@ -19,7 +19,7 @@ from .levels import CUTOFFS, METHODS, page_levels
 from .lodfile import ATOM_FIELDS, VERSION, LodWriter, atom_fields_crc, page_dtype, page_level_crc
 from .octree import MAX_ATOMS_PER_PAGE, build_pages
 from .pointcode import RADIUS_MAX, RADIUS_MIN, pack_points, unpack_points
-from .structure import read_structure
+from .structure import MAX_ASSEMBLY_ATOMS, read_structure
 
 __all__ = ["DEFAULT_METHOD", "build_lod", "build_lod_from_atoms"]
 
@@ -29,7 +29,7 @@ N_LEVELS = len(CUTOFFS) + 2
 
 
 def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATOMS_PER_PAGE,
-              method=DEFAULT_METHOD, jobs=1, progress=None):
+              method=DEFAULT_METHOD, jobs=1, progress=None, max_atoms=MAX_ASSEMBLY_ATOMS):
     """
     Build the ``.lod`` file `output` from the structure file `source`.
 
@@ -47,6 +47,8 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
         Worker processes for clustering.
     progress : callable, optional
         Called as ``progress(stage, done, total)`` while the build runs.
+    max_atoms : int
+        The most atoms `assembly` may expand to (refused before its copies are made).
 
     Returns
     -------
@@ -57,7 +59,7 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
     source = Path(source)
     report = progress or (lambda stage, done, total: None)
     report("reading", 0, 1)
-    atoms = read_structure(source, assembly, model)
+    atoms = read_structure(source, assembly, model, max_atoms)
     described = {
         "path": str(source.resolve()), "name": source.name, "bytes": source.stat().st_size,
         "sha256": file_sha256(source),

@@ -14,6 +14,7 @@ import warnings
 from pathlib import Path
 
 from .errors import InputError, LodFormatError
+from .formats import MAX_ASSEMBLY_ATOMS
 
 EXIT_ERROR = 2
 EXIT_CORRUPT = 1
@@ -56,6 +57,9 @@ def _parser():
                        help="linkage: centroid, median, ward or single (default: centroid)")
     build.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="N",
                        help="worker processes for clustering (default: all cores)")
+    build.add_argument("--max-atoms", type=int, default=MAX_ASSEMBLY_ATOMS, metavar="N",
+                       help="refuse assemblies that expand to more atoms (default "
+                            f"{MAX_ASSEMBLY_ATOMS:,}: some 11 GB at the build's peak)")
     build.set_defaults(run=_build)
 
     demo = commands.add_parser("demo", help="build the embedded synthetic capsid (~1M atoms)")
@@ -93,7 +97,7 @@ def _build(args):
     metadata = build_lod(
         args.input, output, assembly=args.assembly, model=args.model,
         max_atoms_per_page=args.max_atoms_per_page, method=args.method or DEFAULT_METHOD,
-        jobs=args.jobs, progress=_Progress(),
+        jobs=args.jobs, progress=_Progress(), max_atoms=args.max_atoms,
     )
     return _built(output, metadata, started)
 

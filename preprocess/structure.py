@@ -17,9 +17,10 @@ import numpy as np
 
 from .elements import canonical_symbols, vdw_radii
 from .errors import InputError
-from .formats import FORMATS, Part, open_structure
+from .formats import FORMATS, MAX_ASSEMBLY_ATOMS, AssemblyTooLarge, Part, open_structure
 
-__all__ = ["Atoms", "read_structure", "inspect_structure", "list_assemblies", "FORMATS"]
+__all__ = ["Atoms", "read_structure", "inspect_structure", "list_assemblies", "FORMATS",
+           "MAX_ASSEMBLY_ATOMS", "AssemblyTooLarge"]
 
 # Largest number of atoms transformed in one vectorised step while expanding an assembly;
 # bounds the float64 temporaries to ~100 MB.
@@ -67,7 +68,7 @@ class Atoms:
         )
 
 
-def read_structure(path, assembly=None, model=1):
+def read_structure(path, assembly=None, model=1, max_atoms=MAX_ASSEMBLY_ATOMS):
     """
     Read the atoms of one model of a structure file, optionally as a biological assembly.
 
@@ -80,6 +81,9 @@ def read_structure(path, assembly=None, model=1):
         the deposited coordinates when omitted.
     model : int
         Model number, starting at 1.
+    max_atoms : int
+        The most atoms an assembly may expand to; a larger one is refused before its copies
+        are made.
 
     Returns
     -------
@@ -89,14 +93,15 @@ def read_structure(path, assembly=None, model=1):
     ------
     InputError
         The file is missing, empty, of an unknown format, not a structure, has no atoms,
-        non-finite coordinates, or no such model or assembly.
+        non-finite coordinates, or no such model or assembly, or the assembly is malformed or
+        larger than `max_atoms` (:class:`~.formats.AssemblyTooLarge`).
     """
     source = open_structure(path)
     asym = source.model_atoms(model)
     if assembly is None:
         parts = [_identity_part(asym)]
     else:
-        parts = source.assembly_parts(assembly, asym)
+        parts = source.assembly_parts(assembly, asym, max_atoms)
     atoms = _expand(path, asym, parts)
     if len(atoms) == 0:
         raise InputError(f"{path}: assembly '{assembly}' selects no atoms of model {model}")
@@ -131,13 +136,14 @@ def inspect_structure(path, assembly=None, model=1):
     asym = source.model_atoms(model)
     assemblies = []
     for assembly_id, name in source.list_assemblies().items():
-        parts = source.assembly_parts(assembly_id, asym)
-        assemblies.append({
-            "id": assembly_id,
-            "name": name,
-            "operators": sum(len(p.operator_names) for p in parts),
-            "atoms": int(sum(len(p.operator_names) * int(p.mask.sum()) for p in parts)),
-        })
+        try:
+            parts = source.assembly_parts(assembly_id, asym)
+            operators = sum(len(p.operator_names) for p in parts)
+            atoms = int(sum(len(p.operator_names) * int(p.mask.sum()) for p in parts))
+        except AssemblyTooLarge as error:  # counted, not built
+            operators, atoms = error.copies, error.atoms
+        assemblies.append({"id": assembly_id, "name": name, "operators": operators,
+                           "atoms": atoms})
     atoms = read_structure(path, assembly, model)
     symbols, counts = np.unique(atoms.element, return_counts=True)
     return {

@@ -1,9 +1,10 @@
 /* Ambient obscurance (molod_addon/core/effects.py, after McGuire et al.'s SAO): the point P
  * of this pixel, with normal n, samples SAMPLES neighbours on a spiral over the disc that a
- * sphere of uRadius around P covers on screen; each neighbour Q above P's tangent plane
- * shadows it by the cosine of its elevation, fading to nothing at the radius. A rotation of
- * the spiral per pixel turns the sampling pattern into noise that the blur then removes.
- * Neighbours off screen or on empty film are taken as open sky. Writes A (1: unshadowed). */
+ * sphere of uRadius around P covers on screen (at most uMaxRadiusPixels); each neighbour Q
+ * above P's tangent plane shades it by the sine of its elevation, fading to nothing at the
+ * radius. A rotation of the spiral per pixel turns the sampling pattern into noise that the
+ * blur then removes. Neighbours off screen or on empty film are taken as open sky. Writes A
+ * (1: unshadowed). */
 
 const float TAU = 6.28318531;
 
@@ -47,6 +48,8 @@ void main()
   }
   vec3 point = view_point(pixel, window, vec2(size));
   float radius_pixels = uRadius * uPixelsPerUnit / (uPerspective != 0 ? -point.z : 1.0);
+  /* a radius wider on screen than the largest disc shades as the radius that disc spans */
+  float radius = uRadius * min(1.0, uMaxRadiusPixels / radius_pixels);
   radius_pixels = min(radius_pixels, uMaxRadiusPixels);
   /* The normal half-way between the drawn one and the surface's over a quarter of the
    * radius: the seams between touching spheres tilt the drawn normals, which alone would
@@ -63,8 +66,8 @@ void main()
     smooth_normal = dot(smooth_normal, normal) < 0.0 ? -smooth_normal : smooth_normal;
     normal = normalize(normal + smooth_normal);
   }
-  float radius2 = uRadius * uRadius;
-  float bias = 0.05 * uRadius; /* flat and gently curved neighbourhoods stay unshadowed */
+  float radius2 = radius * radius;
+  float bias = 0.05 * radius; /* flat and gently curved neighbourhoods stay unshadowed */
   /* interleaved gradient noise (Jimenez 2014) */
   float spin = TAU * fract(52.9829189 * fract(dot(gl_FragCoord.xy, vec2(0.06711056,
                                                                           0.00583715))));

@@ -149,7 +149,8 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
         description="Biological assembly to build; empty for the deposited model")
     max_atoms_per_page: bpy.props.IntProperty(
         name="Atoms per page", min=1, max=32768, default=32768,
-        description="Octree pages are split above this many atoms")
+        description="Most atoms in one page of the level-of-detail file: smaller pages let "
+                    "the view skip and coarsen more precisely, at more pages to manage")
     method: bpy.props.EnumProperty(name="Clustering", items=_METHODS, default="centroid")
     cache_location: bpy.props.EnumProperty(
         name="Cache", default="USER",

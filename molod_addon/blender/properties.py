@@ -46,13 +46,15 @@ class MolodDatasetSettings(bpy.types.PropertyGroup):
         name="LOD mode", items=_LOD_MODES, default="AUTO", update=_redraw_3d_views)
     basic_level: bpy.props.IntProperty(
         name="Basic level", min=0, max=7, default=0, update=_redraw_3d_views,
-        description="Finest level that may be drawn; sets the size of the GPU page slots")
+        description="The finest level drawn: raise it to trade detail up close for less GPU "
+                    "memory and faster frames")
     render_level: bpy.props.FloatProperty(
         name="Render level", min=0.0, max=7.0, default=0.0, update=_redraw_3d_views,
         description="Manual mode: level drawn; fractions blend towards the next level")
     error_pixels: bpy.props.FloatProperty(
         name="Error (px)", min=0.05, max=64.0, default=1.0, update=_redraw_3d_views,
-        description="Auto mode: largest on-screen error of a level, in pixels")
+        description="Auto mode: how far (pixels) a coarser level may stray from the atoms on "
+                    "screen; lower is finer and slower")
     distance_threshold: bpy.props.FloatProperty(
         name="Threshold (Å)", min=0.0, default=500.0, update=_redraw_3d_views,
         description="Distance mode: pages beyond this distance from the camera are coarser")

@@ -49,7 +49,7 @@ def open_dataset(path):
         stat = os.stat(path)
         version = (stat.st_mtime_ns, stat.st_size)
     except OSError:
-        version = None  # gone: the opened dataset (if any) warns and stops drawing
+        version = None  # gone: the opened dataset (if any) stops drawing, and the caller says so
     opened = _DATASETS.get(path)
     if opened is None or (version is not None and (opened[0] != version or opened[1].gone)):
         opened = _DATASETS[path] = (version, Dataset(path))

@@ -6,6 +6,8 @@ import os
 import bpy
 
 from . import operators, viewport
+from . import scene as molod_scene
+from ..core.errors import LodFormatError
 
 __all__ = ["CLASSES", "menu_import"]
 
@@ -28,6 +30,13 @@ class MOLOD_PT_data_sets(bpy.types.Panel):
             layout.label(text="Select a data set (an Empty with a .lod)")
             return
         settings = obj.molod
+        try:
+            summary = molod_scene.open_dataset(settings.lod_path).summary()
+        except LodFormatError:
+            summary = []  # the error is shown below the path
+        column = layout.column(align=True)
+        for line in summary:
+            column.label(text=line)
         layout.prop(settings, "lod_path", text="")
         path = os.path.abspath(bpy.path.abspath(settings.lod_path))
         for message in viewport.last_errors:
@@ -52,8 +61,7 @@ class MOLOD_PT_level_of_detail(_DataSetSubpanel, bpy.types.Panel):
     bl_label = "Level of detail"
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
+        layout = self.layout  # no property split: the sidebar is too narrow for its labels
         settings = context.active_object.molod
         layout.prop(settings, "lod_mode")
         layout.prop(settings, "basic_level")
@@ -133,13 +141,12 @@ class MOLOD_PT_effects(bpy.types.Panel):
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
+        layout = self.layout  # no property split: the sidebar is too narrow for its labels
         settings = context.scene.molod
         _draw_shading(layout, settings)
         region = context.region_data
         if region is not None and region.view_perspective == "CAMERA":
-            layout.label(text="Depth of field: the camera's (its Object Data properties)",
+            layout.label(text="Depth of field: the camera's own",
                          icon="CAMERA_DATA")
         else:
             layout.prop(settings, "viewport_dof")

@@ -6,7 +6,6 @@ Pure Python and numpy: no ``bpy``, no ``gpu``.
 """
 
 import os
-import warnings
 
 import numpy as np
 
@@ -71,11 +70,30 @@ class Dataset:
         again once it is back."""
         return self._gone
 
+    def summary(self):
+        """
+        What the data set is, for a user: where it came from, how large it is.
+
+        Returns
+        -------
+        list of str
+            Its source file and assembly (or model), its atoms, pages and levels, and the
+            size of its file on disk.
+        """
+        source = self.metadata.get("source", {})
+        assembly = self.metadata.get("assembly")
+        made_of = (f"assembly {assembly}" if assembly is not None
+                   else f"model {self.metadata.get('model', 1)} as deposited")
+        on_disk = os.path.getsize(self.path) if not self._gone else 0
+        atoms, pages = _counted(self.points_total, "atom"), _counted(self.n_pages, "page")
+        return [f"{source.get('name') or 'no source file'}, {made_of}",
+                f"{atoms} in {pages}, {self.n_levels} levels",
+                f"{on_disk / 1e6:,.1f} MB on disk" if on_disk else "file gone"]
+
     def available(self):
-        """False once the file has disappeared from disk; warns the first time."""
+        """False once the file has disappeared from disk (the caller says so, once)."""
         if not self._gone and not os.path.exists(self.path):
             self._gone = True
-            warnings.warn(f"{self.path}: the .lod file is gone; it is no longer drawn")
         return not self._gone
 
     def points(self, page, level):
@@ -122,3 +140,7 @@ class Dataset:
             parent = (self.points(page, below)[:, 3] >> 16) & 0x7FFF
             cluster = parent if cluster is None else parent[cluster]
         return cluster.astype(np.int64)
+
+
+def _counted(n, noun):
+    return f"{n:,} {noun}" + ("" if n == 1 else "s")

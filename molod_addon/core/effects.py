@@ -18,8 +18,8 @@ __all__ = ["AmbientOcclusion", "Edges", "AO_SAMPLES", "AO_MAX_RADIUS_PIXELS",
 
 #: Samples per pixel of the obscurance estimate (before the blur).
 AO_SAMPLES = 16
-#: The widest disc the obscurance samples, in output pixels: a nearer radius is sampled over
-#: this disc only (its shadows stop short; the cost stays that of the samples).
+#: The widest disc the obscurance samples, in output pixels: a radius that spans more on
+#: screen shades as the radius this disc spans (the cost stays that of the samples).
 AO_MAX_RADIUS_PIXELS = 128.0
 #: The widest outline or halo, in output pixels (the pass reads a disc this wide).
 EDGE_MAX_WIDTH = 16.0

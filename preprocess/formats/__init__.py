@@ -11,11 +11,12 @@ a file is. biotite is imported only when a file is read.
 from pathlib import Path
 
 from ..errors import InputError
-from ._common import Part, Reader, one_line
+from ._common import MAX_ASSEMBLY_ATOMS, AssemblyTooLarge, Part, Reader, one_line
 from .pdb import PDBReader
 from .pdbx import BinaryCIFReader, CIFReader
 
-__all__ = ["FORMATS", "open_structure", "Part", "Reader"]
+__all__ = ["FORMATS", "open_structure", "Part", "Reader", "AssemblyTooLarge",
+           "MAX_ASSEMBLY_ATOMS"]
 
 #: Recognised file name endings (before an optional ``.gz``) and the format each means.
 FORMATS = {".pdb": "PDB", ".ent": "PDB", ".cif": "mmCIF", ".mmcif": "mmCIF", ".bcif": "BinaryCIF"}

@@ -11,7 +11,32 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["Part", "Reader", "one_line"]
+__all__ = ["Part", "Reader", "AssemblyTooLarge", "MAX_ASSEMBLY_ATOMS", "check_assembly_size",
+           "one_line"]
+
+#: The most atoms an assembly may expand to unless the caller allows more: about 11 GB at the
+#: build's peak of some 110 bytes per atom (1M4X assembly 1, 16.3 M atoms, peaks at 1.8 GB).
+MAX_ASSEMBLY_ATOMS = 10**8
+
+
+class AssemblyTooLarge(InputError):
+    """An assembly that would expand to more atoms than allowed, refused before anything of
+    that size is allocated; `atoms` and `copies` say how large it is."""
+
+    def __init__(self, message, atoms, copies):
+        super().__init__(message)
+        self.atoms = atoms
+        self.copies = copies
+
+
+def check_assembly_size(path, assembly_id, atoms, copies, max_atoms):
+    """Raise :class:`AssemblyTooLarge` when `atoms` (the assembly's, `copies` copies of parts of
+    the model) exceed `max_atoms`."""
+    if atoms > max_atoms:
+        raise AssemblyTooLarge(
+            f"{path}: assembly '{assembly_id}' expands to {atoms:,} atoms ({copies:,} copies), "
+            f"more than the limit of {max_atoms:,} (preprocess build --max-atoms raises it)",
+            atoms, copies)
 
 
 @dataclass(frozen=True)
@@ -140,7 +165,7 @@ class Reader:
         is; (0, None) for formats that cannot leave one out."""
         return 0, None
 
-    def assembly_parts(self, assembly_id, asym):
+    def assembly_parts(self, assembly_id, asym, max_atoms=MAX_ASSEMBLY_ATOMS):
         """
         The parts (atom selection + operators) that build assembly `assembly_id`.
 
@@ -149,6 +174,8 @@ class Reader:
         assembly_id : str or int
         asym : AtomArray, shape=(m,)
             The model the assembly is built from, as :meth:`model_atoms` returns it.
+        max_atoms : int
+            The most atoms the assembly may expand to.
 
         Returns
         -------
@@ -159,12 +186,18 @@ class Reader:
         ------
         InputError
             The file defines no such assembly, or defines it badly.
+        AssemblyTooLarge
+            It expands to more than `max_atoms` (found before its copies are made).
         """
         assembly_id = str(assembly_id)
         if assembly_id not in self.list_assemblies():
             available = ", ".join(self.list_assemblies()) or "none"
             raise InputError(f"{self.path}: no assembly '{assembly_id}' (available: {available})")
-        return self._parts(assembly_id, asym)
+        parts = self._parts(assembly_id, asym, max_atoms)
+        check_assembly_size(self.path, assembly_id,
+                            sum(len(p.operator_names) * int(p.mask.sum()) for p in parts),
+                            sum(len(p.operator_names) for p in parts), max_atoms)
+        return parts
 
     # The format-specific part: one small method each.
 

@@ -34,7 +34,9 @@ class PDBReader(Reader):
     def list_assemblies(self):
         return {assembly_id: "" for assembly_id in self._remark_350}
 
-    def _parts(self, assembly_id, asym):
+    def _parts(self, assembly_id, asym, max_atoms):
+        # BIOMT rows are written out one by one: the file's size bounds their number, and
+        # assembly_parts checks the size before anything is copied
         return [
             Part(np.isin(asym.chain_id, chains), rotation, translation, names)
             for chains, rotation, translation, names in self._remark_350[assembly_id]
@@ -89,9 +91,11 @@ def _pdb_remark_350(path, pdb_file):
         elif text.startswith("BIOMT"):
             fields = text.split()
             try:
+                if len(fields) < 6:
+                    raise ValueError("a BIOMT row holds a serial and four numbers")
                 serials.append(fields[1])
                 rows.append([float(v) for v in fields[2:6]])
-            except (IndexError, ValueError):
+            except ValueError:
                 raise InputError(f"{path}: malformed REMARK 350 line '{text}'") from None
     close_group()
     return {key: groups for key, groups in assemblies.items() if groups}

@@ -5,11 +5,12 @@ Assemblies come from ``pdbx_struct_assembly_gen`` and ``pdbx_struct_oper_list``.
 """
 
 import itertools
+import math
 
 import numpy as np
 
 from ..errors import InputError
-from ._common import Part, Reader, one_line
+from ._common import Part, Reader, check_assembly_size, one_line
 
 __all__ = ["PDBxReader", "CIFReader", "BinaryCIFReader"]
 
@@ -51,8 +52,8 @@ class PDBxReader(Reader):
             return {}
         return pdbx.list_assemblies(self.file)
 
-    def _parts(self, assembly_id, asym):
-        return _pdbx_parts(self.path, self.file.block, assembly_id, asym)
+    def _parts(self, assembly_id, asym, max_atoms):
+        return _pdbx_parts(self.path, self.file.block, assembly_id, asym, max_atoms)
 
 
 class CIFReader(PDBxReader):
@@ -79,40 +80,67 @@ class BinaryCIFReader(PDBxReader):
         return pdbx.BinaryCIFFile.read(stream)
 
 
-def _pdbx_parts(path, block, assembly_id, asym):
+def _pdbx_parts(path, block, assembly_id, asym, max_atoms):
     """
     One :class:`Part` per ``pdbx_struct_assembly_gen`` row of assembly `assembly_id`, in the
-    file's order; its atoms are those whose ``label_asym_id`` the row lists.
+    file's order; its atoms are those whose ``label_asym_id`` the row lists. The assembly's
+    size is checked against `max_atoms` before any operator product is formed.
     """
-    gen = block["pdbx_struct_assembly_gen"]
-    operators = _pdbx_operators(path, block["pdbx_struct_oper_list"])
-    parts = []
-    for row_id, expression, asym_ids in zip(
-        gen["assembly_id"].as_array(str),
-        gen["oper_expression"].as_array(str),
-        gen["asym_id_list"].as_array(str),
-    ):
-        if row_id != assembly_id:
-            continue
-        steps = _operator_expression(path, expression)
-        missing = {op for step in steps for op in step} - operators.keys()
+    operators = _pdbx_operators(path, block)
+    rows = []
+    for expression, asym_ids in _assembly_rows(path, block, assembly_id):
+        steps = _operator_expression(path, expression, len(operators))
+        missing = sorted({op for step in steps for op in step} - operators.keys())
         if missing:
-            raise InputError(
-                f"{path}: assembly '{assembly_id}' uses undefined operators {sorted(missing)}"
-            )
+            shown = ", ".join(missing[:5]) + (f" and {len(missing) - 5:,} more"
+                                              if len(missing) > 5 else "")
+            raise InputError(f"{path}: assembly '{assembly_id}' uses {len(missing):,} "
+                             f"undefined operators ({shown})")
+        mask = np.isin(asym.label_asym_id, [a.strip() for a in asym_ids.split(",")])
+        rows.append((steps, mask))
+    copies = [math.prod(len(step) for step in steps) for steps, _ in rows]
+    check_assembly_size(path, assembly_id,
+                        sum(n * int(mask.sum()) for n, (_, mask) in zip(copies, rows)),
+                        sum(copies), max_atoms)
+    parts = []
+    for steps, mask in rows:
         products = list(itertools.product(*steps))
         matrices = np.array([_compose(operators, product) for product in products])
-        mask = np.isin(asym.label_asym_id, [a.strip() for a in asym_ids.split(",")])
         parts.append(Part(
             mask, matrices[:, :3, :3], matrices[:, :3, 3], tuple("x".join(p) for p in products)
         ))
     return parts
 
 
-def _pdbx_operators(path, category):
+def _assembly_rows(path, block, assembly_id):
+    """(oper_expression, asym_id_list) of each ``pdbx_struct_assembly_gen`` row of
+    `assembly_id`; a row without either is malformed."""
+    from biotite.file import DeserializationError
+
+    try:
+        gen = block["pdbx_struct_assembly_gen"]
+        columns = [gen[name] for name in ("assembly_id", "oper_expression", "asym_id_list")]
+        values = [column.as_array(str) for column in columns]
+        given = [column.mask.array if column.mask is not None else None for column in columns]
+    except (DeserializationError, KeyError, ValueError) as error:
+        raise InputError(f"{path}: malformed pdbx_struct_assembly_gen "
+                         f"({one_line(error)})") from None
+    for row, (row_id, expression, asym_ids) in enumerate(zip(*values)):
+        if row_id != assembly_id:
+            continue
+        if any(mask is not None and mask[row] != 0 for mask in given[1:]):
+            raise InputError(f"{path}: assembly '{assembly_id}': a pdbx_struct_assembly_gen "
+                             "row gives no operators or no chains ('?' or '.')")
+        yield expression, asym_ids
+
+
+def _pdbx_operators(path, block):
     """Operator id -> 4×4 affine matrix (float64, translation in Å) from
     ``pdbx_struct_oper_list``."""
+    from biotite.file import DeserializationError
+
     try:
+        category = block["pdbx_struct_oper_list"]
         ids = category["id"].as_array(str)
         matrix = np.zeros((len(ids), 4, 4))
         matrix[:, 3, 3] = 1
@@ -120,19 +148,22 @@ def _pdbx_operators(path, category):
             matrix[:, i, 3] = category[f"vector[{i + 1}]"].as_array(np.float64)
             for j in range(3):
                 matrix[:, i, j] = category[f"matrix[{i + 1}][{j + 1}]"].as_array(np.float64)
-    except (KeyError, ValueError) as error:
+    except (DeserializationError, KeyError, ValueError) as error:
         raise InputError(f"{path}: malformed pdbx_struct_oper_list ({one_line(error)})") from None
     return dict(zip(ids, matrix))
 
 
-def _operator_expression(path, expression):
+def _operator_expression(path, expression, defined):
     """
     Split an ``oper_expression`` into its factors.
 
     ``"(1-60)(61-88)"`` -> ``[["1", ..., "60"], ["61", ..., "88"]]``; ``"1,3,5-7"`` -> one factor.
-    A product applies its factors right to left, as a product of matrices does.
+    A product applies its factors right to left, as a product of matrices does. A range longer
+    than the `defined` operators of the file is refused before it is spelled out.
     """
     groups = [g for g in expression.replace(")", "(").split("(") if g.strip()]
+    if not groups:
+        raise InputError(f"{path}: an operator expression '{expression}' lists no operators")
     steps = []
     for group in groups:
         ids = []
@@ -141,11 +172,21 @@ def _operator_expression(path, expression):
             if "-" in item:
                 first, last = item.split("-", 1)
                 try:
-                    ids.extend(str(i) for i in range(int(first), int(last) + 1))
+                    first, last = int(first), int(last)
                 except ValueError:
                     raise InputError(f"{path}: bad operator range '{item}'") from None
+                if last < first:
+                    raise InputError(f"{path}: operator range '{item}' runs backwards")
+                if last - first + 1 > defined:  # more than exist: some are undefined
+                    raise InputError(f"{path}: operator range '{item}' names "
+                                     f"{last - first + 1:,} operators; the file defines "
+                                     f"{defined:,}")
+                ids.extend(str(i) for i in range(first, last + 1))
             elif item:
                 ids.append(item)
+        if not ids:
+            raise InputError(f"{path}: an operator expression '{expression}' lists no "
+                             "operators")
         steps.append(ids)
     return steps
 

@@ -59,3 +59,14 @@ def test_not_a_lod(tmp_path):
     path.write_bytes(b"\x00" * 100)
     with pytest.raises(LodFormatError, match="x.lod: not a .lod file"):
         Dataset(path)
+
+
+def test_the_summary_says_what_the_data_set_is(lod_1f2n, tmp_path):
+    from blender_scene import atoms_lod
+
+    size_mb = lod_1f2n.stat().st_size / 1e6
+    assert Dataset(lod_1f2n).summary() == [
+        "1f2n.cif, assembly 1", "283,800 atoms in 64 pages, 8 levels",
+        f"{size_mb:,.1f} MB on disk"]
+    one = Dataset(atoms_lod(tmp_path / "one.lod", [[0, 0, 0]]))
+    assert one.summary()[1] == "1 atom in 1 page, 8 levels"

@@ -565,7 +565,7 @@ def lod_gone():
           f"{before['points_drawn']:,}); user objects missing: {scene_lost()}")
     check(f"a .lod deleted while open says '{GONE}', once",
           all(messages) and str(lod) in messages[0][0]
-          and len(printed) - printed_before == 1,
+          and len(printed) - printed_before == 1 and not warned,
           f"viewport.last_errors: {messages[0]}; molod lines in blender.log: "
           f"{len(printed) - printed_before} ({printed[-1:]}); Python warnings: {len(warned)}; "
           "sidebar: lod-gone-sidebar.png")

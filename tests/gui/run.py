@@ -42,7 +42,8 @@ CANCEL_STRUCTURE, CANCEL_ASSEMBLY = "1sva.cif.gz", "1"  # ~12 s to build: time t
 # name -> (script, results folder under OUT ("" is OUT), screenshots it must write)
 RUNS = {
     "viewport": (HERE / "viewport_check.py", "",
-                 ("viewport", "molecule-only", "cube-only", "window")),
+                 ("viewport", "molecule-only", "cube-only", "effects-ao", "effects-edges",
+                  "effects-dof", "window")),
     "faults": (HERE / "faults_check.py", "faults",
                ("cancel-during", "budget-tiny", "lod-gone-sidebar", "reopened")),
 }

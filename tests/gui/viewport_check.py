@@ -946,6 +946,62 @@ def surface_style(obj):
     yield from redraw()
 
 
+def effects(obj):
+    """Ambient occlusion, edges and depth of field in the 3D view (a view that does not look
+    through the camera: the scene's viewport depth of field), each from the renderer's frame
+    and in a screenshot; the settings are turned off again after."""
+    cube = bpy.data.objects["Cube"]
+    obj.hide_set(False)
+    cube.hide_set(True)
+    set_view(**V0)
+    _, _, space = view3d()
+    settings = bpy.context.scene.molod
+    note(f"effects: the view's perspective is {space.region_3d.view_perspective}")
+    yield from redraw(capture={"molod"}, frames=2)
+    plain = Frames.captured.get("molod_colour")
+    if plain is None:
+        check("effects: the renderer's frame is readable", False, "nothing captured")
+        return
+    covered = plain[..., 3] > 0.999
+    brightness = lambda colour: colour[..., :3].sum(axis=-1)
+    shown = {}
+    try:
+        for name, changes in (("ao", {"ambient_occlusion": True, "ao_radius": 10.0}),
+                              ("edges", {"edges": True}),
+                              ("dof", {"viewport_dof": True, "viewport_dof_focus": "DISTANCE",
+                                       "viewport_dof_distance": 150.0,
+                                       "viewport_dof_fstop": 0.2})):
+            for key, value in changes.items():
+                setattr(settings, key, value)
+            yield from redraw(capture={"molod"}, frames=2)
+            shown[name] = Frames.captured.get("molod_colour")
+            yield from screenshot(f"effects-{name}")
+            for key in changes:
+                settings.property_unset(key)
+    finally:
+        for key in ("ambient_occlusion", "edges", "viewport_dof"):
+            settings.property_unset(key)
+        cube.hide_set(False)
+    if any(frame is None for frame in shown.values()):
+        check("effects: the renderer's frame is readable", False, f"{sorted(shown)}")
+        return
+    ratio = brightness(shown["ao"])[covered] / np.maximum(brightness(plain)[covered], 1e-6)
+    check("effects: ambient occlusion darkens the molecule and keeps its alpha",
+          ratio.mean() < 0.95 and np.abs(shown["ao"][..., 3] - plain[..., 3]).max() < 1e-3,
+          f"mean brightness {ratio.mean():.3f} of the plain frame's (effects-ao.png)")
+    outlined = brightness(shown["edges"]) < 0.5 * brightness(plain)
+    check("effects: edges outline the molecule",
+          (outlined & covered).sum() > 0.02 * covered.sum(),
+          f"{int((outlined & covered).sum())} of {int(covered.sum())} px darkened by half "
+          "(effects-edges.png)")
+    partial = lambda colour: int(((colour[..., 3] > 0.02) & (colour[..., 3] < 0.98)).sum())
+    check("effects: depth of field blurs the view by the scene's viewport setting",
+          partial(shown["dof"]) > 3 * max(partial(plain), 1),
+          f"{partial(shown['dof'])} px of partial alpha against {partial(plain)} sharp "
+          "(effects-dof.png)")
+    yield from redraw()
+
+
 def human_screenshot(obj):
     """The window as a user sees it: overlays, the sidebar's molod tab, an oblique view."""
     _, region, space = view3d()
@@ -992,6 +1048,9 @@ def main():
     started = time.time()
     yield from surface_style(obj)
     RESULT["timings"]["surface_s"] = round(time.time() - started, 1)
+    started = time.time()
+    yield from effects(obj)
+    RESULT["timings"]["effects_s"] = round(time.time() - started, 1)
     started = time.time()
     yield from shading_modes(obj)
     RESULT["timings"]["shading_modes_s"] = round(time.time() - started, 1)

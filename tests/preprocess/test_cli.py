@@ -136,3 +136,59 @@ def test_info_json_refuses_numbers_json_cannot_carry(tmp_path):
     _expect_one_line_error(result, str(lod), "its levels or bounds hold non-finite numbers, "
                                              "which JSON cannot carry")
     assert result.stdout == ""
+
+
+_ASSEMBLY_ROW = "1 '(1-60)'           A,B,C,D,E,F,G,H,I \n"
+
+
+@pytest.mark.parametrize("row, problem", [
+    ("1 '(60-1)' A,B,C,D,E,F,G,H,I \n", "operator range '60-1' runs backwards"),
+    ("1 ? A,B,C,D,E,F,G,H,I \n", "a pdbx_struct_assembly_gen row gives no operators or no "
+                                 "chains ('?' or '.')"),
+    ("1 '(1-60)' \n", "malformed pdbx_struct_assembly_gen"),
+    ("1 '(100-150)' A,B,C,D,E,F,G,H,I \n",
+     "assembly '1' uses 51 undefined operators (100, 101, 102, 103, 104 and 46 more)"),
+    ("1 '(1-100000000)' A,B,C,D,E,F,G,H,I \n",
+     "operator range '1-100000000' names 100,000,000 operators; the file defines 62"),
+    ("1 '()' A,B,C,D,E,F,G,H,I \n", "an operator expression '()' lists no operators"),
+])
+def test_malformed_assemblies_are_one_line_and_write_nothing(tmp_path, row, problem):
+    text = data_file("1f2n.cif").read_text()
+    assert _ASSEMBLY_ROW in text
+    path = tmp_path / "bad.cif"
+    path.write_text(text.replace(_ASSEMBLY_ROW, row))
+    result = run("build", path, "--assembly", "1", "-o", tmp_path / "out.lod")
+    _expect_one_line_error(result, str(path), problem)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.cif"]
+
+
+def test_an_assembly_too_large_is_refused_before_it_is_made_and_inspect_counts_it(tmp_path):
+    path = tmp_path / "cubed.cif"
+    path.write_text(data_file("1f2n.cif").read_text().replace(
+        _ASSEMBLY_ROW, "1 '(1-60)(1-60)(1-60)' A,B,C,D,E,F,G,H,I \n"))
+    # 4,730 atoms × 216,000 copies would take 11.4 GiB of coordinates alone
+    result = run("build", path, "--assembly", "1", "-o", tmp_path / "out.lod")
+    _expect_one_line_error(result, str(path), "assembly '1' expands to 1,021,680,000 atoms "
+                           "(216,000 copies), more than the limit of 100,000,000 "
+                           "(preprocess build --max-atoms raises it)")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cubed.cif"]
+    lower = run("build", data_file("1f2n.cif"), "--assembly", "1", "--max-atoms", "100000",
+                "-o", tmp_path / "out.lod")
+    _expect_one_line_error(lower, "expands to 283,800 atoms (60 copies), more than the limit "
+                                  "of 100,000")
+    described = json.loads(run("inspect", path, "--json").stdout)
+    cubed = next(a for a in described["assemblies"] if a["id"] == "1")
+    assert cubed["atoms"] == 1_021_680_000 and cubed["operators"] == 216_000
+
+
+def test_a_biomt_row_without_its_four_numbers_is_one_line(tmp_path):
+    lines = data_file("1f2n.pdb").read_text().splitlines(keepends=True)
+    row = next(i for i, line in enumerate(lines) if line.startswith("REMARK 350   BIOMT1"))
+    lines[row] = lines[row][:45].rstrip() + "\n"  # the serial and three numbers left
+    path = tmp_path / "short.pdb"
+    path.write_text("".join(lines))
+    biomolecule = next(line.split(":")[1].strip() for line in lines
+                       if "BIOMOLECULE:" in line)
+    result = run("build", path, "--assembly", biomolecule, "-o", tmp_path / "out.lod")
+    _expect_one_line_error(result, str(path), "malformed REMARK 350 line 'BIOMT1")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["short.pdb"]

@@ -2,6 +2,7 @@
 Pixels and depths are compared with analytic expectations."""
 
 import os
+import warnings
 
 import numpy as np
 import pytest
@@ -230,7 +231,7 @@ def test_missing_and_corrupt_lod_are_reported_and_draw_nothing(tmp_path, one_ato
     assert engine.last_frame["stats"]["points_drawn"] == 1
 
 
-def test_a_file_that_disappears_stops_drawing_with_a_warning(tmp_path):
+def test_a_file_that_disappears_stops_drawing_with_one_message(tmp_path):
     path = atoms_lod(tmp_path / "gone.lod", [[0, 0, 0]])
     scene = Scene()
     scene.add(path)
@@ -239,7 +240,8 @@ def test_a_file_that_disappears_stops_drawing_with_a_warning(tmp_path):
     os.remove(path)
     from molod_addon.blender import engine
 
-    with pytest.warns(UserWarning, match="gone.lod: the .lod file is gone"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the engine's report only, no Python warning besides
         with pytest.raises(RuntimeError, match="gone.lod: the .lod file is gone; it is no "
                                                "longer drawn"):
             scene.render(view, projection, (64, 64))  # reported by the engine
@@ -253,7 +255,7 @@ def test_a_file_that_comes_back_draws_again(tmp_path):
     view, projection = camera_at(20), perspective(np.radians(30), 1.0, 0.5, 100)
     scene.render(view, projection, (64, 64))
     os.rename(path, tmp_path / "elsewhere.lod")
-    with pytest.warns(UserWarning), pytest.raises(RuntimeError, match="is gone"):
+    with pytest.raises(RuntimeError, match="is gone"):
         scene.render(view, projection, (64, 64))
     os.rename(tmp_path / "elsewhere.lod", path)  # the same file again, same date and size
     assert scene.render(view, projection, (64, 64))["stats"]["points_drawn"] == 1

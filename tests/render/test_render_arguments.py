@@ -81,6 +81,16 @@ def test_an_argument_out_of_range_is_refused_in_one_line(tmp_path, one_atom, arg
     _refused(_run(one_atom, "-o", tmp_path / "x.png", *arguments), tmp_path, PREFIX + message)
 
 
+def test_a_render_says_what_it_wrote_in_one_line_without_blenders_noise(tmp_path, one_atom):
+    done = _run(one_atom, "-o", tmp_path / "x.png", "--width", "64", "--height", "48")
+    assert done.returncode == 0, done.stderr
+    # no Mesa EGL_BAD_MATCH lines, no "Saved: '….partial.png'" from Blender
+    [line] = done.stderr.splitlines()
+    assert line.startswith(f"molod: wrote {tmp_path / 'x.png'} (1 of 1 points, 1 of 1 pages "
+                           "visible, ") and line.endswith(" ms)")
+    assert done.stdout == ""
+
+
 def test_a_level_the_file_does_not_have_is_refused_after_opening_it(tmp_path, one_atom):
     done = _run(one_atom, "-o", tmp_path / "x.png", "--lod", "1e300")
     _refused(done, tmp_path, f"molod: error: --lod 1e300: {one_atom} has levels 0..7")
