@@ -320,6 +320,14 @@ class MOLOD_OT_realize(bpy.types.Operator):
     bl_label = "Realize for Cycles/EEVEE"
     bl_options = {"REGISTER", "UNDO"}
 
+    frames: bpy.props.EnumProperty(
+        name="For", default="RANGE",
+        items=[("RANGE", "Frame range", "What the scene camera needs at any frame of the scene's "
+                                        "range, each part at the finest level any frame "
+                                        "needs: complete in every frame of an animation"),
+               ("CURRENT", "Current frame", "What the scene camera needs at the current frame "
+                                            "only: fewer points, for a still")])
+
     @classmethod
     def poll(cls, context):
         obj = context.active_object
@@ -328,12 +336,15 @@ class MOLOD_OT_realize(bpy.types.Operator):
 
     def execute(self, context):
         scene, source = context.scene, context.active_object
-        depsgraph = context.evaluated_depsgraph_get()
         scale = scene.render.resolution_percentage / 100
         size = (int(scene.render.resolution_x * scale), int(scene.render.resolution_y * scale))
-        view, projection = molod_scene.camera_matrices(depsgraph, *size)
-        item = next((i for i in molod_scene.scene_items(depsgraph, lambda m: None)
-                     if i.name == source.name), None)
+        if self.frames == "RANGE":
+            frames = range(scene.frame_start, scene.frame_end + 1, max(scene.frame_step, 1))
+            said = f"frames {scene.frame_start}–{scene.frame_end}"
+        else:
+            frames = [scene.frame_current]
+            said = f"frame {scene.frame_current}"
+        item, views = _item_and_views(context, source, frames, size)
         if item is None:
             try:
                 molod_scene.open_dataset(source.molod.lod_path)
@@ -347,10 +358,9 @@ class MOLOD_OT_realize(bpy.types.Operator):
         started = time.perf_counter()
         try:
             if item.style == "SURFACE":
-                surface = realized_surface(item, view, projection, size[1],
-                                           source.molod.mesh_spacing)
+                surface = realized_surface(item, views, size[1], source.molod.mesh_spacing)
             else:
-                position, radius, colour = realized_points(item, view, projection, size[1])
+                position, radius, colour = realized_points(item, views, size[1])
         except LodFormatError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
@@ -362,11 +372,41 @@ class MOLOD_OT_realize(bpy.types.Operator):
         else:
             target = _points_object(context, name, position + offset, radius, colour)
             what = f"{len(position):,} points"
-        target.matrix_world = source.matrix_world.copy()
-        self.report({"INFO"}, f"molod: {target.name}: {what} for the scene camera (of "
-                              f"{item.dataset.points_total:,} atoms), "
+        # a child at the data set's origin: it follows the data set as it moves
+        target.parent = source
+        target.matrix_parent_inverse.identity()
+        target.matrix_basis.identity()
+        target["molod_realized_for"] = said
+        context.view_layer.update()  # its world matrix now, not at the next redraw
+        self.report({"INFO"}, f"molod: {target.name}: {what} for the scene camera at {said} "
+                              f"(of {item.dataset.points_total:,} atoms), "
                               f"{time.perf_counter() - started:.1f} s")
         return {"FINISHED"}
+
+
+def _item_and_views(context, source, frames, size):
+    """The draw item of data set `source` and its model-view and projection at each of
+    `frames` (the scene camera's, at the render `size`); the scene is left at its current
+    frame. The item is None when `source` is not drawn (hidden)."""
+    scene = context.scene
+    current = scene.frame_current, scene.frame_subframe
+    item, views = None, []
+    try:
+        for frame in frames:
+            if frame != scene.frame_current:
+                scene.frame_set(frame)
+            depsgraph = context.evaluated_depsgraph_get()
+            view, projection = molod_scene.camera_matrices(depsgraph, *size)
+            found = next((i for i in molod_scene.scene_items(depsgraph, lambda m: None)
+                          if i.name == source.name), None)
+            if found is None:
+                continue
+            item = item or found
+            views.append((view @ np.asarray(found.model_matrix, np.float64), projection))
+    finally:
+        if (scene.frame_current, scene.frame_subframe) != current:
+            scene.frame_set(current[0], subframe=current[1])
+    return item, views
 
 
 def _points_object(context, name, position, radius, colour):

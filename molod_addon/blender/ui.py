@@ -44,6 +44,14 @@ class MOLOD_PT_data_sets(bpy.types.Panel):
                 layout.label(text=message[len(path):].lstrip(": ").capitalize(), icon="ERROR")
 
 
+def _choice(layout, data, name):
+    """An enum setting with its name beside it (without a property split, the sidebar's
+    layout, a menu shows only the chosen item)."""
+    row = layout.row()
+    row.label(text=data.bl_rna.properties[name].name)
+    row.prop(data, name, text="")
+
+
 class _DataSetSubpanel:
     """A subpanel of the molod tab about the active data set, shown only when there is one."""
 
@@ -63,7 +71,7 @@ class MOLOD_PT_level_of_detail(_DataSetSubpanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout  # no property split: the sidebar is too narrow for its labels
         settings = context.active_object.molod
-        layout.prop(settings, "lod_mode")
+        _choice(layout, settings, "lod_mode")
         layout.prop(settings, "basic_level")
         mode = settings.lod_mode
         if mode == "AUTO":
@@ -76,14 +84,14 @@ class MOLOD_PT_level_of_detail(_DataSetSubpanel, bpy.types.Panel):
         else:
             layout.prop(settings, "target_fps")
         layout.prop(settings, "gpu_budget_mb")
-        layout.prop(settings, "colour_scheme")
-        layout.prop(settings, "style")
+        _choice(layout, settings, "colour_scheme")
+        _choice(layout, settings, "style")
         if settings.style == "SURFACE":
             layout.prop(settings, "sharpness")
             layout.prop(settings, "mesh_spacing")
         layout.prop(settings, "frustum_culling")
         layout.prop(settings, "occlusion_culling")
-        layout.prop(settings, "debug_overlay")
+        _choice(layout, settings, "debug_overlay")
         layout.operator(operators.MOLOD_OT_realize.bl_idname, icon="POINTCLOUD_DATA")
 
 
@@ -152,7 +160,7 @@ class MOLOD_PT_effects(bpy.types.Panel):
             layout.prop(settings, "viewport_dof")
             column = layout.column()
             column.active = settings.viewport_dof
-            column.prop(settings, "viewport_dof_focus")
+            _choice(column, settings, "viewport_dof_focus")
             if settings.viewport_dof_focus == "DISTANCE":
                 column.prop(settings, "viewport_dof_distance")
             column.prop(settings, "viewport_dof_fstop")

@@ -1,7 +1,8 @@
 """
-The points a view needs, and their Gaussian surface as a mesh, as plain arrays: what "Realize
-for Cycles/EEVEE" turns into Blender geometry. The same culling of pages and LOD choice as the
-renderer (:mod:`.selection`); each page gives the level nearest its blended level. Points the
+The points a camera needs, over one frame or many, and their Gaussian surface as a mesh, as
+plain arrays: what "Realize for Cycles/EEVEE" turns into Blender geometry. The same culling of
+pages and LOD choice as the renderer (:mod:`.selection`); each page gives the level nearest its
+blended level, the finest any frame needs. Points the
 camera cannot see are kept (no occlusion culling): a path tracer shows them in reflections and
 shadows. No ``bpy``, no ``gpu``.
 """
@@ -14,17 +15,51 @@ from ._preprocess import unpack_points
 from .selection import select_pages
 from .surface_mesh import field_grid, grid_spacing, surface_nets, vertex_colours
 
-__all__ = ["realized_points", "RealizedSurface", "realized_surface", "unpack_rgba8"]
+__all__ = ["needed_levels", "realized_points", "RealizedSurface", "realized_surface",
+           "unpack_rgba8"]
 
 
-def realized_points(item, view, projection, output_height):
+def needed_levels(item, views, output_height):
+    """
+    The pages any of `views` needs and the finest level any of them draws each at.
+
+    Parameters
+    ----------
+    item : DrawItem
+        The data set, its LOD settings and its culling.
+    views : sequence of (ndarray, ndarray)
+        Model-view (the data set's object space, Å, to view) and projection matrices, shape
+        (4, 4): the camera at each frame the points are for (one for a still).
+    output_height : int
+        Height in pixels of the render the points are for.
+
+    Returns
+    -------
+    pages, levels : ndarray, dtype=int64, shape=(k,)
+        Page ids in ascending order, and the level of each: the one nearest its blended level,
+        the finest over the views.
+    """
+    dataset = item.dataset
+    finest = np.full(dataset.n_pages, dataset.n_levels, np.int64)  # n_levels: not needed
+    for model_view, projection in views:
+        selection = select_pages(dataset, item.lod, np.asarray(model_view, np.float64),
+                                 projection, output_height, item.cull,
+                                 error_scale=item.error_scale)
+        level = np.minimum(selection.fine + (selection.blend >= 0.5), dataset.n_levels - 1)
+        np.minimum.at(finest, np.asarray(selection.pages, np.int64), level)
+    pages = np.flatnonzero(finest < dataset.n_levels)
+    return pages, finest[pages]
+
+
+def realized_points(item, views, output_height):
     """
     Parameters
     ----------
     item : DrawItem
-        The data set, its model matrix, LOD settings and colour scheme.
-    view, projection : ndarray, shape=(4, 4)
-        World to view, view to clip (the scene camera's).
+        The data set, its LOD settings and colour scheme.
+    views : sequence of (ndarray, ndarray)
+        Model-view and projection matrices of the camera at each frame the points are for
+        (see :func:`needed_levels`): their union, each page at the finest level any needs.
     output_height : int
         Height in pixels of the render the points are for.
 
@@ -38,12 +73,8 @@ def realized_points(item, view, projection, output_height):
         Linear RGBA, 0..1.
     """
     dataset = item.dataset
-    model_view = np.asarray(view, np.float64) @ np.asarray(item.model_matrix, np.float64)
-    selection = select_pages(dataset, item.lod, model_view, projection, output_height,
-                             item.cull, error_scale=item.error_scale)
-    level = np.minimum(selection.fine + (selection.blend >= 0.5), dataset.n_levels - 1)
     positions, radii, colours = [], [], []
-    for page, page_level in zip(selection.pages, level):
+    for page, page_level in zip(*needed_levels(item, views, output_height)):
         position, radius, _, _ = unpack_points(dataset.points(page, page_level))
         positions.append(position)
         radii.append(radius)
@@ -77,14 +108,14 @@ class RealizedSurface:
     points: int
 
 
-def realized_surface(item, view, projection, output_height, spacing):
+def realized_surface(item, views, output_height, spacing):
     """
     The Gaussian surface (sharpness ``item.sharpness``) of the points :func:`realized_points`
     gives, as a closed quad mesh coloured as the GPU surface is.
 
     Parameters
     ----------
-    item, view, projection, output_height
+    item, views, output_height
         As :func:`realized_points`.
     spacing : float
         Grid spacing, Å; raised as far as needed to stay within
@@ -94,7 +125,7 @@ def realized_surface(item, view, projection, output_height, spacing):
     -------
     RealizedSurface
     """
-    position, radius, colour = realized_points(item, view, projection, output_height)
+    position, radius, colour = realized_points(item, views, output_height)
     if len(position) == 0:
         return RealizedSurface(np.zeros((0, 3), np.float32), np.zeros((0, 4), np.int32),
                                np.zeros((0, 4), np.float32), float(spacing), 0)

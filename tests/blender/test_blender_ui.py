@@ -386,6 +386,52 @@ def test_realize_turns_the_cameras_selection_into_points_with_radius_and_colour(
     assert ours.sum() > 2000 and iou > 0.9
 
 
+def test_realize_for_the_frame_range_holds_what_every_frame_of_a_moving_camera_needs(
+        lod_1f2n):
+    import bpy
+
+    scene = Scene()
+    bpy.ops.molod.open_lod(filepath=str(lod_1f2n))
+    holder = bpy.context.active_object
+    holder.molod.lod_mode, holder.molod.basic_level, holder.molod.render_level = \
+        "MANUAL", 2, 2.0
+    settings = scene.scene
+    settings.render.resolution_x, settings.render.resolution_y = 160, 120
+    settings.render.resolution_percentage = 100
+    camera = settings.camera
+    camera.data.clip_end = 0.9  # Blender units: the capsid's near side only
+    # a close camera panning across the capsid over three frames: each sees a different part
+    for frame, x in ((1, -1.2), (2, 0.0), (3, 1.2)):
+        camera.location = (x, 0, 1.9)
+        camera.keyframe_insert("location", frame=frame)
+    settings.frame_start, settings.frame_end = 1, 3
+    settings.frame_set(2)
+
+    def realized(frames):
+        assert bpy.ops.molod.realize(frames=frames) == {"FINISHED"}
+        points = bpy.context.scene.objects[f"{holder.name} (realized)"]
+        position = np.zeros(3 * len(points.data.vertices), np.float32)
+        points.data.vertices.foreach_get("co", position)
+        said = points["molod_realized_for"]
+        bpy.data.objects.remove(points)
+        return {tuple(p) for p in position.reshape(-1, 3).round(3)}, said
+
+    each = []
+    for frame in (1, 2, 3):
+        settings.frame_set(frame)
+        each.append(realized("CURRENT"))
+    settings.frame_set(2)
+    whole, said = realized("RANGE")
+    assert said == "frames 1–3" and [s for _, s in each] == ["frame 1", "frame 2", "frame 3"]
+    assert settings.frame_current == 2  # left where it was
+    frames = [points for points, _ in each]
+    assert all(points <= whole for points in frames)  # complete at every frame
+    # the middle frame's points lack much of what the first and last frames show (the holes
+    # a still's Realize leaves in an animation)
+    assert len(frames[0] - frames[1]) > 500 and len(frames[2] - frames[1]) > 500
+    assert whole == frames[0] | frames[1] | frames[2]  # and nothing more than they need
+
+
 def test_realize_of_a_surface_makes_a_mesh_of_the_surface_molod_draws(lod_1f2n, tmp_path):
     import bpy
 
