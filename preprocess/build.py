@@ -8,6 +8,9 @@ collected in page order, so the file does not depend on the number of workers.
 
 import hashlib
 import multiprocessing
+import os
+import signal
+import sys
 import zlib
 from pathlib import Path
 
@@ -151,7 +154,8 @@ def _cluster_pages(atoms, page_starts, method, jobs, report):
                 results[index] = result
                 report("clustering pages", done, n_pages)
         else:
-            with multiprocessing.get_context("fork").Pool(min(jobs, n_pages)) as pool:
+            with multiprocessing.get_context("fork").Pool(min(jobs, n_pages),
+                                                          initializer=_quiet_worker) as pool:
                 for done, (index, result) in enumerate(
                         pool.imap_unordered(_page_result, schedule), 1):
                     results[index] = result
@@ -159,6 +163,22 @@ def _cluster_pages(atoms, page_starts, method, jobs, report):
     finally:
         _WORK.clear()
     return results
+
+
+def _quiet_worker():
+    """A clustering worker ends without a word when the build does: Ctrl-C is the parent's
+    to handle (it stops the pool), SIGTERM (how the pool stops its workers) ends it at once,
+    and on Linux it gets SIGTERM when the parent dies, so it never outlives a killed build to
+    fail writing its result."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() == 1:  # the parent died before the request took hold
+            os._exit(0)
 
 
 def _page_result(index):

@@ -8,6 +8,7 @@ leaves no output file.
 import argparse
 import json
 import os
+import signal
 import sys
 import time
 import warnings
@@ -27,9 +28,18 @@ class _Parser(argparse.ArgumentParser):
         raise InputError(f"{self.prog}: {message}")
 
 
+class _Terminated(BaseException):
+    """SIGTERM arrived: unwinds like Ctrl-C, so that what was being written is removed."""
+
+
+def _terminate(signum, frame):
+    raise _Terminated
+
+
 def main(argv=None):
     parser = _parser()
     warnings.showwarning = _show_warning
+    signal.signal(signal.SIGTERM, _terminate)
     try:
         args = parser.parse_args(argv)
         return args.run(args)
@@ -39,6 +49,9 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("molod: interrupted; nothing was written", file=sys.stderr)
         return 130
+    except _Terminated:
+        print("molod: terminated; nothing was written", file=sys.stderr)
+        return 128 + signal.SIGTERM
 
 
 def _parser():

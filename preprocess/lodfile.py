@@ -17,6 +17,7 @@ The file knows only bytes, dtypes and offsets; what the fields mean is documente
 and atom indices) and one over its atom fields, so a reader checks exactly what it reads.
 """
 
+import glob
 import json
 import os
 import secrets
@@ -78,6 +79,25 @@ def atom_fields_crc(fields):
     return crc
 
 
+def _remove_stale_partials(path):
+    """Remove the temporary files that earlier builds of `path` left when they could not
+    clean up (killed with SIGKILL, the machine stopped): those whose process is gone."""
+    for stale in path.parent.glob(f".{glob.escape(path.name)}.*.partial"):
+        pid = stale.name[len(path.name) + 2:].split(".", 1)[0]
+        if pid.isdigit() and not _process_alive(int(pid)):
+            stale.unlink(missing_ok=True)
+
+
+def _process_alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's
+        return True
+    return True
+
+
 class LodWriter:
     """
     Write a ``.lod`` file atomically: to a temporary name beside `path`, renamed on success and
@@ -97,12 +117,21 @@ class LodWriter:
         self._file = None
 
     def __enter__(self):
+        _remove_stale_partials(self.path)
         try:
             descriptor = os.open(self._temporary, _CREATE_NEW, 0o666)
         except OSError as error:
             raise LodFormatError(f"{self.path}: cannot write ({error.strerror})") from None
-        self._file = os.fdopen(descriptor, "wb")
-        self._file.write(bytes(_HEADER_SIZE))
+        try:  # an interrupt before the with-block owns the file must not leave it behind
+            self._file = os.fdopen(descriptor, "wb")
+            self._file.write(bytes(_HEADER_SIZE))
+        except BaseException:
+            if self._file is None:
+                os.close(descriptor)
+            else:
+                self._file.close()
+            self._temporary.unlink(missing_ok=True)
+            raise
         return self
 
     def write_section(self, name, array):
