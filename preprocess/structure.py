@@ -139,7 +139,7 @@ def inspect_structure(path, assembly=None, model=1):
         try:
             parts = source.assembly_parts(assembly_id, asym)
             operators = sum(len(p.operator_names) for p in parts)
-            atoms = int(sum(len(p.operator_names) * int(p.mask.sum()) for p in parts))
+            atoms = sum(p.atoms for p in parts)
         except AssemblyTooLarge as error:  # counted, not built
             operators, atoms = error.copies, error.atoms
         assemblies.append({"id": assembly_id, "name": name, "operators": operators,
@@ -209,7 +209,7 @@ def _expand(path, asym, parts):
     coord = asym.coord.astype(np.float64)
     residue = asym.res_id.astype(np.int32)
 
-    total = sum(len(p.operator_names) * int(p.mask.sum()) for p in parts)
+    total = sum(p.atoms for p in parts)
     position = np.empty((total, 3), np.float32)
     chain = np.empty(total, np.uint32)
     atom_index = np.empty(total, np.int64)

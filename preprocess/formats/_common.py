@@ -31,7 +31,8 @@ class AssemblyTooLarge(InputError):
 
 def check_assembly_size(path, assembly_id, atoms, copies, max_atoms):
     """Raise :class:`AssemblyTooLarge` when `atoms` (the assembly's, `copies` copies of parts of
-    the model) exceed `max_atoms`."""
+    the model) exceed `max_atoms`. Each format calls it before it makes the copies' operators
+    (:meth:`Part.atoms` counts a part's)."""
     if atoms > max_atoms:
         raise AssemblyTooLarge(
             f"{path}: assembly '{assembly_id}' expands to {atoms:,} atoms ({copies:,} copies), "
@@ -62,6 +63,11 @@ class Part:
     rotation: np.ndarray
     translation: np.ndarray
     operator_names: tuple
+
+    @property
+    def atoms(self):
+        """Atoms of its copies: the selected atoms times the operators."""
+        return len(self.operator_names) * int(self.mask.sum())
 
 
 #: The largest coordinate magnitude accepted, Å (0.1 mm: beyond whole cells; float32 keeps
@@ -193,11 +199,7 @@ class Reader:
         if assembly_id not in self.list_assemblies():
             available = ", ".join(self.list_assemblies()) or "none"
             raise InputError(f"{self.path}: no assembly '{assembly_id}' (available: {available})")
-        parts = self._parts(assembly_id, asym, max_atoms)
-        check_assembly_size(self.path, assembly_id,
-                            sum(len(p.operator_names) * int(p.mask.sum()) for p in parts),
-                            sum(len(p.operator_names) for p in parts), max_atoms)
-        return parts
+        return self._parts(assembly_id, asym, max_atoms)
 
     # The format-specific part: one small method each.
 
@@ -218,8 +220,9 @@ class Reader:
         """Model `model` (checked to exist) as a biotite ``AtomArray``."""
         raise NotImplementedError
 
-    def _parts(self, assembly_id, asym):
-        """The parts of assembly `assembly_id` (checked to exist); see :meth:`assembly_parts`."""
+    def _parts(self, assembly_id, asym, max_atoms):
+        """The parts of assembly `assembly_id` (checked to exist), refused with
+        :func:`check_assembly_size` beyond `max_atoms`; see :meth:`assembly_parts`."""
         raise NotImplementedError
 
 

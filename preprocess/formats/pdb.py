@@ -8,7 +8,7 @@ from functools import cached_property
 import numpy as np
 
 from ..errors import InputError
-from ._common import Part, Reader
+from ._common import Part, Reader, check_assembly_size
 
 __all__ = ["PDBReader"]
 
@@ -35,12 +35,15 @@ class PDBReader(Reader):
         return {assembly_id: "" for assembly_id in self._remark_350}
 
     def _parts(self, assembly_id, asym, max_atoms):
-        # BIOMT rows are written out one by one: the file's size bounds their number, and
-        # assembly_parts checks the size before anything is copied
-        return [
+        # BIOMT rows are written out one by one, so their matrices are no larger than the
+        # file: the size is checked once they are read, before any atom is copied
+        parts = [
             Part(np.isin(asym.chain_id, chains), rotation, translation, names)
             for chains, rotation, translation, names in self._remark_350[assembly_id]
         ]
+        check_assembly_size(self.path, assembly_id, sum(p.atoms for p in parts),
+                            sum(len(p.operator_names) for p in parts), max_atoms)
+        return parts
 
     @cached_property
     def _remark_350(self):

@@ -176,6 +176,9 @@ def test_an_assembly_too_large_is_refused_before_it_is_made_and_inspect_counts_i
                 "-o", tmp_path / "out.lod")
     _expect_one_line_error(lower, "expands to 283,800 atoms (60 copies), more than the limit "
                                   "of 100,000")
+    from_pdb = run("build", data_file("1f2n.pdb"), "--assembly", "1", "--max-atoms", "100000",
+                   "-o", tmp_path / "out.lod")  # REMARK 350's operators, checked alike
+    _expect_one_line_error(from_pdb, "assembly '1' expands to ", "more than the limit of 100,000")
     described = json.loads(run("inspect", path, "--json").stdout)
     cubed = next(a for a in described["assemblies"] if a["id"] == "1")
     assert cubed["atoms"] == 1_021_680_000 and cubed["operators"] == 216_000
