@@ -119,6 +119,16 @@ def _camera(lod, size, closer=1.0):
     return view, perspective(np.radians(40), aspect, clip_near, 2 * far), (near, far)
 
 
+def _focus(scene, focus, fstop):
+    """Turn on the scene camera's depth of field (lens LENS_MM), focused at view depth
+    `focus` (Blender units) at `fstop`; returns the camera data."""
+    camera = scene.scene.camera.data
+    camera.lens = LENS_MM
+    camera.dof.use_dof, camera.dof.focus_distance = True, focus
+    camera.dof.aperture_fstop = fstop
+    return camera
+
+
 def _depth_range(view, centres):
     depth = -(centres @ view[:3, :3].T + view[:3, 3])[:, 2]
     return float(depth.min()), float(depth.max())
@@ -168,10 +178,7 @@ def measure_dof(name, lod):
         for coc in (8.0, 24.0):
             fstop = fstop_for(coc, focus, (near, far), projection, DOF_SIZE[0])
             scene = _scene(lod, level=0, dof_max_coc=32.0)
-            camera = scene.scene.camera.data
-            camera.lens = LENS_MM
-            camera.dof.use_dof, camera.dof.focus_distance = True, focus
-            camera.dof.aperture_fstop = fstop
+            camera = _focus(scene, focus, fstop)
             gathered = scene.render(view, projection, DOF_SIZE)
             camera.dof.use_dof = False
             aperture_radius = LENS_MM / 1000 / (2 * fstop)
@@ -370,12 +377,9 @@ def measure_cost(lod):
     for effect, parameter, settings in variants:
         scene = _scene(lod, **settings)
         if effect == "depth of field":
-            camera = scene.scene.camera.data
-            camera.lens = LENS_MM
-            camera.dof.use_dof, camera.dof.focus_distance = True, focus
             # every circle beyond the largest drawn: the gather reads its whole disc
-            camera.dof.aperture_fstop = fstop_for(2 * parameter, focus, (near, far),
-                                                  projection, COST_SIZE[0])
+            _focus(scene, focus, fstop_for(2 * parameter, focus, (near, far), projection,
+                                           COST_SIZE[0]))
         ms = _median_ms(scene, view, projection)
         plain_ms = ms if plain_ms is None else plain_ms
         rows.append({"effect": effect, "parameter": parameter, "frame_ms": round(ms, 1),

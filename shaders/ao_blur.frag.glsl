@@ -8,21 +8,16 @@ void main()
 {
   ivec2 pixel = ivec2(gl_FragCoord.xy);
   ivec2 size = textureSize(tDepth, 0);
-  float window = texelFetch(tDepth, pixel, 0).r;
-  if (window >= 1.0) {
+  float depth = view_depth(pixel, vec2(size));
+  if (depth >= EMPTY_DEPTH) {
     outColor = vec4(1.0);
     return;
   }
-  float depth = -view_point(pixel, window, vec2(size)).z;
   float sum = 0.0;
   float weights = 0.0;
   for (int i = -BLUR_RADIUS; i <= BLUR_RADIUS; i++) {
     ivec2 sample_pixel = clamp(pixel + i * uDirection, ivec2(0), size - 1);
-    float sample_window = texelFetch(tDepth, sample_pixel, 0).r;
-    if (sample_window >= 1.0) {
-      continue;
-    }
-    float sample_depth = -view_point(sample_pixel, sample_window, vec2(size)).z;
+    float sample_depth = view_depth(sample_pixel, vec2(size));  /* empty film weighs 0 */
     float weight = exp(-float(i * i) / (0.5 * float(BLUR_RADIUS * BLUR_RADIUS))) *
                    max(1.0 - abs(sample_depth - depth) / uDepthTolerance, 0.0);
     sum += weight * texelFetch(tAo, sample_pixel, 0).r;

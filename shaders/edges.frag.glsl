@@ -10,12 +10,6 @@
  * spheres and silhouettes */
 const float MAX_SLOPE = 2.0;
 
-float view_depth(ivec2 pixel, vec2 size)
-{
-  float window = texelFetch(tDepth, pixel, 0).r;
-  return window >= 1.0 ? 1e30 : -view_point(pixel, window, size).z;
-}
-
 /* The change of depth per pixel along `step` at `pixel` (depth `depth`): the smaller of the
  * two one-sided differences (the other may cross a jump), limited to `limit`. */
 float slope(ivec2 pixel, ivec2 step, float depth, vec2 size, float limit)
@@ -30,11 +24,11 @@ void main()
 {
   ivec2 pixel = ivec2(gl_FragCoord.xy);
   ivec2 size = textureSize(tDepth, 0);
-  if (texelFetch(tDepth, pixel, 0).r >= 1.0) {
+  float depth = view_depth(pixel, vec2(size));
+  if (depth >= EMPTY_DEPTH) {
     outColor = vec4(1.0);
     return;
   }
-  float depth = view_depth(pixel, vec2(size));
   float pixel_size = (uPerspective != 0 ? depth : 1.0) / uPixelsPerUnit;
   vec2 gradient = vec2(slope(pixel, ivec2(1, 0), depth, vec2(size), MAX_SLOPE * pixel_size),
                        slope(pixel, ivec2(0, 1), depth, vec2(size), MAX_SLOPE * pixel_size));

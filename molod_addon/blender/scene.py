@@ -157,8 +157,8 @@ def camera_depth_of_field(depsgraph, view, max_coc):
                          f"{camera.data.type.lower()})")
     dof = camera.data.dof
     if dof.focus_object is not None:
-        target = dof.focus_object.evaluated_get(depsgraph).matrix_world.translation
-        focus = float(-(np.asarray(view) @ np.array([*target, 1.0]))[2])
+        focus = _view_depth(view, dof.focus_object.evaluated_get(depsgraph).matrix_world
+                            .translation)
     else:
         focus = float(dof.focus_distance)
     return DepthOfField(focus_distance=focus, fstop=float(dof.aperture_fstop),
@@ -176,11 +176,16 @@ def view_depth_of_field(scene, view, lens_mm):
     if not settings.viewport_dof:
         return None
     if settings.viewport_dof_focus == "CURSOR":
-        focus = float(-(np.asarray(view) @ np.array([*scene.cursor.location, 1.0]))[2])
+        focus = _view_depth(view, scene.cursor.location)
     else:
         focus = settings.viewport_dof_distance * BLENDER_UNITS_PER_ANGSTROM
     return DepthOfField(focus_distance=focus, fstop=settings.viewport_dof_fstop,
                         focal_length=lens_mm / 1000, max_coc=settings.dof_max_coc)
+
+
+def _view_depth(view, point):
+    """Depth along the view axis of world `point` (3 numbers) under `view`."""
+    return float(-(np.asarray(view) @ np.array([*point, 1.0]))[2])
 
 
 def screen_effects(scene):
@@ -201,4 +206,3 @@ def screen_effects(scene):
                       outline_strength=settings.outline_strength,
                       halo_width=settings.halo_width, halo_strength=settings.halo_strength)
     return {"ambient_occlusion": occlusion, "edges": edges}
-

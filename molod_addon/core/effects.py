@@ -12,7 +12,6 @@ Pure Python: no ``bpy``, no ``gpu``.
 import math
 from dataclasses import dataclass
 
-
 __all__ = ["AmbientOcclusion", "Edges", "AO_SAMPLES", "AO_MAX_RADIUS_PIXELS",
            "EDGE_MAX_WIDTH"]
 
@@ -36,8 +35,9 @@ class AmbientOcclusion:
     """
     Screen-space ambient obscurance, after McGuire et al.'s SAO (2012): each pixel's view-space
     point P with normal n (half-way between the drawn normal and the surface's over a quarter
-    of the radius, so that the seams between atoms do not shade a flat sheet) samples :data:`AO_SAMPLES` neighbours Q on a spiral over the disc
-    that a sphere of `radius` around P covers on screen, and is darkened by
+    of the radius, so that the seams between atoms do not shade a flat sheet) samples
+    :data:`AO_SAMPLES` neighbours Q on a spiral over the disc that a sphere of `radius` around
+    P covers on screen (at most :data:`AO_MAX_RADIUS_PIXELS`), and is darkened by
 
         A = 1 − intensity · (6 / s) · Σ (1 − |v|² / r²)₊ · max(0, v·n − β) / |v|,   v = Q − P,
 

@@ -342,19 +342,30 @@ def test_the_viewport_draws_the_surface_style_and_keeps_its_lists_statistics(tmp
     assert np.all(drawn["SURFACE"][drawn["SPHERES"]])
 
 
+def _level_2_scene(lod):
+    """A new scene with `lod` opened and drawn at level 2 (Manual): the scene and its Empty."""
+    import bpy
+
+    scene = Scene()
+    bpy.ops.molod.open_lod(filepath=str(lod))
+    holder = bpy.context.active_object
+    holder.molod.lod_mode, holder.molod.basic_level, holder.molod.render_level = \
+        "MANUAL", 2, 2.0
+    return scene, holder
+
+
+def _render_size(scene, width, height):
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+
+
 def test_realize_turns_the_cameras_selection_into_points_with_radius_and_colour(lod_1f2n,
                                                                              tmp_path):
     import bpy
 
-    scene = Scene()
-    bpy.ops.molod.open_lod(filepath=str(lod_1f2n))
-    holder = bpy.context.active_object
-    holder.molod.lod_mode, holder.molod.basic_level, holder.molod.render_level = \
-        "MANUAL", 2, 2.0
-    camera = scene.scene.camera
-    camera.location = (0, 0, 6)
-    scene.scene.render.resolution_x, scene.scene.render.resolution_y = 320, 240
-    scene.scene.render.resolution_percentage = 100
+    scene, holder = _level_2_scene(lod_1f2n)
+    scene.scene.camera.location = (0, 0, 6)
+    _render_size(scene.scene, 320, 240)
     drawn = _rendered_by_camera(scene)
     assert 0 < drawn["points_drawn"] < 283_800
     assert bpy.ops.molod.realize() == {"FINISHED"}
@@ -390,14 +401,9 @@ def test_realize_for_the_frame_range_holds_what_every_frame_of_a_moving_camera_n
         lod_1f2n):
     import bpy
 
-    scene = Scene()
-    bpy.ops.molod.open_lod(filepath=str(lod_1f2n))
-    holder = bpy.context.active_object
-    holder.molod.lod_mode, holder.molod.basic_level, holder.molod.render_level = \
-        "MANUAL", 2, 2.0
+    scene, holder = _level_2_scene(lod_1f2n)
     settings = scene.scene
-    settings.render.resolution_x, settings.render.resolution_y = 160, 120
-    settings.render.resolution_percentage = 100
+    _render_size(settings, 160, 120)
     camera = settings.camera
     camera.data.clip_end = 0.9  # Blender units: the capsid's near side only
     # a close camera panning across the capsid over three frames: each sees a different part
@@ -437,15 +443,10 @@ def test_realize_of_a_surface_makes_a_mesh_of_the_surface_molod_draws(lod_1f2n, 
 
     from molod_addon.blender import engine
 
-    scene = Scene()
-    bpy.ops.molod.open_lod(filepath=str(lod_1f2n))
-    holder = bpy.context.active_object
-    holder.molod.lod_mode, holder.molod.basic_level, holder.molod.render_level = \
-        "MANUAL", 2, 2.0
+    scene, holder = _level_2_scene(lod_1f2n)
     holder.molod.style, holder.molod.mesh_spacing = "SURFACE", 1.5
     scene.scene.camera.location = (0, 0, 6)
-    scene.scene.render.resolution_x, scene.scene.render.resolution_y = 320, 240
-    scene.scene.render.resolution_percentage = 100
+    _render_size(scene.scene, 320, 240)
     drawn = _rendered_by_camera(scene)
     assert bpy.ops.molod.realize() == {"FINISHED"}
     mesh = bpy.data.objects["1f2n-assembly1 (realized)"].data
