@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 BUILD := build
 
-.PHONY: demo test bench-preprocess bench-render bench-surface bench-effects extension gui-test clean
+.PHONY: demo test bench-preprocess bench-render bench-surface bench-effects bench-colour extension gui-test clean
 
 $(STAMP): requirements.txt
 	rm -rf $(VENV)
@@ -46,6 +46,11 @@ bench-surface: $(STAMP)
 # space, AO across levels, and each effect's cost; CSV + PNG in bench/results.
 bench-effects: $(STAMP)
 	$(PY) bench/bench_effects.py --out bench/results
+
+# The colour of coarse levels against level 0 (1sva by element, chain and residue, levels 0-4,
+# the mean and the majority rule): ΔE of block colours, SSIM, PSNR; CSV + PNG in bench/results.
+bench-colour: $(STAMP)
+	$(PY) bench/bench_colour.py --out bench/results
 
 # Installable Blender extension zips, one per platform, in build/extension (wheels cached in
 # build/wheels; the first run downloads them from PyPI). Validated with Blender's own tool.

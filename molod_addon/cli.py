@@ -51,7 +51,12 @@ def main(argv=None):
     render.add_argument("--view", choices=("full", "close"), default="full")
     render.add_argument("--orthographic", action="store_true")
     render.add_argument("--camera-from", type=Path, help="JSON with view, projection, size")
-    render.add_argument("--colour", choices=("element", "chain"), default="element")
+    render.add_argument("--colour", choices=("element", "chain", "residue", "entity", "bfactor"),
+                        default="element", help="colour scheme (residue, entity and bfactor "
+                        "need a .lod built with them; default element)")
+    render.add_argument("--coarse-colour", choices=("mean", "majority"), default="mean",
+                        help="a coarse point's colour: the mean of its atoms' colours, or "
+                             "the one most of them have (default mean)")
     render.add_argument("--style", choices=("spheres", "surface"), default="spheres",
                         help="van der Waals spheres, or the Gaussian surface")
     render.add_argument("--sharpness", type=float, default=DEFAULT_SHARPNESS,
@@ -343,7 +348,12 @@ def _add_dataset(args, scene, dataset):
     scene.collection.objects.link(holder)
     settings = holder.molod
     settings.lod_path = str(args.file.resolve())
+    missing = dataset.missing_for(args.colour.upper())
+    if missing:
+        raise _Failed(f"--colour {args.colour}: {dataset.path}: {missing[0].lower()}"
+                      f"{missing[1:]}")
     settings.colour_scheme = args.colour.upper()
+    settings.coarse_colour = args.coarse_colour.upper()
     settings.style = args.style.upper()
     settings.sharpness = args.sharpness
     settings.gpu_budget_mb = args.gpu_budget_mb

@@ -6,4 +6,4 @@ runs from the command line (``python -m preprocess``), from scripts and inside B
 The universal length unit is Å.
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"  # 0.2: residue names, entities and B-factors in the .lod

@@ -18,8 +18,10 @@ import numpy as np
 
 from . import __version__
 from .errors import InputError
+from .formats import MAX_COORDINATE
 from .levels import CUTOFFS, METHODS, page_levels
-from .lodfile import ATOM_FIELDS, VERSION, LodWriter, atom_fields_crc, page_dtype, page_level_crc
+from .lodfile import (ATOM_FIELDS, OPTIONAL_ATOM_FIELDS, VERSION, LodWriter, atom_fields_crc,
+                      page_dtype, page_level_crc)
 from .octree import MAX_ATOMS_PER_PAGE, build_pages
 from .pointcode import RADIUS_MAX, RADIUS_MIN, pack_points, unpack_points
 from .structure import MAX_ASSEMBLY_ATOMS, read_structure
@@ -32,7 +34,8 @@ N_LEVELS = len(CUTOFFS) + 2
 
 
 def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATOMS_PER_PAGE,
-              method=DEFAULT_METHOD, jobs=1, progress=None, max_atoms=MAX_ASSEMBLY_ATOMS):
+              method=DEFAULT_METHOD, jobs=1, progress=None, max_atoms=MAX_ASSEMBLY_ATOMS,
+              altloc="first"):
     """
     Build the ``.lod`` file `output` from the structure file `source`.
 
@@ -52,6 +55,10 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
         Called as ``progress(stage, done, total)`` while the build runs.
     max_atoms : int
         The most atoms `assembly` may expand to (refused before its copies are made).
+    altloc : {"first", "occupancy", "all"}
+        Atoms at alternate locations: the first location of each residue, the one of highest
+        occupancy in each residue, or every location as an atom of its own. What it did is
+        stored as the ``altloc`` metadata (counted in the model, before `assembly` copies it).
 
     Returns
     -------
@@ -62,25 +69,29 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
     source = Path(source)
     report = progress or (lambda stage, done, total: None)
     report("reading", 0, 1)
-    atoms = read_structure(source, assembly, model, max_atoms)
+    atoms, read = read_structure(source, assembly, model, max_atoms, altloc, return_report=True)
     described = {
         "path": str(source.resolve()), "name": source.name, "bytes": source.stat().st_size,
         "sha256": file_sha256(source),
     }
     return build_lod_from_atoms(atoms, output, described, assembly, model, max_atoms_per_page,
-                                method, jobs, progress)
+                                method, jobs, progress, read.altlocs.as_dict(),
+                                read.assembly_name)
 
 
 def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
                          max_atoms_per_page=MAX_ATOMS_PER_PAGE, method=DEFAULT_METHOD, jobs=1,
-                         progress=None):
+                         progress=None, altloc=None, assembly_name=""):
     """
     Build a ``.lod`` file from :class:`.structure.Atoms` already in memory.
 
-    `source` is the dict stored as the file's ``source`` metadata (``path``, ``sha256``, ...).
-    Other parameters as for :func:`build_lod`.
+    `source` is the dict stored as the file's ``source`` metadata (``path``, ``sha256``, ...);
+    `altloc`, the ``altloc`` one (:meth:`.structure.AltLocations.as_dict`; None for atoms
+    not read from a file); `assembly_name`, the file's description of `assembly`. Other
+    parameters as for :func:`build_lod`.
     """
     _check_parameters(max_atoms_per_page, method, jobs)
+    _check_positions(atoms.position, source.get("name") or output)
     report = progress or (lambda stage, done, total: None)
     report("dividing into pages", 0, 1)
     order, page_starts, page_depth = build_pages(atoms.position, max_atoms_per_page)
@@ -97,10 +108,14 @@ def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
         table[name] = [page[name] for page in pages]
     table["box_min"] = table["level_box_min"].min(axis=1)
     table["box_max"] = table["level_box_max"].max(axis=1)
+    # the optional fields the atoms have: residue names, entities, B-factors
+    fields = {name: getattr(atoms, name).astype(dtype) for name, dtype in
+              (*ATOM_FIELDS.items(), *OPTIONAL_ATOM_FIELDS.items())
+              if getattr(atoms, name) is not None}
     for index, start in enumerate(page_starts[:-1]):
         stop = page_starts[index + 1]
         table["atom_crc"][index] = atom_fields_crc(
-            {name: getattr(atoms, name)[start:stop] for name in ATOM_FIELDS})
+            {name: values[start:stop] for name, values in fields.items()})
 
     with LodWriter(output) as writer:
         writer.write_section("pages", table)
@@ -109,9 +124,10 @@ def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
                 [page["points"][level] for page in pages]))
             writer.write_section(f"atom_{level}", np.concatenate(
                 [page["atom"][level] for page in pages]))
-        for name, dtype in ATOM_FIELDS.items():
-            writer.write_section(name, getattr(atoms, name).astype(dtype))
-        metadata = _metadata(atoms, table, source, assembly, model, max_atoms_per_page, method)
+        for name, values in fields.items():
+            writer.write_section(name, values)
+        metadata = _metadata(atoms, table, source, assembly, assembly_name, model,
+                             max_atoms_per_page, method, altloc)
         writer.finish(metadata)
     report("done", 1, 1)
     return metadata
@@ -135,6 +151,16 @@ def _check_parameters(max_atoms_per_page, method, jobs):
         raise InputError(f"unknown clustering method '{method}' (choose from {', '.join(METHODS)})")
     if jobs < 1:
         raise InputError(f"--jobs must be at least 1 (got {jobs})")
+
+
+def _check_positions(position, name):
+    """Refuse atoms a ``.lod`` cannot hold: not finite, or beyond ±:data:`MAX_COORDINATE` Å.
+    The readers name the first such atom of a file; atoms from a script are checked here,
+    before anything is computed or written."""
+    outside = ~(np.abs(position) <= MAX_COORDINATE).all(axis=1)  # NaN compares False
+    if outside.any():
+        raise InputError(f"{name}: {int(outside.sum())} atom(s) not finite or beyond "
+                         f"±{MAX_COORDINATE:g} Å (first: atom {int(np.flatnonzero(outside)[0])})")
 
 
 # Inputs of the worker processes, set before they fork so that they share the atoms.
@@ -215,7 +241,8 @@ def _round_float32(value, outward):
     return np.where(inside, np.nextafter(rounded, np.float32(outward)), rounded)
 
 
-def _metadata(atoms, table, source, assembly, model, max_atoms_per_page, method):
+def _metadata(atoms, table, source, assembly, assembly_name, model, max_atoms_per_page, method,
+              altloc):
     counts = table["count"].astype(np.int64)
     atom_counts = counts[:, 0]
     levels = []
@@ -233,7 +260,9 @@ def _metadata(atoms, table, source, assembly, model, max_atoms_per_page, method)
         "created_by": f"molod preprocess {__version__}",
         "source": source,
         "assembly": assembly,
+        "assembly_name": assembly_name,
         "model": model,
+        "altloc": altloc,
         "parameters": {
             "max_atoms_per_page": max_atoms_per_page,
             "method": method,
@@ -247,5 +276,24 @@ def _metadata(atoms, table, source, assembly, model, max_atoms_per_page, method)
                    "max": table["box_max"].max(axis=0).tolist()},
         "element_symbols": list(atoms.element_symbols),
         "chain_names": list(atoms.chain_names),
+        **_optional_tables(atoms),
         "pages_crc": zlib.crc32(table.tobytes()),
     }
+
+
+def _optional_tables(atoms):
+    """The metadata tables of the optional atom fields the atoms have (each implies its
+    section, :data:`.lodfile.OPTIONAL_TABLES`): residue names, entities, and the B-factors'
+    range and 5th and 95th percentiles (Å², what the B-factor colours span)."""
+    tables = {}
+    if atoms.residue_name is not None:
+        tables["residue_names"] = list(atoms.residue_names)
+    if atoms.entity is not None:
+        tables["entities"] = [{"id": str(entity_id), "description": str(description)}
+                              for entity_id, description in atoms.entities]
+    if atoms.b_factor is not None:
+        p5, p95 = np.percentile(atoms.b_factor, [5, 95])
+        tables["b_factor"] = {"p5": float(p5), "p95": float(p95),
+                              "min": float(atoms.b_factor.min()),
+                              "max": float(atoms.b_factor.max())}
+    return tables

@@ -14,8 +14,8 @@ import time
 import warnings
 from pathlib import Path
 
-from .errors import InputError, LodFormatError
-from .formats import MAX_ASSEMBLY_ATOMS
+from .errors import InputError
+from .formats import ALTLOC_POLICIES, MAX_ASSEMBLY_ATOMS
 
 EXIT_ERROR = 2
 EXIT_CORRUPT = 1
@@ -97,6 +97,10 @@ def _parser():
 def _structure_arguments(parser):
     parser.add_argument("--assembly", metavar="ID", help="expand biological assembly ID")
     parser.add_argument("--model", type=int, default=1, help="model number (default: 1)")
+    parser.add_argument("--altloc", choices=ALTLOC_POLICIES, default="first",
+                        help="atoms at alternate locations: keep the first location of each "
+                             "residue, the one of highest occupancy, or all as atoms of their "
+                             "own (default: first)")
 
 
 def _build(args):
@@ -110,7 +114,7 @@ def _build(args):
     metadata = build_lod(
         args.input, output, assembly=args.assembly, model=args.model,
         max_atoms_per_page=args.max_atoms_per_page, method=args.method or DEFAULT_METHOD,
-        jobs=args.jobs, progress=_Progress(), max_atoms=args.max_atoms,
+        jobs=args.jobs, progress=_Progress(), max_atoms=args.max_atoms, altloc=args.altloc,
     )
     return _built(output, metadata, started)
 
@@ -145,12 +149,8 @@ def _info(args):
     if args.verify:
         summary["verified"] = not problems
         summary["problems"] = problems
-    if args.json:
-        try:
-            print(json.dumps(summary, indent=2, allow_nan=False))
-        except ValueError:  # JSON has no inf or nan
-            raise LodFormatError(f"{args.file}: its levels or bounds hold non-finite numbers, "
-                                 "which JSON cannot carry") from None
+    if args.json:  # strict JSON: opening refused any file whose numbers are not finite
+        print(json.dumps(summary, indent=2, allow_nan=False))
     else:
         print(level_table(lod.metadata, title=str(args.file)))
         if args.verify:
@@ -170,6 +170,7 @@ def info_summary(lod):
         "source": meta["source"],
         "assembly": meta["assembly"],
         "model": meta["model"],
+        "altloc": meta.get("altloc"),  # absent from files built before it was counted
         "parameters": meta["parameters"],
         "atoms": meta["atoms"],
         "pages": meta["pages"],
@@ -188,6 +189,7 @@ def level_table(metadata, title=None):
         f"{title or 'built'}: {source}{assembly}, {metadata['atoms']:,} atoms, "
         f"{metadata['pages']:,} pages of <= {params['max_atoms_per_page']:,} atoms, "
         f"{params['method']} linkage",
+        *altloc_lines(metadata.get("altloc"), metadata["model"], metadata["assembly"]),
         f"{'level':>5}  {'cut (Å)':>8}  {'points':>12}  {'% atoms':>8}  "
         f"{'err max (Å)':>11}  {'err mean (Å)':>12}",
     ]
@@ -201,10 +203,32 @@ def level_table(metadata, title=None):
     return "\n".join(lines)
 
 
+#: What each ``--altloc`` policy kept, for :func:`altloc_lines`.
+_KEPT = {"first": "kept the first location in each residue",
+         "occupancy": "kept the location of highest occupancy in each residue",
+         "all": "kept every location as an atom of its own"}
+
+
+def altloc_lines(altloc, model, assembly):
+    """
+    What the alternate-location policy did, as one line; none when the model has no
+    alternate locations (or `altloc`, from a file built before they were counted, is None).
+    The counts are the model's, before an assembly copies it, and the line says so:
+    ``alternate locations in model 1: 12 atoms; kept the first location in each residue
+    (--altloc first), left out 6``.
+    """
+    if not altloc or not altloc["atoms_with_altloc"]:
+        return []
+    scope = f"model {model}" + (" (before the assembly copies it)" if assembly else "")
+    left_out = "" if altloc["policy"] == "all" else f", left out {altloc['left_out']:,}"
+    return [f"alternate locations in {scope}: {altloc['atoms_with_altloc']:,} atoms; "
+            f"{_KEPT[altloc['policy']]} (--altloc {altloc['policy']}){left_out}"]
+
+
 def _inspect(args):
     from .structure import inspect_structure
 
-    summary = inspect_structure(args.input, args.assembly, args.model)
+    summary = inspect_structure(args.input, args.assembly, args.model, args.altloc)
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0
@@ -214,6 +238,8 @@ def _inspect(args):
     print(f"{chosen}: {summary['atoms']:,} atoms, {summary['chains']:,} chains, bounds "
           f"({lo[0]:.1f}, {lo[1]:.1f}, {lo[2]:.1f}) .. ({hi[0]:.1f}, {hi[1]:.1f}, {hi[2]:.1f}) Å")
     print("elements: " + ", ".join(f"{s} {n:,}" for s, n in summary["elements"].items()))
+    for line in altloc_lines(summary["altloc"], args.model, args.assembly):
+        print(line)
     for assembly in summary["assemblies"]:
         print(f"assembly {assembly['id']}: {assembly['operators']} operators, "
               f"{assembly['atoms']:,} atoms  {assembly['name']}")

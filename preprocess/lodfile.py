@@ -1,5 +1,5 @@
 """
-The ``.lod`` file: a memory-mappable store of pages and their levels of detail.
+The ``.lod`` file: a store of pages and their levels of detail, read a page at a time.
 
 Layout (all little-endian, every section aligned to 64 bytes)::
 
@@ -10,17 +10,26 @@ Layout (all little-endian, every section aligned to 64 bytes)::
     element, chain, residue
                per atom (level 0, page after page): element code (u1), chain index (u4),
                residue number (i4)
+    residue_name, entity, b_factor
+               optional, per atom as above: residue name code (u2, into the metadata's
+               ``residue_names``), entity index (u2, into ``entities``), B-factor (f4, Å²;
+               its percentiles in ``b_factor``); a file has each exactly when its metadata
+               has that table
     metadata   UTF-8 JSON: source, parameters, levels, bounds, tables and the section list
 
 The file knows only bytes, dtypes and offsets; what the fields mean is documented in
 :mod:`.pointcode` and :mod:`.levels`. Each page carries one CRC-32 per level (over its points
-and atom indices) and one over its atom fields, so a reader checks exactly what it reads.
+and atom indices) and one over its atom fields (the optional ones included where the file
+has them: a file without them keeps the CRCs it always had), so a reader checks exactly what
+it reads; :mod:`.lodcheck` has the checks of structure and index ranges that CRCs cannot
+make.
 """
 
 import glob
 import json
 import os
 import secrets
+import stat
 import struct
 import zlib
 from pathlib import Path
@@ -28,8 +37,11 @@ from pathlib import Path
 import numpy as np
 
 from .errors import LodFormatError
+from .lodcheck import (FileDefect, check_atom_fields, check_metadata, check_page_level,
+                       check_page_table, check_sections)
 
-__all__ = ["MAGIC", "VERSION", "page_dtype", "LodWriter", "LodFile"]
+__all__ = ["MAGIC", "VERSION", "ATOM_FIELDS", "OPTIONAL_ATOM_FIELDS", "OPTIONAL_TABLES",
+           "page_dtype", "optional_fields", "LodWriter", "LodFile"]
 
 MAGIC = b"MOLODLOD"
 VERSION = 1
@@ -42,6 +54,12 @@ _CREATE_NEW = (os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 
 
 #: Per-atom sections and their dtypes.
 ATOM_FIELDS = {"element": np.dtype("u1"), "chain": np.dtype("<u4"), "residue": np.dtype("<i4")}
+#: Optional per-atom sections, their dtypes and the metadata table each comes with (a file
+#: has the section exactly when its metadata has the table; see :data:`.lodcheck.OPTIONAL_SCHEMA`).
+OPTIONAL_ATOM_FIELDS = {"residue_name": np.dtype("<u2"), "entity": np.dtype("<u2"),
+                        "b_factor": np.dtype("<f4")}
+OPTIONAL_TABLES = {"residue_name": "residue_names", "entity": "entities",
+                   "b_factor": "b_factor"}
 _ATOM_INDEX_DTYPE = np.dtype("<u2")
 
 
@@ -72,11 +90,19 @@ def page_level_crc(points, atom):
 
 
 def atom_fields_crc(fields):
-    """CRC-32 of one page's atom fields, in :data:`ATOM_FIELDS` order."""
+    """CRC-32 of one page's atom fields: those of :data:`ATOM_FIELDS`, then those of
+    :data:`OPTIONAL_ATOM_FIELDS` that `fields` has, each in its table's order. Without
+    optional fields it is the CRC files have always had."""
     crc = 0
-    for name in ATOM_FIELDS:
+    for name in (*ATOM_FIELDS, *(n for n in OPTIONAL_ATOM_FIELDS if n in fields)):
         crc = zlib.crc32(np.ascontiguousarray(fields[name]).tobytes(), crc)
     return crc
+
+
+def optional_fields(metadata):
+    """The optional per-atom fields (:data:`OPTIONAL_ATOM_FIELDS`) a file with this metadata
+    has, in their table's order."""
+    return [name for name, table in OPTIONAL_TABLES.items() if table in metadata]
 
 
 def _remove_stale_partials(path):
@@ -174,9 +200,15 @@ class LodWriter:
 
 class LodFile:
     """
-    An opened ``.lod`` file. Opening reads the header, metadata and page table only; the
-    points of a page's level are mapped from disk when asked for, and checked against their
-    CRC on first use.
+    An opened ``.lod`` file. Opening reads and checks the header, the metadata (against
+    :data:`.lodcheck.SCHEMA`) and the page table (against the sections it indexes); the points
+    of a page's level are read from disk when asked for, and checked against their CRC and
+    their index ranges on first use.
+
+    Pages are read with ``pread`` from the descriptor opened here, never through a memory
+    mapping: a file truncated or rewritten in place while open cannot fault the process (a
+    mapping raises SIGBUS there). A file replaced by rename keeps being read as it was opened;
+    one changed in place is refused from then on (open it again).
 
     Attributes
     ----------
@@ -184,54 +216,83 @@ class LodFile:
     metadata : dict
     pages : ndarray of :func:`page_dtype`, shape=(n_pages,)
     n_levels : int
+    optional_fields : tuple of str
+        The optional per-atom fields it has (:data:`OPTIONAL_ATOM_FIELDS`), empty for files
+        built before them.
     """
 
     def __init__(self, path):
         self.path = Path(path)
         try:
-            size = self.path.stat().st_size
-        except OSError:
+            self._descriptor = os.open(self.path, os.O_RDONLY | getattr(os, "O_BINARY", 0))
+        except FileNotFoundError:
             raise LodFormatError(f"{self.path}: no such file") from None
+        except OSError as error:
+            raise LodFormatError(f"{self.path}: cannot read ({error.strerror})") from None
+        try:
+            self._open()
+        except BaseException:
+            self.close()
+            raise
+
+    def _open(self):
+        opened = os.fstat(self._descriptor)
+        if not stat.S_ISREG(opened.st_mode):
+            raise LodFormatError(f"{self.path}: not a .lod file (not a regular file)")
+        self._version = _file_version(opened)
+        size = opened.st_size
         if size < _HEADER_SIZE:
             raise LodFormatError(f"{self.path}: not a .lod file (only {size} bytes)")
-        with open(self.path, "rb") as file:
-            header = file.read(_HEADER.size)
-            magic, version, header_size, file_size, meta_offset, meta_size, meta_crc = (
-                _HEADER.unpack(header))
-            if magic != MAGIC:
-                raise LodFormatError(f"{self.path}: not a .lod file (wrong magic number)")
-            if version != VERSION:
-                raise LodFormatError(
-                    f"{self.path}: .lod version {version} is not supported (this molod reads "
-                    f"version {VERSION}); rebuild it from its structure file")
-            if size < file_size:
-                raise LodFormatError(
-                    f"{self.path}: truncated ({size} of {file_size} bytes)")
-            if size > file_size or meta_offset + meta_size != file_size:
-                raise LodFormatError(f"{self.path}: corrupt header (sizes do not match)")
-            file.seek(meta_offset)
-            blob = file.read(meta_size)
+        magic, version, header_size, file_size, meta_offset, meta_size, meta_crc = (
+            _HEADER.unpack(self._read(0, _HEADER.size)))
+        if magic != MAGIC:
+            raise LodFormatError(f"{self.path}: not a .lod file (wrong magic number)")
+        if version != VERSION:
+            raise LodFormatError(
+                f"{self.path}: .lod version {version} is not supported (this molod reads "
+                f"version {VERSION}); rebuild it from its structure file")
+        if size < file_size:
+            raise LodFormatError(f"{self.path}: truncated ({size} of {file_size} bytes)")
+        if size > file_size or meta_offset + meta_size != file_size or meta_offset < _HEADER_SIZE:
+            raise LodFormatError(f"{self.path}: corrupt header (sizes do not match)")
+        blob = self._read(meta_offset, meta_size)
         if zlib.crc32(blob) != meta_crc:
             raise LodFormatError(f"{self.path}: corrupt metadata (checksum mismatch)")
-        self._map = np.memmap(self.path, dtype=np.uint8, mode="r")
+        self.metadata = self._decoded(blob)
         try:
-            self.metadata = json.loads(blob)
-            self._sections = {
-                name: self._section(name, spec, meta_offset)
-                for name, spec in self.metadata["sections"].items()
-            }
+            check_metadata(self.metadata)
             self.n_levels = len(self.metadata["levels"])
-            self.pages = np.array(self._sections["pages"])
-            pages_crc = self.metadata["pages_crc"]
-        except (KeyError, ValueError, TypeError):
-            raise LodFormatError(f"{self.path}: corrupt metadata (missing or malformed fields)") from None
-        if zlib.crc32(self.pages.tobytes()) != pages_crc:
+            expected = _expected_sections(self.metadata, page_dtype(self.n_levels))
+            check_sections(self.metadata["sections"], expected, _HEADER_SIZE, meta_offset,
+                           OPTIONAL_TABLES)
+        except FileDefect as defect:
+            raise LodFormatError(f"{self.path}: corrupt metadata ({defect})") from None
+        self._sections = {name: (self.metadata["sections"][name]["offset"], dtype, shape)
+                          for name, (dtype, shape) in expected.items()}
+        self.pages = self._rows("pages", 0, self.metadata["pages"])
+        if zlib.crc32(self.pages.tobytes()) != self.metadata["pages_crc"]:
             raise LodFormatError(f"{self.path}: corrupt page table (checksum mismatch)")
+        try:
+            check_page_table(self.pages, self.metadata)
+        except FileDefect as defect:
+            raise LodFormatError(f"{self.path}: corrupt page table ({defect})") from None
         self._verified = np.zeros((len(self.pages), self.n_levels), bool)
         self._atoms_verified = np.zeros(len(self.pages), bool)
+        #: The optional per-atom fields the file has (:data:`OPTIONAL_ATOM_FIELDS`).
+        self.optional_fields = tuple(optional_fields(self.metadata))
 
     def __len__(self):
         return len(self.pages)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, value, traceback):
+        self.close()
+        return False
+
+    def __del__(self):
+        self.close()
 
     def points(self, page, level):
         """
@@ -240,7 +301,7 @@ class LodFile:
         Returns
         -------
         ndarray, dtype=uint32, shape=(k, 4)
-            See :func:`.pointcode.unpack_points`; a read-only view of the file.
+            See :func:`.pointcode.unpack_points`; read-only.
         """
         return self._page_level(page, level)[0]
 
@@ -249,20 +310,29 @@ class LodFile:
         return self._page_level(page, level)[1]
 
     def atom_fields(self, page):
-        """Element code, chain index and residue number of the page's atoms (level 0), as a
-        dict of arrays of length ``pages["count"][page, 0]``."""
+        """Element code, chain index and residue number of the page's atoms (level 0), and
+        the optional fields the file has (:attr:`optional_fields`), as a dict of read-only
+        arrays of length ``pages["count"][page, 0]``."""
         record = self.pages[page]
         start, count = int(record["offset"][0]), int(record["count"][0])
-        fields = {name: self._sections[name][start:start + count] for name in ATOM_FIELDS}
+        fields = {name: self._rows(name, start, count)
+                  for name in (*ATOM_FIELDS, *self.optional_fields)}
         if not self._atoms_verified[page]:
             if atom_fields_crc(fields) != record["atom_crc"]:
                 raise LodFormatError(f"{self.path}: page {page} is corrupt (atom fields)")
+            try:
+                check_atom_fields(fields, len(self.metadata["element_symbols"]),
+                                  len(self.metadata["chain_names"]),
+                                  len(self.metadata.get("residue_names", ())),
+                                  len(self.metadata.get("entities", ())))
+            except FileDefect as defect:
+                raise LodFormatError(f"{self.path}: page {page} is corrupt ({defect})") from None
             self._atoms_verified[page] = True
         return fields
 
     def verify(self):
         """
-        Check every page's checksums.
+        Check every page's checksums and index ranges.
 
         Returns
         -------
@@ -283,30 +353,86 @@ class LodFile:
         return problems
 
     def close(self):
-        """Release the mapping; later reads raise."""
-        self._sections.clear()
-        self._map = None
+        """Close the file; later reads raise."""
+        descriptor, self._descriptor = getattr(self, "_descriptor", None), None
+        if descriptor is not None:
+            os.close(descriptor)
 
-    def _section(self, name, spec, end):
-        """A read-only view of section `name` as its dtype and shape."""
-        if isinstance(spec["dtype"], list):  # a record: [name, dtype(, shape)] per field
-            dtype = np.dtype([(f[0], f[1], tuple(f[2])) if len(f) == 3 else (f[0], f[1])
-                              for f in spec["dtype"]])
-        else:
-            dtype = np.dtype(spec["dtype"])
-        start = int(spec["offset"])
-        stop = start + int(np.prod(spec["shape"])) * dtype.itemsize
-        if stop > end:
-            raise LodFormatError(f"{self.path}: corrupt section table ({name})")
-        return self._map[start:stop].view(dtype).reshape(spec["shape"])
+    def _decoded(self, blob):
+        """The metadata as JSON; a one-line error for bytes that are not."""
+        try:
+            return json.loads(blob)
+        except RecursionError:
+            reason = "nested too deeply"
+        except ValueError:  # JSONDecodeError and UnicodeDecodeError
+            reason = "not JSON"
+        raise LodFormatError(f"{self.path}: corrupt metadata ({reason})")
 
     def _page_level(self, page, level):
         record = self.pages[page]
         start, count = int(record["offset"][level]), int(record["count"][level])
-        points = self._sections[f"points_{level}"][start:start + count]
-        atom = self._sections[f"atom_{level}"][start:start + count]
+        points = self._rows(f"points_{level}", start, count)
+        atom = self._rows(f"atom_{level}", start, count)
         if not self._verified[page, level]:
             if page_level_crc(points, atom) != record["crc"][level]:
                 raise LodFormatError(f"{self.path}: page {page} is corrupt (level {level})")
+            try:
+                check_page_level(points, atom, record["count"], level)
+            except FileDefect as defect:
+                raise LodFormatError(f"{self.path}: page {page} is corrupt ({defect})") from None
             self._verified[page, level] = True
         return points, atom
+
+    def _rows(self, name, first, count):
+        """Rows `first` .. `first + count` of section `name` (checked to lie in it when the
+        page table was), read from the file as a read-only array."""
+        offset, dtype, shape = self._sections[name]
+        row_size = dtype.itemsize * int(np.prod(shape[1:], dtype=np.int64))
+        data = self._read(offset + first * row_size, count * row_size)
+        return np.frombuffer(data, dtype).reshape((count, *shape[1:]))
+
+    def _read(self, offset, size):
+        """`size` bytes at `offset`, from the file as it was opened."""
+        if self._descriptor is None:
+            raise LodFormatError(f"{self.path}: closed")
+        if _file_version(os.fstat(self._descriptor)) != self._version:
+            raise LodFormatError(f"{self.path}: changed on disk since it was opened; "
+                                 "open it again")
+        data = os.pread(self._descriptor, size, offset)
+        if len(data) != size:  # shortened between the check and the read
+            raise LodFormatError(f"{self.path}: changed on disk since it was opened; "
+                                 "open it again")
+        return data
+
+
+def _file_version(status):
+    """What changes when a file is written in place: its size and modification time (not its
+    change time, which unlinking it, as a rebuild's rename does, changes too)."""
+    return status.st_size, status.st_mtime_ns
+
+
+def _expected_sections(metadata, page_record):
+    """
+    Dtype and shape of every section a file with this metadata has.
+
+    Parameters
+    ----------
+    metadata : dict
+        Checked by :func:`.lodcheck.check_metadata`.
+    page_record : numpy.dtype
+        :func:`page_dtype` of the metadata's level count.
+
+    Returns
+    -------
+    dict
+        Section name -> (dtype, shape), in the order the build writes them.
+    """
+    sections = {"pages": (page_record, (metadata["pages"],))}
+    for level, entry in enumerate(metadata["levels"]):
+        sections[f"points_{level}"] = (np.dtype("<u4"), (entry["points"], 4))
+        sections[f"atom_{level}"] = (_ATOM_INDEX_DTYPE, (entry["points"],))
+    for name, dtype in ATOM_FIELDS.items():
+        sections[name] = (dtype, (metadata["atoms"],))
+    for name in optional_fields(metadata):
+        sections[name] = (OPTIONAL_ATOM_FIELDS[name], (metadata["atoms"],))
+    return sections

@@ -17,10 +17,11 @@ import numpy as np
 
 from .elements import canonical_symbols, vdw_radii
 from .errors import InputError
-from .formats import FORMATS, MAX_ASSEMBLY_ATOMS, AssemblyTooLarge, Part, open_structure
+from .formats import (ALTLOC_POLICIES, FORMATS, MAX_ASSEMBLY_ATOMS, MAX_COORDINATE,
+                      AltLocations, AssemblyTooLarge, Part, open_structure)
 
-__all__ = ["Atoms", "read_structure", "inspect_structure", "list_assemblies", "FORMATS",
-           "MAX_ASSEMBLY_ATOMS", "AssemblyTooLarge"]
+__all__ = ["Atoms", "ReadReport", "read_structure", "inspect_structure", "list_assemblies", "FORMATS",
+           "MAX_ASSEMBLY_ATOMS", "AssemblyTooLarge", "AltLocations", "ALTLOC_POLICIES"]
 
 # Largest number of atoms transformed in one vectorised step while expanding an assembly;
 # bounds the float64 temporaries to ~100 MB.
@@ -47,6 +48,18 @@ class Atoms:
         Residue sequence number (author numbering).
     element_symbols : tuple of str
     chain_names : tuple of str
+    residue_name : ndarray, dtype=uint16, shape=(n,), optional
+        Index of each atom's residue name (``ALA``, ``DG``, ``HOH``) in `residue_names`.
+    residue_names : tuple of str, optional
+    entity : ndarray, dtype=uint16, shape=(n,), optional
+        Index of each atom's entity (molecule) in `entities`.
+    entities : tuple of (str, str), optional
+        Each entity's id and description (PDBx ``entity.id`` and ``pdbx_description``).
+    b_factor : ndarray, dtype=float32, shape=(n,), optional
+        Isotropic B-factor in Å² (for predicted models, the confidence stored in its place).
+
+    The optional fields are None where the source has none of them (atoms made by a script,
+    a file without B-factors).
     """
 
     position: np.ndarray
@@ -56,19 +69,49 @@ class Atoms:
     residue: np.ndarray
     element_symbols: tuple
     chain_names: tuple
+    residue_name: np.ndarray = None
+    residue_names: tuple = None
+    entity: np.ndarray = None
+    entities: tuple = None
+    b_factor: np.ndarray = None
 
     def __len__(self):
         return len(self.position)
 
     def take(self, index):
         """Atoms at `index` (an index or mask array), sharing the symbol and chain tables."""
+        def taken(values):
+            return None if values is None else values[index]
+
         return Atoms(
             self.position[index], self.radius[index], self.element[index], self.chain[index],
             self.residue[index], self.element_symbols, self.chain_names,
+            taken(self.residue_name), self.residue_names, taken(self.entity), self.entities,
+            taken(self.b_factor),
         )
 
 
-def read_structure(path, assembly=None, model=1, max_atoms=MAX_ASSEMBLY_ATOMS):
+@dataclass(frozen=True)
+class ReadReport:
+    """
+    What :func:`read_structure` found besides the atoms.
+
+    Attributes
+    ----------
+    altlocs : AltLocations
+        Atoms with alternate locations and those left out, counted in the model (the
+        asymmetric unit), before an assembly copies it.
+    assembly_name : str
+        The file's description of the assembly, as words (``""`` for the deposited model or
+        where the file gives none, as PDB files do).
+    """
+
+    altlocs: AltLocations
+    assembly_name: str
+
+
+def read_structure(path, assembly=None, model=1, max_atoms=MAX_ASSEMBLY_ATOMS, altloc="first",
+                   return_report=False):
     """
     Read the atoms of one model of a structure file, optionally as a biological assembly.
 
@@ -84,28 +127,38 @@ def read_structure(path, assembly=None, model=1, max_atoms=MAX_ASSEMBLY_ATOMS):
     max_atoms : int
         The most atoms an assembly may expand to; a larger one is refused before its copies
         are made.
+    altloc : {"first", "occupancy", "all"}
+        Atoms at alternate locations: keep the first location of each residue, the one of
+        highest occupancy in each residue, or every location as an atom of its own
+        (biotite's ``altloc``).
+    return_report : bool
+        Also return a :class:`ReadReport`.
 
     Returns
     -------
-    Atoms
+    atoms : Atoms
+    report : ReadReport
+        Only with `return_report`.
 
     Raises
     ------
     InputError
         The file is missing, empty, of an unknown format, not a structure, has no atoms,
         non-finite coordinates, or no such model or assembly, or the assembly is malformed or
-        larger than `max_atoms` (:class:`~.formats.AssemblyTooLarge`).
+        larger than `max_atoms` (:class:`~.formats.AssemblyTooLarge`), or `altloc` is not one
+        of :data:`ALTLOC_POLICIES`.
     """
     source = open_structure(path)
-    asym = source.model_atoms(model)
+    asym, altlocs = source.model_atoms(model, altloc)
     if assembly is None:
-        parts = [_identity_part(asym)]
+        parts, name = [_identity_part(asym)], ""
     else:
         parts = source.assembly_parts(assembly, asym, max_atoms)
-    atoms = _expand(path, asym, parts)
+        name = _words(source.list_assemblies()[str(assembly)])
+    atoms = _expand(path, asym, parts, source.entities(asym))
     if len(atoms) == 0:
         raise InputError(f"{path}: assembly '{assembly}' selects no atoms of model {model}")
-    return atoms
+    return (atoms, ReadReport(altlocs, name)) if return_report else atoms
 
 
 def list_assemblies(path):
@@ -120,7 +173,7 @@ def list_assemblies(path):
     return open_structure(path).list_assemblies()
 
 
-def inspect_structure(path, assembly=None, model=1):
+def inspect_structure(path, assembly=None, model=1, altloc="first"):
     """
     Describe a structure file without building anything from it.
 
@@ -129,22 +182,14 @@ def inspect_structure(path, assembly=None, model=1):
     dict
         ``file``, ``format``, ``models``, ``model``, ``assembly``, ``atoms`` and ``chains`` (of
         the chosen model or assembly), ``bounds`` (``min``/``max`` in Å), ``elements``
-        (symbol -> count) and ``assemblies`` (each with ``id``, ``name``, ``operators`` and
-        ``atoms``).
+        (symbol -> count), ``altloc`` (:meth:`AltLocations.as_dict`, counted in the model)
+        and ``assemblies`` (each with ``id``, ``name``, ``operators``, ``chains`` and
+        ``atoms``; ``chains`` is None for one too large to build).
     """
     source = open_structure(path)
-    asym = source.model_atoms(model)
-    assemblies = []
-    for assembly_id, name in source.list_assemblies().items():
-        try:
-            parts = source.assembly_parts(assembly_id, asym)
-            operators = sum(len(p.operator_names) for p in parts)
-            atoms = sum(p.atoms for p in parts)
-        except AssemblyTooLarge as error:  # counted, not built
-            operators, atoms = error.copies, error.atoms
-        assemblies.append({"id": assembly_id, "name": name, "operators": operators,
-                           "atoms": atoms})
-    atoms = read_structure(path, assembly, model)
+    asym, altlocs = source.model_atoms(model, altloc)
+    assemblies = _describe_assemblies(source, asym)
+    atoms = read_structure(path, assembly, model, altloc=altloc)
     symbols, counts = np.unique(atoms.element, return_counts=True)
     return {
         "file": str(path),
@@ -159,8 +204,34 @@ def inspect_structure(path, assembly=None, model=1):
             "max": [float(v) for v in atoms.position.max(axis=0)],
         },
         "elements": {atoms.element_symbols[s]: int(c) for s, c in zip(symbols, counts)},
+        "altloc": altlocs.as_dict(),
         "assemblies": assemblies,
     }
+
+
+def _describe_assemblies(source, asym):
+    """Each assembly of `source` with its size: id, name (the file's description, as words),
+    operators (copies), chains (each copy of a chain counted) and atoms, counted from its
+    parts without making its copies."""
+    assemblies = []
+    for assembly_id, name in source.list_assemblies().items():
+        try:
+            parts = source.assembly_parts(assembly_id, asym)
+            operators = sum(len(p.operator_names) for p in parts)
+            atoms = sum(p.atoms for p in parts)
+            chains = sum(len(p.operator_names) * len(np.unique(asym.chain_id[p.mask]))
+                         for p in parts)
+        except AssemblyTooLarge as error:  # counted, not built
+            operators, atoms, chains = error.copies, error.atoms, None
+        assemblies.append({"id": assembly_id, "name": _words(name),
+                           "operators": operators, "chains": chains, "atoms": atoms})
+    return assemblies
+
+
+def _words(description):
+    """A PDBx description as words: ``author_defined_assembly`` -> ``author defined
+    assembly``."""
+    return description.replace("_", " ")
 
 
 def _identity_part(asym):
@@ -186,7 +257,18 @@ def _elements(asym):
     return element_symbols, element_code, radius_by_symbol
 
 
-def _expand(path, asym, parts):
+def _check_placed(path, placed, operator_names):
+    """Refuse copies that operators place where no atom can be: not finite, or beyond
+    ±:data:`~.formats.MAX_COORDINATE` Å (`placed`: float64, (k, m, 3), one row per operator),
+    before they are cast to float32."""
+    outside = ~(np.abs(placed) <= MAX_COORDINATE).all(axis=(1, 2))  # NaN compares False
+    if outside.any():
+        raise InputError(
+            f"{path}: assembly operator {operator_names[int(np.flatnonzero(outside)[0])]} places "
+            f"atoms beyond ±{MAX_COORDINATE:g} Å ({int(outside.sum())} operator(s) do)")
+
+
+def _expand(path, asym, parts, entities=None):
     """
     Apply each part's operators to its atoms.
 
@@ -195,10 +277,14 @@ def _expand(path, asym, parts):
     path : str or Path
         The file, for error messages.
     asym : AtomArray, shape=(m,)
-        The model, coordinates in Å.
+        The model, coordinates in Å; its ``res_name`` and, where it has one, ``b_factor``
+        annotation are kept per atom.
     parts : list of Part
         Masks of shape ``(m,)``; copies are laid out part by part, operator by operator, each
         copy in the model's atom order.
+    entities : (ndarray, tuple), optional
+        Each model atom's entity index and the entities' (id, description), as
+        :meth:`.formats.Reader.entities` gives them.
 
     Returns
     -------
@@ -232,13 +318,12 @@ def _expand(path, asym, parts):
             k1 = min(k0 + ops_per_chunk, len(part.operator_names))
             rotated = np.einsum("kij,mj->kmi", part.rotation[k0:k1], coord[selected])
             rotated += part.translation[k0:k1, None, :]
+            _check_placed(path, rotated, part.operator_names[k0:k1])
             stop = start + (k1 - k0) * m
             position[start:stop] = rotated.reshape(-1, 3)
             chain[start:stop] = table[k0:k1, chain_code[selected]].reshape(-1)
             atom_index[start:stop] = np.tile(selected, k1 - k0)
             start = stop
-    if not np.isfinite(position).all():
-        raise InputError(f"{path}: coordinates overflow single precision after applying the assembly")
     return Atoms(
         position=position,
         radius=radius_by_symbol[element_code][atom_index],
@@ -247,4 +332,30 @@ def _expand(path, asym, parts):
         residue=residue[atom_index],
         element_symbols=tuple(str(s) for s in element_symbols),
         chain_names=tuple(chain_names),
+        **_colour_fields(path, asym, atom_index, entities),
     )
+
+
+def _colour_fields(path, asym, atom_index, entities):
+    """
+    The optional fields of :class:`Atoms` for the atoms `atom_index` of the model `asym`:
+    residue names (their table sorted), entities (when given) and B-factors (when the model
+    has them, all finite; a model with any other is left without, with a warning).
+    """
+    residue_names, residue_code = np.unique(asym.res_name, return_inverse=True)
+    fields = {}
+    if len(residue_names) <= 1 << 16:  # codes of two bytes
+        fields.update(residue_name=residue_code.astype(np.uint16)[atom_index],
+                      residue_names=tuple(str(name) for name in residue_names))
+    if entities is not None and len(entities[1]) <= 1 << 16:
+        entity_code, table = entities
+        fields.update(entity=np.asarray(entity_code, np.uint16)[atom_index],
+                      entities=tuple(table))
+    if "b_factor" in asym.get_annotation_categories():
+        b_factor = asym.b_factor.astype(np.float32)
+        if np.isfinite(b_factor).all():
+            fields["b_factor"] = b_factor[atom_index]
+        else:
+            warnings.warn(f"{path}: {int((~np.isfinite(b_factor)).sum())} atom(s) without a "
+                          "finite B-factor; the file is stored without B-factors")
+    return fields

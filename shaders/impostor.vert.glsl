@@ -2,6 +2,8 @@
  * coarser level and both colours are fetched from textures. Blending (thesis 4.2): children
  * migrate to their parent and shrink to nothing, the heir grows to the parent's radius.
  *
+ * A point whose colour has alpha 0 (a hidden chain) is not drawn.
+ *
  * With occlusion culling the instances are the points of a list of blocks (tBlocks, block ids
  * from uBlockOffset on, BLOCK_POINTS points each) instead of all points of the page.
  *
@@ -20,6 +22,16 @@ vec2 tangent_bounds(float centre_axis, float depth, float r)
   float root = sqrt(max(centre_axis * centre_axis + depth * depth - r * r, 0.0));
   float denominator = depth * depth - r * r;
   return vec2(centre_axis * depth - r * root, centre_axis * depth + r * root) / denominator;
+}
+
+/* Bounds of x / depth over the part beyond depth `near` of a sphere at centre_axis of radius r
+ * whose far side lies at depth `far` (> near): the box of its x range between the two depths
+ * holds that part, and x / depth is extreme at the box's corners. */
+vec2 box_bounds(float centre_axis, float near, float far, float r)
+{
+  vec2 low = vec2(centre_axis - r) / vec2(near, far);
+  vec2 high = vec2(centre_axis + r) / vec2(near, far);
+  return vec2(min(low.x, low.y), max(high.x, high.y));
 }
 
 void main()
@@ -43,13 +55,21 @@ void main()
   float radius = decode_radius(bits & 0xFFFFu);
   float parent_radius = decode_radius(floatBitsToUint(parent.w) & 0xFFFFu);
 
+  /* Positions relative to the page's origin uOrigin (a float32 difference of nearby values,
+   * exact), turned to view space by the model-view's rotation and scale plus the origin's view
+   * position uOriginView, which the CPU works out in float64: no float32 sum of large terms,
+   * so a structure 10^6 A from the origin or the camera draws as it does at the origin. */
+  mat3 rotation = mat3(frame.model_view);
+  vec3 local = point.xyz - uOrigin;
+  vec3 parent_local = parent.xyz - uOrigin;
+
   float blend = uBlend;
   if (uBlendByDistance == 1) {
-    float distance = length((frame.model_view * vec4(point.xyz, 1.0)).xyz) / uScale;
+    float distance = length(rotation * local + uOriginView) / uScale;
     vec2 band = frame.distance_band;
     blend = clamp(clamp((distance - band.x) / band.y, 0.0, 1.0) - frame.level_offset, 0.0, 1.0);
   }
-  vec3 centre = mix(point.xyz, parent.xyz, blend);
+  vec3 centre = mix(local, parent_local, blend);
   float r = (heir ? mix(radius, parent_radius, blend) : radius * (1.0 - blend)) * uScale;
 #ifdef SURFACE_LISTS
   /* the surface's lists: the point's kernel, drawn as its sphere of influence */
@@ -58,8 +78,15 @@ void main()
 #endif
   vColor = mix(decode_colour(texelFetch(tColors, texel_of(index), 0)),
                decode_colour(texelFetch(tParentColors, texel_of(parent_index), 0)), blend);
+  if (vColor.a < 0.5) {
+    /* a hidden chain (alpha 0, core/dataset.py): neither a sphere nor a surface entry; a
+     * blending point shows while most of the blend is of a shown one */
+    gl_Position = vec4(2.0, 2.0, 2.0, 1.0);
+    return;
+  }
+  vColor.a = 1.0;
 
-  vec3 c = (frame.model_view * vec4(centre, 1.0)).xyz;
+  vec3 c = rotation * centre + uOriginView;
   vCentre = c;
   vRadius = r;
   mat4 p = frame.projection;
@@ -67,16 +94,29 @@ void main()
   vec3 ndc;
   if (p[3][3] == 0.0) { /* perspective */
     float depth = -c.z;
-    if (r <= 0.0 || depth <= r * 1.0001) {
-      /* vanished, or the camera is inside the sphere: nothing to draw */
+    float near = p[3][2] / (p[2][2] - 1.0); /* the near plane's depth */
+    if (r <= 0.0 || dot(c, c) <= r * r || depth + r <= near) {
+      /* vanished, the camera is inside the sphere, or it lies wholly before the near plane */
       gl_Position = vec4(2.0, 2.0, 2.0, 1.0);
       return;
     }
-    vec2 bx = tangent_bounds(c.x, depth, r) * p[0][0] - p[2][0];
-    vec2 by = tangent_bounds(c.y, depth, r) * p[1][1] - p[2][1];
+    vec2 bx, by;
+    if (depth > r * 1.0001) {
+      bx = tangent_bounds(c.x, depth, r);
+      by = tangent_bounds(c.y, depth, r);
+      vec4 front = p * vec4(c.xy, c.z + r, 1.0);
+      ndc.z = front.z / max(front.w, 1e-20);
+    }
+    else {
+      /* the sphere reaches behind the camera (the camera is between atoms): a rectangle
+       * around its part beyond the near plane, kept near the screen, at the near plane */
+      bx = box_bounds(c.x, near, depth + r, r);
+      by = box_bounds(c.y, near, depth + r, r);
+      ndc.z = -1.0;
+    }
+    bx = clamp(bx * p[0][0] - p[2][0], -2.0, 2.0);
+    by = clamp(by * p[1][1] - p[2][1], -2.0, 2.0);
     ndc.xy = vec2(mix(bx.x, bx.y, corner.x), mix(by.x, by.y, corner.y));
-    vec4 front = p * vec4(c.xy, c.z + r, 1.0);
-    ndc.z = front.z / max(front.w, 1e-20);
   }
   else { /* orthographic */
     vec4 centre_clip = p * vec4(c, 1.0);

@@ -1,8 +1,8 @@
 """
 The Blender layer: everything that imports ``bpy``. :func:`register` adds the MOLOD render
 engine, the viewport draw handler, operators, panels, the settings of data set objects and
-scenes, the File > Import entry and the load/save handlers; :func:`unregister` removes them
-and frees the GPU resources.
+scenes, the File > Import and View > Cameras entries and the load/save handlers;
+:func:`unregister` removes them and frees the GPU resources.
 """
 
 _registered = False
@@ -21,6 +21,7 @@ def register():
     bpy.types.Object.molod = bpy.props.PointerProperty(type=properties.MolodDatasetSettings)
     bpy.types.Scene.molod = bpy.props.PointerProperty(type=properties.MolodSceneSettings)
     bpy.types.TOPBAR_MT_file_import.append(ui.menu_import)
+    bpy.types.VIEW3D_MT_view_cameras.append(ui.menu_cameras)
     handlers.register()
     viewport.register()
     _registered = True
@@ -35,9 +36,11 @@ def unregister():
     if not _registered:
         return
     operators.cancel_imports()
+    operators.cancel_listings()
     viewport.unregister()
     handlers.unregister()
     bpy.types.TOPBAR_MT_file_import.remove(ui.menu_import)
+    bpy.types.VIEW3D_MT_view_cameras.remove(ui.menu_cameras)
     scene.release()
     del bpy.types.Object.molod
     del bpy.types.Scene.molod
@@ -47,6 +50,7 @@ def unregister():
 
 
 def _classes():
-    from . import engine, operators, properties, ui
+    from . import colour_panel, engine, operators, properties, ui
 
-    return properties.CLASSES + engine.CLASSES + operators.CLASSES + ui.CLASSES
+    return (properties.CLASSES + engine.CLASSES + operators.CLASSES + colour_panel.CLASSES
+            + ui.CLASSES)

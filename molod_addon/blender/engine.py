@@ -1,14 +1,20 @@
 """
-The MOLOD render engine: F12, ``bpy.ops.render.render()`` and ``blender -b ... -E MOLOD``.
+The MOLOD render engine: F12, ``bpy.ops.render.render()`` and ``blender -b ... -E MOLOD``, and
+the 3D view's Rendered shading.
 
 It renders the scene camera at the render resolution with the same renderer as the viewport
-and writes the Combined pass (transparent film supported) and the Depth pass.
+and writes the Combined pass (transparent film supported) and the Depth pass. In a 3D view in
+Rendered shading it draws the same frame for the view (:func:`.viewport.draw_rendered`): the
+render settings, the data sets only (Blender draws no other object for an engine's Rendered
+view). Material Preview is EEVEE's, as with Cycles, and the viewport's draw handler
+composites the data sets there.
 """
 
 import bpy
 import numpy as np
 
 from . import scene as molod_scene
+from . import viewport
 
 __all__ = ["MolodRenderEngine", "last_frame", "CLASSES"]
 
@@ -23,6 +29,18 @@ class MolodRenderEngine(bpy.types.RenderEngine):
     bl_label = "molod"
     bl_use_gpu_context = True
     bl_use_preview = False
+    bl_use_eevee_viewport = True  # Material Preview: EEVEE, with the draw handler's composite
+
+    def view_update(self, context, depsgraph):
+        """The scene changed (Blender calls this on every depsgraph update of a Rendered
+        view): draw it anew. Nothing to prepare, since :meth:`view_draw` reads the evaluated
+        scene every time and the viewport's renderer keeps its GPU pages between frames;
+        the redraw is what makes a changed world colour, film or render setting show."""
+        self.tag_redraw()
+
+    def view_draw(self, context, depsgraph):
+        """Rendered shading: the frame F12 renders, for the 3D view of `context`."""
+        viewport.draw_rendered(context, depsgraph)
 
     def update_render_passes(self, scene=None, renderlayer=None):
         self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", "COLOR")
@@ -56,8 +74,7 @@ class MolodRenderEngine(bpy.types.RenderEngine):
         colour, window_depth = renderer.read_frame()
         depth = _view_distance(window_depth, projection)
         if not scene.render.film_transparent:  # premultiplied colour over the world colour
-            background = np.array(list(scene.world.color) + [1.0] if scene.world
-                                  else [0.05, 0.05, 0.05, 1.0], np.float32)
+            background = np.array(molod_scene.world_colour(scene), np.float32)
             colour = colour + background * (1 - colour[..., 3:4])
         last_frame.clear()
         last_frame.update(colour=colour, depth=depth, stats=stats.as_dict(), view=view,

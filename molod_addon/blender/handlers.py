@@ -5,7 +5,7 @@ import os
 import bpy
 from bpy.app.handlers import persistent
 
-from . import operators
+from . import colour_panel, operators
 
 __all__ = ["register", "unregister", "missing_files"]
 
@@ -29,6 +29,9 @@ def _load_pre(*args):
 def _load_post(*args):
     for name, path in missing_files():
         print(f"molod: warning: {path}: the .lod file of '{name}' is missing; it is not drawn")
+    for obj in bpy.data.objects:  # saved before chains were listed: list them now
+        if obj.molod.lod_path and not len(obj.molod.chain_groups) and not obj.library:
+            colour_panel.sync_chain_groups(obj.molod)
 
 
 @persistent

@@ -1,6 +1,7 @@
 """
-Operators: import a structure (preprocessing it off the UI thread), open a ``.lod``, realize
-the current level-of-detail selection as Blender geometry for Cycles and EEVEE.
+Operators: import a structure (fetching and preprocessing it off the UI thread), open a
+``.lod``, realize the current level-of-detail selection as Blender geometry for Cycles and
+EEVEE, frame the selected data sets with the scene camera.
 
 A data set is an Empty whose ``molod`` settings name its ``.lod`` file; the file's
 coordinates (Å) are centred on the Empty's origin and scaled by
@@ -16,28 +17,39 @@ import bpy
 import numpy as np
 
 from . import scene as molod_scene
-from ..core import import_job
-from ..core._preprocess import PREPROCESS_VERSION, list_assemblies, structure_stem
+from ..core import fetch, framing, import_job, placement
+from ..core._preprocess import PREPROCESS_VERSION, structure_stem
+from ..core.assembly_listing import DEPOSITED_MODEL, AssemblyListing, assembly_line
 from ..core.errors import InputError, LodFormatError
 from ..core.realize import realized_points, realized_surface
 from ..core.units import BLENDER_UNITS_PER_ANGSTROM
 
-__all__ = ["add_dataset_object", "blend_relative", "cancel_imports", "CLASSES"]
+__all__ = ["add_dataset_object", "blend_relative", "cancel_imports", "cancel_listings",
+           "CLASSES"]
 
 #: Imports still running: cancelled when a file is loaded or the extension unregisters.
 _RUNNING = set()
-# Assembly lists of structure files, by (path, mtime); the import dialog asks on every redraw.
-_ASSEMBLIES = {}
+# Assembly listings of structure files, by (path, mtime); the import dialog asks on every
+# redraw, and each file is read once, in a child process.
+_LISTINGS = {}
 _PACKAGE_ROOT = Path(__file__).resolve().parents[2]
+#: Where PDB entries are fetched from (BinaryCIF, :mod:`..core.fetch`); tests point it at a
+#: local server.
+_PDB_URL = fetch.RCSB_URL
 _METHODS = [("centroid", "Centroid", "Lowest error for its size; the default"),
             ("median", "Median", "Like centroid, weighted by cluster count"),
             ("ward", "Ward", "More, rounder clusters; 30 % slower"),
             ("single", "Single", "Fastest; chains clusters (large errors)")]
+_ALTLOCS = [("first", "First", "The first alternate location of each residue; the default"),
+            ("occupancy", "Highest occupancy",
+             "The alternate location of highest occupancy in each residue"),
+            ("all", "All", "Every alternate location, each as an atom of its own")]
 
 
 def add_dataset_object(context, path, name=None):
     """
-    A new Empty drawing the ``.lod`` at `path`, at the 3D cursor, its cube display the
+    A new Empty drawing the ``.lod`` at `path`, at the 3D cursor (beside the data sets
+    already there, if any: :func:`~..core.placement.place_beside`), its cube display the
     bounding cube of the atoms.
 
     Raises
@@ -53,7 +65,9 @@ def add_dataset_object(context, path, name=None):
     holder.empty_display_type = "CUBE"
     holder.empty_display_size = float((high - low).max() / 2)  # the cube's half-size, Å
     holder.scale = (BLENDER_UNITS_PER_ANGSTROM,) * 3
-    holder.location = context.scene.cursor.location
+    holder.location = placement.place_beside(
+        (high - low) / 2 * BLENDER_UNITS_PER_ANGSTROM, context.scene.cursor.location,
+        _occupied(context.scene))
     settings = holder.molod
     settings.lod_path = _stored_path(path)
     settings.origin_offset = (-(low + high) / 2).tolist()
@@ -63,6 +77,18 @@ def add_dataset_object(context, path, name=None):
     holder.select_set(True)
     context.view_layer.objects.active = holder
     return holder
+
+
+def _occupied(scene):
+    """World boxes (k, 2, 3) of the scene's data sets that can be opened."""
+    boxes = []
+    for obj in scene.objects:
+        if obj.type == "EMPTY" and obj.molod.lod_path:
+            try:
+                boxes.append(placement.world_box(*molod_scene.dataset_box(obj)))
+            except LodFormatError:  # a missing file takes no room
+                continue
+    return np.reshape(boxes, (-1, 2, 3))
 
 
 def cancel_imports():
@@ -97,23 +123,50 @@ def _stored_path(path):
     return path
 
 
-def _assembly_list(path):
-    """Assembly id -> description of a structure file, or {} where it cannot be read."""
+def _listing(path):
+    """The :class:`AssemblyListing` of a structure file, started on first use; None when no
+    structure file is chosen."""
     try:
         key = (path, os.stat(path).st_mtime_ns)
     except OSError:
-        return {}
-    if key not in _ASSEMBLIES:
-        try:
-            _ASSEMBLIES[key] = list_assemblies(path)
-        except InputError:
-            _ASSEMBLIES[key] = {}
-    return _ASSEMBLIES[key]
+        return None
+    if not os.path.isfile(path):
+        return None
+    if key not in _LISTINGS:
+        _LISTINGS[key] = AssemblyListing(path, _PACKAGE_ROOT)
+        if not bpy.app.timers.is_registered(_redraw_when_listed):
+            bpy.app.timers.register(_redraw_when_listed, first_interval=0.2)
+    return _LISTINGS[key]
+
+
+def _redraw_when_listed():
+    """Timer: redraw the file browsers once a listing has arrived (the dialog shows it
+    without waiting for the mouse); ends when none is running."""
+    running = [listing for listing in _LISTINGS.values() if listing.state == "running"]
+    if not any(listing.poll() != "running" for listing in running):
+        return 0.2 if running else None
+    for window in bpy.context.window_manager.windows:
+        for area in window.screen.areas:
+            if area.type == "FILE_BROWSER":
+                area.tag_redraw()
+    return 0.2 if any(listing.state == "running" for listing in running) else None
 
 
 def _search_assemblies(self, context, edit_text):
-    return [(assembly_id, name) for assembly_id, name in _assembly_list(self.filepath).items()
-            if assembly_id.startswith(edit_text)]
+    listing = _listing(self.filepath)
+    if listing is None or listing.poll() != "done":
+        return []
+    return [(entry["id"], assembly_line(entry)) for entry in listing.assemblies
+            if entry["id"].startswith(edit_text)]
+
+
+def cancel_listings():
+    """Stop every assembly listing still running (the extension unregisters)."""
+    for listing in _LISTINGS.values():
+        listing.cancel()
+    _LISTINGS.clear()
+    if bpy.app.timers.is_registered(_redraw_when_listed):
+        bpy.app.timers.unregister(_redraw_when_listed)
 
 
 def _user_cache_dir():
@@ -130,7 +183,7 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
     """Preprocess a PDB, mmCIF or BinaryCIF file into levels of detail and add it"""
 
     bl_idname = "molod.import_structure"
-    bl_label = "Molecular structure (molod)"
+    bl_label = "Import"  # the file browser's confirm button; menus name the format
     # Not REGISTER: the build finishes asynchronously (modal), and Blender's redo (Adjust Last
     # Operation) calls execute() again after undoing, where an operator cannot go modal (it
     # crashed Blender). As Blender's own FBX and OBJ importers, the settings are chosen in the
@@ -152,6 +205,10 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
         description="Most atoms in one page of the level-of-detail file: smaller pages let "
                     "the view skip and coarsen more precisely, at more pages to manage")
     method: bpy.props.EnumProperty(name="Clustering", items=_METHODS, default="centroid")
+    altloc: bpy.props.EnumProperty(
+        name="Alternate locations", items=_ALTLOCS, default="first",
+        description="Which of an atom's alternate locations to keep (the file may give "
+                    "several)")
     cache_location: bpy.props.EnumProperty(
         name="Cache", default="USER",
         items=[("USER", "User folder", "In the extension's user folder, shared by all files"),
@@ -167,23 +224,34 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
         if bpy.app.online_access:
             layout.prop(self, "pdb_id")
         layout.prop(self, "assembly")
-        for assembly_id, name in _assembly_list(self.filepath).items():
-            layout.label(text=f"{assembly_id}: {name or 'assembly'}")
+        self._draw_assemblies(layout.column(align=True))
         layout.prop(self, "max_atoms_per_page")
         layout.prop(self, "method")
+        layout.prop(self, "altloc")
         layout.prop(self, "cache_location")
+
+    def _draw_assemblies(self, column):
+        listing = _listing(self.filepath)
+        if listing is None:
+            return
+        state = listing.poll()
+        if state == "running":
+            column.label(text="Reading the file's assemblies…", icon="TIME")
+        elif state == "failed":
+            column.label(text=listing.error, icon="ERROR")
+        else:
+            column.label(text=DEPOSITED_MODEL, icon="INFO")
+            for entry in listing.assemblies:
+                column.label(text=assembly_line(entry))
 
     def execute(self, context):
         try:
-            source = self._source()
-            output = import_job.cache_path(self._cache_dir(), source, self._parameters(),
-                                           PREPROCESS_VERSION)
+            self._job = self._import_job()
         except InputError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        if output.is_file():
-            return self._add(context, output, reused=True)
-        self._job = import_job.BuildJob(source, output, self._parameters(), _PACKAGE_ROOT)
+        if self._job.state == "done":  # in the cache: nothing to fetch or build
+            return self._end(context)
         _RUNNING.add(self._job)
         if bpy.app.background or context.window is None:
             self._job.wait()  # scripts and `blender -b`: the build is still a child process
@@ -201,7 +269,7 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
         elif event.type != "TIMER":
             return {"PASS_THROUGH"}
         if self._job.poll() == "running":
-            context.window_manager.progress_update(int(100 * self._job.fraction))
+            context.window_manager.progress_update(int(100 * (self._job.fraction or 0)))
             self._status(context)
             return {"PASS_THROUGH"}
         context.window_manager.event_timer_remove(self._timer)
@@ -220,23 +288,24 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
         if getattr(context, "workspace", None) is not None:
             context.workspace.status_text_set(None)
         # reports of an operator Blender ends itself are not shown: the console gets it
-        print(f"molod: warning: {job.source}: import cancelled (Blender ended it); "
+        print(f"molod: warning: {job.name}: import cancelled (Blender ended it); "
               "nothing written")
 
     def _status(self, context):
+        fraction = self._job.fraction  # None: a download of unknown length
+        share = "" if fraction is None else f" ({100 * fraction:.0f} %)"
         context.workspace.status_text_set(
-            f"molod: {self._job.source.name}: {self._job.stage} "
-            f"({100 * self._job.fraction:.0f} %), Esc to cancel")
+            f"molod: {Path(self._job.name).name}: {self._job.stage}{share}, Esc to cancel")
 
     def _end(self, context):
         _RUNNING.discard(self._job)
         if self._job.state == "cancelled":
-            self.report({"WARNING"}, f"{self._job.source}: import cancelled; nothing written")
+            self.report({"WARNING"}, f"{self._job.name}: import cancelled; nothing written")
             return {"CANCELLED"}
         if self._job.state == "failed":
             self.report({"ERROR"}, self._job.error)
             return {"CANCELLED"}
-        return self._add(context, self._job.output, reused=False)
+        return self._add(context, self._job.output, reused=self._job.reused)
 
     def _add(self, context, path, reused):
         try:
@@ -252,31 +321,32 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
 
     def _parameters(self):
         return import_job.BuildParameters(self.assembly.strip(), self.max_atoms_per_page,
-                                          self.method)
+                                          self.method, self.altloc)
 
     def _name(self):
         stem = self.pdb_id.strip().upper() or structure_stem(self.filepath)
         assembly = self.assembly.strip()
         return f"{stem} assembly {assembly}" if assembly else stem
 
-    def _source(self):
-        """The structure file: the chosen one, or the PDB entry fetched into the cache."""
-        pdb_id = self.pdb_id.strip()
+    def _import_job(self):
+        """The import of the chosen file, or of the PDB entry: fetched into the cache's
+        ``pdb/`` folder first (off the UI thread, the job's first stage) unless it is there.
+        An invalid ID or no online access is refused before any request."""
+        pdb_id, download = self.pdb_id.strip(), None
         if not pdb_id:
             if not os.path.isfile(self.filepath):
                 raise InputError(f"{self.filepath or 'no file chosen'}: no such file")
-            return Path(self.filepath)
-        if not bpy.app.online_access:
-            raise InputError(f"{pdb_id}: fetching from the PDB needs online access "
-                             "(Preferences > System > Network)")
-        import biotite.database.rcsb as rcsb
-
-        folder = self._cache_dir() / "pdb"
-        folder.mkdir(parents=True, exist_ok=True)
-        try:
-            return Path(rcsb.fetch(pdb_id, "bcif", target_path=str(folder)))
-        except Exception as error:  # biotite raises RequestError and network errors
-            raise InputError(f"{pdb_id}: cannot be fetched from the RCSB PDB: {error}") from None
+            source = Path(self.filepath)
+        else:
+            pdb_id = fetch.check_pdb_id(pdb_id)
+            if not bpy.app.online_access:
+                raise InputError(f"{pdb_id}: fetching from the PDB needs online access "
+                                 "(Preferences > System > Network)")
+            source = fetch.fetch_target(self._cache_dir() / "pdb", pdb_id)
+            if not source.is_file() or source.stat().st_size == 0:
+                download = fetch.FetchJob(pdb_id, source, _PDB_URL)
+        return import_job.ImportJob(source, self._cache_dir(), self._parameters(),
+                                    _PACKAGE_ROOT, PREPROCESS_VERSION, fetch=download)
 
     def _cache_dir(self):
         if self.cache_location == "USER":
@@ -384,6 +454,77 @@ class MOLOD_OT_realize(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class MOLOD_OT_camera_frame_selected(bpy.types.Operator):
+    """Move the scene camera, keeping its direction, until the selected data sets' boxes fill
+    its view (at the render's size and pixel aspect, by its sensor fit and lens shift), and set
+    its clip range to hold them; a scene without a camera gets one, looking the way the view
+    does"""
+
+    bl_idname = "molod.camera_frame_selected"
+    bl_label = "Frame Selected Data Sets with Camera"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if any(obj.molod.lod_path for obj in context.selected_objects):
+            return True
+        cls.poll_message_set("Select a data set (an Empty with a .lod)")
+        return False
+
+    def execute(self, context):
+        scene = context.scene
+        holders = [obj for obj in context.selected_objects if obj.molod.lod_path]
+        try:
+            points = np.concatenate([framing.box_points(*molod_scene.dataset_box(obj))
+                                     for obj in holders])
+        except LodFormatError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        camera, added = scene.camera, scene.camera is None
+        if added:
+            camera = _new_camera(context)
+        kind = camera.data.type if camera.type == "CAMERA" else None
+        if kind not in ("PERSP", "ORTHO"):
+            what = f"a {kind.lower()} camera" if kind else f"an object of type {camera.type}"
+            self.report({"ERROR"}, f"the scene camera {camera.name} is {what}: only a "
+                                   "perspective or orthographic camera can frame data sets")
+            return {"CANCELLED"}
+        depsgraph = context.evaluated_depsgraph_get()
+        render = scene.render
+        percent = render.resolution_percentage / 100
+        projection = np.array(camera.evaluated_get(depsgraph).calc_matrix_camera(
+            depsgraph, x=max(int(render.resolution_x * percent), 1),
+            y=max(int(render.resolution_y * percent), 1), scale_x=render.pixel_aspect_x,
+            scale_y=render.pixel_aspect_y))
+        fit = framing.frame_points(points, np.array(camera.matrix_world.to_3x3().normalized()),
+                                   projection)
+        matrix = camera.matrix_world.copy()
+        matrix.translation = fit.location.tolist()
+        camera.matrix_world = matrix
+        if kind == "ORTHO":
+            camera.data.ortho_scale *= fit.scale
+        camera.data.clip_start, camera.data.clip_end = fit.clip_start, fit.clip_end
+        names = ", ".join(obj.name for obj in holders)
+        added_note = " (added: the scene had no camera)" if added else ""
+        self.report({"INFO"}, f"molod: {camera.name}{added_note} frames {names}")
+        return {"FINISHED"}
+
+
+def _new_camera(context):
+    """The scene camera of a scene without one: looking the way the 3D view looks, or as
+    Blender's default camera does outside a 3D view."""
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    (context.collection or context.scene.collection).objects.link(camera)
+    region = getattr(context, "region_data", None)
+    if region is not None and hasattr(region, "view_rotation"):
+        camera.rotation_euler = region.view_rotation.to_euler()
+    else:
+        camera.rotation_euler = (1.1093, 0.0, 0.8149)  # the default scene's camera
+    context.scene.camera = camera
+    context.view_layer.update()
+    return camera
+
+
 def _item_and_views(context, source, frames, size):
     """The draw item of data set `source` and its model-view and projection at each of
     `frames` (the scene camera's, at the render `size`); the scene is left at its current
@@ -488,4 +629,5 @@ def _colour_material():
     return material
 
 
-CLASSES = (MOLOD_OT_import_structure, MOLOD_OT_open_lod, MOLOD_OT_realize)
+CLASSES = (MOLOD_OT_import_structure, MOLOD_OT_open_lod, MOLOD_OT_realize,
+           MOLOD_OT_camera_frame_selected)

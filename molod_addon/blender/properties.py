@@ -2,12 +2,13 @@
 
 import bpy
 
+from ..core.colouring import DEFAULT_COARSE
 from ..core.dof import MAX_COC_LIMIT
 from ..core.effects import EDGE_MAX_WIDTH
 from ..core.lod import LodSettings
 from ..core.surface import DEFAULT_SHARPNESS
 
-__all__ = ["MolodDatasetSettings", "MolodSceneSettings", "CLASSES"]
+__all__ = ["MolodChainGroup", "MolodDatasetSettings", "MolodSceneSettings", "CLASSES"]
 
 _LOD_MODES = [
     ("AUTO", "Auto", "Per page, the coarsest level whose error stays within a pixel budget"),
@@ -26,6 +27,57 @@ def _redraw_3d_views(self, context):
             area.tag_redraw()
 
 
+def _lod_path_changed(self, context):
+    """A data set's file changed: list its chain groups anew (keeping the settings of those
+    it still has), and redraw."""
+    from . import colour_panel  # (it imports the scene, which needs these classes)
+
+    colour_panel.sync_chain_groups(self)
+    _redraw_3d_views(self, context)
+
+
+# Appended only: a .blend stores an enum by its items' positions.
+_COLOUR_SCHEMES = [
+    ("ELEMENT", "Element", "CPK colours by element (Jmol's)"),
+    ("CHAIN", "Chain", "One colour per chain (12 hues, repeating)"),
+    ("RESIDUE", "Residue", "Amino acids by property (RasMol's amino colours), nucleotides "
+                           "each their own (RasMol's shapely ones), everything else grey"),
+    ("ENTITY", "Molecule", "One colour per entity: each distinct polymer, each kind of "
+                           "ligand, the water (PDBx entities, or a PDB file's COMPND "
+                           "molecules)"),
+    ("BFACTOR", "B-factor", "Blue (low) through white to red (high), between the data set's "
+                            "5th and 95th percentile B-factor"),
+]
+_COARSE_RULES = [
+    ("MAJORITY", "Majority", "A coarse point (a cluster of atoms, drawn above level 0) has "
+                             "the colour most of its atoms have: by element mostly carbon "
+                             "grey. Shows what most of each cluster is, not how the atoms "
+                             "look from afar"),
+    ("MEAN", "Mean", "A coarse point has the mean colour (in linear light) of its atoms: the "
+                     "colour the atoms blend to from afar, as level 0 looks (by element the "
+                     "pink of red, blue and grey atoms)"),
+]
+
+
+class MolodChainGroup(bpy.types.PropertyGroup):
+    """One chain of the deposited model and its copies in the assembly (``name`` is its
+    chain id): shown or hidden, in the scheme's colour or the user's."""
+
+    copies: bpy.props.IntProperty(name="Copies", min=0, default=1,
+                                  description="Chains of the data set in this group")
+    show: bpy.props.BoolProperty(
+        name="Show", default=True, update=_redraw_3d_views,
+        description="Draw this chain and its copies (spheres, surface and Realize)")
+    use_colour: bpy.props.BoolProperty(
+        name="Own colour", default=False, update=_redraw_3d_views,
+        description="Draw this chain and its copies in the colour beside, whatever the "
+                    "colour scheme")
+    colour: bpy.props.FloatVectorProperty(
+        name="Colour", subtype="COLOR_GAMMA", size=3, min=0.0, max=1.0,
+        default=(0.8, 0.8, 0.8), update=_redraw_3d_views,
+        description="The chain's colour when Own colour is on")
+
+
 def _blend_relative_path_options():
     """Blender 5.0 asks file path properties to declare that they take "//" paths; 4.2 to 4.5
     do not know the option (and a property made outside a class would not say so)."""
@@ -37,7 +89,7 @@ def _blend_relative_path_options():
 class MolodDatasetSettings(bpy.types.PropertyGroup):
     lod_path: bpy.props.StringProperty(
         name="LOD file", description="The .lod file this object draws", subtype="FILE_PATH",
-        options=_blend_relative_path_options(), update=_redraw_3d_views)
+        options=_blend_relative_path_options(), update=_lod_path_changed)
     origin_offset: bpy.props.FloatVectorProperty(
         name="Origin offset (Å)", size=3, default=(0.0, 0.0, 0.0), update=_redraw_3d_views,
         description="Added to the file's coordinates, so the object's origin sits at the "
@@ -63,14 +115,23 @@ class MolodDatasetSettings(bpy.types.PropertyGroup):
         description="Distance mode: half-width of the band over which levels blend")
     target_fps: bpy.props.FloatProperty(
         name="Target FPS", min=1.0, max=240.0, default=30.0, update=_redraw_3d_views,
-        description="Frame-rate mode: below this rate detail drops one level (every 10 s)")
+        description="Frame-rate mode: below this rate (molod's own frames, over the last "
+                    "second) detail drops one level, at once and then at most every 10 s")
     gpu_budget_mb: bpy.props.FloatProperty(
         name="GPU budget (MB)", min=0.0, default=2048.0, update=_redraw_3d_views,
         description="GPU memory for this data set's pages; pages beyond it are drawn coarsely")
     colour_scheme: bpy.props.EnumProperty(
-        name="Colour", default="ELEMENT", update=_redraw_3d_views,
-        items=[("ELEMENT", "Element", "CPK colours by element"),
-               ("CHAIN", "Chain", "One colour per chain")])
+        name="Colour", default="ELEMENT", update=_redraw_3d_views, items=_COLOUR_SCHEMES,
+        description="What the colours show. Residue, Molecule and B-factor need a .lod "
+                    "built with them (imports since they were stored)")
+    coarse_colour: bpy.props.EnumProperty(
+        name="Coarse colour", default=DEFAULT_COARSE, update=_redraw_3d_views,
+        items=_COARSE_RULES,
+        description="What the colour of a coarse point (a cluster of atoms, at levels "
+                    "above 0) means. By B-factor, a cluster always has its atoms' mean "
+                    "B-factor")
+    chain_groups: bpy.props.CollectionProperty(type=MolodChainGroup)
+    chain_group_index: bpy.props.IntProperty(name="Active chain", default=0)
     style: bpy.props.EnumProperty(
         name="Style", default="SPHERES", update=_redraw_3d_views,
         items=[("SPHERES", "Spheres", "Each atom (or cluster) as its van der Waals sphere"),
@@ -109,9 +170,10 @@ class MolodDatasetSettings(bpy.types.PropertyGroup):
 
 class MolodSceneSettings(bpy.types.PropertyGroup):
     supersampling: bpy.props.IntProperty(
-        name="Supersampling", min=1, max=4, default=1,
-        description="Renders (F12) draw this many samples per pixel edge and average them: "
-                    "antialiasing at the square of the cost")
+        name="Supersampling", min=1, max=4, default=1, update=_redraw_3d_views,
+        description="Renders (F12, and the Rendered shading of 3D views) draw this many "
+                    "samples per pixel edge and average them: antialiasing at the square of "
+                    "the cost")
     dof_max_coc: bpy.props.FloatProperty(
         name="Largest blur (px)", min=1.0, max=MAX_COC_LIMIT, default=16.0,
         update=_redraw_3d_views,
@@ -167,4 +229,4 @@ class MolodSceneSettings(bpy.types.PropertyGroup):
         update=_redraw_3d_views, description="How dark the halos are")
 
 
-CLASSES = (MolodDatasetSettings, MolodSceneSettings)
+CLASSES = (MolodChainGroup, MolodDatasetSettings, MolodSceneSettings)

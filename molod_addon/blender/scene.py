@@ -19,9 +19,9 @@ from ..core.units import BLENDER_UNITS_PER_ANGSTROM
 from ..render import shaders
 from ..render.renderer import Renderer
 
-__all__ = ["open_dataset", "renderer", "scene_items", "camera_matrices",
-           "camera_depth_of_field", "view_depth_of_field", "screen_effects", "release",
-           "release_renderer", "CAMERA_OVERRIDE"]
+__all__ = ["open_dataset", "dataset_box", "renderer", "scene_items", "camera_matrices",
+           "camera_depth_of_field", "view_depth_of_field", "screen_effects", "world_colour",
+           "release", "release_renderer", "CAMERA_OVERRIDE"]
 
 #: Scenes may carry an exact camera as JSON {"view": 4x4, "projection": 4x4} (row-major) in
 #: this custom property, so that two renders can be compared pixel for pixel.
@@ -54,6 +54,29 @@ def open_dataset(path):
     if opened is None or (version is not None and (opened[0] != version or opened[1].gone)):
         opened = _DATASETS[path] = (version, Dataset(path))
     return opened[1]
+
+
+def dataset_box(obj):
+    """
+    The page boxes of data set object `obj` (of its atoms, level 0) and the matrix from its
+    ``.lod``'s coordinates to world (the object's world matrix after its origin offset).
+
+    Returns
+    -------
+    box_min, box_max : ndarray, dtype=float32, shape=(n_pages, 3)
+        Å.
+    model_matrix : ndarray, dtype=float64, shape=(4, 4)
+
+    Raises
+    ------
+    LodFormatError
+        The file cannot be opened (the message names it).
+    """
+    dataset = open_dataset(obj.molod.lod_path)
+    offset = np.eye(4)
+    offset[:3, 3] = obj.molod.origin_offset
+    return (dataset.level_box_min[:, 0], dataset.level_box_max[:, 0],
+            np.array(obj.matrix_world) @ offset)
 
 
 def renderer(name):
@@ -89,6 +112,8 @@ def scene_items(depsgraph, report, visible=None):
         ``visible(object)`` -> bool, a further filter on the original objects (a 3D view's
         local view and collection visibility).
     """
+    from .colour_panel import chain_style  # (it imports this module)
+
     items = []
     for instance in depsgraph.object_instances:
         # settings from the original object: the evaluated copy does not see settings that
@@ -109,6 +134,7 @@ def scene_items(depsgraph, report, visible=None):
         items.append(DrawItem(
             dataset=dataset, model_matrix=np.array(instance.matrix_world) @ offset,
             lod=settings.lod_settings(), colour_scheme=settings.colour_scheme,
+            coarse_colour=settings.coarse_colour, chain_style=chain_style(settings),
             gpu_budget_mb=settings.gpu_budget_mb, overlay=settings.debug_overlay,
             cull=settings.frustum_culling, occlusion=settings.occlusion_culling,
             name=original.name, style=settings.style, sharpness=settings.sharpness))
@@ -186,6 +212,14 @@ def view_depth_of_field(scene, view, lens_mm):
 def _view_depth(view, point):
     """Depth along the view axis of world `point` (3 numbers) under `view`."""
     return float(-(np.asarray(view) @ np.array([*point, 1.0]))[2])
+
+
+def world_colour(scene):
+    """The linear RGBA (alpha 1) a render shows behind the molecules when its film is not
+    transparent: the world's colour, or a dark grey for a scene without a world."""
+    if scene.world is None:
+        return (0.05, 0.05, 0.05, 1.0)
+    return (*(float(c) for c in scene.world.color), 1.0)
 
 
 def screen_effects(scene):

@@ -1,15 +1,18 @@
-"""Panels: the 3D view sidebar's "molod" tab, the MOLOD engine's render settings, and the
-File > Import entry."""
+"""Panels: the 3D view sidebar's "molod" tab, the MOLOD engine's render settings, the
+File > Import entry and the View > Cameras entry."""
 
 import os
+import time
 
 import bpy
+import numpy as np
 
-from . import operators, viewport
+from . import colour_panel, operators, viewport
 from . import scene as molod_scene
 from ..core.errors import LodFormatError
+from ..core.framing import view_distances
 
-__all__ = ["CLASSES", "menu_import"]
+__all__ = ["CLASSES", "menu_import", "menu_cameras"]
 
 
 class MOLOD_PT_data_sets(bpy.types.Panel):
@@ -42,6 +45,8 @@ class MOLOD_PT_data_sets(bpy.types.Panel):
         for message in viewport.last_errors:
             if message.startswith(path):  # the path is shown above: the problem alone
                 layout.label(text=message[len(path):].lstrip(": ").capitalize(), icon="ERROR")
+        layout.operator(operators.MOLOD_OT_camera_frame_selected.bl_idname,
+                        text="Frame with Camera", icon="VIEW_CAMERA")
 
 
 def _choice(layout, data, name):
@@ -65,6 +70,17 @@ class _DataSetSubpanel:
         return context.active_object is not None and bool(context.active_object.molod.lod_path)
 
 
+class MOLOD_PT_colour(_DataSetSubpanel, bpy.types.Panel):
+    bl_label = "Colour"
+
+    def draw(self, context):
+        layout = self.layout  # no property split: the sidebar is too narrow for its labels
+        settings = context.active_object.molod
+        _choice(layout, settings, "colour_scheme")
+        _choice(layout, settings, "coarse_colour")
+        colour_panel.draw_colour(layout, settings)
+
+
 class MOLOD_PT_level_of_detail(_DataSetSubpanel, bpy.types.Panel):
     bl_label = "Level of detail"
 
@@ -81,11 +97,12 @@ class MOLOD_PT_level_of_detail(_DataSetSubpanel, bpy.types.Panel):
         elif mode == "DISTANCE":
             layout.prop(settings, "distance_threshold")
             layout.prop(settings, "distance_tolerance")
+            _draw_view_distance(layout, context)
         else:
             layout.prop(settings, "target_fps")
+            _draw_framerate(layout, context.active_object.name)
         layout.prop(settings, "gpu_budget_mb")
-        _choice(layout, settings, "colour_scheme")
-        _choice(layout, settings, "style")
+        _choice(layout, settings, "style")  # the colour scheme: the Colour panel
         if settings.style == "SURFACE":
             layout.prop(settings, "sharpness")
             layout.prop(settings, "mesh_spacing")
@@ -93,6 +110,41 @@ class MOLOD_PT_level_of_detail(_DataSetSubpanel, bpy.types.Panel):
         layout.prop(settings, "occlusion_culling")
         _choice(layout, settings, "debug_overlay")
         layout.operator(operators.MOLOD_OT_realize.bl_idname, icon="POINTCLOUD_DATA")
+
+
+def _draw_view_distance(layout, context):
+    """How far this 3D view is from the active data set, in Å along the view direction, as
+    Distance mode measures it (nothing outside a 3D view or for a file that cannot be read)."""
+    region = context.region_data
+    if region is None or not hasattr(region, "view_matrix"):
+        return
+    try:
+        box_min, box_max, model = molod_scene.dataset_box(context.active_object)
+    except LodFormatError:
+        return  # the data set's panel says why
+    centre, nearest = view_distances(box_min, box_max, np.array(region.view_matrix) @ model)
+    column = layout.column(align=True)  # two short lines: the sidebar is narrow
+    column.label(text=f"View is {centre:,.0f} Å from the centre" if centre >= 0 else
+                 f"The centre is {-centre:,.0f} Å behind the view", icon="DRIVER_DISTANCE")
+    column.label(text=f"and {nearest:,.0f} Å from the nearest page", icon="BLANK1")
+
+
+#: The frame-rate mode's phases, as icons.
+_FRAMERATE_ICONS = {"MEASURING": "TIME", "COARSER": "TRIA_DOWN", "HOLDING": "CHECKMARK",
+                    "COARSEST": "INFO"}
+
+
+def _draw_framerate(layout, name):
+    """What the frame-rate mode of data set `name` measured and will do next: it acts only on
+    frames drawn (the 3D views redraw by themselves while it measures)."""
+    state = viewport.framerate_state(name)
+    column = layout.column(align=True)
+    if state is None:
+        column.label(text="Measures once a 3D view draws it", icon="TIME")
+        return
+    first, second = state.lines(time.perf_counter())
+    column.label(text=first, icon=_FRAMERATE_ICONS[state.phase])
+    column.label(text=second, icon="BLANK1")
 
 
 class MOLOD_PT_statistics(_DataSetSubpanel, bpy.types.Panel):
@@ -190,11 +242,17 @@ class MOLOD_PT_render(bpy.types.Panel):
         layout.prop(settings, "dof_max_coc")
 
 
+def menu_cameras(self, context):
+    self.layout.separator()
+    self.layout.operator(operators.MOLOD_OT_camera_frame_selected.bl_idname)
+
+
 def menu_import(self, context):
-    self.layout.operator(operators.MOLOD_OT_import_structure.bl_idname)
+    self.layout.operator(operators.MOLOD_OT_import_structure.bl_idname,
+                         text="Molecular structure (molod)")
     self.layout.operator(operators.MOLOD_OT_open_lod.bl_idname,
                          text="Level-of-detail file (molod .lod)")
 
 
-CLASSES = (MOLOD_PT_data_sets, MOLOD_PT_level_of_detail, MOLOD_PT_statistics, MOLOD_PT_effects,
-           MOLOD_PT_render)
+CLASSES = (MOLOD_PT_data_sets, MOLOD_PT_level_of_detail, MOLOD_PT_colour,
+           MOLOD_PT_statistics, MOLOD_PT_effects, MOLOD_PT_render)

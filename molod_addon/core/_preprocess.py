@@ -5,9 +5,8 @@ Inside the installed extension both packages are subpackages of the extension
 (``bl_ext.<repository>.molod.preprocess``, this module
 ``bl_ext.<repository>.molod.molod_addon.core._preprocess``); when ``molod_addon`` is used from
 a checkout (tests, scripts, ``python -m molod_addon``) they are top-level packages side by
-side. Reading
-structure files needs biotite, whose import takes a second: :func:`list_assemblies` imports
-it when first called, not when Blender registers the extension.
+side. Nothing here reads structure files: that needs biotite, whose import takes a second,
+and the add-on does it in child processes (:mod:`.import_job`, :mod:`.assembly_listing`).
 """
 
 if __package__.count(".") >= 2:  # molod_addon.core inside a package
@@ -27,13 +26,5 @@ else:
 PREPROCESS_VERSION = _package.__version__
 
 __all__ = ["InputError", "LodFile", "LodFormatError", "RADIUS_MAX", "RADIUS_MIN",
-           "file_name_part", "structure_stem", "unpack_points", "list_assemblies",
-           "PREPROCESS_VERSION"]
+           "file_name_part", "structure_stem", "unpack_points", "PREPROCESS_VERSION"]
 
-
-def list_assemblies(path):
-    """:func:`preprocess.structure.list_assemblies`."""
-    from importlib import import_module
-
-    structure = import_module(f"{_package.__name__}.structure")
-    return structure.list_assemblies(path)

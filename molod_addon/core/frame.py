@@ -16,14 +16,19 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from ._preprocess import unpack_points
+from .colouring import DEFAULT_COARSE, ChainStyle, Colouring
 from .lod import FrameRateLevel, LodSettings
 from .occlusion import block_boxes
 from .page_cache import CachePlan, PageCache
+from . import surface
+from .frustum import box_view_depth
 from .selection import PageSelection, select_pages
 from .surface import DEFAULT_SHARPNESS, SURFACE_ERROR_SCALE
 
 __all__ = ["DrawItem", "Residency", "ItemPlan", "plan_item", "PageArrays", "page_arrays",
-           "overview_arrays", "FrameStats", "FRAME_KEYS", "BYTES_PER_POINT", "STYLES"]
+           "page_origins", "origin_in_view", "nearest_depth",
+           "page_colours", "overview_arrays", "FrameStats", "FRAME_KEYS", "BYTES_PER_POINT",
+           "STYLES"]
 
 #: Render styles of an item.
 STYLES = ("SPHERES", "SURFACE")
@@ -42,8 +47,13 @@ class DrawItem:
     model_matrix : ndarray, shape=(4, 4)
         Object space (Å) to world space.
     lod : LodSettings
-    colour_scheme : {"ELEMENT", "CHAIN"}
-        Upper case, as every enumeration of molod (LOD modes, overlays) and Blender's.
+    colour_scheme : {"ELEMENT", "CHAIN", "RESIDUE", "ENTITY", "BFACTOR"}
+        Upper case, as every enumeration of molod (LOD modes, overlays) and Blender's. A
+        scheme the file has no field for is drawn by element (the UI says why).
+    coarse_colour : {"MAJORITY", "MEAN"}
+        How a coarse point gets one colour from its atoms (:mod:`.colouring`).
+    chain_style : ChainStyle
+        Chain groups hidden or in a colour of the user's.
     gpu_budget_mb : float
         GPU memory for this data set's page slots, MB.
     overlay : {"NONE", "AGE", "LEVEL"}
@@ -66,6 +76,8 @@ class DrawItem:
     model_matrix: np.ndarray
     lod: LodSettings = LodSettings()
     colour_scheme: str = "ELEMENT"
+    coarse_colour: str = DEFAULT_COARSE
+    chain_style: ChainStyle = ChainStyle()
     gpu_budget_mb: float = 2048.0
     overlay: str = "NONE"
     cull: bool = True
@@ -87,11 +99,26 @@ class DrawItem:
         return SURFACE_ERROR_SCALE if self.style == "SURFACE" else 1.0
 
     @property
+    def colouring(self):
+        """The :class:`~.colouring.Colouring` the item is drawn with (by element where the
+        file lacks its scheme's field)."""
+        scheme = self.colour_scheme
+        if scheme not in getattr(self.dataset, "colour_schemes", (scheme,)):
+            scheme = "ELEMENT"
+        return Colouring(scheme, self.coarse_colour, self.chain_style)
+
+    @property
+    def slot_key(self):
+        """What the page slots' sizes depend on: items with the same key can take over each
+        other's GPU pages, recolouring them (:attr:`residency_key` without the colouring)."""
+        return (self.dataset, min(self.lod.basic_level, self.dataset.n_levels - 1),
+                float(self.gpu_budget_mb))
+
+    @property
     def residency_key(self):
         """What the page slots depend on: items with the same key share their GPU pages
         (duplicated objects, one data set in two views)."""
-        return (self.dataset, min(self.lod.basic_level, self.dataset.n_levels - 1),
-                self.colour_scheme, float(self.gpu_budget_mb))
+        return (*self.slot_key, self.colouring)
 
 
 class Residency:
@@ -146,8 +173,9 @@ class ItemPlan:
     def upload_arrays(self):
         """The uploads of the plan, one at a time: ``(page, slot, PageArrays)``."""
         item = self.item
+        colouring = item.colouring
         for page, slot, level in self.cache.uploads:
-            yield page, slot, page_arrays(item.dataset, page, level, item.colour_scheme)
+            yield page, slot, page_arrays(item.dataset, page, level, colouring)
 
     def retire(self, pages):
         """`pages` could not be uploaded (their slots are retired): draw them as overflow."""
@@ -193,6 +221,26 @@ def plan_item(item, residency, view, projection, output_height, frame_seconds=No
     return ItemPlan(item, residency, model_view, selection, cache, cache.drawn, cache.overflow)
 
 
+def nearest_depth(plan):
+    """
+    The nearest view depth (view units) that anything `plan` draws may reach: the nearest
+    corner of its visible pages' boxes (of every level), grown for the surface by the
+    spheres of influence of the largest sphere a box can hold (half its smallest side). inf
+    when it draws nothing; 0 or less where a box reaches the camera plane.
+    """
+    dataset, pages = plan.item.dataset, plan.selection.pages
+    if not len(pages):
+        return np.inf
+    low = dataset.box_min[pages].astype(np.float64)
+    high = dataset.box_max[pages].astype(np.float64)
+    if plan.item.style == "SURFACE":
+        scale = surface.influence_radius(1.0, plan.item.sharpness, n=surface.INFLUENCE_N)
+        margin = (scale - 1) * (high - low).min(axis=1, keepdims=True) / 2
+        low, high = low - margin, high + margin
+    near, _ = box_view_depth(low, high, plan.model_view)
+    return float(near.min())
+
+
 @dataclass(frozen=True)
 class PageArrays:
     """
@@ -208,6 +256,8 @@ class PageArrays:
     blocks, blended_blocks : ndarray, dtype=float32, shape=(b, 2, 3)
         Boxes (Å) of the level's blocks, unblended and around every blend towards the
         parents (:func:`~.occlusion.block_boxes`).
+    origin : ndarray, dtype=float32, shape=(3,)
+        The page's origin (:func:`page_origins`).
     """
 
     level: int
@@ -217,6 +267,7 @@ class PageArrays:
     parent_colours: np.ndarray
     blocks: np.ndarray
     blended_blocks: np.ndarray
+    origin: np.ndarray
 
     @property
     def nbytes(self):
@@ -224,8 +275,9 @@ class PageArrays:
         return BYTES_PER_POINT * (len(self.points) + len(self.parents))
 
 
-def page_arrays(dataset, page, level, colour_scheme):
-    """The :class:`PageArrays` of `page` at `level` of `dataset`."""
+def page_arrays(dataset, page, level, colouring):
+    """The :class:`PageArrays` of `page` at `level` of `dataset`, coloured by `colouring`
+    (a :class:`~.colouring.Colouring` or a scheme's name)."""
     parent_level = min(level + 1, dataset.n_levels - 1)
     points = dataset.points(page, level)
     parents = dataset.points(page, parent_level)
@@ -233,19 +285,49 @@ def page_arrays(dataset, page, level, colour_scheme):
     parent_position, parent_radius, _, _ = unpack_points(parents)
     blocks, blended_blocks = block_boxes(position, radius, parent_position[parent],
                                          parent_radius[parent])
-    return PageArrays(level, points, parents, dataset.colours(page, level, colour_scheme),
-                      dataset.colours(page, parent_level, colour_scheme), blocks,
-                      blended_blocks)
+    return PageArrays(level, points, parents, *page_colours(dataset, page, level, colouring),
+                      blocks, blended_blocks, page_origins(dataset)[page])
 
 
-def overview_arrays(dataset, colour_scheme):
+def page_origins(dataset):
+    """
+    The origin of each page: the centre of its box, as float32 (Å, shape (n_pages, 3)).
+
+    The shaders place a page's points relative to it: a float32 point minus a float32 origin
+    near it is exact (Sterbenz), and the origin's view-space position is worked out in
+    float64 (:func:`origin_in_view`), so no float32 sum of large terms (a structure 10⁶ Å
+    from the origin, seen from close by, cancels 10⁶ Å against 10⁶ Å) ever rounds away the
+    ångströms that are drawn.
+    """
+    centre = (dataset.box_min.astype(np.float64) + dataset.box_max.astype(np.float64)) / 2
+    return centre.astype(np.float32)
+
+
+def origin_in_view(model_view, origin):
+    """Where `origin` (Å, (3,)) lies in view space under `model_view`, in float64."""
+    model_view = np.asarray(model_view, np.float64)
+    return model_view[:3, :3] @ np.asarray(origin, np.float64) + model_view[:3, 3]
+
+
+def page_colours(dataset, page, level, colouring):
+    """The colours of `page` at `level` and at the next coarser level (its parents), as
+    :class:`PageArrays` holds them: what a new colouring uploads again."""
+    parent_level = min(level + 1, dataset.n_levels - 1)
+    return (dataset.colours(page, level, colouring),
+            dataset.colours(page, parent_level, colouring))
+
+
+def overview_arrays(dataset, colouring, pages=None):
     """
     The coarsest level of every page, page after page: packed points (uint32, (n_pages, 4))
-    and their RGBA8 colours (uint32, (n_pages,)).
+    and their RGBA8 colours (uint32, (n_pages,)); with `pages`, only those pages' colours
+    (uint32, (len(pages),)) and no points.
     """
     top = dataset.n_levels - 1
+    if pages is not None:
+        return np.array([dataset.colours(p, top, colouring)[0] for p in pages], np.uint32)
     points = np.concatenate([dataset.points(p, top) for p in range(dataset.n_pages)])
-    colours = np.concatenate([dataset.colours(p, top, colour_scheme)
+    colours = np.concatenate([dataset.colours(p, top, colouring)
                               for p in range(dataset.n_pages)])
     return points, colours
 
@@ -273,6 +355,9 @@ class FrameStats:
     pages_visible, pages_resident, pages_uploaded, pages_overflow : int
         Pages inside the view, in GPU slots, uploaded this frame, drawn coarsest for want
         of a slot.
+    pages_recoloured : int
+        Resident pages whose colours alone were uploaded again this frame (a new colour
+        scheme, coarse rule, or chains shown, hidden or recoloured).
     gpu_bytes, slots : int
         GPU memory of the pages, and page slots.
     surface_entries, surface_capacity, surface_overflow : int
@@ -300,6 +385,7 @@ class FrameStats:
     pages_resident: int = 0
     pages_uploaded: int = 0
     pages_overflow: int = 0
+    pages_recoloured: int = 0
     gpu_bytes: int = 0
     slots: int = 0
     surface_entries: int = 0

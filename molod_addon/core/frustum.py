@@ -7,7 +7,8 @@ M @ p``) and work on all pages at once. No ``bpy``, no ``gpu``.
 
 import numpy as np
 
-__all__ = ["frustum_planes", "boxes_visible", "box_corners", "box_view_depth", "pixels_per_unit"]
+__all__ = ["frustum_planes", "boxes_visible", "box_corners", "box_view_depth", "pixels_per_unit",
+           "with_near_plane"]
 
 
 def frustum_planes(clip_matrix):
@@ -87,3 +88,49 @@ def pixels_per_unit(projection, height, depth):
     if p[3, 3] == 1.0:  # orthographic
         return np.full(np.shape(depth), scale)
     return scale / np.asarray(depth, dtype=np.float64)
+
+
+def with_near_plane(projection, near):
+    """
+    A perspective `projection` with its near plane moved out to `near`, its far plane and
+    everything else kept, and how to turn window depths under it back into `projection`'s.
+
+    A float32 window depth resolves view depth z to about 6·10⁻⁸ z² / n for a near plane at
+    n: with Blender's clip start of 10 Å, nothing nearer than 6000 Å to another thing is told
+    apart at 10⁶ Å, and atoms in front of one another show in the order they were drawn. The
+    renderer draws with the near plane just before the nearest depth it draws (see
+    :func:`~.frame.nearest_depth`), where the same 32 bits resolve about 6·10⁻⁸ z²/z_near.
+
+    Parameters
+    ----------
+    projection : ndarray, shape=(4, 4)
+        OpenGL view to clip (off-centre and infinitely far ones too).
+    near : float
+        View units; used only where it lies beyond the projection's own near plane and
+        before its far plane.
+
+    Returns
+    -------
+    moved : ndarray, dtype=float64, shape=(4, 4)
+        `projection` itself where nothing moves (orthographic, or `near` not between the
+        planes).
+    depth_map : (float, float)
+        (a, b) with window depth a·d + b under `projection` for window depth d under `moved`:
+        view depth is 1 / (a linear function of window depth) under either.
+    """
+    p = np.asarray(projection, dtype=np.float64)
+    if p[3, 3] != 0.0 or p[3, 2] != -1.0:
+        return p, (1.0, 0.0)
+    A, B = p[2, 2], p[2, 3]  # ndc z = -A + B / depth, depth = -z_view
+    own_near = B / (A - 1)
+    own_far = B / (A + 1) if A != -1.0 else np.inf
+    if not (np.isfinite(near) and own_near < near < own_far):
+        return p, (1.0, 0.0)
+    moved = p.copy()
+    if np.isfinite(own_far):
+        moved[2, 2] = (own_far + near) / (near - own_far)
+        moved[2, 3] = 2 * own_far * near / (near - own_far)
+    else:
+        moved[2, 2], moved[2, 3] = -1.0, -2 * near
+    scale = B / moved[2, 3]
+    return moved, (float(scale), float((scale * (moved[2, 2] - 1) - A + 1) / 2))

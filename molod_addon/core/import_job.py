@@ -5,7 +5,8 @@ The build runs ``python -m preprocess build`` in a child process (its own sessio
 cancel stops its clustering workers too) into a private temporary folder; only a finished
 file is moved to its cache name, so a failure or a cancel leaves nothing behind. The cache
 name encodes the source file's SHA-256 and the build parameters: importing the same file
-with the same parameters again reuses the file. No ``bpy``.
+with the same parameters again reuses the file. An :class:`ImportJob` puts the download of a
+PDB entry (:mod:`.fetch`) before the build, as its first stage. No ``bpy``.
 """
 
 import hashlib
@@ -23,7 +24,8 @@ from pathlib import Path
 
 from ._preprocess import file_name_part, structure_stem
 
-__all__ = ["BuildParameters", "cache_path", "BuildJob", "STAGES"]
+__all__ = ["BuildParameters", "cache_path", "child_environment", "BuildJob", "ImportJob",
+           "STAGES"]
 
 #: Build stages as ``preprocess build`` reports them, with the share of the whole build each
 #: one starts at (clustering dominates: see bench/results/preprocess.csv).
@@ -40,11 +42,22 @@ class BuildParameters:
     assembly: str = ""  # "" is the deposited model
     max_atoms_per_page: int = 32768
     method: str = "centroid"
+    altloc: str = "first"  # alternate locations: "first", "occupancy" or "all"
 
     def arguments(self):
         """``preprocess build`` options for these parameters."""
-        options = ["--max-atoms-per-page", str(self.max_atoms_per_page), "--method", self.method]
+        options = ["--max-atoms-per-page", str(self.max_atoms_per_page), "--method", self.method,
+                   "--altloc", self.altloc]
         return options + (["--assembly", self.assembly] if self.assembly else [])
+
+
+def child_environment(package_root):
+    """The environment of a ``python -m preprocess`` child: it finds ``preprocess`` in
+    `package_root` and the wheels on this interpreter's path (Blender's, in Blender)."""
+    environment = dict(os.environ)
+    environment["PYTHONPATH"] = os.pathsep.join([str(package_root)] + sys.path)
+    environment["PYTHONUNBUFFERED"] = "1"
+    return environment
 
 
 def cache_path(cache_dir, source, parameters, format_version):
@@ -115,14 +128,10 @@ class BuildJob:
         command = [python, "-m", "preprocess", "build", str(self.source),
                    "-o", str(self._workdir / self.output.name),
                    "--jobs", str(jobs or os.cpu_count() or 1), *parameters.arguments()]
-        environment = dict(os.environ)
-        # the child finds `preprocess` in the package root and the wheels on Blender's path
-        environment["PYTHONPATH"] = os.pathsep.join([str(package_root)] + sys.path)
-        environment["PYTHONUNBUFFERED"] = "1"
         posix = os.name == "posix"
         self._process = subprocess.Popen(
-            command, env=environment, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE, text=True, start_new_session=posix,
+            command, env=child_environment(package_root), stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=posix,
             creationflags=0 if posix else subprocess.CREATE_NEW_PROCESS_GROUP)
         self.pid = self._process.pid
         self._reader = threading.Thread(target=self._read, daemon=True)
@@ -201,3 +210,117 @@ class BuildJob:
 
     def _clean(self):
         shutil.rmtree(self._workdir, ignore_errors=True)
+
+
+class ImportJob:
+    """
+    An import as the user sees it: the structure fetched from the PDB (when a
+    :class:`~.fetch.FetchJob` is given), then its ``.lod`` taken from the cache or built by a
+    :class:`BuildJob`.
+
+    The interface is :class:`BuildJob`'s: :meth:`poll` (never blocks), :meth:`wait`,
+    :meth:`cancel`; :attr:`state`, :attr:`stage`, :attr:`fraction`, :attr:`error`. The
+    fraction is that of the current stage (the download, then the build), None while a
+    download's length is unknown.
+
+    Parameters
+    ----------
+    source : str or Path
+        The structure file (the fetch's target when fetching).
+    cache_dir : str or Path
+    parameters : BuildParameters
+    package_root : str or Path
+    format_version : str
+        As for :func:`cache_path`.
+    fetch : FetchJob, optional
+        A download of `source`, started.
+    python, jobs
+        As for :class:`BuildJob`.
+
+    Attributes
+    ----------
+    name : str
+        What is imported, for messages: the PDB ID, or the file's path.
+    output : Path or None
+        The ``.lod`` (None until the source is there).
+    reused : bool
+        The ``.lod`` was in the cache already (no build ran).
+    """
+
+    def __init__(self, source, cache_dir, parameters, package_root, format_version,
+                 fetch=None, python=sys.executable, jobs=None):
+        self.source = Path(source)
+        self.name = fetch.pdb_id if fetch is not None else str(self.source)
+        self.parameters = parameters
+        self.output = None
+        self.reused = False
+        self.state = "running"
+        self.error = None
+        self._cache_dir, self._package_root = cache_dir, package_root
+        self._format_version, self._python, self._jobs = format_version, python, jobs
+        self._fetch, self._build = fetch, None
+        if fetch is None:
+            self._start_build()
+
+    @property
+    def pid(self):
+        """The build's process id; None while fetching or when the cache held the file."""
+        return None if self._build is None else self._build.pid
+
+    @property
+    def stage(self):
+        if self._build is not None:
+            return self._build.stage
+        if self._fetch is not None and self.state == "running":
+            return self._fetch.stage
+        return self.state
+
+    @property
+    def fraction(self):
+        if self._build is not None:
+            return self._build.fraction
+        if self._fetch is not None and self.state == "running":
+            return self._fetch.fraction
+        return 1.0 if self.state == "done" else 0.0
+
+    def poll(self):
+        """Move on to the next stage when one ends; returns the state."""
+        if self.state != "running":
+            return self.state
+        if self._build is not None:
+            self._take(self._build.poll())
+        elif self._fetch.poll() == "done":
+            self._start_build()
+        elif self._fetch.state != "running":
+            self._take(self._fetch.state, self._fetch.error)
+        return self.state
+
+    def wait(self):
+        """Block until the import ends (scripts and background mode); returns the state."""
+        if self.state == "running" and self._build is None:
+            self._fetch.wait()
+            self.poll()
+        if self.state == "running" and self._build is not None:
+            self._take(self._build.wait())
+        return self.state
+
+    def cancel(self):
+        """Stop the download or the build; nothing is written."""
+        if self.state != "running":
+            return
+        (self._build or self._fetch).cancel()
+        self.state = "cancelled"
+
+    def _start_build(self):
+        self.output = cache_path(self._cache_dir, self.source, self.parameters,
+                                 self._format_version)
+        if self.output.is_file():
+            self.reused, self.state = True, "done"
+            return
+        self._build = BuildJob(self.source, self.output, self.parameters, self._package_root,
+                               self._python, self._jobs)
+
+    def _take(self, state, error=None):
+        if state != "running":
+            self.state = state
+            self.error = error if self._build is None else self._build.error

@@ -1,13 +1,24 @@
 """
-Colour schemes, as packed RGBA8 words (red in the lowest byte).
+Colour schemes, as packed RGBA8 words (red in the lowest byte; alpha 0 marks a hidden point).
 
-Element colours are the CPK colours as Jmol publishes them; chains take colours from a fixed
-list of 12 well-separated hues, repeating.
+* Elements: the CPK colours as Jmol publishes them.
+* Chains and entities: a fixed list of 12 well-separated hues, repeating.
+* Residues: amino acids by property, RasMol's ``amino`` scheme (RasMol 2.6 reference manual,
+  "Amino Colours"); nucleotides by RasMol's ``shapely`` nucleotide colours (U and I as Jmol
+  adds them); every other residue (ligands, water, unknown) grey.
+* B-factors: blue, white, red (ColorBrewer's RdBu end and middle colours, Brewer 2003,
+  colorbrewer2.org), interpolated in sRGB between two B-factors (the data set's 5th and 95th
+  percentiles) and held at the ends beyond them.
+
+Coarse points (clusters) take one colour from their atoms': the most frequent
+(:func:`majority_colours`) or the mean in linear light (:func:`mean_colours`).
 """
 
 import numpy as np
 
-__all__ = ["element_colours", "chain_colours", "pack_rgba8", "mean_colours"]
+__all__ = ["element_colours", "chain_colours", "entity_colours", "residue_colours",
+           "bfactor_colours", "pack_rgba8", "unpack_srgb8", "mean_colours",
+           "majority_colours", "BFACTOR_RGB", "OTHER_RESIDUE_RGB"]
 
 # Jmol CPK colours (sRGB, 0-255) of the elements most common in biomolecules.
 _ELEMENT_RGB = {
@@ -23,6 +34,25 @@ _CHAIN_RGB = np.array([
     (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
     (174, 199, 232), (255, 187, 120)])
 
+# RasMol "amino" colours (sRGB), by amino acid property.
+_AMINO_RGB = {
+    ("ASP", "GLU"): (230, 10, 10), ("CYS", "MET", "MSE"): (230, 230, 0),
+    ("LYS", "ARG"): (20, 90, 255), ("SER", "THR"): (250, 150, 0),
+    ("PHE", "TYR"): (50, 50, 170), ("ASN", "GLN"): (0, 220, 220), ("GLY",): (235, 235, 235),
+    ("LEU", "VAL", "ILE"): (15, 130, 15), ("ALA",): (200, 200, 200),
+    ("TRP",): (180, 90, 180), ("HIS",): (130, 130, 210), ("PRO",): (220, 150, 130),
+}
+# RasMol "shapely" nucleotide colours; U and I as Jmol adds them. RNA names, DNA's "D" ones.
+_NUCLEOTIDE_RGB = {"A": (160, 160, 255), "C": (255, 140, 75), "G": (255, 112, 112),
+                   "T": (160, 255, 160), "U": (255, 128, 128), "I": (128, 255, 255)}
+_RESIDUE_RGB = {name: rgb for names, rgb in _AMINO_RGB.items() for name in names}
+_RESIDUE_RGB.update({prefix + base: rgb for base, rgb in _NUCLEOTIDE_RGB.items()
+                     for prefix in ("", "D")})
+#: Residues neither amino acid nor nucleotide: ligands, ions, water.
+OTHER_RESIDUE_RGB = (128, 128, 128)
+#: Low, middle and high B-factor colours (sRGB).
+BFACTOR_RGB = np.array([(33, 102, 172), (247, 247, 247), (178, 24, 43)], np.float64)
+
 
 def pack_rgba8(rgb):
     """sRGB colours (..., 3) in 0-255 -> linear-light packed RGBA8 words (uint32, ...), alpha 255.
@@ -32,6 +62,15 @@ def pack_rgba8(rgb):
     linear = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
     byte = np.rint(linear * 255).astype(np.uint32)
     return byte[..., 0] | (byte[..., 1] << 8) | (byte[..., 2] << 16) | np.uint32(255 << 24)
+
+
+def unpack_srgb8(words):
+    """Packed words (uint32, ...) -> sRGB colours (..., 3) in 0-255 (float64), the inverse of
+    :func:`pack_rgba8` up to its rounding."""
+    words = np.asarray(words, np.uint32)
+    linear = np.stack([(words >> shift) & 0xFF for shift in (0, 8, 16)], -1) / 255
+    srgb = np.where(linear <= 0.0031308, linear * 12.92, 1.055 * linear ** (1 / 2.4) - 0.055)
+    return srgb * 255
 
 
 def element_colours(symbols):
@@ -47,10 +86,107 @@ def chain_colours(chain):
     return _CHAIN_PACKED[np.asarray(chain) % len(_CHAIN_PACKED)]
 
 
-def mean_colours(colours, group):
-    """Mean of packed colours (uint32, (n,)) per group 0..k-1; packed uint32, (k,)."""
-    channels = np.stack([(colours >> shift) & 0xFF for shift in (0, 8, 16, 24)], 1)
-    count = np.bincount(group)
-    mean = np.stack([np.bincount(group, channels[:, c]) for c in range(4)], 1) / count[:, None]
+def entity_colours(entity):
+    """Packed colour of each entity index (the chains' hues, from the third on, so that the
+    first entities do not look like the first chains); uint32, same shape as `entity`."""
+    return _CHAIN_PACKED[(np.asarray(entity) + 2) % len(_CHAIN_PACKED)]
+
+
+def residue_colours(names):
+    """Packed colour of each residue name of a ``.lod`` file's table (upper case, as the
+    PDB writes them); uint32, (len(names),)."""
+    return pack_rgba8(np.array([_RESIDUE_RGB.get(str(name).upper(), OTHER_RESIDUE_RGB)
+                                for name in names], np.float64).reshape(-1, 3))
+
+
+def bfactor_colours(b_factor, low, high):
+    """
+    Packed colour of B-factors on the blue-white-red scale.
+
+    Parameters
+    ----------
+    b_factor : ndarray, dtype=float, shape=(n,)
+        Å².
+    low, high : float
+        The B-factors drawn blue and red (Å²); white halfway. Equal ones draw everything white.
+
+    Returns
+    -------
+    ndarray, dtype=uint32, shape=(n,)
+    """
+    b_factor = np.asarray(b_factor, np.float64)
+    if high > low:
+        t = np.clip((b_factor - low) / (high - low), 0.0, 1.0)
+    else:
+        t = np.full(b_factor.shape, 0.5)
+    rgb = np.stack([np.interp(t, (0.0, 0.5, 1.0), BFACTOR_RGB[:, c]) for c in range(3)], -1)
+    return pack_rgba8(rgb)
+
+
+def _channels(colours):
+    return np.stack([(colours >> shift) & 0xFF for shift in (0, 8, 16, 24)], 1)
+
+
+def mean_colours(colours, group, n_groups=None):
+    """
+    Mean of packed colours per group (in linear light, as the words hold it).
+
+    Parameters
+    ----------
+    colours : ndarray, dtype=uint32, shape=(n,)
+    group : ndarray, dtype=int, shape=(n,)
+        0 .. `n_groups` - 1.
+    n_groups : int, optional
+        Groups (default: one more than the largest); a group without colours gets 0.
+
+    Returns
+    -------
+    ndarray, dtype=uint32, shape=(n_groups,)
+    """
+    group = np.asarray(group, np.int64)
+    n_groups = int(group.max()) + 1 if n_groups is None else int(n_groups)
+    channels = _channels(np.asarray(colours, np.uint32))
+    count = np.maximum(np.bincount(group, minlength=n_groups), 1)
+    mean = np.stack([np.bincount(group, channels[:, c], minlength=n_groups)
+                     for c in range(4)], 1) / count[:, None]
     byte = np.rint(mean).astype(np.uint32)
     return byte[:, 0] | (byte[:, 1] << 8) | (byte[:, 2] << 16) | (byte[:, 3] << 24)
+
+
+def majority_colours(colours, group, n_groups, preferred=None):
+    """
+    The most frequent colour per group, without a Python loop over groups.
+
+    Parameters
+    ----------
+    colours : ndarray, dtype=uint32, shape=(n,)
+    group : ndarray, dtype=int, shape=(n,)
+        0 .. `n_groups` - 1.
+    n_groups : int
+    preferred : ndarray, dtype=uint32, shape=(n_groups,), optional
+        Where colours tie for most frequent, the group takes this one if it is among them
+        (the representative atom's); otherwise, and without it, the tie goes to the
+        smallest word.
+
+    Returns
+    -------
+    ndarray, dtype=uint32, shape=(n_groups,)
+        0 for a group without colours.
+    """
+    colours = np.asarray(colours, np.uint32)
+    group = np.asarray(group, np.int64)
+    result = np.zeros(int(n_groups), np.uint32)
+    if len(colours) == 0:
+        return result
+    values, value_id = np.unique(colours, return_inverse=True)
+    kinds = len(values)
+    pairs, counts = np.unique(group * kinds + value_id.ravel(), return_counts=True)
+    pair_group, pair_value = pairs // kinds, pairs % kinds
+    score = 2 * counts
+    if preferred is not None:
+        score = score + (values[pair_value] == np.asarray(preferred, np.uint32)[pair_group])
+    # per group, the pair of highest score (the smallest value among equals: a stable sort)
+    order = np.lexsort((-score, pair_group))
+    first = order[np.flatnonzero(np.diff(pair_group[order], prepend=-1))]
+    result[pair_group[first]] = values[pair_value[first]]
+    return result

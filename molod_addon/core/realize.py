@@ -56,7 +56,8 @@ def realized_points(item, views, output_height):
     Parameters
     ----------
     item : DrawItem
-        The data set, its LOD settings and colour scheme.
+        The data set, its LOD settings and colouring (points of hidden chains are left
+        out).
     views : sequence of (ndarray, ndarray)
         Model-view and projection matrices of the camera at each frame the points are for
         (see :func:`needed_levels`): their union, each page at the finest level any needs.
@@ -72,13 +73,15 @@ def realized_points(item, views, output_height):
     colour : ndarray, dtype=float32, shape=(n, 4)
         Linear RGBA, 0..1.
     """
-    dataset = item.dataset
+    dataset, colouring = item.dataset, item.colouring
     positions, radii, colours = [], [], []
     for page, page_level in zip(*needed_levels(item, views, output_height)):
         position, radius, _, _ = unpack_points(dataset.points(page, page_level))
-        positions.append(position)
-        radii.append(radius)
-        colours.append(unpack_rgba8(dataset.colours(page, page_level, item.colour_scheme)))
+        words = dataset.colours(page, page_level, colouring)
+        shown = words != 0  # alpha 0: a hidden chain, left out as the viewport leaves it
+        positions.append(position[shown])
+        radii.append(radius[shown])
+        colours.append(unpack_rgba8(words[shown]))
     if not positions:
         return np.zeros((0, 3), np.float32), np.zeros(0, np.float32), np.zeros((0, 4), np.float32)
     return np.concatenate(positions), np.concatenate(radii), np.concatenate(colours)

@@ -33,7 +33,8 @@ class FrameContext:
     ----------
     items : list of DrawnItem
     projection : ndarray, shape=(4, 4)
-        View to clip.
+        View to clip, as the frame's depth target holds it: the caller's, its near plane
+        moved out to just before the nearest depth drawn (:func:`~..core.frustum.with_near_plane`).
     width, height : int
         Size of the targets in pixels (the output size times the supersampling).
     targets : TargetSet
@@ -52,6 +53,9 @@ class FrameContext:
     ambient_occlusion : AmbientOcclusion or None
     edges : Edges or None
         The screen-space shading of :mod:`..core.effects`; None: none.
+    depth_map : (float, float)
+        (a, b): window depth a·d + b under the caller's projection for window depth d of
+        the depth target.
     """
 
     items: list
@@ -68,6 +72,7 @@ class FrameContext:
     depth_of_field: object = None
     ambient_occlusion: object = None
     edges: object = None
+    depth_map: tuple = (1.0, 0.0)
 
 
 class FrameResources:

@@ -11,7 +11,7 @@ Python.
 
 import numpy as np
 
-from ..core.frame import BYTES_PER_POINT, Residency, overview_arrays
+from ..core.frame import BYTES_PER_POINT, Residency, overview_arrays, page_colours, page_origins
 
 __all__ = ["GpuPage", "Overview", "ResidentPages", "PageStore", "word_texture",
            "TEXTURE_WIDTH"]
@@ -41,22 +41,44 @@ class GpuPage:
         self.width = max(1, min(self.count, TEXTURE_WIDTH))
         self.points = _point_texture(arrays.points, self.width)
         self.parents = _point_texture(arrays.parents, self.width)
-        self.colours = word_texture(arrays.colours, self.width)
-        self.parent_colours = word_texture(arrays.parent_colours, self.width)
+        self.recolour(arrays.colours, arrays.parent_colours)
         self.blocks, self.blended_blocks = arrays.blocks, arrays.blended_blocks
+        self.origin = arrays.origin  # the points are drawn relative to it
         self.nbytes = arrays.nbytes
+
+    def recolour(self, colours, parent_colours):
+        """Replace the colour textures (the points stay)."""
+        self.colours = word_texture(colours, self.width)
+        self.parent_colours = word_texture(parent_colours, self.width)
 
 
 class Overview:
     """The coarsest level of every page, indexed by page: what pages without a slot are
     drawn with."""
 
-    def __init__(self, dataset, colour_scheme):
-        points, colours = overview_arrays(dataset, colour_scheme)
+    def __init__(self, dataset, colouring):
+        points, self._words = overview_arrays(dataset, colouring)
         self.width = max(1, min(len(points), TEXTURE_WIDTH))
         self.points = _point_texture(points, self.width)
-        self.colours = word_texture(colours, self.width)
+        self.colours = word_texture(self._words, self.width)
+        self.origins = page_origins(dataset)  # each page's sphere is drawn relative to its own
         self.nbytes = BYTES_PER_POINT * len(points)
+
+        self._stale = np.zeros(len(points), bool)  # spheres of an earlier colouring
+
+    def mark_stale(self, pages=None):
+        """The spheres of `pages` (all: None) are of an earlier colouring."""
+        self._stale[slice(None) if pages is None else pages] = True
+
+    def refresh(self, dataset, colouring, pages):
+        """Colour the stale spheres among `pages` (those about to be drawn) by `colouring`."""
+        pages = np.asarray(pages, np.int64)
+        pages = pages[self._stale[pages]]
+        if len(pages):
+            self._words = self._words.copy()
+            self._words[pages] = overview_arrays(dataset, colouring, pages)
+            self._stale[pages] = False
+            self.colours = word_texture(self._words, self.width)
 
 
 class ResidentPages:
@@ -65,9 +87,30 @@ class ResidentPages:
 
     def __init__(self, item):
         self.residency = Residency(item)
-        self.overview = Overview(item.dataset, item.colour_scheme)
+        self.colouring = item.colouring
+        self.overview = Overview(item.dataset, self.colouring)
         self.slots = {}
         self.frame = 0  # the store's last frame that used these pages
+        self.recoloured = 0  # resident pages whose colours the last upload replaced
+        self._stale = set()  # slots whose colours are of an earlier colouring
+
+    def recolour(self, item):
+        """
+        Take `item`'s colouring. The resident pages (and the overview's spheres) it changes
+        keep their points and get its colours when they are next drawn (:meth:`upload`):
+        a new scheme or coarse rule changes every page, showing, hiding or recolouring
+        chains only the pages that hold them.
+        """
+        colouring, dataset = item.colouring, item.dataset
+        if colouring == self.colouring:
+            return
+        changed = dataset.changed_chains(self.colouring, colouring)
+        self.colouring = colouring
+        slot_page = self.residency.cache.slot_page
+        self._stale.update(slot for slot in self.slots if slot_page[slot] >= 0
+                           and dataset.page_has_chains(int(slot_page[slot]), changed))
+        self.overview.mark_stale(None if changed is None else [
+            page for page in range(dataset.n_pages) if dataset.page_has_chains(page, changed)])
 
     @property
     def nbytes(self):
@@ -88,6 +131,7 @@ class ResidentPages:
         cache = self.residency.cache
         retired = []
         for page, slot, arrays in plan.upload_arrays():
+            self._stale.discard(slot)  # filled in the current colouring
             try:
                 self.slots[slot] = GpuPage(arrays)
             except RuntimeError:  # Blender could not allocate the textures: GPU memory is out
@@ -95,12 +139,28 @@ class ResidentPages:
                 self.slots.pop(slot, None)
                 retired.append(page)
         plan.retire(retired)
+        self.recoloured = self._refresh(plan)
         if not retired:
             return len(plan.cache.uploads), None
         return len(plan.cache.uploads) - len(retired), (
             f"{plan.item.dataset.path}: the GPU ran out of memory below the budget of "
             f"{plan.item.gpu_budget_mb:g} MB; {cache.usable} page slots remain and the other "
             "pages are drawn coarsely (lower the GPU budget)")
+
+    def _refresh(self, plan):
+        """Give the pages `plan` draws that are stale (:meth:`recolour`) the current colours,
+        uploading their colour textures alone; returns how many slots it recoloured."""
+        dataset, slot_of = plan.item.dataset, self.residency.cache.page_slot
+        recoloured = 0
+        for page in plan.drawn.tolist() if self._stale else ():
+            slot = int(slot_of[page])
+            if slot in self._stale:
+                gpu_page = self.slots[slot]
+                gpu_page.recolour(*page_colours(dataset, page, gpu_page.level, self.colouring))
+                self._stale.discard(slot)
+                recoloured += 1
+        self.overview.refresh(dataset, self.colouring, plan.overflow)
+        return recoloured
 
     def drawn_pages(self, plan):
         """(blend, GpuPage) of each page `plan` draws from a slot, in its order."""
@@ -121,17 +181,32 @@ class PageStore:
 
     def pages_for(self, item):
         """The resident pages of `item`, shared by every item with the same
-        :attr:`~..core.frame.DrawItem.residency_key`."""
+        :attr:`~..core.frame.DrawItem.residency_key`. An item whose colouring changed takes
+        over its pages of the last frame and recolours them as they are drawn
+        (:meth:`ResidentPages.recolour`) instead of uploading them again."""
         key = item.residency_key
-        if key not in self._entries:
-            # a new basic level, scheme or budget rebuilds the slots; the file's other pages
-            # go unless another item drew with them this frame
-            for other in [k for k in self._entries if k[0].path == item.dataset.path]:
-                if self._entries[other].frame != self.frame:
-                    del self._entries[other]
-            self._entries[key] = ResidentPages(item)
-        self._entries[key].frame = self.frame
-        return self._entries[key]
+        entry = self._entries.get(key)
+        if entry is None:
+            # the file's pages that no item drew with this frame: a new colouring takes over
+            # those of the same slots, a new basic level or budget rebuilds the slots
+            idle = [k for k in self._entries if k[0].path == item.dataset.path
+                    and self._entries[k].frame != self.frame]
+            same_slots = [k for k in idle if k[:-1] == item.slot_key]
+            if same_slots:
+                entry = self._entries.pop(same_slots[0])
+                idle.remove(same_slots[0])
+            for other in idle:
+                del self._entries[other]
+            if entry is None:
+                entry = ResidentPages(item)
+            self._entries[key] = entry
+        entry.recolour(item)
+        entry.frame = self.frame
+        return entry
+
+    def resident(self, item):
+        """The resident pages of `item` when it has some, else None (nothing is made)."""
+        return self._entries.get(item.residency_key)
 
     def forget(self, dataset):
         """Drop the pages of every data set opened from `dataset`'s file."""

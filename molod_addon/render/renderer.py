@@ -13,13 +13,20 @@ import time
 import numpy as np
 
 from ..core.errors import LodFormatError
-from ..core.frame import FrameStats, plan_item
+from ..core.frame import FrameStats, nearest_depth, plan_item
+from ..core.frustum import with_near_plane
 from .context import DrawnItem, FrameContext, FrameResources
 from .pages import PageStore
 from .passes import PASSES
 from .targets import Targets
 
-__all__ = ["Renderer"]
+__all__ = ["Renderer", "NEAR_FRACTION"]
+
+#: The depth target's near plane lies at this fraction of the nearest depth drawn
+#: (:func:`~..core.frustum.with_near_plane`). The rays the shaders trace start there, so
+#: nearer 1 is also finer: a camera 10⁶ Å from 1f2n draws 11 of 1,483 pixels > 0.02 off the
+#: exact image at 0.95, 178 at 0.5 (float32 rounding along a ray 5·10⁵ Å long).
+NEAR_FRACTION = 0.95
 
 
 class Renderer:
@@ -33,8 +40,9 @@ class Renderer:
         self._targets = Targets()
         self._resources = FrameResources()
         self._passes = [kind() for kind in PASSES]
-        self._previous_start = None
+        self._previous_seconds = None  # the last frame's own time (the FRAMERATE mode's)
         self._supersampling = 1
+        self._depth_map = (1.0, 0.0)  # the last frame's depth target to the caller's depth
 
     def draw(self, items, view, projection, size, target=None, supersampling=1,
              target_is_overlay=False, target_has_depth=True, depth_of_field=None,
@@ -80,8 +88,9 @@ class Renderer:
 
         caller_viewport = gpu.state.viewport_get()
         started = time.perf_counter()
-        frame_seconds = None if self._previous_start is None else started - self._previous_start
-        self._previous_start = started
+        # the frame-rate mode judges the frames' own time: a 3D view draws only when
+        # something changed, and the idle time between two redraws is no slow frame
+        frame_seconds = self._previous_seconds
         self._store.next_frame()
         view = np.asarray(view, dtype=np.float64)
         projection = np.asarray(projection, dtype=np.float64)
@@ -96,9 +105,14 @@ class Renderer:
         with targets.gbuffer.bind():
             targets.gbuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
         stats = FrameStats()
-        frame = FrameContext(drawn, projection, width, height, targets, self._resources,
+        # the depth target resolves depth as finely as float32 can where things are drawn:
+        # its near plane just before the nearest depth drawn, not at the camera's clip start
+        near = min((nearest_depth(prepared.plan) for prepared in drawn), default=np.inf)
+        depth_projection, self._depth_map = with_near_plane(projection, NEAR_FRACTION * near)
+        frame = FrameContext(drawn, depth_projection, width, height, targets, self._resources,
                              stats, target, target_is_overlay, target_has_depth,
-                             self._supersampling, depth_of_field, ambient_occlusion, edges)
+                             self._supersampling, depth_of_field, ambient_occlusion, edges,
+                             self._depth_map)
         for render_pass in self._passes:
             render_pass.run(frame)
         with targets.gbuffer.bind():
@@ -108,7 +122,8 @@ class Renderer:
         for item in item_stats:
             item.points_selected = item.points_drawn + item.points_occluded
             stats.add(item)
-        stats.frame_ms = 1000 * (time.perf_counter() - started)
+        self._previous_seconds = time.perf_counter() - started
+        stats.frame_ms = 1000 * self._previous_seconds
         return stats
 
     def read_frame(self):
@@ -121,7 +136,8 @@ class Renderer:
             Linear RGBA premultiplied by alpha, row 0 at the bottom; alpha 0 where nothing was
             drawn, fractional on antialiased edges.
         depth : ndarray, dtype=float32, shape=(height, width)
-            Window depth 0..1 of the nearest sample (1 where nothing was drawn).
+            Window depth 0..1 of the nearest sample under the `projection` given to
+            :meth:`draw` (1 where nothing was drawn).
         """
         import gpu
 
@@ -134,6 +150,10 @@ class Renderer:
             targets.gbuffer.read_depth(0, 0, width, height, data=depth)
         colour = np.frombuffer(colour, np.float32).reshape(height, width, 4)
         depth = np.frombuffer(depth, np.float32).reshape(height, width)
+        scale, offset = self._depth_map
+        if (scale, offset) != (1.0, 0.0):  # under the caller's projection
+            depth = np.where(depth < 1.0, np.minimum(scale * depth.astype(np.float64) + offset,
+                                                     1.0), 1.0).astype(np.float32)
         s = self._supersampling
         if s == 1:
             return colour.copy(), depth.copy()
@@ -144,6 +164,12 @@ class Renderer:
     def forget(self, dataset):
         """Drop the GPU pages of every data set opened from `dataset`'s file."""
         self._store.forget(dataset)
+
+    def framerate_state(self, item):
+        """The :class:`~..core.lod.FrameRateState` of `item`'s frame-rate level (shared by
+        the items of its residency), or None when it has not been drawn."""
+        pages = self._store.resident(item)
+        return None if pages is None else pages.residency.framerate.state()
 
     def _prepare(self, item, view, projection, output_height, frame_seconds, now, stats):
         """Plan one item and upload what the plan needs; None (and an error in `stats`) when
@@ -176,6 +202,7 @@ class Renderer:
         stats.pages_resident = cache.resident
         stats.pages_uploaded = uploaded
         stats.pages_overflow = len(plan.overflow)
+        stats.pages_recoloured = pages.recoloured
         stats.gpu_bytes = pages.nbytes
         stats.slots = cache.n_slots
         return DrawnItem(plan, pages, stats)

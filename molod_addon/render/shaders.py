@@ -64,7 +64,7 @@ IMPOSTOR = ProgramSpec(
     uniform_buffers=((0, FRAME_DATA, "frame"),),
     push_constants=(("FLOAT", "uBlend"), ("FLOAT", "uScale"), ("INT", "uTexWidth"),
                     ("INT", "uBlendByDistance"), ("INT", "uUseBlocks"), ("INT", "uBlockOffset"),
-                    ("INT", "uCount")),
+                    ("INT", "uCount"), ("VEC3", "uOrigin"), ("VEC3", "uOriginView")),
     fragment_out=_GBUFFER_OUT,
     # the radius code of preprocess.pointcode, so that the shader decodes what was encoded
     defines={"RADIUS_LOG_MIN": f"{math.log(RADIUS_MIN):.9g}",
@@ -128,7 +128,7 @@ COMPOSITE = ProgramSpec(
     fragment=("lib/colour.glsl", "composite.frag.glsl"),
     **_FULLSCREEN,
     samplers=((0, "FLOAT_2D", "tColor"), (1, "FLOAT_2D", "tDepth")),
-    push_constants=(("INT", "uOverlayTarget"),),
+    push_constants=(("INT", "uOverlayTarget"), ("INT", "uSupersampling"), ("VEC2", "uDepthMap")),
     fragment_out=((0, "VEC4", "outColor"),),
     writes_depth=True,
 )

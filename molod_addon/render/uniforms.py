@@ -58,7 +58,7 @@ class UniformBlock:
 #: Per data set and frame: object space (Å) to view and clip space, the viewport and the
 #: DISTANCE mode's band (Å).
 FRAME_DATA = UniformBlock("FrameData", (
-    ("model_view", "mat4", "object (Å) to view"),
+    ("model_view", "mat4", "object (Å) to view (points use its 3x3 and uOriginView)"),
     ("projection", "mat4", "view to clip"),
     ("inverse_projection", "mat4", "clip to view"),
     ("viewport", "vec4", "x, y, width, height in pixels"),

@@ -3,7 +3,7 @@ Structure file formats: one module per format, one reader class each, and the on
 maps a file's ending to its format.
 
 Every reader has the same methods (see :class:`~preprocess.formats._common.Reader`):
-``model_count()``, ``model_atoms(model)``, ``list_assemblies()`` and
+``model_count()``, ``model_atoms(model, altloc)``, ``list_assemblies()`` and
 ``assembly_parts(assembly_id, asym)``, so that nothing outside this package asks which format
 a file is. biotite is imported only when a file is read.
 """
@@ -11,12 +11,13 @@ a file is. biotite is imported only when a file is read.
 from pathlib import Path
 
 from ..errors import InputError
-from ._common import MAX_ASSEMBLY_ATOMS, AssemblyTooLarge, Part, Reader, one_line
+from ._common import (ALTLOC_POLICIES, MAX_ASSEMBLY_ATOMS, MAX_COORDINATE, AltLocations,
+                      AssemblyTooLarge, Part, Reader, one_line)
 from .pdb import PDBReader
 from .pdbx import BinaryCIFReader, CIFReader
 
-__all__ = ["FORMATS", "open_structure", "Part", "Reader", "AssemblyTooLarge",
-           "MAX_ASSEMBLY_ATOMS"]
+__all__ = ["FORMATS", "open_structure", "Part", "Reader", "AltLocations", "ALTLOC_POLICIES",
+           "AssemblyTooLarge", "MAX_ASSEMBLY_ATOMS", "MAX_COORDINATE"]
 
 #: Recognised file name endings (before an optional ``.gz``) and the format each means.
 FORMATS = {".pdb": "PDB", ".ent": "PDB", ".cif": "mmCIF", ".mmcif": "mmCIF", ".bcif": "BinaryCIF"}

@@ -1,18 +1,19 @@
 """
 What every format reader shares: the :class:`Part` it describes an assembly with, the
-:class:`Reader` base that checks a model the same way for every format, and the one-line
-rendering of biotite's errors.
+:class:`Reader` base that checks a model, and resolves its alternate locations
+(:class:`AltLocations`), the same way for every format, and the one-line rendering of
+biotite's errors.
 """
 
 import gzip
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["Part", "Reader", "AssemblyTooLarge", "MAX_ASSEMBLY_ATOMS", "check_assembly_size",
-           "one_line"]
+__all__ = ["Part", "Reader", "AltLocations", "ALTLOC_POLICIES", "AssemblyTooLarge",
+           "MAX_ASSEMBLY_ATOMS", "check_assembly_size", "chain_entities", "one_line"]
 
 #: The most atoms an assembly may expand to unless the caller allows more: about 11 GB at the
 #: build's peak of some 110 bytes per atom (1M4X assembly 1, 16.3 M atoms, peaks at 1.8 GB).
@@ -70,6 +71,41 @@ class Part:
         return len(self.operator_names) * int(self.mask.sum())
 
 
+#: How alternate locations are resolved, as biotite's ``altloc`` option: keep the first
+#: location of each residue, the one of highest occupancy in each residue, or every one as an
+#: atom of its own.
+ALTLOC_POLICIES = ("first", "occupancy", "all")
+
+# Alternate location ids that mean "none" (PDB blank, PDBx '.' and '?').
+_NO_ALTLOC = [".", "?", " ", ""]
+
+
+@dataclass(frozen=True)
+class AltLocations:
+    """
+    What the alternate-location policy did to one model (the asymmetric unit, before any
+    assembly copies it).
+
+    Attributes
+    ----------
+    policy : str
+        One of :data:`ALTLOC_POLICIES`.
+    atoms_with_altloc : int
+        Atom records of the model with an alternate location id (not blank, ``.`` or ``?``).
+    left_out : int
+        Of those, how many the policy left out (0 for ``"all"``).
+    """
+
+    policy: str
+    atoms_with_altloc: int
+    left_out: int
+
+    def as_dict(self):
+        """``{"policy": ..., "atoms_with_altloc": ..., "left_out": ...}``, as the ``.lod``
+        metadata stores it."""
+        return asdict(self)
+
+
 #: The largest coordinate magnitude accepted, Å (0.1 mm: beyond whole cells; float32 keeps
 #: 0.01 Å there).
 MAX_COORDINATE = 1e6
@@ -114,22 +150,36 @@ class Reader:
         with opener(path, cls.mode) as stream:
             return cls(path, cls._parse(stream))
 
-    def model_atoms(self, model):
+    def model_atoms(self, model, altloc="first"):
         """
-        Model `model` as a biotite ``AtomArray`` (with ``label_asym_id`` for PDBx files).
+        Model `model` as a biotite ``AtomArray`` (with ``label_asym_id`` for PDBx files),
+        its alternate locations resolved by `altloc`.
 
         Parameters
         ----------
         model : int
             Model number, starting at 1.
+        altloc : {"first", "occupancy", "all"}
+            Which alternate locations to keep (see :data:`ALTLOC_POLICIES`).
+
+        Returns
+        -------
+        atoms : AtomArray, shape=(m,)
+            The kept atoms, coordinates in Å.
+        altlocs : AltLocations
+            How many atoms of the model have alternate locations, and how many were left out.
 
         Raises
         ------
         InputError
             The file is not a structure, has no atoms, no such model, or atoms without
             coordinates, with non-finite ones or ones beyond ±:data:`MAX_COORDINATE` Å (they
-            would be drawn nowhere, or at the origin, or ruin the precision of all others).
+            would be drawn nowhere, or at the origin, or ruin the precision of all others);
+            or `altloc` is not a policy.
         """
+        if altloc not in ALTLOC_POLICIES:
+            raise InputError(f"unknown alternate-location policy '{altloc}' (choose from "
+                             f"{', '.join(ALTLOC_POLICIES)})")
         try:
             count = self.model_count()
         except Exception as error:
@@ -143,9 +193,10 @@ class Reader:
             raise InputError(f"{self.path}: {missing} atom(s) of model {model} without "
                              f"coordinates (first: {where})")
         try:
-            atoms = self._structure(model)
+            atoms = self._structure(model, altloc)
         except Exception as error:
             raise InputError(f"{self.path}: cannot read model {model}: {one_line(error)}") from None
+        atoms, altlocs = _resolve_altlocs(atoms, altloc)
         if atoms.array_length() == 0:
             raise InputError(f"{self.path}: contains no atoms")
         finite = np.isfinite(atoms.coord).all(axis=1)
@@ -164,12 +215,31 @@ class Reader:
                 f"±{MAX_COORDINATE:g} Å (first: atom {first + 1}, {atoms.atom_name[first]} at "
                 f"({', '.join(f'{v:.4g}' for v in atoms.coord[first])}))"
             )
-        return atoms
+        return atoms, altlocs
 
     def _missing_coordinates(self, model):
         """How many atoms of `model` the file gives no coordinate for, and where the first
         is; (0, None) for formats that cannot leave one out."""
         return 0, None
+
+    def entities(self, asym):
+        """
+        The entity (molecule) of each atom of a model, as Mol* and ChimeraX name them: one
+        per distinct polymer, one per kind of ligand, one for the water.
+
+        Parameters
+        ----------
+        asym : AtomArray, shape=(m,)
+            As :meth:`model_atoms` returns it.
+
+        Returns
+        -------
+        code : ndarray, dtype=int64, shape=(m,)
+            Index of each atom's entity in `table`.
+        table : list of (str, str)
+            Each entity's id and description, in the order of their ids in the file.
+        """
+        return chain_entities(asym, {})
 
     def assembly_parts(self, assembly_id, asym, max_atoms=MAX_ASSEMBLY_ATOMS):
         """
@@ -216,14 +286,101 @@ class Reader:
         """Assembly id -> description (``""`` where the format has none)."""
         raise NotImplementedError
 
-    def _structure(self, model):
-        """Model `model` (checked to exist) as a biotite ``AtomArray``."""
+    def _structure(self, model, altloc):
+        """Model `model` (checked to exist) as a biotite ``AtomArray`` with every alternate
+        location and an ``altloc_id`` annotation, and an ``occupancy`` one when `altloc` is
+        ``"occupancy"`` and the file has occupancies."""
         raise NotImplementedError
 
     def _parts(self, assembly_id, asym, max_atoms):
         """The parts of assembly `assembly_id` (checked to exist), refused with
         :func:`check_assembly_size` beyond `max_atoms`; see :meth:`assembly_parts`."""
         raise NotImplementedError
+
+
+def _resolve_altlocs(atoms, policy):
+    """
+    Keep the alternate locations of `atoms` that `policy` asks for, with biotite's own
+    filters (those its readers apply).
+
+    Parameters
+    ----------
+    atoms : AtomArray, shape=(n,)
+        Every atom record of a model, with an ``altloc_id`` annotation (and ``occupancy`` for
+        ``"occupancy"``; without it the first location is kept, as biotite does).
+    policy : {"first", "occupancy", "all"}
+
+    Returns
+    -------
+    atoms : AtomArray, shape=(m,)
+    altlocs : AltLocations
+    """
+    from biotite.structure import filter_first_altloc, filter_highest_occupancy_altloc
+
+    altloc_ids = atoms.altloc_id
+    with_altloc = int(np.count_nonzero(~np.isin(altloc_ids, _NO_ALTLOC)))
+    # biotite's filters walk the residues in Python: skipped when there is nothing to choose
+    if with_altloc and policy != "all":
+        if policy == "occupancy" and "occupancy" in atoms.get_annotation_categories():
+            keep = filter_highest_occupancy_altloc(atoms, altloc_ids, atoms.occupancy)
+        else:
+            keep = filter_first_altloc(atoms, altloc_ids)
+        left_out = int(np.count_nonzero(~keep))
+        atoms = atoms[keep]
+    else:
+        left_out = 0
+    return atoms, AltLocations(policy, with_altloc, left_out)
+
+
+#: Residue names of water (PDB and PDBx; D2O and two older spellings).
+WATER_NAMES = ("HOH", "WAT", "H2O", "DOD")
+
+
+def chain_entities(asym, molecules):
+    """
+    Entities of a model whose file does not give them per atom (PDB files), as Mol* makes
+    them: the polymer atoms of a chain belong to its molecule (`molecules`, from COMPND), or
+    to an entity of that chain alone; the other hetero residues form one entity per residue
+    name, and the water one.
+
+    Parameters
+    ----------
+    asym : AtomArray, shape=(m,)
+    molecules : dict
+        Chain id -> (molecule id, description).
+
+    Returns
+    -------
+    code, table
+        As :meth:`Reader.entities`: polymers first (by molecule id, then chain), then
+        ligands (by name), then water; only entities that have atoms.
+    """
+    water = np.isin(asym.res_name, WATER_NAMES)
+    polymer = ~water & ~asym.hetero
+    chain_ids, chain_code = np.unique(asym.chain_id, return_inverse=True)
+    names, name_code = np.unique(asym.res_name, return_inverse=True)
+    rows = {}  # (order, id, description) -> index
+
+    def entity(order, entity_id, description):
+        return rows.setdefault((order, entity_id, description), len(rows))
+
+    by_chain = np.array([entity((0, *_id_order(molecules[c][0])), *molecules[c])
+                         if c in molecules else entity((1, index), f"chain {c}", f"chain {c}")
+                         for index, c in enumerate(chain_ids.tolist())], np.int64)
+    by_name = np.array([entity((3,), "water", "water") if name in WATER_NAMES
+                        else entity((2, name), name, name) for name in names.tolist()], np.int64)
+    code = np.where(polymer, by_chain[chain_code], by_name[name_code])
+    keys = list(rows)
+    order = sorted(range(len(keys)), key=lambda index: keys[index][0])
+    rank = np.empty(len(keys), np.int64)
+    rank[order] = np.arange(len(keys))
+    used, code = np.unique(rank[code], return_inverse=True)
+    return code, [keys[order[index]][1:] for index in used.tolist()]
+
+
+def _id_order(entity_id):
+    """Ids sort as numbers where they are, before those that are not."""
+    return (0, int(entity_id), "") if entity_id.isdigit() else (1, 0, entity_id)
 
 
 def one_line(error):

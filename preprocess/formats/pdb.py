@@ -8,7 +8,7 @@ from functools import cached_property
 import numpy as np
 
 from ..errors import InputError
-from ._common import Part, Reader, check_assembly_size
+from ._common import Part, Reader, chain_entities, check_assembly_size
 
 __all__ = ["PDBReader"]
 
@@ -28,8 +28,18 @@ class PDBReader(Reader):
     def model_count(self):
         return self.file.get_model_count()
 
-    def _structure(self, model):
-        return self.file.get_structure(model=model)
+    def _structure(self, model, altloc):
+        # occupancies are parsed whatever is asked; only kept when needed
+        extra_fields = ["occupancy"] if altloc == "occupancy" else []
+        try:
+            return self.file.get_structure(model=model, altloc="all",
+                                           extra_fields=extra_fields + ["b_factor"])
+        except ValueError:  # blank B-factor columns: the atoms without them
+            return self.file.get_structure(model=model, altloc="all", extra_fields=extra_fields)
+
+    def entities(self, asym):
+        # the molecules of COMPND (MOL_ID, MOLECULE, CHAIN), which biotite does not parse
+        return chain_entities(asym, _compnd_molecules(self.file.lines))
 
     def list_assemblies(self):
         return {assembly_id: "" for assembly_id in self._remark_350}
@@ -102,6 +112,27 @@ def _pdb_remark_350(path, pdb_file):
                 raise InputError(f"{path}: malformed REMARK 350 line '{text}'") from None
     close_group()
     return {key: groups for key, groups in assemblies.items() if groups}
+
+
+def _compnd_molecules(lines):
+    """
+    Chain id -> (MOL_ID, MOLECULE) from the COMPND records of a PDB file (its text from
+    column 11 on, continued over lines; tokens ``KEY: value`` end with ``;``).
+    """
+    text = " ".join(line[10:80].strip() for line in lines if line.startswith("COMPND"))
+    molecules, current = {}, None
+    for token in text.split(";"):
+        key, _, value = token.partition(":")
+        key, value = key.strip().upper(), value.strip()
+        if key == "MOL_ID":
+            current = [value, f"molecule {value}"]
+        elif current is not None and key == "MOLECULE" and value:
+            current[1] = value
+        elif current is not None and key == "CHAIN":
+            for chain in value.split(","):
+                if chain.strip() and chain.strip().upper() != "NULL":
+                    molecules[chain.strip()] = current
+    return {chain: tuple(molecule) for chain, molecule in molecules.items()}
 
 
 def _chain_list(text):

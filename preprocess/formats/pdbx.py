@@ -23,9 +23,21 @@ class PDBxReader(Reader):
         import biotite.structure.io.pdbx as pdbx
         return pdbx.get_model_count(self.file)
 
-    def _structure(self, model):
+    def _structure(self, model, altloc):
         import biotite.structure.io.pdbx as pdbx
-        return pdbx.get_structure(self.file, model=model, extra_fields=["label_asym_id"])
+        atom_site = self.file.block["atom_site"]
+        fields = ["label_asym_id"]
+        if altloc == "occupancy" and "occupancy" in atom_site:
+            fields.append("occupancy")
+        # for colours: entity (molecule) and B-factor, where every atom gives one
+        fields += [name for name, column in (("label_entity_id", "label_entity_id"),
+                                             ("b_factor", "B_iso_or_equiv"))
+                   if _complete(atom_site, column)]
+        if "label_alt_id" not in atom_site:  # biotite's altloc="all" needs the column
+            atoms = pdbx.get_structure(self.file, model=model, extra_fields=fields)
+            atoms.set_annotation("altloc_id", np.full(atoms.array_length(), "."))
+            return atoms
+        return pdbx.get_structure(self.file, model=model, altloc="all", extra_fields=fields)
 
     def _missing_coordinates(self, model):
         # '?' or '.' in a coordinate column: biotite would read it as 0.0, the origin
@@ -42,6 +54,28 @@ class PDBxReader(Reader):
         if not missing.any():
             return 0, None
         return int(missing.sum()), f"atom_site row {int(np.flatnonzero(missing)[0]) + 1}"
+
+    def entities(self, asym):
+        if "label_entity_id" not in asym.get_annotation_categories():
+            return super().entities(asym)
+        ids, code = np.unique(asym.label_entity_id, return_inverse=True)
+        described = {}  # entity id -> (position in the file's entity category, description)
+        if "entity" in self.file.block:
+            category = self.file.block["entity"]
+            listed = category["id"].as_array(str)
+            texts = (category["pdbx_description"].as_array(str)
+                     if "pdbx_description" in category else listed)
+            described = {entity_id: (index, text) for index, (entity_id, text)
+                         in enumerate(zip(listed.tolist(), texts.tolist()))}
+        table = []
+        for entity_id in ids.tolist():
+            index, text = described.get(entity_id, (len(described), ""))
+            table.append((index, entity_id,
+                          text if text not in ("", "?", ".") else f"entity {entity_id}"))
+        order = sorted(range(len(table)), key=lambda i: table[i][0])
+        rank = np.empty(len(table), np.int64)
+        rank[order] = np.arange(len(table))
+        return rank[code], [table[i][1:] for i in order]
 
     def list_assemblies(self):
         import biotite.structure.io.pdbx as pdbx
@@ -65,7 +99,7 @@ class CIFReader(PDBxReader):
     @staticmethod
     def _parse(stream):
         import biotite.structure.io.pdbx as pdbx
-        return pdbx.CIFFile.read(stream)
+        return _decoded(pdbx.CIFFile.read(stream))
 
 
 class BinaryCIFReader(PDBxReader):
@@ -77,7 +111,31 @@ class BinaryCIFReader(PDBxReader):
     @staticmethod
     def _parse(stream):
         import biotite.structure.io.pdbx as pdbx
-        return pdbx.BinaryCIFFile.read(stream)
+        return _decoded(pdbx.BinaryCIFFile.read(stream))
+
+
+def _complete(category, column):
+    """Whether `category` has `column` with a value in every row (none '?' or '.')."""
+    if column not in category:
+        return False
+    mask = category[column].mask
+    return mask is None or not np.asarray(mask.array).any()
+
+
+def _decoded(file):
+    """`file` with every category and column decoded. biotite decodes them when first used,
+    so a damaged one would raise in whichever step touches it first; decoded here, it is
+    reported as a file that cannot be read."""
+    for block in file.values():
+        for name in block:
+            try:
+                category = block[name]
+                for column in category:
+                    category[column]
+            except Exception as error:  # biotite's DeserializationError hides the cause
+                cause = error.__context__ or error
+                raise ValueError(f"malformed {name} ({one_line(cause)})") from None
+    return file
 
 
 def _pdbx_parts(path, block, assembly_id, asym, max_atoms):

@@ -18,7 +18,12 @@ bool ray_sphere(vec3 origin, vec3 direction, vec3 centre, float radius, out floa
 {
   vec3 offset = origin - centre;
   float b = dot(offset, direction);
-  float h = b * b - (dot(offset, offset) - radius * radius);
+  /* r^2 less the squared distance of the centre from the ray, from the vector between them
+   * (Haines et al., Ray Tracing Gems, ch. 7): the usual b^2 - (|offset|^2 - r^2) loses the
+   * radius to float32 rounding when the ray starts far from a small sphere (at 3000 A an atom's
+   * r^2 is 3e-7 of b^2: its silhouette and normals came out noisy) */
+  vec3 across = offset - b * direction;
+  float h = radius * radius - dot(across, across);
   if (h < 0.0) {
     return false;
   }

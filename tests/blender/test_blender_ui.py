@@ -4,6 +4,7 @@ depth composite, and Realize."""
 
 import os
 import shutil
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -498,16 +499,43 @@ def _rendered_by_camera(scene):
     return engine.last_frame["stats"]
 
 
-def test_the_import_dialog_offers_the_files_assemblies():
-    from types import SimpleNamespace
+def test_the_import_dialog_lists_assemblies_with_their_sizes_without_waiting_for_them():
+    import bpy
 
-    from molod_addon.blender.operators import _search_assemblies
+    from molod_addon.blender import operators
+    from molod_addon.blender.operators import _listing, _search_assemblies
 
+    Scene()  # the extension registered
     dialog = SimpleNamespace(filepath=str(data_file("1f2n.cif")))
+    assert _search_assemblies(dialog, None, "") == []  # read in a child process: not yet
+    assert bpy.app.timers.is_registered(operators._redraw_when_listed)
+    assert _listing(dialog.filepath).wait(60) == "done"
     offered = _search_assemblies(dialog, None, "")
-    assert offered[0] == ("1", "complete icosahedral assembly") and len(offered) == 6
-    assert _search_assemblies(dialog, None, "4") == [("4", "icosahedral 23 hexamer")]
+    assert offered[0] == ("1", "1: complete icosahedral assembly, 60 copies, 180 chains, "
+                               "283,800 atoms") and len(offered) == 6
+    assert [entry[0] for entry in _search_assemblies(dialog, None, "4")] == ["4"]
     assert _search_assemblies(SimpleNamespace(filepath="/no/such.cif"), None, "") == []
+    # the file browser's confirm button, and the menu entry that names the format
+    assert bpy.ops.molod.import_structure.get_rna_type().name == "Import"
+
+
+def test_a_second_data_set_is_placed_beside_the_first_not_inside_it(lod_1f2n):
+    import bpy
+
+    from molod_addon.blender.scene import dataset_box
+    from molod_addon.core.placement import world_box
+
+    Scene()
+    bpy.ops.molod.open_lod(filepath=str(lod_1f2n))
+    first = bpy.context.active_object
+    bpy.ops.molod.open_lod(filepath=str(lod_1f2n))
+    second = bpy.context.active_object
+    one, two = world_box(*dataset_box(first)), world_box(*dataset_box(second))
+    assert tuple(first.location) == tuple(bpy.context.scene.cursor.location)
+    gap = two[0, 0] - one[1, 0]
+    width = one[1, 0] - one[0, 0]
+    assert 0 < gap < 0.25 * width  # beside it, not far off
+    assert np.allclose(second.location[1:], first.location[1:])
 
 
 def test_a_pdb_id_without_online_access_is_refused_with_the_reason():
@@ -517,3 +545,146 @@ def test_a_pdb_id_without_online_access_is_refused_with_the_reason():
     assert not bpy.app.online_access  # background mode without --online-mode
     with pytest.raises(RuntimeError, match="1F2N: fetching from the PDB needs online access"):
         bpy.ops.molod.import_structure(pdb_id="1F2N")
+
+
+@pytest.fixture
+def online_access():
+    """Blender's online access on (Preferences > System), as a user allows it; off again
+    after the test."""
+    import bpy
+
+    system = bpy.context.preferences.system
+    system.use_online_access = True
+    assert bpy.app.online_access
+    yield
+    system.use_online_access = False
+
+
+def test_a_pdb_id_is_fetched_as_the_imports_first_stage_or_refused_in_one_line(
+        saved_scene, tmp_path, online_access, monkeypatch):
+    import functools
+    import http.server
+    import socket
+    import threading
+
+    import bpy
+
+    from molod_addon.blender import operators
+
+    def objects():
+        return sorted(o.name for o in bpy.data.objects)
+
+    with pytest.raises(RuntimeError, match=r"1A is not a PDB ID \(4 characters"):
+        bpy.ops.molod.import_structure(pdb_id="1A", cache_location="BLEND")
+    with socket.socket() as probe:  # a local port nothing listens on: the PDB unreachable
+        probe.bind(("127.0.0.1", 0))
+        closed = probe.getsockname()[1]
+    monkeypatch.setattr(operators, "_PDB_URL", f"http://127.0.0.1:{closed}/")
+    with pytest.raises(RuntimeError) as raised:
+        bpy.ops.molod.import_structure(pdb_id="1f2n", cache_location="BLEND")
+    assert str(raised.value).strip() == (
+        "Error: cannot reach the PDB to fetch 1F2N: 127.0.0.1 refused the connection")
+    assert objects() == ["camera"] and list((tmp_path / "molod_cache" / "pdb").iterdir()) == []
+    # a local PDB serving the real file of ../shared/data (404 for anything else)
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler,
+                                directory=str(data_file("1f2n.bcif").parent))
+    handler.log_message = lambda *args: None
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        monkeypatch.setattr(operators, "_PDB_URL", f"http://127.0.0.1:{server.server_port}/")
+        with pytest.raises(RuntimeError, match="^Error: no PDB entry 9ZZZ$"):
+            bpy.ops.molod.import_structure(pdb_id="9zzz", cache_location="BLEND")
+        assert bpy.ops.molod.import_structure(pdb_id="1f2n", cache_location="BLEND") == \
+            {"FINISHED"}
+    finally:
+        server.shutdown()
+        server.server_close()
+    assert objects() == ["1F2N", "camera"]
+    fetched = tmp_path / "molod_cache" / "pdb" / "1f2n.bcif"
+    assert fetched.read_bytes() == data_file("1f2n.bcif").read_bytes()
+    assert [p.name for p in fetched.parent.iterdir()] == ["1f2n.bcif"]  # no partial file
+    # fetched once: the next import reads the cache, with the server gone
+    assert bpy.ops.molod.import_structure(pdb_id="1F2N", cache_location="BLEND") == {"FINISHED"}
+
+
+def _box_in_camera(scene, holder):
+    """The data set's box corners in the scene camera's frame: pixels (x, y) and depth."""
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+
+    from molod_addon.blender.scene import dataset_box
+    from molod_addon.core.framing import box_points
+
+    box_min, box_max, model = dataset_box(holder)
+    seen = np.array([world_to_camera_view(scene, scene.camera, Vector(p))
+                     for p in box_points(box_min.min(0)[None], box_max.max(0)[None], model)])
+    size = np.array([scene.render.resolution_x, scene.render.resolution_y])
+    return seen[:, :2] * size, seen[:, 2], size
+
+
+@pytest.mark.parametrize("camera_type, fit, size, shift", [
+    ("PERSP", "AUTO", (1920, 1080), (0, 0)),
+    ("PERSP", "VERTICAL", (600, 1000), (0.1, -0.05)),
+    ("ORTHO", "HORIZONTAL", (800, 600), (0, 0.1)),
+    ("ORTHO", "AUTO", (500, 900), (0, 0)),
+], ids=["perspective", "portrait-shifted", "orthographic", "orthographic-portrait"])
+def test_frame_with_camera_fills_the_cameras_frame_with_the_selected_data_sets(
+        tmp_path, camera_type, fit, size, shift):
+    import bpy
+
+    scene = Scene().scene
+    rng = np.random.default_rng(7)
+    lod = atoms_lod(tmp_path / "slab.lod", rng.uniform([0, 0, 0], [80, 40, 20], (300, 3)))
+    with pytest.raises(RuntimeError, match="Select a data set"):
+        bpy.ops.molod.camera_frame_selected()
+    bpy.ops.molod.open_lod(filepath=str(lod))
+    holder = bpy.context.active_object
+    holder.rotation_euler = (0.3, -0.2, 0.9)
+    camera = scene.camera
+    camera.rotation_euler = (1.1, 0.1, 0.8)
+    camera.data.type, camera.data.sensor_fit = camera_type, fit
+    camera.data.shift_x, camera.data.shift_y = shift
+    scene.render.resolution_x, scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    bpy.context.view_layer.update()
+    rotation = np.array(camera.matrix_world.to_3x3())
+    assert bpy.ops.molod.camera_frame_selected() == {"FINISHED"}
+    bpy.context.view_layer.update()
+    pixels, depth, size = _box_in_camera(scene, holder)
+    low, high = pixels.min(axis=0), pixels.max(axis=0)
+    assert np.all(low > -1) and np.all(high < size + 1), (low, high)
+    assert ((np.abs(low) < 1) & (np.abs(high - size) < 1)).any(), (low, high)  # fills it
+    assert np.allclose(np.array(camera.matrix_world.to_3x3()), rotation)  # same direction
+    assert camera.data.clip_start < depth.min() and depth.max() < camera.data.clip_end
+
+
+def test_frame_with_camera_adds_a_camera_to_a_scene_without_one(tmp_path):
+    import bpy
+
+    scene = Scene().scene
+    bpy.data.objects.remove(scene.camera)
+    bpy.ops.molod.open_lod(filepath=str(atoms_lod(tmp_path / "one.lod", [[0, 0, 0], [9, 3, 1]])))
+    assert bpy.ops.molod.camera_frame_selected() == {"FINISHED"}
+    assert scene.camera is not None and scene.camera.type == "CAMERA"
+    pixels, _, size = _box_in_camera(scene, bpy.context.active_object)
+    assert np.all(pixels.min(axis=0) > -1) and np.all(pixels.max(axis=0) < size + 1)
+
+
+def test_distance_mode_shows_how_far_the_view_is_in_angstrom(tmp_path):
+    import bpy
+    from mathutils import Matrix
+
+    from molod_addon.blender import ui
+
+    Scene()
+    bpy.ops.molod.open_lod(filepath=str(atoms_lod(tmp_path / "two.lod", [[0, 0, 0], [0, 0, 40]])))
+    holder = bpy.context.active_object  # at the origin, its centre there, 1 unit = 100 Å
+    labels = []
+    column = SimpleNamespace(label=lambda text, icon="NONE": labels.append(text))
+    layout = SimpleNamespace(column=lambda align=False: column)
+    view = Matrix.Translation((0, 0, -5))  # 5 units (500 Å) above the origin, looking down
+    ui._draw_view_distance(layout, SimpleNamespace(region_data=SimpleNamespace(
+        view_matrix=view), active_object=holder))
+    # the box of the two carbon atoms (radius 1.7 Å) reaches 21.7 Å above the centre
+    assert labels == ["View is 500 Å from the centre", "and 478 Å from the nearest page"]

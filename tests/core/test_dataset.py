@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from molod_addon.core.colouring import Colouring
 from molod_addon.core.dataset import Dataset
 from molod_addon.core.errors import LodFormatError
 from molod_addon.core.palette import chain_colours, element_colours
@@ -12,25 +13,26 @@ def _rgb(packed):
     return np.stack([(packed >> s) & 0xFF for s in (0, 8, 16)], 1).astype(np.float64)
 
 
-def test_coarse_levels_keep_the_atoms_mean_element_colour(lod_1f2n):
+def test_coarse_levels_by_the_mean_rule_keep_the_atoms_mean_element_colour(lod_1f2n):
     dataset = Dataset(lod_1f2n)
     page = int(np.argmax(dataset.counts[:, 0]))
     atoms = _rgb(dataset.colours(page, 0, "ELEMENT")).mean(axis=0)
+    mean = Colouring("ELEMENT", "MEAN")
     for level in (1, 2, 4, dataset.n_levels - 1):
         # each point stands for its atoms: weighting point colours by atom count gives back
         # the mean colour of the page's atoms (to the rounding of 8-bit channels)
         cluster = dataset._atom_clusters(page, level)
         weight = np.bincount(cluster)
-        points = _rgb(dataset.colours(page, level, "ELEMENT"))
+        points = _rgb(dataset.colours(page, level, mean))
         assert np.abs((points * weight[:, None]).sum(0) / weight.sum() - atoms).max() < 0.6
 
 
-def test_chain_colours_come_from_an_atom_of_the_cluster(lod_1f2n):
+def test_chain_colours_by_the_majority_rule_come_from_an_atom_of_the_cluster(lod_1f2n):
     dataset = Dataset(lod_1f2n)
     page = 0
     cluster = dataset._atom_clusters(page, 3)
     chain = dataset._lod.atom_fields(page)["chain"]
-    colours = dataset.colours(page, 3, "CHAIN")
+    colours = dataset.colours(page, 3, Colouring("CHAIN", "MAJORITY"))
     for point in range(len(colours)):
         assert colours[point] in chain_colours(chain[cluster == point])
 
@@ -66,7 +68,7 @@ def test_the_summary_says_what_the_data_set_is(lod_1f2n, tmp_path):
 
     size_mb = lod_1f2n.stat().st_size / 1e6
     assert Dataset(lod_1f2n).summary() == [
-        "1f2n.cif, assembly 1", "283,800 atoms in 64 pages, 8 levels",
-        f"{size_mb:,.1f} MB on disk"]
+        "1f2n.cif, assembly 1", "“complete icosahedral assembly”",
+        "283,800 atoms in 64 pages, 8 levels", f"{size_mb:,.1f} MB on disk"]
     one = Dataset(atoms_lod(tmp_path / "one.lod", [[0, 0, 0]]))
-    assert one.summary()[1] == "1 atom in 1 page, 8 levels"
+    assert one.summary()[:2] == ["one.lod, model 1 as deposited", "1 atom in 1 page, 8 levels"]

@@ -29,8 +29,9 @@ def test_cache_name_follows_the_bytes_and_the_parameters(tmp_path):
     others = {cache_path(tmp_path, source, p, v) for p, v in [
         (BuildParameters("2"), __version__), (BuildParameters("1", method="ward"), __version__),
         (BuildParameters("1", max_atoms_per_page=4096), __version__),
+        (BuildParameters("1", altloc="occupancy"), __version__),
         (BuildParameters("1"), "0.0.0")]}
-    assert one not in others and len(others) == 4
+    assert one not in others and len(others) == 5
 
 
 def test_a_build_reports_progress_and_moves_the_finished_file_into_place(tmp_path):

@@ -83,7 +83,7 @@ def test_manual_and_distance_modes():
     np.testing.assert_array_equal(distance, [1, 1, 2])
 
 
-def test_frame_rate_mode_lowers_one_level_at_most_every_ten_seconds():
+def test_frame_rate_mode_lowers_one_level_at_once_then_at_most_every_ten_seconds():
     controller = FrameRateLevel(basic_level=0, top_level=7)
     now = 0.0
     levels = []
@@ -91,7 +91,8 @@ def test_frame_rate_mode_lowers_one_level_at_most_every_ten_seconds():
         now += 0.05
         levels.append(controller.update(0.05, now, target_fps=30))
     changes = np.flatnonzero(np.diff(levels)) + 1
-    assert levels[-1] == 3
+    # the first drop once a second is measured, then one every 10 s: 1, 11, 21 and 31 s
+    assert levels[-1] == 4 and changes[0] * 0.05 <= 1.1
     assert np.all(np.diff(np.array(changes) * 0.05) >= 10.0 - 1e-9)
     fast = FrameRateLevel()
     for step in range(1000):

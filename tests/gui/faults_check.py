@@ -64,7 +64,8 @@ BROKEN_FILES = {
 }
 SETTINGS = ("origin_offset", "lod_mode", "basic_level", "render_level", "error_pixels",
             "distance_threshold", "distance_tolerance", "target_fps", "gpu_budget_mb",
-            "colour_scheme", "frustum_culling", "occlusion_culling", "debug_overlay")
+            "colour_scheme", "coarse_colour", "frustum_culling", "occlusion_culling",
+            "debug_overlay")
 
 
 def module(name):
@@ -595,6 +596,11 @@ def lod_gone():
           f"mtime first: drawn {moved_back:,}")
 
 
+def look_at(name):
+    """V0's view of data set `name`, wherever it was placed."""
+    set_view(**dict(V0, location=tuple(bpy.data.objects[name].location)))
+
+
 def undo_redo():
     lod = lod_file(OBJECT_NAME)
     set_view(**V0)
@@ -625,6 +631,8 @@ def undo_redo():
         redone = bpy.ops.ed.redo()
     after_redo = name in bpy.data.objects
     same_file = after_redo and lod_file(name) == lod
+    if after_redo:  # placed beside the first data set, out of V0's view
+        look_at(name)
     mark = Draws.total
     yield from redraw()
     redo_points = last_points(mark, name)
@@ -699,6 +707,8 @@ def import_not_redone():
     yield from redraw()
     with override():
         redone = bpy.ops.ed.redo()
+    if name in bpy.data.objects:  # placed beside the first data set, out of V0's view
+        look_at(name)
     mark = Draws.total
     yield from redraw(frames=3)
     check("the import is one undo step: undo removes its data set, redo brings it back drawn",

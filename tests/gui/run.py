@@ -43,7 +43,7 @@ CANCEL_STRUCTURE, CANCEL_ASSEMBLY = "1sva.cif.gz", "1"  # ~12 s to build: time t
 RUNS = {
     "viewport": (HERE / "viewport_check.py", "",
                  ("viewport", "molecule-only", "cube-only", "effects-ao", "effects-edges",
-                  "effects-dof", "window")),
+                  "effects-dof", "rendered", "window")),
     "faults": (HERE / "faults_check.py", "faults",
                ("cancel-during", "budget-tiny", "lod-gone-sidebar", "reopened")),
 }
@@ -189,8 +189,9 @@ def main(argv=None):
     parser.add_argument("--zip", type=Path, help="use this extension zip instead of building")
     parser.add_argument("--out", type=Path, default=ROOT / "build" / "gui",
                         help="results and screenshots (default build/gui)")
-    parser.add_argument("--timeout", type=int, default=600,
-                        help="seconds before the rig kills Blender, per script (default 600)")
+    # the viewport script takes ~7.5 min alone on llvmpipe, ~10 min on two busy cores
+    parser.add_argument("--timeout", type=int, default=900,
+                        help="seconds before the rig kills Blender, per script (default 900)")
     parser.add_argument("--only", choices=sorted(RUNS), action="append",
                         help="run only this script (may be given twice)")
     args = parser.parse_args(argv)

@@ -6,7 +6,8 @@ It installs molod from the extension zip, imports 1f2n assembly 1 through the mo
 operator, orbits the 3D view and checks the renderer's statistics of every redraw, then takes
 screenshots of the window and checks from their pixels that the molecule is depth-composited
 with the default cube and which colour space the 3D view's framebuffer is in where POST_VIEW
-handlers draw. Every check lands in ``/out/result.json`` (written after each check, so a run
+handlers draw, the MOLOD engine's Rendered shading against Solid, and the frame-rate mode's
+self-redraws. Every check lands in ``/out/result.json`` (written after each check, so a run
 killed by the rig's timeout still says how far it got); the script then quits Blender.
 
 Inputs (in ``$MOLOD_SRC``, default ``/src``): ``config.json`` with ``zip`` and ``structure``
@@ -440,9 +441,11 @@ def orbit(obj):
                and again["pages_visible"] == before["pages_visible"], again)
         return again
 
-    # a fresh page cache (a new colour scheme rebuilds the slots), close to the capsid
+    # a fresh page cache (a new GPU budget rebuilds the slots; a new colour scheme would only
+    # recolour the resident pages), close to the capsid, by chain
     set_view(**CLOSE)
     obj.molod.colour_scheme = "CHAIN"
+    obj.molod.gpu_budget_mb = 2000.0
     close = stats_of("close view, new colour scheme", obj, (yield from redraw()))
     check("a close view culls pages and uploads exactly the visible ones",
           0 < close["pages_visible"] < close["pages_total"]
@@ -1002,6 +1005,199 @@ def effects(obj):
     yield from redraw()
 
 
+RENDERED_WORLD = (0.2, 0.05, 0.02)  # linear: a world colour no theme or molecule has
+
+
+def _near(mask, radius=2):
+    """Pixels within `radius` (a square) of `mask`."""
+    grown = mask.copy()
+    for dy in range(-radius, radius + 1):
+        for dx in range(-radius, radius + 1):
+            grown |= np.roll(np.roll(mask, dy, 0), dx, 1)
+    return grown
+
+
+def rendered_shading(obj):
+    """Rendered shading with the MOLOD engine: offered (not fallen back to Material Preview),
+    the molecule drawn once (by the engine's view_draw, not also by the draw handler) where
+    and as it is drawn in Solid mode, the world colour over the empty view, and with a
+    transparent film Blender's own background there instead."""
+    scene = bpy.context.scene
+    cube = bpy.data.objects["Cube"]
+    _, region, space = view3d()
+    overlay = space.overlay
+    saved = {name: getattr(overlay, name) for name in _QUIET_OVERLAYS if hasattr(overlay, name)}
+    for name in saved:
+        setattr(overlay, name, False)
+    engine, world_colour = scene.render.engine, tuple(scene.world.color)
+    film = scene.render.film_transparent
+    obj.hide_set(False)
+    cube.hide_set(True)  # Blender draws no mesh in an engine's Rendered view anyway
+    set_view(**V0)
+    space.shading.type = "SOLID"
+    overlay.show_overlays = False
+    scene.view_settings.view_transform = "Standard"
+    renderer = sys.modules[f"{PACKAGE}.molod_addon.render.renderer"].Renderer
+    original = renderer.draw
+    calls = []
+
+    def counted_draw(self, *args, **kwargs):
+        calls.append({"frame": Frames.count, "overlay": kwargs.get("target_is_overlay")})
+        return original(self, *args, **kwargs)
+
+    renderer.draw = counted_draw
+    shots = {}
+    try:
+        yield from redraw(capture={"molod"}, frames=2)
+        solid = Frames.captured.get("molod_colour")
+        yield from screenshot("rendered-solid")
+        shots["solid"] = Frames.shot[..., :3].astype(np.int32)
+        scene.world.color = RENDERED_WORLD
+        scene.render.engine = "MOLOD"
+        scene.render.film_transparent = False
+        space.shading.type = "RENDERED"
+        offered = space.shading.type
+        del calls[:]
+        frames = yield from redraw(capture={"molod"}, frames=2)
+        rendered_calls = [c for c in calls if c["frame"] == frames[-1]["count"]]
+        yield from screenshot("rendered")
+        shots["rendered"] = Frames.shot[..., :3].astype(np.int32)
+        stats = frames[-1]["stats"].get(obj.name, {}) if frames else {}
+        scene.render.film_transparent = True
+        yield from redraw(frames=2)
+        yield from screenshot("rendered-transparent")
+        shots["transparent"] = Frames.shot[..., :3].astype(np.int32)
+    finally:
+        renderer.draw = original
+        scene.render.film_transparent = film
+        scene.render.engine = engine
+        scene.world.color = world_colour
+        space.shading.type = "SOLID"
+        cube.hide_set(False)
+        for name, value in saved.items():
+            setattr(overlay, name, value)
+    yield from redraw()
+    check("Rendered shading is offered with the MOLOD engine",
+          offered == "RENDERED", f"space.shading.type reads {offered!r} after setting RENDERED")
+    check("Rendered: the molecule is drawn once a frame, by the engine (not also the handler)",
+          len(rendered_calls) == 1 and rendered_calls[0]["overlay"] is False
+          and stats.get("points_drawn", 0) > 0,
+          f"renderer draws in the last Rendered frame: {rendered_calls}; "
+          f"{stats.get('points_drawn', 0):,} points drawn")
+    if solid is None:
+        check("Rendered: the Solid frame is readable", False, "nothing captured")
+        return
+    keep = _analysis_mask(solid.shape[:2])
+    molecule = keep & (solid[..., 3] > 0.999)
+    empty = keep & ~_near(solid[..., 3] > 0, 2)
+    world = np.rint(255 * srgb_encode(np.array(RENDERED_WORLD)))
+    off_world = lambda shot: np.abs(shot - world).max(-1)
+    as_solid = np.abs(shots["rendered"] - shots["solid"]).max(-1)
+    RESULT["rendered"] = {
+        "molecule_pixels": int(molecule.sum()), "empty_pixels": int(empty.sum()),
+        "world_expected": world.tolist(),
+        "empty_mean": shots["rendered"][empty].mean(0).round(2).tolist(),
+        "empty_mean_transparent": shots["transparent"][empty].mean(0).round(2).tolist(),
+        "molecule_mean_levels_vs_solid": round(float(as_solid[molecule].mean()), 3)}
+    save()
+    world_fill = float((off_world(shots["rendered"])[empty] <= 3).mean())
+    check("Rendered: the world colour fills the empty view (film not transparent)",
+          empty.sum() > 20_000 and world_fill > 0.99,
+          f"{world_fill:.1%} of {int(empty.sum())} empty pixels within 3 levels of the world "
+          f"colour {world.tolist()} (mean {RESULT['rendered']['empty_mean']}; rendered.png)")
+    shown = float((off_world(shots["rendered"])[molecule] > 12).mean())
+    same = float((as_solid[molecule] <= 4).mean())
+    check("Rendered: the molecule's pixels are where and as they are in Solid mode",
+          molecule.sum() > 20_000 and shown > 0.97 and same > 0.95,
+          f"of {int(molecule.sum())} molecule pixels in Solid, {shown:.1%} differ from the world "
+          f"colour and {same:.1%} are within 4 levels of Solid's (mean "
+          f"{RESULT['rendered']['molecule_mean_levels_vs_solid']} levels)")
+    transparent_world = float((off_world(shots["transparent"])[empty] <= 3).mean())
+    transparent_same = float((np.abs(shots["transparent"] - shots["solid"]).max(-1)[molecule]
+                              <= 4).mean())
+    check("Rendered with a transparent film: no world colour behind the molecule",
+          transparent_world < 0.05 and transparent_same > 0.95,
+          f"{transparent_world:.1%} of the empty pixels show the world colour (mean "
+          f"{RESULT['rendered']['empty_mean_transparent']}); {transparent_same:.1%} of the "
+          "molecule's pixels as in Solid (rendered-transparent.png)")
+
+
+def frame_rate_feedback(obj):
+    """The frame-rate mode acts on frames the 3D view draws by itself (a timer redraws while
+    the mode measures or is about to go coarser), says what it does, and the redraws stop
+    once it has settled. Nothing here tags a redraw while it watches."""
+    viewport = sys.modules[f"{PACKAGE}.molod_addon.blender.viewport"]
+    obj.hide_set(False)
+    far = (V0["location"], 40.0, V0["rotation"])  # cheap frames, at level 1 in Auto
+    set_view(*far)
+    yield from redraw()
+    # an unchanged view with nothing adapting: Blender's own redraws after a change (the
+    # Workbench accumulates its antialiasing samples over several), then the baseline
+    counted = Frames.count
+    yield 5.0
+    tail = Frames.count - counted
+    counted = Frames.count
+    yield 3.0
+    baseline = Frames.count - counted
+    note(f"frame-rate mode: after one redraw of an unchanged view Blender drew {tail} more "
+         f"frames in 5 s, then {baseline} in 3 s")
+    set_view(**V0)
+    yield from redraw()
+    mode, target = obj.molod.lod_mode, obj.molod.target_fps
+    lines = []
+
+    def watch(until, timeout):
+        """Generator: note each new line of the mode's state until `until(state)` or
+        `timeout` s; returns the state then."""
+        started = time.time()
+        state = None
+        while time.time() - started < timeout:
+            state = viewport.framerate_state(obj.name)
+            if state is not None:
+                line = f"{state.describe(time.perf_counter())} [frame {Frames.count}]"
+                if not lines or lines[-1].split(" [")[0] != line.split(" [")[0]:
+                    lines.append(line)
+                if until(state):
+                    break
+            yield 0.1
+        return state
+
+    try:
+        obj.molod.target_fps = 240.0  # more than llvmpipe draws: coarser at once
+        obj.molod.lod_mode = "FRAMERATE"  # (its update redraws once)
+        first, started = Frames.count, time.time()
+        state = yield from watch(lambda s: s.level >= 1, 45)
+        acted_frames, acted_s = Frames.count - first, time.time() - started
+        check("frame-rate mode: the view redraws by itself and the mode acts within seconds",
+              state is not None and state.level >= 1 and acted_frames >= 5,
+              f"level {getattr(state, 'level', None)} after {acted_frames} frames drawn in "
+              f"{acted_s:.1f} s with no redraw asked for; the sidebar's lines: "
+              + " | ".join(lines))
+        # a target met by far (a far view is cheaper): it settles, the redraws stop
+        obj.molod.target_fps = 1.0
+        set_view(*far)
+        state = yield from watch(lambda s: not s.adapting, 30)
+        settled_at, settled_lines = Frames.count, len(lines)
+        yield from watch(lambda s: False, 5.0)  # Blender's own redraws after the last one
+        timer_after = bpy.app.timers.is_registered(viewport._framerate_redraw)
+        counted = Frames.count
+        yield from watch(lambda s: False, 3.0)
+        idle = Frames.count - counted
+        check("frame-rate mode: once settled the timer stops redrawing",
+              state is not None and not state.adapting and not timer_after
+              and idle <= baseline + 1,
+              f"state {getattr(state, 'phase', None)} at frame {settled_at}: "
+              f"{state.describe(time.perf_counter()) if state else None}; timer registered "
+              f"5 s later: {timer_after}; {idle} frames drawn in the 3 s after that (an "
+              f"unchanged view in Auto mode drew {baseline} in 3 s); lines since: "
+              + " | ".join(lines[settled_lines - 1:]))
+    finally:
+        obj.molod.lod_mode, obj.molod.target_fps = mode, target
+    RESULT["frame_rate_lines"] = lines
+    save()
+    yield from redraw()
+
+
 def human_screenshot(obj):
     """The window as a user sees it: overlays, the sidebar's molod tab, an oblique view."""
     _, region, space = view3d()
@@ -1054,6 +1250,12 @@ def main():
     started = time.time()
     yield from shading_modes(obj)
     RESULT["timings"]["shading_modes_s"] = round(time.time() - started, 1)
+    started = time.time()
+    yield from rendered_shading(obj)
+    RESULT["timings"]["rendered_s"] = round(time.time() - started, 1)
+    started = time.time()
+    yield from frame_rate_feedback(obj)
+    RESULT["timings"]["frame_rate_s"] = round(time.time() - started, 1)
     yield from human_screenshot(obj)
 
 

@@ -122,22 +122,6 @@ def test_info_refuses_damaged_files(lod_1f2n, tmp_path):
     assert "corrupt" in result.stderr and "Traceback" not in result.stderr
 
 
-def test_info_json_refuses_numbers_json_cannot_carry(tmp_path):
-    """A .lod built from atoms at ±3e38 Å (the readers refuse such files; a script need not)
-    has an infinite error: `info --json` says so instead of printing `Infinity`."""
-    import warnings
-
-    from blender_scene import atoms_lod
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the radius clamp of the page sphere
-        lod = atoms_lod(tmp_path / "huge.lod", [[-3e38, 0, 0], [3e38, 0, 0]])
-    result = run("info", lod, "--json")
-    _expect_one_line_error(result, str(lod), "its levels or bounds hold non-finite numbers, "
-                                             "which JSON cannot carry")
-    assert result.stdout == ""
-
-
 _ASSEMBLY_ROW = "1 '(1-60)'           A,B,C,D,E,F,G,H,I \n"
 
 
@@ -195,3 +179,16 @@ def test_a_biomt_row_without_its_four_numbers_is_one_line(tmp_path):
     result = run("build", path, "--assembly", biomolecule, "-o", tmp_path / "out.lod")
     _expect_one_line_error(result, str(path), "malformed REMARK 350 line 'BIOMT1")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["short.pdb"]
+
+
+def test_an_operator_that_places_atoms_beyond_the_limit_is_one_line(tmp_path):
+    lines = data_file("1f2n.pdb").read_text().splitlines(keepends=True)
+    row = next(i for i, line in enumerate(lines) if line.startswith("REMARK 350   BIOMT1   2"))
+    lines[row] = lines[row][:59] + "1e20".rjust(len(lines[row].rstrip()) - 59) + "\n"
+    path = tmp_path / "far.pdb"
+    path.write_text("".join(lines))
+    result = run("build", path, "--assembly", "1", "-o", tmp_path / "out.lod")
+    _expect_one_line_error(result, str(path), "assembly operator 2 places atoms beyond "
+                                              "±1e+06 Å (1 operator(s) do)")
+    assert "Warning" not in result.stderr  # refused before the cast to float32 overflows
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["far.pdb"]

@@ -9,6 +9,7 @@ bands hidden behind it are skipped (:mod:`...core.occlusion`; the image does not
 
 import numpy as np
 
+from ...core.frame import origin_in_view
 from ...core.occlusion import (BLOCK_POINTS, DEPTH_TEXEL, MAX_BANDS, DepthPyramid,
                                box_windows, depth_layers, outside_screen)
 from .. import shaders
@@ -118,6 +119,7 @@ class PageDraw:
     def __init__(self, program, frame, drawn, no_blocks):
         plan, lod = drawn.plan, drawn.plan.item.lod
         self.program, self.resources, self.lod = program, frame.resources, lod
+        self.model_view = plan.model_view
         self.frame_data = FRAME_DATA.pack(
             model_view=plan.model_view, projection=frame.projection,
             inverse_projection=np.linalg.inv(frame.projection),
@@ -138,6 +140,7 @@ class PageDraw:
                        overview.colours, overview.colours)
         self._level_offset(top)
         for page in pages:
+            self._origin(overview.origins[page])
             self.resources.corner_quad.draw_instanced(self.program, instance_start=int(page),
                                                       instance_count=1)
 
@@ -190,6 +193,14 @@ class PageDraw:
         _bind_textures(self.program, gpu_page.width, gpu_page.points, gpu_page.parents,
                        gpu_page.colours, gpu_page.parent_colours)
         self._level_offset(gpu_page.level)
+        self._origin(gpu_page.origin)
+
+    def _origin(self, origin):
+        """The bound page's origin, and its view-space position worked out in float64: the
+        shader draws the points relative to it (:func:`~...core.frame.page_origins`)."""
+        self.program.uniform_float("uOrigin", tuple(map(float, origin)))
+        self.program.uniform_float("uOriginView",
+                                   tuple(map(float, origin_in_view(self.model_view, origin))))
 
     def _level_offset(self, level):
         """DISTANCE mode: how many levels above the basic level the bound page holds."""

@@ -1,0 +1,288 @@
+"""
+What a ``.lod`` file must satisfy beyond its checksums.
+
+The CRCs catch damage; they do not catch a file whose writer was wrong or hostile (a CRC is
+easy to recompute). Opening a file checks its metadata against :data:`SCHEMA` and its page
+table against its sections (:func:`check_metadata`, :func:`check_sections`,
+:func:`check_page_table`), so that no count, offset or shape read from the file can make a
+reader allocate or index beyond the file; reading a page checks the indices it holds
+(:func:`check_page_level`, :func:`check_atom_fields`) once, with its CRC.
+
+Each check raises :class:`FileDefect` with a short reason; :class:`~.lodfile.LodFile` words
+it as one line naming the file.
+"""
+
+import math
+
+import numpy as np
+
+from .pointcode import MAX_PARENT_ID
+
+__all__ = ["FileDefect", "SCHEMA", "OPTIONAL_SCHEMA", "MAX_LEVELS", "check_metadata",
+           "check_sections", "check_page_table", "check_page_level", "check_atom_fields"]
+
+#: The most levels a file may have (the build writes 7).
+MAX_LEVELS = 32
+#: The most atoms a page may hold (parent ids have 15 bits).
+MAX_PAGE_ATOMS = MAX_PARENT_ID + 1
+
+
+class FileDefect(ValueError):
+    """A part of a ``.lod`` file that is not what a molod build writes."""
+
+
+_NUMBER = (int, float)
+_INT_LIMIT = 1 << 62  # sizes and offsets beyond it cannot belong to a file
+_OPTIONAL_STRING = (str, type(None))
+#: The metadata's required fields: a type (or tuple of types), a dict for a nested object,
+#: or a one-element list for a list whose every item has that schema. Other fields are
+#: allowed and ignored.
+SCHEMA = {
+    "format": str,
+    "version": int,
+    "source": {},
+    "assembly": _OPTIONAL_STRING,
+    "model": int,
+    "parameters": {"max_atoms_per_page": int, "method": str, "cutoffs": [_NUMBER]},
+    "atoms": int,
+    "pages": int,
+    "levels": [{"level": int, "points": int, "cutoff": (int, float, type(None)),
+                "error_max": _NUMBER, "error_mean": _NUMBER}],
+    "bounds": {"min": [_NUMBER], "max": [_NUMBER]},
+    "element_symbols": [str],
+    "chain_names": [str],
+    "pages_crc": int,
+    "sections": {},
+}
+#: The optional metadata tables, checked like :data:`SCHEMA` where a file has them. Each comes
+#: with one optional per-atom section (:data:`.lodfile.OPTIONAL_ATOM_FIELDS`): residue names
+#: (indexed by ``residue_name``), entities (by ``entity``) and the B-factors' percentiles
+#: (Å², of the ``b_factor`` section). Files built before they existed have none of them.
+OPTIONAL_SCHEMA = {
+    "residue_names": [str],
+    "entities": [{"id": str, "description": str}],
+    "b_factor": {"p5": _NUMBER, "p95": _NUMBER, "min": _NUMBER, "max": _NUMBER},
+}
+#: The most entries of a table indexed by a two-byte code.
+_U2_TABLE = 1 << 16
+
+
+def check_metadata(metadata):
+    """
+    Check the decoded metadata against :data:`SCHEMA` and its own consistency.
+
+    Raises
+    ------
+    FileDefect
+        Naming the first field that is missing, of the wrong type or out of range.
+    """
+    _conform(metadata, SCHEMA, "metadata")
+    if metadata["format"] != "molod-lod":
+        raise FileDefect(f"format is '{metadata['format']}', not 'molod-lod'")
+    levels = metadata["levels"]
+    if not 1 <= len(levels) <= MAX_LEVELS:
+        raise FileDefect(f"{len(levels)} levels (a file has 1 to {MAX_LEVELS})")
+    if [level["level"] for level in levels] != list(range(len(levels))):
+        raise FileDefect("levels are not numbered 0, 1, 2, ...")
+    if metadata["pages"] < 1 or metadata["atoms"] < 1:
+        raise FileDefect("no pages or no atoms")
+    if not all(metadata["pages"] <= level["points"] <= metadata["atoms"] for level in levels):
+        raise FileDefect("a level has fewer points than pages, or more than atoms")
+    if len(metadata["element_symbols"]) > 256:  # element codes are one byte
+        raise FileDefect(f"{len(metadata['element_symbols'])} element symbols (at most 256)")
+    for key, schema in OPTIONAL_SCHEMA.items():
+        if key in metadata:
+            _conform(metadata[key], schema, key)
+    for key in ("residue_names", "entities"):  # codes of two bytes
+        if len(metadata.get(key, ())) > _U2_TABLE:
+            raise FileDefect(f"{len(metadata[key])} {key} (at most {_U2_TABLE})")
+    if "b_factor" in metadata and not (metadata["b_factor"]["min"] <= metadata["b_factor"]["p5"]
+                                       <= metadata["b_factor"]["p95"]
+                                       <= metadata["b_factor"]["max"]):
+        raise FileDefect("b_factor percentiles are not ordered (min <= p5 <= p95 <= max)")
+    for end in ("min", "max"):
+        values = metadata["bounds"][end]
+        if len(values) != 3 or not all(math.isfinite(v) for v in values):
+            raise FileDefect(f"bounds.{end} is not three finite numbers")
+    for name, spec in metadata["sections"].items():
+        _conform(spec, {"offset": int, "shape": [int]}, f"sections.{name}")
+        if not isinstance(spec.get("dtype"), (str, list)):
+            raise FileDefect(f"sections.{name}.dtype is missing or malformed")
+
+
+def check_sections(specs, expected, start, end, optional=None):
+    """
+    Check the file's section table against what its metadata implies.
+
+    Parameters
+    ----------
+    specs : dict
+        The metadata's ``sections``: name -> {"offset", "dtype", "shape"}.
+    expected : dict
+        Section name -> (numpy dtype, shape) that the metadata implies.
+    start, end : int
+        The byte range sections may occupy (after the header, before the metadata).
+    optional : dict, optional
+        Optional section name -> the metadata table it needs; one listed without being
+        `expected` (its table is missing) is refused.
+
+    Raises
+    ------
+    FileDefect
+        A section missing, of another dtype or shape, or outside the range or overlapping
+        another, or an optional section without its table.
+    """
+    missing = [name for name in expected if name not in specs]
+    if missing:
+        raise FileDefect(f"section {missing[0]} is missing")
+    optional = optional or {}
+    stray = [name for name in optional if name in specs and name not in expected]
+    if stray:
+        raise FileDefect(f"section {stray[0]} without its table {optional[stray[0]]}")
+    extents = []
+    for name, (dtype, shape) in expected.items():
+        spec = specs[name]
+        described = dtype.descr if dtype.names else dtype.str
+        if _as_json(spec["dtype"]) != _as_json(described):
+            raise FileDefect(f"section {name} has the wrong dtype")
+        if tuple(spec["shape"]) != shape:
+            raise FileDefect(f"section {name} has shape {spec['shape']}, not {list(shape)}")
+        offset, size = spec["offset"], int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+        if offset < start or offset + size > end:
+            raise FileDefect(f"section {name} lies outside the file's data")
+        extents.append((offset, offset + size, name))
+    extents.sort()
+    for (_, stop, name), (offset, _, after) in zip(extents, extents[1:]):
+        if offset < stop:
+            raise FileDefect(f"sections {name} and {after} overlap")
+
+
+def check_page_table(pages, metadata):
+    """
+    Check the page table's counts and offsets against the sections they index, and its boxes.
+
+    Parameters
+    ----------
+    pages : ndarray of :func:`~.lodfile.page_dtype`, shape=(n_pages,)
+    metadata : dict
+        Checked by :func:`check_metadata` (its level sizes match the sections).
+
+    Raises
+    ------
+    FileDefect
+        Pages that are not laid out page after page in every level, a level larger than the
+        one below it, a page of more than :data:`MAX_PAGE_ATOMS` atoms or not one sphere at
+        the last level, or boxes that are not finite and ordered.
+    """
+    counts = pages["count"].astype(np.int64)
+    offsets = pages["offset"].astype(np.int64)
+    level_points = [level["points"] for level in metadata["levels"]]
+    if counts.sum(axis=0).tolist() != level_points:
+        raise FileDefect("page counts do not add up to the levels' points")
+    if counts[:, 0].sum() != metadata["atoms"]:
+        raise FileDefect("page counts do not add up to the atoms")
+    if not np.array_equal(offsets, np.cumsum(counts, axis=0) - counts):
+        raise FileDefect("page offsets do not follow the page counts")
+    if (counts[:, 0] > MAX_PAGE_ATOMS).any() or (counts[:, -1] != 1).any():
+        raise FileDefect(f"a page of more than {MAX_PAGE_ATOMS} atoms, or not one sphere at "
+                         "the last level")
+    if (counts < 1).any() or (np.diff(counts, axis=1) > 0).any():
+        raise FileDefect("a level of a page is empty or larger than the level below it")
+    for low, high in (("box_min", "box_max"), ("level_box_min", "level_box_max")):
+        if not (np.isfinite(pages[low]).all() and np.isfinite(pages[high]).all()
+                and (pages[low] <= pages[high]).all()):
+            raise FileDefect(f"page boxes ({low}) are not finite or not ordered")
+
+
+def check_page_level(points, atom, page_counts, level):
+    """
+    Check the indices one page's level holds, and that its points lie somewhere.
+
+    Parameters
+    ----------
+    points : ndarray, dtype=uint32, shape=(k, 4)
+    atom : ndarray, dtype=uint16, shape=(k,)
+    page_counts : ndarray, dtype=int, shape=(n_levels,)
+        The page's points per level.
+    level : int
+
+    Raises
+    ------
+    FileDefect
+        A representative atom beyond the page's atoms, a parent beyond the next level's
+        points, or a position that is not finite.
+    """
+    if len(atom) and int(atom.max()) >= page_counts[0]:
+        raise FileDefect(f"level {level}: representative atom out of range")
+    if level + 1 < len(page_counts) and len(points):
+        parent = (points[:, 3] >> 16) & MAX_PARENT_ID
+        if int(parent.max()) >= page_counts[level + 1]:
+            raise FileDefect(f"level {level}: parent id out of range")
+    if not np.isfinite(points[:, :3].view("<f4")).all():
+        raise FileDefect(f"level {level}: position not finite")
+
+
+def check_atom_fields(fields, n_elements, n_chains, n_residue_names=0, n_entities=0):
+    """
+    Check one page's element codes and chain indices against the metadata's tables, and its
+    optional fields where it has them: residue name codes and entity indices against their
+    tables, B-factors finite.
+
+    Parameters
+    ----------
+    fields : dict
+        Field name -> its values on the page (:data:`.lodfile.ATOM_FIELDS`, and those of
+        :data:`.lodfile.OPTIONAL_ATOM_FIELDS` the file has).
+    n_elements, n_chains, n_residue_names, n_entities : int
+        Lengths of the tables the fields index.
+
+    Raises
+    ------
+    FileDefect
+        A code or index beyond its table, or a B-factor that is not finite.
+    """
+    for name, limit in (("element", n_elements), ("chain", n_chains),
+                        ("residue_name", n_residue_names), ("entity", n_entities)):
+        values = fields.get(name)
+        if values is not None and len(values) and int(values.max()) >= limit:
+            raise FileDefect(f"{name} index out of range")
+    if "b_factor" in fields and not np.isfinite(fields["b_factor"]).all():
+        raise FileDefect("b_factor not finite")
+
+
+def _conform(value, schema, where):
+    """Raise :class:`FileDefect` unless `value` has `schema`'s shape. Recursion follows the
+    schema, which is shallow, never the data."""
+    if isinstance(schema, dict):
+        if not isinstance(value, dict):
+            raise FileDefect(f"{where} is not an object")
+        for key, inner in schema.items():
+            if key not in value:
+                raise FileDefect(f"{where}.{key} is missing")
+            _conform(value[key], inner, f"{where}.{key}")
+    elif isinstance(schema, list):
+        if not isinstance(value, list):
+            raise FileDefect(f"{where} is not a list")
+        for index, item in enumerate(value):
+            _conform(item, schema[0], f"{where}[{index}]")
+    else:
+        kinds = schema if isinstance(schema, tuple) else (schema,)
+        # JSON's true and false decode to bool, which Python counts as int
+        if isinstance(value, bool) or not isinstance(value, kinds):
+            raise FileDefect(f"{where} is not {_kind_name(kinds)}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise FileDefect(f"{where} is not finite")
+        if isinstance(value, int) and not -_INT_LIMIT < value < _INT_LIMIT:
+            raise FileDefect(f"{where} is out of range")
+
+
+def _kind_name(kinds):
+    names = {int: "an integer", float: "a number", str: "a string", type(None): "null"}
+    return " or ".join(dict.fromkeys(names[kind] for kind in kinds))
+
+
+def _as_json(value):
+    """Tuples as lists, as a dtype description reads once through JSON."""
+    if isinstance(value, (list, tuple)):
+        return [_as_json(item) for item in value]
+    return value

@@ -1,0 +1,316 @@
+"""Crafted `.lod` files whose checksums all match: a hostile or wrong writer can recompute a
+CRC, so opening checks the metadata's schema and the page table, and reading a page checks
+its indices. Each case is one line naming the file, never a traceback, a huge allocation or
+a picture drawn from indices that point elsewhere. And a file changed while open: truncated
+or rewritten in place, it is refused on the next read instead of killing the process
+(SIGBUS through a mapping)."""
+
+import json
+import os
+import struct
+import subprocess
+import sys
+import time
+import zlib
+
+import numpy as np
+import pytest
+
+from molod_addon.core.dataset import Dataset
+from preprocess.build import build_lod
+from preprocess.errors import InputError, LodFormatError
+from preprocess.lodfile import (ATOM_FIELDS, OPTIONAL_ATOM_FIELDS, LodFile, atom_fields_crc,
+                                optional_fields, page_level_crc)
+from preprocess.structure import Atoms
+from preprocess.build import build_lod_from_atoms
+
+from conftest import ROOT, data_file
+
+# the header as preprocess/lodfile.py documents it
+HEADER = struct.Struct("<8sIIQQQI")
+
+
+@pytest.fixture(scope="module")
+def small_lod(tmp_path_factory):
+    """1f2n's deposited model (4,730 atoms) in pages of at most 1,000 atoms."""
+    path = tmp_path_factory.mktemp("hostile") / "1f2n.lod"
+    build_lod(data_file("1f2n.pdb"), path, max_atoms_per_page=1000)
+    return path
+
+
+class Crafted:
+    """A copy of a .lod whose metadata, page table or page data are changed and whose
+    checksums are then recomputed, as a writer would."""
+
+    def __init__(self, source, target):
+        self.path = target
+        self.data = bytearray(source.read_bytes())
+        *_, offset, size, _ = HEADER.unpack_from(self.data)
+        self.meta_offset = offset
+        self.metadata = json.loads(self.data[offset:offset + size])
+        with LodFile(source) as lod:
+            self.dtype = lod.pages.dtype
+        self.pages = self.rows("pages", self.dtype).copy()
+        self.pages_offset = self.metadata["sections"]["pages"]["offset"]
+
+    def rows(self, name, dtype):
+        spec = self.metadata["sections"][name]
+        count = int(np.prod(spec["shape"]))
+        start = spec["offset"]
+        return np.frombuffer(self.data, dtype, count, start).reshape(spec["shape"][:1] + (
+            [] if dtype.names else spec["shape"][1:]))
+
+    def change_rows(self, name, dtype, change):
+        """Change section `name` in place (a function of a writable copy of its rows)."""
+        rows = self.rows(name, dtype).copy()
+        change(rows)
+        start = self.metadata["sections"][name]["offset"]
+        self.data[start:start + rows.nbytes] = rows.tobytes()
+
+    def recompute_page(self, page, level):
+        """The CRC of one page's level, as an honest writer would compute it."""
+        record = self.pages[page]
+        start, count = int(record["offset"][level]), int(record["count"][level])
+        points = self.rows(f"points_{level}", np.dtype("<u4"))[start:start + count]
+        atom = self.rows(f"atom_{level}", np.dtype("<u2"))[start:start + count]
+        self.pages["crc"][page, level] = page_level_crc(points, atom)
+
+    def recompute_atoms(self, page):
+        record = self.pages[page]
+        start, count = int(record["offset"][0]), int(record["count"][0])
+        dtypes = {**ATOM_FIELDS, **{name: OPTIONAL_ATOM_FIELDS[name]
+                                    for name in optional_fields(self.metadata)}}
+        fields = {name: self.rows(name, dtype)[start:start + count]
+                  for name, dtype in dtypes.items()}
+        self.pages["atom_crc"][page] = atom_fields_crc(fields)
+
+    def write(self, blob=None):
+        start = self.pages_offset
+        self.data[start:start + self.pages.nbytes] = self.pages.tobytes()
+        if blob is None:
+            self.metadata["pages_crc"] = zlib.crc32(self.pages.tobytes())
+            blob = json.dumps(self.metadata).encode()
+        data = self.data[:self.meta_offset] + blob
+        HEADER.pack_into(data, 0, b"MOLODLOD", 1, 64, len(data), self.meta_offset, len(blob),
+                         zlib.crc32(blob))
+        self.path.write_bytes(data)
+        return self.path
+
+
+@pytest.fixture
+def crafted(small_lod, tmp_path):
+    return Crafted(small_lod, tmp_path / "crafted.lod")
+
+
+def _deeply_nested(crafted):
+    return crafted.write(b"[" * 100_000 + b"]" * 100_000)
+
+
+def _set(*keys, value):
+    def change(crafted):
+        target = crafted.metadata
+        for key in keys[:-1]:
+            target = target[key]
+        target[keys[-1]] = value
+        return crafted.write()
+    return change
+
+
+def _drop(key):
+    def change(crafted):
+        del crafted.metadata[key]
+        return crafted.write()
+    return change
+
+
+def _extra_level(crafted):
+    crafted.metadata["levels"].append(dict(crafted.metadata["levels"][-1], level=8))
+    return crafted.write()
+
+
+def _page_count(crafted):
+    crafted.pages["count"][0, 0] = 2**32 - 1
+    return crafted.write()
+
+
+def _page_offset(crafted):
+    crafted.pages["offset"][1, 0] += 1
+    return crafted.write()
+
+
+def _page_box(crafted):
+    crafted.pages["box_min"][2, 0] = np.nan
+    return crafted.write()
+
+
+def _section_outside(crafted):
+    crafted.metadata["sections"]["points_0"]["offset"] = crafted.meta_offset
+    return crafted.write()
+
+
+@pytest.mark.parametrize("craft, problem", [
+    (_deeply_nested, "corrupt metadata (nested too deeply)"),
+    (lambda c: c.write(b"\xff\xfe not json"), "corrupt metadata (not JSON)"),
+    (lambda c: c.write(b"[]"), "corrupt metadata (metadata is not an object)"),
+    (_set("sections", value=[]), "corrupt metadata (metadata.sections is not an object)"),
+    (_drop("source"), "corrupt metadata (metadata.source is missing)"),
+    (_drop("parameters"), "corrupt metadata (metadata.parameters is missing)"),
+    (_drop("element_symbols"), "corrupt metadata (metadata.element_symbols is missing)"),
+    (_set("atoms", value=True), "corrupt metadata (metadata.atoms is not an integer)"),
+    (_set("atoms", value=10**30), "corrupt metadata (metadata.atoms is out of range)"),
+    (_set("levels", 1, "error_max", value=float("inf")),
+     "corrupt metadata (metadata.levels[1].error_max is not finite)"),
+    (_set("pages", value=2**32 - 1),
+     "corrupt metadata (a level has fewer points than pages, or more than atoms)"),
+    (_set("format", value="other"), "corrupt metadata (format is 'other', not 'molod-lod')"),
+    (_extra_level, "corrupt metadata (section points_8 is missing)"),
+    (_section_outside, "corrupt metadata (section points_0 lies outside the file's data)"),
+    (_page_count, "corrupt page table (page counts do not add up to the levels' points)"),
+    (_page_offset, "corrupt page table (page offsets do not follow the page counts)"),
+    (_page_box, "corrupt page table (page boxes (box_min) are not finite or not ordered)"),
+])
+def test_crafted_metadata_and_page_tables_are_refused_on_opening(crafted, craft, problem):
+    path = craft(crafted)
+    with pytest.raises(LodFormatError) as raised:
+        LodFile(path)
+    assert str(raised.value).startswith(f"{path}: {problem}")
+    assert "\n" not in str(raised.value)
+
+
+def _parent_out_of_range(crafted):
+    def change(points):
+        first = int(crafted.pages["offset"][0, 0])
+        beyond = int(crafted.pages["count"][0, 1]) + 5
+        points[first, 3] = (points[first, 3] & 0xFFFF) | (beyond << 16)
+    crafted.change_rows("points_0", np.dtype("<u4"), change)
+    crafted.recompute_page(0, 0)
+    return crafted.write(), (0, 0)
+
+
+def _atom_out_of_range(crafted):
+    def change(atom):
+        atom[int(crafted.pages["offset"][1, 1])] = int(crafted.pages["count"][1, 0])
+    crafted.change_rows("atom_1", np.dtype("<u2"), change)
+    crafted.recompute_page(1, 1)
+    return crafted.write(), (1, 1)
+
+
+def _position_not_finite(crafted):
+    def change(points):
+        points[int(crafted.pages["offset"][2, 2]), 0] = np.float32(np.nan).view(np.uint32)
+    crafted.change_rows("points_2", np.dtype("<u4"), change)
+    crafted.recompute_page(2, 2)
+    return crafted.write(), (2, 2)
+
+
+def _field_out_of_range(field, dtype, value):
+    def craft(crafted):
+        def change(rows):
+            rows[int(crafted.pages["offset"][3, 0])] = value(crafted.metadata)
+        crafted.change_rows(field, np.dtype(dtype), change)
+        crafted.recompute_atoms(3)
+        return crafted.write(), (3, None)
+    return craft
+
+
+@pytest.mark.parametrize("craft, problem", [
+    (_parent_out_of_range, "page 0 is corrupt (level 0: parent id out of range)"),
+    (_atom_out_of_range, "page 1 is corrupt (level 1: representative atom out of range)"),
+    (_position_not_finite, "page 2 is corrupt (level 2: position not finite)"),
+    (_field_out_of_range("element", "u1", lambda m: len(m["element_symbols"])),
+     "page 3 is corrupt (element index out of range)"),
+    (_field_out_of_range("chain", "<u4", lambda m: 2**32 - 1),
+     "page 3 is corrupt (chain index out of range)"),
+])
+def test_crafted_pages_are_refused_when_read(crafted, craft, problem):
+    path, (page, level) = craft(crafted)
+    lod = LodFile(path)  # opening reads no page
+    with pytest.raises(LodFormatError, match=f"^{path}: {problem}$".replace("(", r"\(")
+                       .replace(")", r"\)")):
+        lod.points(page, level) if level is not None else lod.atom_fields(page)
+    assert lod.verify() == [f"{path}: {problem}"]
+    # the renderer's reading path says the same
+    dataset = Dataset(path)
+    with pytest.raises(LodFormatError, match="is corrupt"):
+        dataset.points(page, level) if level is not None else dataset.colours(page, 0, "CHAIN")
+
+
+def test_info_is_one_line_for_a_crafted_file(crafted):
+    path = _set("levels", 1, "error_max", value=float("inf"))(crafted)
+    result = subprocess.run([sys.executable, "-m", "preprocess", "info", str(path), "--json"],
+                            capture_output=True, text=True,
+                            env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert result.returncode == 2
+    assert result.stdout == ""
+    assert result.stderr.strip() == (f"molod: error: {path}: corrupt metadata "
+                                     "(metadata.levels[1].error_max is not finite)")
+
+
+def test_atoms_a_lod_cannot_hold_are_refused_before_building(tmp_path):
+    """Atoms from a script at ±3e38 Å used to build a file with infinite errors."""
+    position = np.array([[-3e38, 0, 0], [3e38, 0, 0], [0, 0, 0]], np.float32)
+    atoms = Atoms(position, np.full(3, 1.7, np.float32), np.zeros(3, np.uint8),
+                  np.zeros(3, np.uint32), np.arange(3, dtype=np.int32), ("C",), ("A",))
+    with pytest.raises(InputError, match=r"^huge: 2 atom\(s\) not finite or beyond ±1e\+06 Å "
+                                         r"\(first: atom 0\)$"):
+        build_lod_from_atoms(atoms, tmp_path / "huge.lod", {"name": "huge"})
+    assert list(tmp_path.iterdir()) == []
+
+
+# --- a file changed while it is open ---
+
+@pytest.fixture
+def opened_copy(small_lod, tmp_path):
+    path = tmp_path / "open.lod"
+    path.write_bytes(small_lod.read_bytes())
+    lod = LodFile(path)
+    before = lod.points(0, 0).copy()
+    time.sleep(0.02)  # past the file system's timestamp granularity
+    return path, lod, before
+
+
+def test_truncated_while_open_is_refused_not_a_bus_error(opened_copy):
+    path, lod, _ = opened_copy
+    os.truncate(path, path.stat().st_size // 3)
+    last = len(lod) - 1
+    with pytest.raises(LodFormatError, match=f"^{path}: changed on disk since it was opened; "
+                                             "open it again$"):
+        lod.points(last, 0)
+    with pytest.raises(LodFormatError, match="changed on disk"):
+        lod.points(0, 0)  # read before: not served again unchecked
+
+
+def test_rewritten_in_place_while_open_is_refused(opened_copy):
+    path, lod, _ = opened_copy
+    with open(path, "r+b") as file:  # the same size, other bytes
+        file.seek(-100, os.SEEK_END)
+        file.write(bytes(50))
+    with pytest.raises(LodFormatError, match="changed on disk since it was opened"):
+        lod.points(0, 0)
+
+
+def test_replaced_by_rename_keeps_reading_what_was_opened(opened_copy, tmp_path):
+    path, lod, before = opened_copy
+    rebuilt = tmp_path / "rebuilt.lod"
+    build_lod(data_file("1f2n.pdb"), rebuilt)  # one page instead of eight
+    os.replace(rebuilt, path)  # as a build writes its output
+    assert np.array_equal(lod.points(0, 0), before)
+    assert len(Dataset(path).counts) != len(lod)  # opened again, it is the new file
+
+
+def test_dataset_truncated_while_open_reports_one_line(small_lod, tmp_path):
+    """What the renderer reads through, in a process of its own: a SIGBUS would end it with
+    status 135 (-7) instead of the one line."""
+    path = tmp_path / "open.lod"
+    path.write_bytes(small_lod.read_bytes())
+    script = (
+        "import os, sys; from molod_addon.core.dataset import Dataset\n"
+        "from preprocess.errors import LodFormatError\n"
+        f"d = Dataset({str(path)!r}); d.colours(0, 0, 'ELEMENT')\n"
+        f"os.truncate({str(path)!r}, 200)\n"
+        "try:\n    d.points(d.n_pages - 1, 0)\n"
+        "except LodFormatError as error:\n    print(error); sys.exit(2)\n")
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                            env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert result.returncode == 2, result.stderr
+    assert result.stdout.strip() == f"{path}: changed on disk since it was opened; open it again"
