@@ -30,8 +30,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests"), str(ROOT / "bench")]
 
-from bench_scenes import built_lod, framing, lod_points, read_csv, write_csv  # noqa: E402
-from blender_scene import Scene, perspective  # noqa: E402
+from bench_scenes import built_lod, framed_camera, read_csv, write_csv  # noqa: E402
+from blender_scene import Scene  # noqa: E402
 from image_metrics import psnr, ssim  # noqa: E402
 
 from molod_addon.core.units import BLENDER_UNITS_PER_ANGSTROM as SCALE  # noqa: E402
@@ -70,7 +70,7 @@ def measure(lod):
     """One row per case, level and rule; and the pictures of element colours, full view."""
     rows, pictures = [], {}
     for scheme, view_name, closer in CASES:
-        view, projection = camera(lod, closer)
+        view, projection, _ = framed_camera(lod, SIZE, closer)
         reference = None
         for level in LEVELS:
             for rule in RULES:
@@ -89,20 +89,6 @@ def measure(lod):
                     side = (SIZE[0] - SIZE[1]) // 2
                     pictures[(level, row["rule"])] = display(frame["colour"][:, side:-side])
     return rows, pictures
-
-
-def camera(lod, closer):
-    """View and projection (Blender units) framing `lod` from +z, `closer` times nearer."""
-    centres, radii = lod_points(lod)
-    centres, radii = centres * SCALE, radii * SCALE
-    aspect = SIZE[0] / SIZE[1]
-    view, _ = framing(centres, radii, aspect)
-    view = view.copy()
-    middle_depth = -(view[2, 3] + (centres[:, 2].min() + centres[:, 2].max()) / 2)
-    view[2, 3] += middle_depth * (1 - 1 / closer)
-    depth = -(centres @ view[:3, :3].T + view[:3, 3])[:, 2]
-    near = max(float(depth.min()) - 2 * float(radii.max()), 0.01 * float(depth.max()))
-    return view, perspective(np.radians(40), aspect, near, 2 * float(depth.max()))
 
 
 def render(lod, scheme, level, rule, view, projection):

@@ -39,8 +39,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests"), str(ROOT / "bench")]
 
-from bench_scenes import built_lod, framing, lod_points, read_csv, write_csv  # noqa: E402
-from blender_scene import Scene, perspective  # noqa: E402
+from bench_scenes import (built_lod, framed_camera, lod_points, read_csv,  # noqa: E402
+                          write_csv)
+from blender_scene import Scene  # noqa: E402
 from image_metrics import psnr, ssim  # noqa: E402
 
 from molod_addon.core.units import BLENDER_UNITS_PER_ANGSTROM as SCALE  # noqa: E402
@@ -104,21 +105,6 @@ def _scene(lod, level=None, **effects):
     return scene
 
 
-def _camera(lod, size, closer=1.0):
-    """View and projection (Blender units) framing `lod`'s atoms from +z, moved `closer` times
-    nearer to their middle, and the nearest and farthest view depth of an atom centre."""
-    centres, radii = lod_points(lod)
-    centres, radii = centres * SCALE, radii * SCALE
-    aspect = size[0] / size[1]
-    view, _ = framing(centres, radii, aspect)
-    view = view.copy()
-    middle_depth = -(view[2, 3] + (centres[:, 2].min() + centres[:, 2].max()) / 2)
-    view[2, 3] += middle_depth * (1 - 1 / closer)  # along the view axis
-    near, far = _depth_range(view, centres)
-    clip_near = max(near - 2 * radii.max(), 0.01 * far)
-    return view, perspective(np.radians(40), aspect, clip_near, 2 * far), (near, far)
-
-
 def _focus(scene, focus, fstop):
     """Turn on the scene camera's depth of field (lens LENS_MM), focused at view depth
     `focus` (Blender units) at `fstop`; returns the camera data."""
@@ -127,11 +113,6 @@ def _focus(scene, focus, fstop):
     camera.dof.use_dof, camera.dof.focus_distance = True, focus
     camera.dof.aperture_fstop = fstop
     return camera
-
-
-def _depth_range(view, centres):
-    depth = -(centres @ view[:3, :3].T + view[:3, 3])[:, 2]
-    return float(depth.min()), float(depth.max())
 
 
 def _display(colour):
@@ -169,7 +150,7 @@ def fstop_for(coc_pixels, focus, depths, projection, width):
 
 
 def measure_dof(name, lod):
-    view, projection, (near, far) = _camera(lod, DOF_SIZE)
+    view, projection, (near, far) = framed_camera(lod, DOF_SIZE)
     sharp_scene = _scene(lod, level=0)
     sharp = sharp_scene.render(view, projection, DOF_SIZE)
     rows, shown = [], {}
@@ -284,7 +265,7 @@ def measure_ao(lod):
     centres, radii = centres * SCALE, radii * SCALE
     rows, pictures = [], {}
     for view_label, closer in (("full", 1.0), ("close", 2.2)):
-        view, projection, _ = _camera(lod, AO_SIZE, closer)
+        view, projection, _ = framed_camera(lod, AO_SIZE, closer)
         plain = _scene(lod).render(view, projection, AO_SIZE)
         covered = plain["colour"][..., 3] > 0.999
         points = _view_points(plain["depth"], view, projection, AO_SIZE)[covered]
@@ -327,7 +308,7 @@ def measure_ao(lod):
 def measure_levels(lod):
     """Each level's picture, plain and with AO (10 Å), and its AO term, against level 0's:
     whether the shading changes more between levels than the geometry does."""
-    view, projection, _ = _camera(lod, DOF_SIZE)
+    view, projection, _ = framed_camera(lod, DOF_SIZE)
     frames = {}
     for level in range(4):
         plain = _scene(lod, level=level).render(view, projection, DOF_SIZE)
@@ -363,7 +344,7 @@ def _median_ms(scene, view, projection, frames=3):
 
 
 def measure_cost(lod):
-    view, projection, (near, far) = _camera(lod, COST_SIZE)
+    view, projection, (near, far) = framed_camera(lod, COST_SIZE)
     focus = near
     variants = [("plain", None, {})]
     variants += [("ambient occlusion", r, dict(ambient_occlusion=True, ao_radius=r))

@@ -10,7 +10,8 @@ import numpy as np
 
 from blender_scene import camera_at, perspective
 
-__all__ = ["DATA", "built_lod", "lod_points", "framing", "write_csv", "read_csv"]
+__all__ = ["DATA", "built_lod", "lod_points", "framing", "framed_camera", "write_csv",
+           "read_csv"]
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
@@ -45,6 +46,25 @@ def framing(centres, radii, aspect=1.0):
     distance = extent / np.sin(np.radians(20)) * 1.05
     return (camera_at(middle[2] + distance, middle[0], middle[1]),
             perspective(np.radians(40), aspect, distance - 2 * extent, distance + 2 * extent))
+
+
+def framed_camera(lod, size, closer=1.0):
+    """View and projection (Blender units) framing `lod`'s atoms from +z (:func:`framing`),
+    moved `closer` times nearer to their middle, with a clip range around the atoms, and the
+    nearest and farthest view depth of an atom centre (Blender units)."""
+    from molod_addon.core.units import BLENDER_UNITS_PER_ANGSTROM as SCALE
+
+    centres, radii = lod_points(lod)
+    centres, radii = centres * SCALE, radii * SCALE
+    aspect = size[0] / size[1]
+    view, _ = framing(centres, radii, aspect)
+    view = view.copy()
+    middle_depth = -(view[2, 3] + (centres[:, 2].min() + centres[:, 2].max()) / 2)
+    view[2, 3] += middle_depth * (1 - 1 / closer)  # along the view axis
+    depth = -(centres @ view[:3, :3].T + view[:3, 3])[:, 2]
+    near, far = float(depth.min()), float(depth.max())
+    clip_near = max(near - 2 * radii.max(), 0.01 * far)
+    return view, perspective(np.radians(40), aspect, clip_near, 2 * far), (near, far)
 
 
 def write_csv(path, rows):

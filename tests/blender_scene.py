@@ -35,6 +35,18 @@ def orthographic(half_height, aspect, near, far):
                      [0, 0, -2 / (far - near), -(far + near) / (far - near)], [0, 0, 0, 1]])
 
 
+def look_at(eye, target, up=(0.0, 0.0, 1.0)):
+    """World-to-view matrix (float64) of a camera at `eye` looking at `target`, `up` upwards."""
+    eye, target = np.asarray(eye, np.float64), np.asarray(target, np.float64)
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    side = np.cross(forward, up)
+    side /= np.linalg.norm(side)
+    view = np.eye(4)
+    view[0, :3], view[1, :3], view[2, :3] = side, np.cross(side, forward), -forward
+    view[:3, 3] = -view[:3, :3] @ eye
+    return view
+
+
 def camera_at(z, x=0.0, y=0.0):
     """View matrix of a camera at (x, y, z) looking down -z."""
     view = np.eye(4)

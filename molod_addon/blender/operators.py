@@ -10,6 +10,7 @@ deleting the Empty do what they do to any object.
 """
 
 import os
+import stat
 import time
 from pathlib import Path
 
@@ -127,11 +128,12 @@ def _listing(path):
     """The :class:`AssemblyListing` of a structure file, started on first use; None when no
     structure file is chosen."""
     try:
-        key = (path, os.stat(path).st_mtime_ns)
+        status = os.stat(path)
     except OSError:
         return None
-    if not os.path.isfile(path):
+    if not stat.S_ISREG(status.st_mode):  # a folder, while the browser is in it
         return None
+    key = (path, status.st_mtime_ns)
     if key not in _LISTINGS:
         _LISTINGS[key] = AssemblyListing(path, _PACKAGE_ROOT)
         if not bpy.app.timers.is_registered(_redraw_when_listed):

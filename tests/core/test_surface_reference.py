@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from blender_scene import camera_at, orthographic, perspective
+from blender_scene import camera_at, look_at, orthographic, perspective
 from molod_addon.core.surface import (INFLUENCE_N, camera_rays, density, density_gradient,
                                       influence_radius, trace_surface,
                                       two_sphere_axis_crossings)
@@ -16,18 +16,6 @@ from molod_addon.core.surface import (INFLUENCE_N, camera_rays, density, density
 SIZE = 64
 CAMERAS = {"perspective": perspective(np.radians(45), 1.0, 0.1, 100.0),
            "orthographic": orthographic(3.0, 1.0, 0.1, 100.0)}
-
-
-def _look_at(eye, target, up=(0.0, 0.0, 1.0)):
-    """World-to-view matrix of a camera at `eye` looking at `target`."""
-    forward = np.subtract(target, eye) / np.linalg.norm(np.subtract(target, eye))
-    right = np.cross(forward, up)
-    right /= np.linalg.norm(right)
-    true_up = np.cross(right, forward)
-    view = np.eye(4)
-    view[:3, :3] = [right, true_up, -forward]
-    view[:3, 3] = -view[:3, :3] @ eye
-    return view
 
 
 def _closest_approach(origin, direction, centre):
@@ -51,7 +39,7 @@ def _axis_rays(x, z=10.0):
 @pytest.mark.parametrize("name", CAMERAS)
 def test_camera_rays_run_through_pixel_centres_from_the_near_plane(name):
     projection = CAMERAS[name]
-    view = _look_at(np.array([7.0, -12.0, 5.0]), np.array([0.5, 1.0, -0.5]))
+    view = look_at(np.array([7.0, -12.0, 5.0]), np.array([0.5, 1.0, -0.5]))
     width, height = 24, 16
     rays = camera_rays(view, projection, width, height)
     assert rays.origin.shape == rays.direction.shape == (height, width, 3)
@@ -205,7 +193,7 @@ def test_every_hit_on_a_cluster_is_the_first_crossing():
     centres, radii = _cluster()
     sharpness, size = 2.0, 48
     iso = np.exp(-sharpness)
-    rays = camera_rays(_look_at(np.array([18.0, -20.0, 12.0]), np.zeros(3)),
+    rays = camera_rays(look_at(np.array([18.0, -20.0, 12.0]), np.zeros(3)),
                        CAMERAS["perspective"], size, size)
     start = time.perf_counter()
     hits = trace_surface(rays.origin, rays.direction, centres, radii, sharpness,

@@ -774,6 +774,19 @@ _QUIET_OVERLAYS = ("show_floor", "show_axis_x", "show_axis_y", "show_axis_z", "s
                    "show_object_origins", "show_relationship_lines", "show_annotation")
 
 
+def _quiet(overlay):
+    """Turn the :data:`_QUIET_OVERLAYS` off; returns what they were, for
+    :func:`_set_overlays`."""
+    saved = {name: getattr(overlay, name) for name in _QUIET_OVERLAYS if hasattr(overlay, name)}
+    _set_overlays(overlay, dict.fromkeys(saved, False))
+    return saved
+
+
+def _set_overlays(overlay, values):
+    for name, value in values.items():
+        setattr(overlay, name, value)
+
+
 def shading_modes(obj):
     """The molecule in solid mode under two view transforms and in Material Preview (EEVEE)
     with and without overlays: does the view transform change molod's pixels, and does
@@ -782,9 +795,7 @@ def shading_modes(obj):
     cube = bpy.data.objects["Cube"]
     _, region, space = view3d()
     overlay = space.overlay
-    saved = {name: getattr(overlay, name) for name in _QUIET_OVERLAYS if hasattr(overlay, name)}
-    for name in saved:
-        setattr(overlay, name, False)
+    saved = _quiet(overlay)
     cube.hide_set(True)  # molecule pixels only
     rows = {}
     base = None
@@ -827,8 +838,7 @@ def shading_modes(obj):
             "post_view_depth_min_max": None if scene_depth is None else
             [float(scene_depth.min()), float(scene_depth.max())]}
     cube.hide_set(False)
-    for name, value in saved.items():
-        setattr(overlay, name, value)
+    _set_overlays(overlay, saved)
     overlay.show_overlays = False
     scene.view_settings.view_transform = "Standard"
     space.shading.type = "SOLID"
@@ -1026,9 +1036,7 @@ def rendered_shading(obj):
     cube = bpy.data.objects["Cube"]
     _, region, space = view3d()
     overlay = space.overlay
-    saved = {name: getattr(overlay, name) for name in _QUIET_OVERLAYS if hasattr(overlay, name)}
-    for name in saved:
-        setattr(overlay, name, False)
+    saved = _quiet(overlay)
     engine, world_colour = scene.render.engine, tuple(scene.world.color)
     film = scene.render.film_transparent
     obj.hide_set(False)
@@ -1074,8 +1082,7 @@ def rendered_shading(obj):
         scene.world.color = world_colour
         space.shading.type = "SOLID"
         cube.hide_set(False)
-        for name, value in saved.items():
-            setattr(overlay, name, value)
+        _set_overlays(overlay, saved)
     yield from redraw()
     check("Rendered shading is offered with the MOLOD engine",
           offered == "RENDERED", f"space.shading.type reads {offered!r} after setting RENDERED")

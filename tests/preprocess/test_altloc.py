@@ -10,9 +10,6 @@ own, with a second location added to four atoms: the side chain atoms CB and OG 
 """
 
 import json
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -22,7 +19,8 @@ from preprocess.cli import altloc_lines, level_table
 from preprocess.lodfile import LodFile
 from preprocess.structure import AltLocations, inspect_structure, read_structure
 
-from conftest import ROOT, data_file
+from cli_run import expect_one_line_error, run
+from conftest import data_file
 
 #: How far location B lies from location A along x, Å.
 SHIFT = 1.5
@@ -72,13 +70,6 @@ def _pdb_with_altlocs(folder):
 def altloc_files(tmp_path_factory):
     folder = tmp_path_factory.mktemp("altloc")
     return {"mmCIF": _cif_with_altlocs(folder), "PDB": _pdb_with_altlocs(folder)}
-
-
-def run(*args, cwd=None):
-    """``python -m preprocess ARGS`` in a fresh process, as a user would run it."""
-    return subprocess.run([sys.executable, "-m", "preprocess", *map(str, args)],
-                          capture_output=True, text=True, cwd=cwd,
-                          env=dict(os.environ, PYTHONPATH=str(ROOT)))
 
 
 def test_build_says_what_it_left_out_and_info_shows_it(altloc_files, tmp_path):
@@ -154,20 +145,9 @@ def test_counts_are_the_models_before_the_assembly_copies_them(altloc_files):
         "policy": "all", "atoms_with_altloc": 8, "left_out": 0}
 
 
-def _expect_one_line_error(result, *fragments):
-    """Exit status 2 and one error line (after any progress lines), no traceback."""
-    assert result.returncode == 2
-    lines = result.stderr.strip().splitlines()
-    errors = [line for line in lines if line.startswith("molod: error: ")]
-    assert errors == lines[-1:], result.stderr
-    assert "Traceback" not in result.stderr
-    for fragment in fragments:
-        assert fragment in errors[0]
-
-
 def test_an_unknown_policy_is_refused(tmp_path):
     result = run("build", data_file("1f2n.cif"), "-o", tmp_path / "out.lod", "--altloc", "best")
-    _expect_one_line_error(result, "--altloc", "best")
+    expect_one_line_error(result, "--altloc", "best")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -185,6 +165,6 @@ def test_a_binarycif_coordinate_left_out_is_refused(tmp_path):
     bcif.write(path)
 
     result = run("build", path, "-o", tmp_path / "out.lod")
-    _expect_one_line_error(result, str(path),
+    expect_one_line_error(result, str(path),
                            "2 atom(s) of model 1 without coordinates (first: atom_site row 5)")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["masked.bcif"]

@@ -1,25 +1,13 @@
 """The command line as a user meets it: real processes, their output and exit codes."""
 
 import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
 from preprocess.lodfile import LodFile
 
-from conftest import ROOT, data_file
-
-
-
-
-def run(*args, cwd=None):
-    """``python -m preprocess ARGS`` in a fresh process, as a user would run it."""
-    return subprocess.run([sys.executable, "-m", "preprocess", *map(str, args)],
-                          capture_output=True, text=True, cwd=cwd,
-                          env=dict(os.environ, PYTHONPATH=str(ROOT)))
+from cli_run import expect_one_line_error, run
+from conftest import data_file
 
 
 def test_build_info_and_inspect_json(tmp_path):
@@ -51,17 +39,6 @@ def test_default_output_name_lands_in_the_working_directory(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["1f2n.lod"]
 
 
-def _expect_one_line_error(result, *fragments):
-    """Exit status 2 and one error line (after any progress lines), no traceback."""
-    assert result.returncode == 2
-    lines = result.stderr.strip().splitlines()
-    errors = [line for line in lines if line.startswith("molod: error: ")]
-    assert errors == lines[-1:], result.stderr
-    assert "Traceback" not in result.stderr
-    for fragment in fragments:
-        assert fragment in errors[0]
-
-
 @pytest.mark.parametrize("name, content, problem", [
     ("empty.cif", "", "file is empty"),
     ("notes.txt", "hello", "unknown format"),
@@ -86,32 +63,32 @@ def test_bad_structures_write_nothing(tmp_path, name, content, problem):
     path.write_text(content)
     out = tmp_path / "out.lod"
     result = run("build", path, "-o", out)
-    _expect_one_line_error(result, str(path), problem)
+    expect_one_line_error(result, str(path), problem)
     assert sorted(p.name for p in tmp_path.iterdir()) == [name]
 
 
 def test_missing_file_unknown_assembly_and_page_size(tmp_path):
-    _expect_one_line_error(run("build", tmp_path / "absent.cif", "-o", tmp_path / "o.lod"),
+    expect_one_line_error(run("build", tmp_path / "absent.cif", "-o", tmp_path / "o.lod"),
                            "absent.cif", "no such file")
-    _expect_one_line_error(run("build", data_file("1f2n.cif"), "--assembly", "42",
+    expect_one_line_error(run("build", data_file("1f2n.cif"), "--assembly", "42",
                                "-o", tmp_path / "o.lod"), "1f2n.cif", "no assembly '42'")
-    _expect_one_line_error(run("build", data_file("1f2n.cif"), "--max-atoms-per-page", "40000",
+    expect_one_line_error(run("build", data_file("1f2n.cif"), "--max-atoms-per-page", "40000",
                                "-o", tmp_path / "o.lod"), "--max-atoms-per-page", "1..32768")
-    _expect_one_line_error(run("build", data_file("1f2n.cif"), "--method", "average",
+    expect_one_line_error(run("build", data_file("1f2n.cif"), "--method", "average",
                                "-o", tmp_path / "o.lod"), "unknown clustering method")
-    _expect_one_line_error(run("inspect", data_file("1f2n.cif"), "--assembly", "X"),
+    expect_one_line_error(run("inspect", data_file("1f2n.cif"), "--assembly", "X"),
                            "no assembly 'X'")
-    _expect_one_line_error(run("build"), "required")
+    expect_one_line_error(run("build"), "required")
     assert list(tmp_path.iterdir()) == []
 
 
 def test_info_refuses_damaged_files(lod_1f2n, tmp_path):
     truncated = tmp_path / "truncated.lod"
     truncated.write_bytes(lod_1f2n.read_bytes()[:100_000])
-    _expect_one_line_error(run("info", truncated), str(truncated), "truncated")
+    expect_one_line_error(run("info", truncated), str(truncated), "truncated")
     garbage = tmp_path / "garbage.lod"
     garbage.write_bytes(b"x" * 1000)
-    _expect_one_line_error(run("info", garbage), str(garbage), "not a .lod file")
+    expect_one_line_error(run("info", garbage), str(garbage), "not a .lod file")
 
     corrupt = tmp_path / "corrupt.lod"
     data = bytearray(lod_1f2n.read_bytes())
@@ -142,7 +119,7 @@ def test_malformed_assemblies_are_one_line_and_write_nothing(tmp_path, row, prob
     path = tmp_path / "bad.cif"
     path.write_text(text.replace(_ASSEMBLY_ROW, row))
     result = run("build", path, "--assembly", "1", "-o", tmp_path / "out.lod")
-    _expect_one_line_error(result, str(path), problem)
+    expect_one_line_error(result, str(path), problem)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.cif"]
 
 
@@ -152,17 +129,17 @@ def test_an_assembly_too_large_is_refused_before_it_is_made_and_inspect_counts_i
         _ASSEMBLY_ROW, "1 '(1-60)(1-60)(1-60)' A,B,C,D,E,F,G,H,I \n"))
     # 4,730 atoms × 216,000 copies would take 11.4 GiB of coordinates alone
     result = run("build", path, "--assembly", "1", "-o", tmp_path / "out.lod")
-    _expect_one_line_error(result, str(path), "assembly '1' expands to 1,021,680,000 atoms "
+    expect_one_line_error(result, str(path), "assembly '1' expands to 1,021,680,000 atoms "
                            "(216,000 copies), more than the limit of 100,000,000 "
                            "(preprocess build --max-atoms raises it)")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cubed.cif"]
     lower = run("build", data_file("1f2n.cif"), "--assembly", "1", "--max-atoms", "100000",
                 "-o", tmp_path / "out.lod")
-    _expect_one_line_error(lower, "expands to 283,800 atoms (60 copies), more than the limit "
+    expect_one_line_error(lower, "expands to 283,800 atoms (60 copies), more than the limit "
                                   "of 100,000")
     from_pdb = run("build", data_file("1f2n.pdb"), "--assembly", "1", "--max-atoms", "100000",
                    "-o", tmp_path / "out.lod")  # REMARK 350's operators, checked alike
-    _expect_one_line_error(from_pdb, "assembly '1' expands to ", "more than the limit of 100,000")
+    expect_one_line_error(from_pdb, "assembly '1' expands to ", "more than the limit of 100,000")
     described = json.loads(run("inspect", path, "--json").stdout)
     cubed = next(a for a in described["assemblies"] if a["id"] == "1")
     assert cubed["atoms"] == 1_021_680_000 and cubed["operators"] == 216_000
@@ -177,7 +154,7 @@ def test_a_biomt_row_without_its_four_numbers_is_one_line(tmp_path):
     biomolecule = next(line.split(":")[1].strip() for line in lines
                        if "BIOMOLECULE:" in line)
     result = run("build", path, "--assembly", biomolecule, "-o", tmp_path / "out.lod")
-    _expect_one_line_error(result, str(path), "malformed REMARK 350 line 'BIOMT1")
+    expect_one_line_error(result, str(path), "malformed REMARK 350 line 'BIOMT1")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["short.pdb"]
 
 
@@ -188,7 +165,7 @@ def test_an_operator_that_places_atoms_beyond_the_limit_is_one_line(tmp_path):
     path = tmp_path / "far.pdb"
     path.write_text("".join(lines))
     result = run("build", path, "--assembly", "1", "-o", tmp_path / "out.lod")
-    _expect_one_line_error(result, str(path), "assembly operator 2 places atoms beyond "
+    expect_one_line_error(result, str(path), "assembly operator 2 places atoms beyond "
                                               "±1e+06 Å (1 operator(s) do)")
     assert "Warning" not in result.stderr  # refused before the cast to float32 overflows
     assert sorted(p.name for p in tmp_path.iterdir()) == ["far.pdb"]

@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 
 from molod_addon.core.dataset import Dataset
-from preprocess.build import build_lod
+from preprocess.build import build_lod, build_lod_from_atoms
 from preprocess.errors import InputError, LodFormatError
 from preprocess.lodfile import (ATOM_FIELDS, OPTIONAL_ATOM_FIELDS, LodFile, atom_fields_crc,
                                 optional_fields, page_level_crc)
 from preprocess.structure import Atoms
-from preprocess.build import build_lod_from_atoms
 
+from cli_run import run
 from conftest import ROOT, data_file
 
 # the header as preprocess/lodfile.py documents it
@@ -237,9 +237,7 @@ def test_crafted_pages_are_refused_when_read(crafted, craft, problem):
 
 def test_info_is_one_line_for_a_crafted_file(crafted):
     path = _set("levels", 1, "error_max", value=float("inf"))(crafted)
-    result = subprocess.run([sys.executable, "-m", "preprocess", "info", str(path), "--json"],
-                            capture_output=True, text=True,
-                            env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    result = run("info", path, "--json")
     assert result.returncode == 2
     assert result.stdout == ""
     assert result.stderr.strip() == (f"molod: error: {path}: corrupt metadata "

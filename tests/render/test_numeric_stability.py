@@ -13,25 +13,13 @@ from preprocess.build import build_lod_from_atoms
 from preprocess.formats import MAX_COORDINATE
 from preprocess.structure import Atoms, read_structure
 
-from blender_scene import Scene, atoms_lod, camera_at, perspective
+from blender_scene import Scene, atoms_lod, camera_at, look_at, perspective
 from conftest import data_file
 
 SCALE = float(np.float32(0.01))  # Blender units per Å, as Blender's float32 object scale holds it
 CARBON = 1.70  # Å
 #: An oblique view direction (from the target to the camera), so that no axis is special.
 DIRECTION = np.array([0.6, -0.5, 0.62]) / np.linalg.norm([0.6, -0.5, 0.62])
-
-
-def _look_at(eye, target, up=(0.0, 0.0, 1.0)):
-    """View matrix of a camera at `eye` looking at `target`, in float64."""
-    eye, target = np.asarray(eye, np.float64), np.asarray(target, np.float64)
-    forward = (target - eye) / np.linalg.norm(target - eye)
-    side = np.cross(forward, up)
-    side /= np.linalg.norm(side)
-    view = np.eye(4)
-    view[0, :3], view[1, :3], view[2, :3] = side, np.cross(side, forward), -forward
-    view[:3, 3] = -view[:3, :3] @ eye
-    return view
 
 
 def _with_positions(atoms, position):
@@ -136,7 +124,7 @@ def _render_at(path, target, distance, lod_mode="AUTO", size=(192, 192)):
     scene = Scene()
     scene.add(path, scale=SCALE, lod_mode=lod_mode)
     target = np.asarray(target, np.float64) * SCALE
-    view = _look_at(target + DIRECTION * distance * SCALE, target)
+    view = look_at(target + DIRECTION * distance * SCALE, target)
     projection = perspective(np.radians(40), 1.0, 5 * SCALE, 2000 * SCALE)
     return scene.render(view, projection, size)
 
@@ -193,7 +181,7 @@ def test_a_camera_in_the_structure_draws_what_is_in_front_of_it(lattice, case):
         eye, forward, near, fov = np.array([8.0, 12.0, 9.0]), np.array([0.3, 0.5, 0.6]), 0.05, 90
     else:  # the top layer's fronts at z = 23.7; the near plane 0.8 Å away cuts their caps
         eye, forward, near, fov = np.array([0.5, 0.3, 24.2]), np.array([0, 0, -1.0]), 0.8, 60
-    view = _look_at(eye, eye + forward, up=(0.1, 0.2, 1.0))
+    view = look_at(eye, eye + forward, up=(0.1, 0.2, 1.0))
     projection = perspective(np.radians(fov), 1.0, near, 200.0)
     scene = Scene()
     scene.add(path, lod_mode="MANUAL")
@@ -245,7 +233,7 @@ def test_a_camera_a_million_angstrom_away_depth_tests_its_atoms(far_copies):
     pixels differ by more than 0.02 from a render whose camera clips 200 Å before the
     structure."""
     distance, field, size = 1e6, 600.0, (128, 128)  # 4.7 Å per pixel: Auto draws level 1
-    view = _look_at(DIRECTION * distance * SCALE, np.zeros(3))
+    view = look_at(DIRECTION * distance * SCALE, np.zeros(3))
     fov = 2 * np.arctan(field / 2 / distance)
     frames = {}
     for name, near in (("camera", 10.0), ("tight", distance - 200)):
@@ -318,7 +306,7 @@ def test_a_page_of_one_atom_beside_full_pages_is_drawn_at_its_size_at_every_leve
     size = (256, 256)
     # 31 Å from the lone atom, beside the line to the cubes: it shows off the image's centre
     eye = LONE * (1 + 30 / np.linalg.norm(LONE)) + [6.0, -6.0, 0.0]
-    view = _look_at(eye * SCALE, np.zeros(3))
+    view = look_at(eye * SCALE, np.zeros(3))
     projection = perspective(np.radians(60), 1.0, 1 * SCALE, 2000 * SCALE)
     model_view = view @ np.diag([SCALE, SCALE, SCALE, 1.0])
     traced = _trace(model_view, projection, size, LONE[None], CARBON * SCALE)

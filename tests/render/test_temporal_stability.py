@@ -22,12 +22,13 @@ from molod_addon.core.dataset import Dataset
 from molod_addon.core.lod import LodSettings
 from molod_addon.core.selection import select_pages
 
-from blender_scene import Scene, perspective
+from blender_scene import Scene, look_at, perspective
 
 SIZE = (256, 144)
 PROJECTION = perspective(np.radians(40), SIZE[0] / SIZE[1], 10, 2000)
 FULL, CLOSE, ORBIT_RADIUS, FRAMES = 600.0, 250.0, 450.0, 120  # Å, Å, Å, frames of the path
 SUBSTEP = 1 / 8  # of a frame of the 120-frame path
+UP = (0.0, 1.0, 0.0)  # the camera's up along the path
 #: Windows of the path: (name, first frame of the 120, frames rendered). The dolly's far
 #: window has Auto blending pages from level 2 to 1 and Distance's band over the sides; the
 #: near one Auto's first pages reaching level 0; the orbit Auto's levels 1 and 2 turning.
@@ -48,25 +49,13 @@ MODES = {"level 0": dict(lod_mode="MANUAL", render_level=0.0),
 EXCESS_FRACTION = 0.25
 
 
-def _look_at(eye, target, up=(0.0, 1.0, 0.0)):
-    """View matrix of a camera at `eye` looking at `target`."""
-    eye, target = np.asarray(eye, np.float64), np.asarray(target, np.float64)
-    forward = (target - eye) / np.linalg.norm(target - eye)
-    side = np.cross(forward, up)
-    side /= np.linalg.norm(side)
-    view = np.eye(4)
-    view[0, :3], view[1, :3], view[2, :3] = side, np.cross(side, forward), -forward
-    view[:3, 3] = -view[:3, :3] @ eye
-    return view
-
-
 def _views(centre, name, first, count):
     t = first + SUBSTEP * np.arange(count)  # in frames of the 120-frame path
     if name.startswith("dolly"):
         distance = FULL * (CLOSE / FULL) ** (t / (FRAMES - 1))
-        return [_look_at(centre + [0, 0, d], centre) for d in distance]
+        return [look_at(centre + [0, 0, d], centre, UP) for d in distance]
     angle = 2 * np.pi * t / FRAMES
-    return [_look_at(centre + ORBIT_RADIUS * np.array([np.sin(a), 0, np.cos(a)]), centre)
+    return [look_at(centre + ORBIT_RADIUS * np.array([np.sin(a), 0, np.cos(a)]), centre, UP)
             for a in angle]
 
 
