@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 BUILD := build
 
-.PHONY: demo test bench-preprocess bench-render bench-surface bench-effects bench-colour extension gui-test clean
+.PHONY: demo test bench-preprocess bench-render bench-surface bench-effects bench-colour bench-levels bench-stability extension gui-test clean
 
 $(STAMP): requirements.txt
 	rm -rf $(VENV)
@@ -33,7 +33,10 @@ bench-preprocess: $(STAMP)
 	$(PY) bench/bench_preprocess.py --out bench/results
 
 # Frame time and points drawn against image error (SSIM, PSNR, silhouette IoU, depth) for
-# 1sva and 1M4X at 1920x1080 in every LOD mode; CSV + PNG in bench/results.
+# 1sva, 1M4X and the demo at 1920x1080 in every LOD mode (Auto at 0.5-16 px, Frame rate), at
+# 1 spp and 2x2 supersampling, against converged (supersampled level-0) references cached in
+# build/bench/references, and against 1-spp level 0; render.csv, render_convergence.csv and
+# render.png in bench/results. Hours on a 2-core llvmpipe machine; --only NAME for one set.
 bench-render: $(STAMP)
 	$(PY) bench/bench_render.py --out bench/results
 
@@ -51,6 +54,18 @@ bench-effects: $(STAMP)
 # the mean and the majority rule): ΔE of block colours, SSIM, PSNR; CSV + PNG in bench/results.
 bench-colour: $(STAMP)
 	$(PY) bench/bench_colour.py --out bench/results
+
+# The radius of a coarse point: each --radius-rule on 1sva assembly 1, levels 1-4, by volume
+# IoU against the atoms and SSIM / silhouette IoU against the converged reference (1920x1080),
+# and the effect of level 1's 4096-atom blocks; CSV + PNG in bench/results.
+bench-levels: $(STAMP)
+	$(PY) bench/bench_levels.py --out bench/results
+
+# Stability where methods fail: popping along a dolly and an orbit of 1sva and 1M4X (Auto and
+# Distance against level 0), each clustering method's failures on real pages, Distance with
+# thresholds outside the data and Frame rate under a noisy timer; CSV + PNG in bench/results.
+bench-stability: $(STAMP)
+	$(PY) bench/bench_stability.py --out bench/results
 
 # Installable Blender extension zips, one per platform, in build/extension (wheels cached in
 # build/wheels; the first run downloads them from PyPI). Validated with Blender's own tool.

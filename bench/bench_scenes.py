@@ -68,8 +68,13 @@ def framed_camera(lod, size, closer=1.0):
 
 
 def write_csv(path, rows):
+    """`rows` (dicts) as a CSV at `path`, the columns those of any row in order of first
+    appearance (a row without one leaves it empty); nothing for no rows."""
+    if not rows:
+        return
+    fields = list(dict.fromkeys(key for row in rows for key in row))
     with open(path, "w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=list(rows[0]))
+        writer = csv.DictWriter(file, fieldnames=fields)
         writer.writeheader()
         writer.writerows(rows)
 

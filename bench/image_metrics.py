@@ -45,8 +45,9 @@ def psnr(a, b):
 
 
 def silhouette_iou(alpha_a, alpha_b):
-    """Intersection over union of the covered pixels (alpha > 0)."""
-    a, b = alpha_a > 0, alpha_b > 0
+    """Intersection over union of the covered pixels: alpha ≥ 0.5, so that a supersampled
+    image's edge pixels count where most of their samples are covered."""
+    a, b = alpha_a >= 0.5, alpha_b >= 0.5
     union = (a | b).sum()
     return 1.0 if union == 0 else float((a & b).sum() / union)
 

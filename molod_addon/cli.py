@@ -42,12 +42,17 @@ def main(argv=None):
     render.add_argument("-o", "--output", type=Path, required=True, help="PNG to write")
     render.add_argument("--width", type=int, default=1920)
     render.add_argument("--height", type=int, default=1080)
-    render.add_argument("--lod", default="auto", help="auto, distance, or a level such as 2 or 2.5")
+    render.add_argument("--lod", default="auto",
+                        help="auto, distance, framerate, or a level such as 2 or 2.5")
     render.add_argument("--error-pixels", type=float, default=1.0, help="auto: pixel budget")
     render.add_argument("--distance-threshold", type=float, help="distance: Å (default: "
                         "the distance to the data set's centre)")
     render.add_argument("--distance-tolerance", type=float, help="distance: Å (default: a "
                         "quarter of the data set's radius)")
+    # None leaves the add-on's own default (its Target FPS property) in place
+    render.add_argument("--target-fps", type=float, help="framerate: frames per second below "
+                        "which detail drops a level (default: the add-on's, 30); it adapts over "
+                        "frames, so use it with --repeat")
     render.add_argument("--view", choices=("full", "close"), default="full")
     render.add_argument("--orthographic", action="store_true")
     render.add_argument("--camera-from", type=Path, help="JSON with view, projection, size")
@@ -204,13 +209,16 @@ def _check_arguments(args):
         _within(f"--{name.replace('_', '-')}", getattr(args, name), 0, 1)
     if args.repeat < 1:
         raise _Failed(f"--repeat must be at least 1 (got {args.repeat})")
-    if args.lod not in ("auto", "distance"):
+    if args.target_fps is not None:
+        _within("--target-fps", args.target_fps, 1, 240)  # the property's range
+    if args.lod not in ("auto", "distance", "framerate"):
         try:
             level = float(args.lod)
         except ValueError:
             level = math.nan
         if not math.isfinite(level) or level < 0:
-            raise _Failed(f"--lod must be auto, distance or a level ≥ 0 (got '{args.lod}')")
+            raise _Failed(f"--lod must be auto, distance, framerate or a level ≥ 0 "
+                          f"(got '{args.lod}')")
     if not args.output.parent.is_dir():
         raise _Failed(f"-o {args.output}: the folder {args.output.parent} does not exist")
 
@@ -362,6 +370,8 @@ def _add_dataset(args, scene, dataset):
     settings.frustum_culling = not args.no_cull
     settings.occlusion_culling = not args.no_occlusion
     _set_lod(settings, args.lod, dataset, scene)
+    if args.target_fps is not None:
+        settings.target_fps = args.target_fps
     if args.distance_threshold is not None:
         settings.distance_threshold = args.distance_threshold
     if args.distance_tolerance is not None:
@@ -420,6 +430,10 @@ def _reported(error):
 def _set_lod(settings, lod, dataset, scene):
     if lod == "auto":
         settings.lod_mode = "AUTO"
+    elif lod == "framerate":
+        # the render engine keeps its renderer across the frames of --repeat, so the mode
+        # measures them and drops a level as it does in the viewport
+        settings.lod_mode = "FRAMERATE"
     elif lod == "distance":
         settings.lod_mode = "DISTANCE"
         centre, radius = _bounding_sphere(dataset)

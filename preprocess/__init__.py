@@ -6,4 +6,6 @@ runs from the command line (``python -m preprocess``), from scripts and inside B
 The universal length unit is Å.
 """
 
-__version__ = "0.2.0"  # 0.2: residue names, entities and B-factors in the .lod
+# 0.3: coarse radii R³ = Σr³ by default (--radius-rule, was thesis eq. 3.2);
+# 0.2: residue names, entities and B-factors in the .lod
+__version__ = "0.3.0"

@@ -19,14 +19,14 @@ import numpy as np
 from . import __version__
 from .errors import InputError
 from .formats import MAX_COORDINATE
-from .levels import CUTOFFS, METHODS, page_levels
+from .levels import CUTOFFS, DEFAULT_RADIUS_RULE, METHODS, RADIUS_RULES, page_levels
 from .lodfile import (ATOM_FIELDS, OPTIONAL_ATOM_FIELDS, VERSION, LodWriter, atom_fields_crc,
                       page_dtype, page_level_crc)
 from .octree import MAX_ATOMS_PER_PAGE, build_pages
 from .pointcode import RADIUS_MAX, RADIUS_MIN, pack_points, unpack_points
 from .structure import MAX_ASSEMBLY_ATOMS, read_structure
 
-__all__ = ["DEFAULT_METHOD", "build_lod", "build_lod_from_atoms"]
+__all__ = ["DEFAULT_METHOD", "DEFAULT_RADIUS_RULE", "build_lod", "build_lod_from_atoms"]
 
 #: Linkage used unless asked otherwise; chosen from `make bench-preprocess` (see README).
 DEFAULT_METHOD = "centroid"
@@ -35,7 +35,7 @@ N_LEVELS = len(CUTOFFS) + 2
 
 def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATOMS_PER_PAGE,
               method=DEFAULT_METHOD, jobs=1, progress=None, max_atoms=MAX_ASSEMBLY_ATOMS,
-              altloc="first"):
+              altloc="first", radius_rule=DEFAULT_RADIUS_RULE, scheduler=None):
     """
     Build the ``.lod`` file `output` from the structure file `source`.
 
@@ -50,7 +50,12 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
     method : str
         Linkage, one of :data:`.levels.METHODS`.
     jobs : int
-        Worker processes for clustering.
+        Worker processes for clustering (the workers of the cluster when `scheduler` is
+        ``"local"``; unused for the address of a running cluster).
+    scheduler : str, optional
+        Cluster the pages on ``dask.distributed`` (:mod:`.distributed`): ``"local"`` starts
+        a ``LocalCluster`` of `jobs` workers, ``"tcp://HOST:PORT"`` uses a running cluster.
+        None clusters in local processes. The file is the same byte for byte either way.
     progress : callable, optional
         Called as ``progress(stage, done, total)`` while the build runs.
     max_atoms : int
@@ -59,13 +64,16 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
         Atoms at alternate locations: the first location of each residue, the one of highest
         occupancy in each residue, or every location as an atom of its own. What it did is
         stored as the ``altloc`` metadata (counted in the model, before `assembly` copies it).
+    radius_rule : str
+        How a coarse point's radius follows from its atoms, one of
+        :data:`.levels.RADIUS_RULES`; stored as the ``parameters.radius_rule`` metadata.
 
     Returns
     -------
     dict
         The metadata written to the file.
     """
-    _check_parameters(max_atoms_per_page, method, jobs)
+    _check_parameters(max_atoms_per_page, method, jobs, radius_rule)
     source = Path(source)
     report = progress or (lambda stage, done, total: None)
     report("reading", 0, 1)
@@ -76,12 +84,13 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
     }
     return build_lod_from_atoms(atoms, output, described, assembly, model, max_atoms_per_page,
                                 method, jobs, progress, read.altlocs.as_dict(),
-                                read.assembly_name)
+                                read.assembly_name, radius_rule, scheduler)
 
 
 def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
                          max_atoms_per_page=MAX_ATOMS_PER_PAGE, method=DEFAULT_METHOD, jobs=1,
-                         progress=None, altloc=None, assembly_name=""):
+                         progress=None, altloc=None, assembly_name="",
+                         radius_rule=DEFAULT_RADIUS_RULE, scheduler=None):
     """
     Build a ``.lod`` file from :class:`.structure.Atoms` already in memory.
 
@@ -90,13 +99,13 @@ def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
     not read from a file); `assembly_name`, the file's description of `assembly`. Other
     parameters as for :func:`build_lod`.
     """
-    _check_parameters(max_atoms_per_page, method, jobs)
+    _check_parameters(max_atoms_per_page, method, jobs, radius_rule)
     _check_positions(atoms.position, source.get("name") or output)
     report = progress or (lambda stage, done, total: None)
     report("dividing into pages", 0, 1)
     order, page_starts, page_depth = build_pages(atoms.position, max_atoms_per_page)
     atoms = atoms.take(order)
-    pages = _cluster_pages(atoms, page_starts, method, jobs, report)
+    pages = _cluster_pages(atoms, page_starts, method, radius_rule, jobs, report, scheduler)
 
     report("writing", 0, 1)
     table = np.zeros(len(pages), page_dtype(N_LEVELS))
@@ -127,7 +136,7 @@ def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
         for name, values in fields.items():
             writer.write_section(name, values)
         metadata = _metadata(atoms, table, source, assembly, assembly_name, model,
-                             max_atoms_per_page, method, altloc)
+                             max_atoms_per_page, method, altloc, radius_rule)
         writer.finish(metadata)
     report("done", 1, 1)
     return metadata
@@ -142,13 +151,16 @@ def file_sha256(path):
     return digest.hexdigest()
 
 
-def _check_parameters(max_atoms_per_page, method, jobs):
+def _check_parameters(max_atoms_per_page, method, jobs, radius_rule=DEFAULT_RADIUS_RULE):
     if not 1 <= max_atoms_per_page <= MAX_ATOMS_PER_PAGE:
         raise InputError(
             f"--max-atoms-per-page must lie in 1..{MAX_ATOMS_PER_PAGE} (got {max_atoms_per_page}):"
             " parent ids have 15 bits")
     if method not in METHODS:
         raise InputError(f"unknown clustering method '{method}' (choose from {', '.join(METHODS)})")
+    if radius_rule not in RADIUS_RULES:
+        raise InputError(f"unknown radius rule '{radius_rule}' "
+                         f"(choose from {', '.join(RADIUS_RULES)})")
     if jobs < 1:
         raise InputError(f"--jobs must be at least 1 (got {jobs})")
 
@@ -167,11 +179,20 @@ def _check_positions(position, name):
 _WORK = {}
 
 
-def _cluster_pages(atoms, page_starts, method, jobs, report):
-    _WORK.update(position=atoms.position, radius=atoms.radius, starts=page_starts, method=method)
+def _cluster_pages(atoms, page_starts, method, radius_rule, jobs, report, scheduler=None):
+    """The :func:`_pack_page` result of every page, in page order, clustered in `jobs`
+    local processes or, when `scheduler` is given, on Dask (:mod:`.distributed`)."""
     n_pages = len(page_starts) - 1
     # Largest pages first keeps both workers busy to the end; results are put back in order.
     schedule = np.argsort(-np.diff(page_starts), kind="stable")
+    if scheduler is not None:
+        # imported only here: the add-on and the plain build never need dask
+        from .distributed import cluster_pages_on_dask
+
+        return cluster_pages_on_dask(atoms.position, atoms.radius, page_starts, schedule,
+                                     method, radius_rule, scheduler, jobs, report)
+    _WORK.update(position=atoms.position, radius=atoms.radius, starts=page_starts, method=method,
+                 radius_rule=radius_rule)
     results = [None] * n_pages
     try:
         if jobs == 1 or n_pages == 1:
@@ -208,14 +229,26 @@ def _quiet_worker():
 
 
 def _page_result(index):
-    """Levels of page `index`, packed as they are stored."""
+    """``(index, levels of page index packed as they are stored)``, from :data:`_WORK`."""
     start, stop = _WORK["starts"][index], _WORK["starts"][index + 1]
-    levels = page_levels(_WORK["position"][start:stop], _WORK["radius"][start:stop],
-                         _WORK["method"])
+    return index, _pack_page(_WORK["position"][start:stop], _WORK["radius"][start:stop],
+                             _WORK["method"], _WORK["radius_rule"])
+
+
+def _pack_page(page_position, page_radius, method, radius_rule):
+    """
+    Levels of one page, packed as they are stored: a dict of per-level lists (``points``,
+    ``atom``, ``crc``, ``level_box_min``, ``level_box_max``, ``error_max``, ``error_mean``).
+
+    `page_position` (float32, shape (n, 3), Å) and `page_radius` (float32, shape (n,), Å)
+    are the page's atoms; the local workers and the Dask tasks both call this, so that the
+    file does not depend on where a page was clustered.
+    """
+    levels = page_levels(page_position, page_radius, method, radius_rule=radius_rule)
     points, atom, crc, box_min, box_max = [], [], [], [], []
     for number, level in enumerate(levels):
         # level 0 keeps the atoms' own float32 coordinates bit for bit
-        position = _WORK["position"][start:stop] if number == 0 else level.position
+        position = page_position if number == 0 else level.position
         packed = pack_points(position, level.radius, level.parent, level.heir)
         drawn_position, drawn_radius, _, _ = unpack_points(packed)
         drawn_position = drawn_position.astype(np.float64)
@@ -226,7 +259,7 @@ def _page_result(index):
         points.append(packed)
         atom.append(representative)
         crc.append(page_level_crc(packed, representative))
-    return index, {
+    return {
         "points": points, "atom": atom, "crc": crc,
         "level_box_min": box_min, "level_box_max": box_max,
         "error_max": [level.error_max for level in levels],
@@ -242,7 +275,7 @@ def _round_float32(value, outward):
 
 
 def _metadata(atoms, table, source, assembly, assembly_name, model, max_atoms_per_page, method,
-              altloc):
+              altloc, radius_rule):
     counts = table["count"].astype(np.int64)
     atom_counts = counts[:, 0]
     levels = []
@@ -267,6 +300,8 @@ def _metadata(atoms, table, source, assembly, assembly_name, model, max_atoms_pe
             "max_atoms_per_page": max_atoms_per_page,
             "method": method,
             "cutoffs": list(CUTOFFS),
+            # files without it were built with thesis eq. 3.2 (molod preprocess < 0.3)
+            "radius_rule": radius_rule,
             "radius_code": {"scale": "log", "min": RADIUS_MIN, "max": RADIUS_MAX, "bits": 16},
         },
         "atoms": len(atoms),

@@ -68,8 +68,16 @@ def _parser():
                        help="split octree pages above N atoms (1..32768; default 32768)")
     build.add_argument("--method", default=None,
                        help="linkage: centroid, median, ward or single (default: centroid)")
+    build.add_argument("--radius-rule", default=None, metavar="RULE",
+                       help="a coarse point's radius: volume (R³ = Σr³; the default), eq3.2 "
+                            "(the thesis: the mean of distance + radius) or area (R² = Σr²)")
     build.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="N",
-                       help="worker processes for clustering (default: all cores)")
+                       help="worker processes for clustering, also those of --scheduler "
+                            "local (default: all cores)")
+    build.add_argument("--scheduler", metavar="ADDRESS",
+                       help="cluster the pages on Dask: 'local' starts a LocalCluster of "
+                            "--jobs workers, tcp://HOST:PORT uses a running dask scheduler "
+                            "(same file, byte for byte; default: local processes, no Dask)")
     build.add_argument("--max-atoms", type=int, default=MAX_ASSEMBLY_ATOMS, metavar="N",
                        help="refuse assemblies that expand to more atoms (default "
                             f"{MAX_ASSEMBLY_ATOMS:,}: some 11 GB at the build's peak)")
@@ -104,7 +112,7 @@ def _structure_arguments(parser):
 
 
 def _build(args):
-    from .build import DEFAULT_METHOD, build_lod
+    from .build import DEFAULT_METHOD, DEFAULT_RADIUS_RULE, build_lod
     from .names import default_output_name
 
     output = args.output or Path(default_output_name(args.input, args.assembly))
@@ -115,6 +123,7 @@ def _build(args):
         args.input, output, assembly=args.assembly, model=args.model,
         max_atoms_per_page=args.max_atoms_per_page, method=args.method or DEFAULT_METHOD,
         jobs=args.jobs, progress=_Progress(), max_atoms=args.max_atoms, altloc=args.altloc,
+        radius_rule=args.radius_rule or DEFAULT_RADIUS_RULE, scheduler=args.scheduler,
     )
     return _built(output, metadata, started)
 
@@ -171,7 +180,8 @@ def info_summary(lod):
         "assembly": meta["assembly"],
         "model": meta["model"],
         "altloc": meta.get("altloc"),  # absent from files built before it was counted
-        "parameters": meta["parameters"],
+        # files built before the choice have no radius_rule: they used eq. 3.2
+        "parameters": {**meta["parameters"], "radius_rule": radius_rule_name(meta["parameters"])},
         "atoms": meta["atoms"],
         "pages": meta["pages"],
         "levels": meta["levels"],
@@ -188,7 +198,7 @@ def level_table(metadata, title=None):
     lines = [
         f"{title or 'built'}: {source}{assembly}, {metadata['atoms']:,} atoms, "
         f"{metadata['pages']:,} pages of <= {params['max_atoms_per_page']:,} atoms, "
-        f"{params['method']} linkage",
+        f"{params['method']} linkage, {radius_rule_name(params)} radii",
         *altloc_lines(metadata.get("altloc"), metadata["model"], metadata["assembly"]),
         f"{'level':>5}  {'cut (Å)':>8}  {'points':>12}  {'% atoms':>8}  "
         f"{'err max (Å)':>11}  {'err mean (Å)':>12}",
@@ -207,6 +217,12 @@ def level_table(metadata, title=None):
 _KEPT = {"first": "kept the first location in each residue",
          "occupancy": "kept the location of highest occupancy in each residue",
          "all": "kept every location as an atom of its own"}
+
+
+def radius_rule_name(parameters):
+    """The radius rule of a file's ``parameters``; files built before there was a choice
+    (molod preprocess < 0.3) have none and used thesis eq. 3.2."""
+    return parameters.get("radius_rule", "eq3.2")
 
 
 def altloc_lines(altloc, model, assembly):

@@ -4,9 +4,15 @@ Levels of detail of one page by agglomerative clustering (thesis 3.2.2).
 One dendrogram per page (fastcluster's stored-data ``linkage_vector``, no n² matrix) is cut at
 2^l Å for l = 1 .. 6; a last level holds one sphere for the whole page. Level 0 is the atoms.
 
-* A cluster's centre is the mean of its atoms; its radius follows thesis eq. 3.2, the mean over
-  its atoms of (distance to the centre + atom radius). The last level's sphere instead covers
-  every atom and every sphere of the level below.
+* A cluster's centre is the mean of its atoms; its radius follows one of :data:`RADIUS_RULES`
+  (``--radius-rule``): ``volume`` (the default), the sphere of the atoms' summed volumes
+  (R³ = Σ r³); thesis eq. 3.2, the mean over its atoms of (distance to the centre + atom
+  radius), which inflates volume (2-3 overlapping atoms get a sphere around all of them); or
+  ``area``, of their summed cross-sections (R² = Σ r²). The sums are exact for atoms that
+  neither overlap nor hide one another, and keep the atoms' volume (area) in the level as a
+  whole because a level's spheres overlap one another as the atoms do; coincident atoms
+  count as disjoint. The last level's sphere, whatever the rule, covers every atom and every
+  sphere of the level below.
 * Every point of level l has a parent in level l + 1 (its index there) and each parent has one
   heir among its children: the child closest to the parent's centre.
 * Centroid and median linkage can merge below an earlier merge (an inversion). Heights are made
@@ -15,14 +21,16 @@ One dendrogram per page (fastcluster's stored-data ``linkage_vector``, no n² ma
 * Each level records its geometric error: ``|p_i - c| + |R - r_i|`` for atom ``(p_i, r_i)`` in
   the sphere ``(c, R)`` that stands for it is the Hausdorff distance between the two balls, so
   the largest value over the page bounds the Hausdorff distance (Å) between the union of the
-  atoms and the union of the level's spheres. The mean is the typical displacement.
+  atoms and the union of the level's spheres, for any radius R: every atom lies within that
+  distance of its own sphere and every point of a sphere within it of any one of its atoms.
+  It is computed from the R of the rule in use. The mean is the typical displacement.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["METHODS", "CUTOFFS", "Level", "page_levels"]
+__all__ = ["METHODS", "CUTOFFS", "RADIUS_RULES", "DEFAULT_RADIUS_RULE", "Level", "page_levels"]
 
 #: fastcluster linkages that work on stored data (coordinates) without a distance matrix.
 METHODS = ("centroid", "median", "ward", "single")
@@ -30,6 +38,12 @@ METHODS = ("centroid", "median", "ward", "single")
 CUTOFFS = tuple(float(2**level) for level in range(1, 7))
 #: The finest level is clustered in octree blocks of at most this many atoms.
 FINEST_BLOCK_ATOMS = 4096
+#: How a cluster's radius follows from its atoms (see the module docstring).
+RADIUS_RULES = ("volume", "eq3.2", "area")
+#: The rule a build uses unless asked otherwise; chosen from `make bench-levels` (README):
+#: on 1sva it has the best SSIM, silhouette and volume IoU against the converged reference
+#: and the atoms at levels 1-4 (molod preprocess < 0.3 used eq3.2).
+DEFAULT_RADIUS_RULE = "volume"
 
 
 @dataclass(frozen=True)
@@ -62,7 +76,7 @@ class Level:
 
 
 def page_levels(position, radius, method="centroid", cutoffs=CUTOFFS,
-                block_atoms=FINEST_BLOCK_ATOMS):
+                block_atoms=FINEST_BLOCK_ATOMS, radius_rule=DEFAULT_RADIUS_RULE):
     """
     Build all levels of detail of one page.
 
@@ -78,6 +92,8 @@ def page_levels(position, radius, method="centroid", cutoffs=CUTOFFS,
         Increasing cut heights in Å, one per level between the atoms and the last level.
     block_atoms : int
         Size of the blocks in which the finest level is clustered.
+    radius_rule : str
+        One of :data:`RADIUS_RULES`: how a cluster's radius follows from its atoms.
 
     Returns
     -------
@@ -86,6 +102,9 @@ def page_levels(position, radius, method="centroid", cutoffs=CUTOFFS,
     """
     if method not in METHODS:
         raise ValueError(f"unknown clustering method '{method}' (choose from {', '.join(METHODS)})")
+    if radius_rule not in RADIUS_RULES:
+        raise ValueError(f"unknown radius rule '{radius_rule}' "
+                         f"(choose from {', '.join(RADIUS_RULES)})")
     position = np.asarray(position, dtype=np.float64)
     radius = np.asarray(radius, dtype=np.float64)
     n = len(position)
@@ -95,17 +114,16 @@ def page_levels(position, radius, method="centroid", cutoffs=CUTOFFS,
     coarser = _cut_labels(finest_centre, method, cutoffs[1:])[:, finest]
     labels = np.vstack([np.arange(n)[None], finest[None], coarser, np.zeros((1, n), np.int64)])
     labels = np.array([_renumber(label) for label in labels])
-    centres, radii, errors = _spheres(labels, position, radius)
+    centres, radii, errors = _spheres(labels, position, radius, radius_rule)
     return _linked_levels(labels, centres, radii, errors)
 
 
-def _spheres(labels, position, radius):
+def _spheres(labels, position, radius, rule="eq3.2"):
     """Centre, radius and (largest, mean) error of each cluster of every level, from the
     cluster of each atom per level (`labels`, (n_levels, n)): the atoms themselves at level
-    0, the last level one sphere around everything below it."""
+    0, the clusters' radii by `rule`, the last level one sphere around everything below it."""
     centres, radii, errors = [], [], []
     for level, label in enumerate(labels):
-        count = np.bincount(label)
         centre = _means(label, position)
         distance = np.linalg.norm(position - centre[label], axis=1)
         if level == len(labels) - 1:
@@ -114,12 +132,24 @@ def _spheres(labels, position, radius):
         elif level == 0:
             sphere = radius.copy()
         else:
-            sphere = np.bincount(label, distance + radius) / count
+            sphere = _cluster_radius(rule, label, distance, radius)
+        # the Hausdorff distance of each atom's ball to its cluster's sphere of radius `sphere`
         error = distance + np.abs(sphere[label] - radius)
         centres.append(centre)
         radii.append(sphere)
         errors.append((float(error.max()), float(error.mean())))
     return centres, radii, errors
+
+
+def _cluster_radius(rule, label, distance, radius):
+    """Radius (Å, shape (k,)) of each cluster 0..k-1 by `rule`, from the cluster of each atom
+    (`label`, (n,)), each atom's distance to its cluster's centre (Å, (n,)) and its radius
+    (Å, (n,))."""
+    if rule == "eq3.2":
+        return np.bincount(label, distance + radius) / np.bincount(label)
+    if rule == "volume":
+        return np.cbrt(np.bincount(label, radius**3))
+    return np.sqrt(np.bincount(label, radius**2))  # "area"
 
 
 def _linked_levels(labels, centres, radii, errors):

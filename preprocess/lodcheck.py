@@ -18,7 +18,8 @@ import numpy as np
 
 from .pointcode import MAX_PARENT_ID
 
-__all__ = ["FileDefect", "SCHEMA", "OPTIONAL_SCHEMA", "MAX_LEVELS", "check_metadata",
+__all__ = ["FileDefect", "SCHEMA", "OPTIONAL_PARAMETERS", "OPTIONAL_SCHEMA", "MAX_LEVELS",
+           "check_metadata",
            "check_sections", "check_page_table", "check_page_level", "check_atom_fields"]
 
 #: The most levels a file may have (the build writes 7).
@@ -54,6 +55,9 @@ SCHEMA = {
     "pages_crc": int,
     "sections": {},
 }
+#: Optional fields of ``parameters``, checked where a file has them: ``radius_rule`` (absent
+#: from files built before molod preprocess 0.3, which used thesis eq. 3.2).
+OPTIONAL_PARAMETERS = {"radius_rule": str}
 #: The optional metadata tables, checked like :data:`SCHEMA` where a file has them. Each comes
 #: with one optional per-atom section (:data:`.lodfile.OPTIONAL_ATOM_FIELDS`): residue names
 #: (indexed by ``residue_name``), entities (by ``entity``) and the B-factors' percentiles
@@ -90,6 +94,9 @@ def check_metadata(metadata):
         raise FileDefect("a level has fewer points than pages, or more than atoms")
     if len(metadata["element_symbols"]) > 256:  # element codes are one byte
         raise FileDefect(f"{len(metadata['element_symbols'])} element symbols (at most 256)")
+    for key, kind in OPTIONAL_PARAMETERS.items():
+        if key in metadata["parameters"] and not isinstance(metadata["parameters"][key], kind):
+            raise FileDefect(f"parameters.{key} is not a {kind.__name__}")
     for key, schema in OPTIONAL_SCHEMA.items():
         if key in metadata:
             _conform(metadata[key], schema, key)

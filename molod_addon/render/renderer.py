@@ -135,9 +135,12 @@ class Renderer:
         colour : ndarray, dtype=float32, shape=(height, width, 4)
             Linear RGBA premultiplied by alpha, row 0 at the bottom; alpha 0 where nothing was
             drawn, fractional on antialiased edges.
-        depth : ndarray, dtype=float32, shape=(height, width)
+        depth : ndarray, dtype=float64, shape=(height, width)
             Window depth 0..1 of the nearest sample under the `projection` given to
-            :meth:`draw` (1 where nothing was drawn).
+            :meth:`draw` (1 where nothing was drawn). Float64, because under a projection
+            whose near plane lies far before the scene float32 would lose what the depth
+            target resolved (its own near plane lies just before what was drawn): through
+            a clip start of 10 Å, float32 tells depths at 10⁶ Å only 6000 Å apart.
         """
         import gpu
 
@@ -149,14 +152,13 @@ class Renderer:
             targets.gbuffer.read_color(0, 0, width, height, 4, 0, "FLOAT", data=colour)
             targets.gbuffer.read_depth(0, 0, width, height, data=depth)
         colour = np.frombuffer(colour, np.float32).reshape(height, width, 4)
-        depth = np.frombuffer(depth, np.float32).reshape(height, width)
+        depth = np.frombuffer(depth, np.float32).reshape(height, width).astype(np.float64)
         scale, offset = self._depth_map
         if (scale, offset) != (1.0, 0.0):  # under the caller's projection
-            depth = np.where(depth < 1.0, np.minimum(scale * depth.astype(np.float64) + offset,
-                                                     1.0), 1.0).astype(np.float32)
+            depth = np.where(depth < 1.0, np.minimum(scale * depth + offset, 1.0), 1.0)
         s = self._supersampling
         if s == 1:
-            return colour.copy(), depth.copy()
+            return colour.copy(), depth
         blocks = (height // s, s, width // s, s)
         return (colour.reshape(*blocks, 4).mean(axis=(1, 3)),
                 depth.reshape(*blocks).min(axis=(1, 3)))

@@ -57,7 +57,7 @@ def test_levels_nest_and_link_by_parent_and_heir(page, method):
 def test_cluster_radius_follows_thesis_equation_3_2():
     position = np.array([[0.0, 0, 0], [1.0, 0, 0]])
     radius = np.array([1.5, 1.7])
-    levels = page_levels(position, radius)
+    levels = page_levels(position, radius, radius_rule="eq3.2")
     level1 = levels[1]
     np.testing.assert_allclose(level1.position, [[0.5, 0, 0]])
     # mean over atoms of (distance to centre + radius)
@@ -116,9 +116,14 @@ def test_single_atom_and_coincident_pages():
     one = page_levels(np.array([[1.0, 2, 3]]), np.array([1.7]))
     assert [len(level.position) for level in one] == [1] * (len(CUTOFFS) + 2)
     assert one[-1].radius[0] == pytest.approx(1.7)
-    same = page_levels(np.zeros((500, 3)), np.full(500, 1.5))
+    same = page_levels(np.zeros((500, 3)), np.full(500, 1.5), radius_rule="eq3.2")
     assert [len(level.position) for level in same][1:] == [1] * (len(CUTOFFS) + 1)
     assert same[1].error_max == pytest.approx(0.0)
+    # the default volume rule counts coincident atoms as disjoint (R³ = Σr³) and its recorded
+    # error says so
+    summed = page_levels(np.zeros((500, 3)), np.full(500, 1.5))
+    assert summed[1].radius[0] == pytest.approx(1.5 * 500 ** (1 / 3))
+    assert summed[1].error_max == pytest.approx(1.5 * 500 ** (1 / 3) - 1.5)
 
 
 def test_unknown_method_is_refused():

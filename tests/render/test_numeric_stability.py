@@ -231,7 +231,8 @@ def test_a_camera_a_million_angstrom_away_depth_tests_its_atoms(far_copies):
     with the near plane moved alone). The renderer now moves its depth target's near plane
     to just before what it draws, and traces rays without the cancellation: 0.6 % of the
     pixels differ by more than 0.02 from a render whose camera clips 200 Å before the
-    structure."""
+    structure, and the Z pass agrees with that render's within 0.2 Å (99th percentile; it
+    used to be read back through the camera's window depth, in 6000 Å steps)."""
     distance, field, size = 1e6, 600.0, (128, 128)  # 4.7 Å per pixel: Auto draws level 1
     view = look_at(DIRECTION * distance * SCALE, np.zeros(3))
     fov = 2 * np.arctan(field / 2 / distance)
@@ -254,6 +255,11 @@ def test_a_camera_a_million_angstrom_away_depth_tests_its_atoms(far_copies):
     assert abs(cols.mean() - expected[1].mean()) < 0.1
     found = _differences(drawn, tight)
     assert found["iou"] >= 0.99 and found["colour_off"] <= 0.02
+    # the Z pass too: read back from the depth target's own near plane in float64, it does
+    # not fall back to what the camera's 10 Å clip start resolves (6000 Å steps here)
+    both = covered & (tight["colour"][..., 3] > 0)
+    depth_off = np.abs(drawn["depth"][both] - tight["depth"][both]) / SCALE
+    assert np.percentile(depth_off, 99) < 0.5  # Å
 
 
 def test_moving_the_near_plane_keeps_every_depth():

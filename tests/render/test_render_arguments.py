@@ -46,14 +46,17 @@ def _refused(done, folder, message):
                                         "4..16384 pixels (got 1 × 1)"),
     (["--width", "8192", "--supersampling", "4"], "--width times --supersampling must be "
                                                   "within 4..16384 pixels (got 8192 × 4)"),
-    (["--lod", "nan"], "--lod must be auto, distance or a level ≥ 0 (got 'nan')"),
-    (["--lod", "inf"], "--lod must be auto, distance or a level ≥ 0 (got 'inf')"),
-    (["--lod", "-1"], "--lod must be auto, distance or a level ≥ 0 (got '-1')"),
-    (["--lod", "two"], "--lod must be auto, distance or a level ≥ 0 (got 'two')"),
+    (["--lod", "nan"], "--lod must be auto, distance, framerate or a level ≥ 0 (got 'nan')"),
+    (["--lod", "inf"], "--lod must be auto, distance, framerate or a level ≥ 0 (got 'inf')"),
+    (["--lod", "-1"], "--lod must be auto, distance, framerate or a level ≥ 0 (got '-1')"),
+    (["--lod", "two"], "--lod must be auto, distance, framerate or a level ≥ 0 (got 'two')"),
     (["--gpu-budget-mb", "nan"], "--gpu-budget-mb must be within 1..1e+06 (got nan)"),
     (["--gpu-budget-mb", "0"], "--gpu-budget-mb must be within 1..1e+06 (got 0)"),
     (["--gpu-budget-mb", "-1"], "--gpu-budget-mb must be within 1..1e+06 (got -1)"),
     (["--error-pixels", "0"], "--error-pixels must be within 0.01..1000 (got 0)"),
+    (["--lod", "framerate", "--target-fps", "0"], "--target-fps must be within 1..240 (got 0)"),
+    (["--target-fps", "nan"], "--target-fps must be within 1..240 (got nan)"),
+    (["--target-fps", "500"], "--target-fps must be within 1..240 (got 500)"),
     (["--distance-threshold", "inf"], "--distance-threshold must be within 0..1e+09 (got inf)"),
     (["--repeat", "0"], "--repeat must be at least 1 (got 0)"),
     (["--dof-focus", "500"], "--dof-focus and --dof-fstop go together"),
@@ -89,6 +92,31 @@ def test_a_render_says_what_it_wrote_in_one_line_without_blenders_noise(tmp_path
     assert line.startswith(f"molod: wrote {tmp_path / 'x.png'} (1 of 1 points, 1 of 1 pages "
                            "visible, ") and line.endswith(" ms)")
     assert done.stdout == ""
+
+
+def _framerate_levels(tmp_path, target_fps, *size):
+    """The levels (points drawn per level) of the last of 20 frames in the frame-rate mode."""
+    cloud = np.random.default_rng(0).normal(scale=20.0, size=(3000, 3))
+    lod = atoms_lod(tmp_path / "cloud.lod", cloud)
+    stats = tmp_path / "stats.json"
+    done = _run(lod, "-o", tmp_path / "x.png", *size, "--lod", "framerate", "--target-fps",
+                target_fps, "--repeat", "20", "--stats", stats)
+    assert done.returncode == 0, done.stderr
+    return json.loads(stats.read_text())["points_drawn_per_level"]
+
+
+def test_the_framerate_mode_drops_a_level_over_the_frames_of_repeat(tmp_path):
+    # 2048×2048 samples a frame take llvmpipe far longer than 1/240 s: after a window of
+    # frames (≥ 5 and ≥ 1 s) below the target the mode draws level 1 (2 if a second drop
+    # came 10 s later on a busy machine), never level 0
+    levels = _framerate_levels(tmp_path, 240, "--width", "512", "--height", "512",
+                               "--supersampling", "4")
+    assert levels and "0" not in levels
+
+
+def test_the_framerate_mode_keeps_level_0_when_frames_beat_the_target(tmp_path):
+    levels = _framerate_levels(tmp_path, 1, "--width", "64", "--height", "48")
+    assert list(levels) == ["0"]
 
 
 def test_a_level_the_file_does_not_have_is_refused_after_opening_it(tmp_path, one_atom):

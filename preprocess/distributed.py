@@ -1,0 +1,167 @@
+"""
+Clustering a build's pages on a ``dask.distributed`` cluster (``build --scheduler``).
+
+Pages are independent, so clustering them is a bag of tasks: each task gets one page's atoms
+(positions and radii as numpy arrays, the method and the radius rule) and returns the page's
+levels packed as they are stored (:func:`.build._pack_page`, the function the local workers
+run), so the client writes the same file as a local build, byte for byte. Workers need the
+same numpy and fastcluster as the client and this package importable (``preprocess``, pure
+Python), and so does the scheduler, which unpickles the tasks (numpy and ``preprocess``);
+they never read a structure file or write the ``.lod``: the client writes it once, after
+every page came back (atomically, as a local build does).
+
+``"local"`` starts a ``LocalCluster`` of ``jobs`` single-threaded worker processes on this
+machine, closed at the end of the build whatever ends it; an address
+(``tcp://HOST:PORT``) uses a cluster the user started with ``dask scheduler`` and
+``dask worker``.
+
+A worker that dies takes its tasks with it; the scheduler runs them again on the others
+(Dask's default, up to ``distributed.scheduler.allowed-failures`` = 3 deaths per task), so
+no page is lost. A task that kills more workers than that, or a scheduler that goes away,
+fails the build with one line (:class:`SchedulerError`) and nothing is written.
+
+dask is imported here only, and this module only when a scheduler is asked for, so that the
+add-on and the plain build never need it.
+"""
+
+import logging
+import uuid
+from concurrent.futures import CancelledError
+from contextlib import ExitStack
+
+from distributed import Client, KilledWorker, LocalCluster, as_completed
+from distributed.comm import CommClosedError
+from distributed.comm.addressing import parse_address, parse_host_port
+from distributed.utils import silence_logging_cmgr
+
+from .build import _pack_page
+from .errors import InputError
+
+__all__ = ["CONNECT_TIMEOUT", "SchedulerError", "cluster_pages_on_dask"]
+
+#: Seconds to wait for the scheduler of ``--scheduler ADDRESS`` to answer.
+CONNECT_TIMEOUT = 5
+
+
+class SchedulerError(InputError):
+    """A Dask scheduler that cannot be reached, or a cluster that lost pages."""
+
+
+def cluster_pages_on_dask(position, radius, page_starts, schedule, method, radius_rule,
+                          scheduler, jobs, report):
+    """
+    Cluster every page on Dask and return the results in page order.
+
+    Parameters
+    ----------
+    position : ndarray, dtype=float32, shape=(n, 3), Å
+        The atoms, in page order (page ``i`` is ``page_starts[i]:page_starts[i + 1]``).
+    radius : ndarray, dtype=float32, shape=(n,), Å
+    page_starts : ndarray, dtype=int, shape=(pages + 1,)
+    schedule : ndarray, dtype=int, shape=(pages,)
+        Page indices in the order to run them (largest first, so that no worker is left
+        with a large page at the end).
+    method, radius_rule : str
+        As for :func:`.levels.page_levels`.
+    scheduler : str
+        ``"local"`` or the address of a running scheduler (``tcp://HOST:PORT``).
+    jobs : int
+        Workers of the ``LocalCluster`` for ``"local"``; unused for an address.
+    report : callable
+        Called as ``report("clustering pages", done, pages)`` as each page comes back.
+
+    Returns
+    -------
+    list of dict
+        :func:`.build._pack_page` of each page, in page order.
+
+    Raises
+    ------
+    SchedulerError
+        The scheduler cannot be reached within :data:`CONNECT_TIMEOUT` s, or pages were
+        lost (see the module docstring).
+    """
+    n_pages = len(page_starts) - 1
+    with ExitStack() as stack:  # closes the client and a LocalCluster, also on Ctrl-C
+        # Dask's own loggers in this process stay quiet (a lost scheduler is logged before it
+        # is raised): the build's progress and its one-line errors are what go to stderr.
+        stack.enter_context(silence_logging_cmgr(logging.CRITICAL))
+        client = _connect(stack, scheduler, min(jobs, n_pages))
+        # Unique keys: several builds may share one cluster, and identical pages of two
+        # builds must not be taken for one task.
+        build = uuid.uuid4().hex
+        futures = []
+        for rank, index in enumerate(schedule):
+            start, stop = page_starts[index], page_starts[index + 1]
+            futures.append(client.submit(
+                _pack_page, position[start:stop], radius[start:stop], method, radius_rule,
+                key=f"molod-page-{index}-{build}", priority=n_pages - rank, pure=False))
+        page_of = {future.key: int(index) for future, index in zip(futures, schedule)}
+        results = [None] * n_pages
+        try:
+            # Results are fetched here, not by as_completed (with_results): a fetch that fails
+            # there, as when the scheduler goes away, is logged and its page never arrives.
+            for done, future in enumerate(as_completed(futures, loop=client.loop), 1):
+                results[page_of[future.key]] = future.result()
+                future.release()  # the result is here now; the cluster may forget it
+                report("clustering pages", done, n_pages)
+        except KilledWorker:
+            raise SchedulerError(
+                f"dask scheduler {_name(scheduler, client)}: workers died on one page more "
+                "than distributed.scheduler.allowed-failures times; nothing was written"
+            ) from None
+        except (CancelledError, CommClosedError):  # the client closed, or a fetch failed
+            raise SchedulerError(f"dask scheduler {_name(scheduler, client)}: lost the "
+                                 "connection to it mid-build; nothing was written") from None
+        except Exception as error:
+            missing = _import_error(error)
+            if missing is None:
+                raise  # a page that fails to cluster fails as it would locally
+            raise SchedulerError(
+                f"dask scheduler {_name(scheduler, client)}: the scheduler or a worker cannot "
+                f"import what a page needs ({missing}); start them with molod's preprocess "
+                "folder importable (PYTHONPATH) and the same numpy and fastcluster") from None
+    return results
+
+
+def _import_error(error):
+    """The ImportError that `error` is or was raised from (the scheduler wraps one it met
+    unpickling a task in a RuntimeError), or None."""
+    while error is not None and not isinstance(error, ImportError):
+        error = error.__cause__
+    return error
+
+
+def _connect(stack, scheduler, workers):
+    """A client of `scheduler` (see :func:`cluster_pages_on_dask`) that `stack` closes, with
+    the LocalCluster it started for ``"local"``."""
+    if scheduler == "local":
+        # No dashboard (a second build would fail to bind its port and say so) and no
+        # messages from the workers' loggers, not even their heartbeat errors while the
+        # cluster closes.
+        cluster = stack.enter_context(LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+            silence_logs=logging.CRITICAL))
+        return stack.enter_context(Client(cluster, set_as_default=False))
+    # Checked before a Client exists (a half-made one complains when it is collected); tcp
+    # only, because other protocols need settings (tls: certificates) this build has not.
+    try:
+        protocol, location = parse_address(scheduler)
+        parse_host_port(location)
+        if protocol != "tcp":
+            raise ValueError(f"protocol {protocol}:// is not supported")
+    except ValueError as error:
+        raise SchedulerError(f"--scheduler {scheduler}: not 'local' nor a dask scheduler "
+                             f"address tcp://HOST:PORT ({error})") from None
+    try:
+        return stack.enter_context(Client(scheduler, timeout=CONNECT_TIMEOUT,
+                                          set_as_default=False))
+    except OSError as error:  # refused, timed out, unknown host
+        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise SchedulerError(f"cannot reach the dask scheduler at {scheduler} "
+                             f"within {CONNECT_TIMEOUT} s: {reason}") from None
+
+
+def _name(scheduler, client):
+    """The scheduler as a message names it: its address, also for ``"local"``."""
+    return client.scheduler.address if scheduler == "local" else scheduler
