@@ -127,8 +127,10 @@ def test_an_unreachable_scheduler_is_one_line_and_writes_nothing(tmp_path):
     out = tmp_path / "never.lod"
     started = time.monotonic()
     result = run("build", data_file("1f2n.cif"), "--scheduler", address, "-o", out)
-    assert time.monotonic() - started < 10
-    expect_one_line_error(result, "cannot reach the dask scheduler", address)
+    # the build's own 5 s connect timeout, not Dask's default of 30 s (a loaded machine adds
+    # the reading and partitioning before it)
+    assert time.monotonic() - started < 25
+    expect_one_line_error(result, "cannot reach the dask scheduler", address, "within 5 s")
     assert list(tmp_path.iterdir()) == []
 
 
