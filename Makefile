@@ -33,7 +33,7 @@ bench-preprocess: $(STAMP)
 	$(PY) bench/bench_preprocess.py --out bench/results
 
 # Frame time and points drawn against image error (SSIM, PSNR, silhouette IoU, depth) for
-# 1sva, 1M4X and the demo at 1920x1080 in every LOD mode (Auto at 0.5-16 px, Frame rate), at
+# 1sva, 1M4X and the demo at 1920x1080 in every LOD mode (Auto at 0.5-8 px, Frame rate), at
 # 1 spp and 2x2 supersampling, against converged (supersampled level-0) references cached in
 # build/bench/references, and against 1-spp level 0; render.csv, render_convergence.csv and
 # render.png in bench/results. Hours on a 2-core llvmpipe machine; --only NAME for one set.

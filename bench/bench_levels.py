@@ -126,9 +126,7 @@ def full_view_reference(source, scratch):
 
 def rendered_row(rule, level, lod, reference, scratch, volume):
     """Level `level` of `lod` at 1 spp from the reference's camera, scored against it."""
-    # no dot in the stem: the render's files are named by Path.with_suffix ("eq3.2" would
-    # lose its "2-level1" to it and every level would share one set of files)
-    stem = scratch / f"radius-{rule.replace('.', '')}-level{level}"
+    stem = scratch / f"radius-{rule}-level{level}"
     image, depth, stats = reused(stem, [lod, reference.camera_path]) or render(
         lod, stem, ["--lod", str(level), "--camera-from", reference.camera_path])
     scores = compare(image, reference.image, depth, reference.depth)
@@ -146,7 +144,7 @@ def reused(stem, inputs):
 
     import matplotlib.image
 
-    files = [stem.with_suffix(suffix) for suffix in (".png", ".npy", ".json")]
+    files = [stem.with_name(stem.name + suffix) for suffix in (".png", ".npy", ".json")]
     if not all(f.is_file() for f in files) or min(f.stat().st_mtime for f in files) < max(
             Path(i).stat().st_mtime for i in inputs):
         return None

@@ -231,10 +231,11 @@ def render_once(lod, stem, options):
     stem = Path(stem)
     key = json.dumps([str(lod), [Path(o).read_text() if str(o).endswith(".json") else str(o)
                                  for o in options]])
-    done = stem.with_suffix(".args")
+    # appended as references.render names them (a label such as "auto 0.5 px" has a dot)
+    image, depth, stats, done = (stem.with_name(stem.name + suffix)
+                                 for suffix in (".png", ".npy", ".json", ".args"))
     if done.is_file() and done.read_text() == key:
-        return (matplotlib_image(stem.with_suffix(".png")), np.load(stem.with_suffix(".npy")),
-                json.loads(stem.with_suffix(".json").read_text()))
+        return matplotlib_image(image), np.load(depth), json.loads(stats.read_text())
     result = render(lod, stem, options)
     done.write_text(key)
     return result
