@@ -77,32 +77,6 @@ def test_last_level_covers_all_atoms_and_the_level_below(page):
     assert below.max() <= top.radius[0] + 1e-9
 
 
-@pytest.mark.parametrize("level", [1, 2, 3])
-def test_recorded_error_bounds_the_hausdorff_distance(page, level):
-    position, radius = page
-    position, radius = position[:3000], radius[:3000]
-    levels = page_levels(position, radius)
-    spheres = levels[level]
-    rng = np.random.default_rng(level)
-
-    def samples(centre, r, n):
-        pick = rng.integers(0, len(centre), n)
-        direction = rng.normal(size=(n, 3))
-        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-        return centre[pick] + direction * (r[pick] * rng.random(n) ** (1 / 3))[:, None]
-
-    def distance_to_union(points, centre, r):
-        d = np.linalg.norm(points[:, None, :] - centre[None], axis=2) - r[None]
-        return np.maximum(d.min(axis=1), 0)
-
-    in_atoms = samples(position, radius, 2000)
-    in_spheres = samples(spheres.position, spheres.radius, 2000)
-    worst = max(distance_to_union(in_atoms, spheres.position, spheres.radius).max(),
-                distance_to_union(in_spheres, position, radius).max())
-    assert worst <= spheres.error_max
-    assert 0 < spheres.error_mean <= spheres.error_max
-
-
 def test_inverted_merges_are_raised_to_their_subtree_height():
     # merge 0 joins leaves 0, 1 at 3.0; merge 1 joins it with leaf 2 at 2.0 (an inversion);
     # merge 2 joins leaf 3 at 5.0

@@ -104,11 +104,12 @@ def test_recorded_error_bounds_the_hausdorff_distance_for_every_rule(page, rule)
         return np.maximum(d.min(axis=1), 0)
 
     for number, spheres in enumerate(levels[1:4], 1):
-        in_atoms = samples(position, radius, 1500)
-        in_spheres = samples(spheres.position, spheres.radius, 1500)
+        in_atoms = samples(position, radius, 2000)
+        in_spheres = samples(spheres.position, spheres.radius, 2000)
         worst = max(distance_to_union(in_atoms, spheres.position, spheres.radius).max(),
                     distance_to_union(in_spheres, position, radius).max())
         assert worst <= spheres.error_max
+        assert 0 < spheres.error_mean <= spheres.error_max
         # the bound is the largest per-atom ball-to-ball Hausdorff distance, from this R
         cluster = np.arange(len(position))
         for below in levels[:number]:
