@@ -44,7 +44,7 @@ from preprocess.levels import CUTOFFS, FINEST_BLOCK_ATOMS, RADIUS_RULES, page_le
 from preprocess.lodfile import LodFile  # noqa: E402
 from preprocess.octree import build_pages  # noqa: E402
 from preprocess.structure import read_structure  # noqa: E402
-from references import converged_reference, reference_camera, render  # noqa: E402
+from references import converged_reference, reference_camera, render_reused  # noqa: E402
 
 LEVELS = (1, 2, 3, 4)
 SIZE = (1920, 1080)
@@ -127,29 +127,13 @@ def full_view_reference(source, scratch):
 def rendered_row(rule, level, lod, reference, scratch, volume):
     """Level `level` of `lod` at 1 spp from the reference's camera, scored against it."""
     stem = scratch / f"radius-{rule}-level{level}"
-    image, depth, stats = reused(stem, [lod, reference.camera_path]) or render(
+    image, depth, stats = render_reused(
         lod, stem, ["--lod", str(level), "--camera-from", reference.camera_path])
     scores = compare(image, reference.image, depth, reference.depth)
     return {"rule": rule, "level": level, "volume_iou": volume, "ssim": scores["ssim"],
             "psnr_db": scores["psnr"], "silhouette_iou": scores["silhouette_iou"],
             "depth_error_A": scores["depth_error_A"], "points_drawn": stats["points_drawn"],
             "frame_ms": stats["frame_ms"]}
-
-
-def reused(stem, inputs):
-    """The render at `stem` (as :func:`references.render` returns it) when it is newer than
-    every one of `inputs` (the .lod and the camera), so that a rerun renders only what
-    changed; None otherwise."""
-    import json
-
-    import matplotlib.image
-
-    files = [stem.with_name(stem.name + suffix) for suffix in (".png", ".npy", ".json")]
-    if not all(f.is_file() for f in files) or min(f.stat().st_mtime for f in files) < max(
-            Path(i).stat().st_mtime for i in inputs):
-        return None
-    return (matplotlib.image.imread(files[0])[::-1].astype(np.float64), np.load(files[1]),
-            json.loads(files[2].read_text()))
 
 
 def bench_blocks(source):

@@ -30,7 +30,6 @@ convergence: 1, 2, 4 (and 8) samples per pixel edge against the finest) and ``re
 
 import argparse
 import csv
-import json
 import sys
 import tempfile
 from pathlib import Path
@@ -43,7 +42,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests"), str(ROOT / "bench")]
 
 from bench_scenes import write_csv  # noqa: E402
 from image_metrics import compare  # noqa: E402
-from references import SAMPLES, converged_reference, reference_camera, render  # noqa: E402
+from references import SAMPLES, converged_reference, reference_camera, render_reused  # noqa: E402
 
 #: name, source file (None: ``preprocess demo``), assembly, and the convergence series per
 #: view. An 8×8 reference is a 15360×8640 framebuffer: 1sva's full view took 22 min and 8.5 GB
@@ -181,7 +180,7 @@ def bench_view(lod, name, view, scratch, size, samples, cache, quick=False, chos
         for label, mode, budget, options in variants(supersampling, quick, chosen):
             repeat = FRAMERATE_REPEAT if mode == "framerate" else REPEAT
             stem = scratch / f"{name}-{view}-{label.replace(' ', '_')}-ss{supersampling}"
-            image, depth, stats = render_once(lod, stem, options + camera + [
+            image, depth, stats = render_reused(lod, stem, options + camera + [
                 "--repeat", str(repeat), "--supersampling", str(supersampling)])
             # float32: some 30 images of a view wait here for the reference (1.3 GB at 1080p)
             renders[label, supersampling] = (mode, budget, image.astype(np.float32),
@@ -189,7 +188,7 @@ def bench_view(lod, name, view, scratch, size, samples, cache, quick=False, chos
             print(f"bench: {name} {view} {label} ×{supersampling}: {warm_ms(stats):.0f} ms, "
                   f"{stats['points_drawn']:,} points", file=sys.stderr)
     if view == "close" and not quick:
-        image, depth, stats = render_once(lod, scratch / f"{name}-{view}-unculled", [
+        image, depth, stats = render_reused(lod, scratch / f"{name}-{view}-unculled", [
             "--lod", "0", "--no-cull", "--no-occlusion", "--repeat", str(REPEAT), *camera])
         renders["level 0 unculled", 1] = ("level 0", None, image.astype(np.float32),
                                           depth.astype(np.float32), stats)
@@ -222,30 +221,6 @@ def bench_view(lod, name, view, scratch, size, samples, cache, quick=False, chos
               f"(vs level 0 {aliased['ssim']:.3f}), time ×{rows[-1]['frame_time_ratio']:.2f}",
               file=sys.stderr)
     return rows, steps
-
-
-def render_once(lod, stem, options):
-    """:func:`references.render`, or the files a render with the same `lod` and `options`
-    left at `stem` (a ``.args`` file beside them says which; a ``--camera-from`` counts by
-    its content, not its path)."""
-    stem = Path(stem)
-    key = json.dumps([str(lod), [Path(o).read_text() if str(o).endswith(".json") else str(o)
-                                 for o in options]])
-    # appended as references.render names them (a label such as "auto 0.5 px" has a dot)
-    image, depth, stats, done = (stem.with_name(stem.name + suffix)
-                                 for suffix in (".png", ".npy", ".json", ".args"))
-    if done.is_file() and done.read_text() == key:
-        return matplotlib_image(image), np.load(depth), json.loads(stats.read_text())
-    result = render(lod, stem, options)
-    done.write_text(key)
-    return result
-
-
-def matplotlib_image(path):
-    """An RGBA PNG as :func:`references.render` returns it (row 0 at the bottom, float64)."""
-    import matplotlib.image
-
-    return matplotlib.image.imread(path)[::-1].astype(np.float64)
 
 
 def levels_drawn(stats):

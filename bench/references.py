@@ -24,8 +24,8 @@ import numpy as np
 
 from image_metrics import compare
 
-__all__ = ["SAMPLES", "REFERENCE_SAMPLES", "Reference", "render", "reference_camera",
-           "converged_reference"]
+__all__ = ["SAMPLES", "REFERENCE_SAMPLES", "Reference", "render", "render_reused",
+           "reference_camera", "converged_reference"]
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Samples per pixel edge of the convergence series; the last is the reference.
@@ -49,17 +49,46 @@ def render(lod, stem, options, colour="chain"):
     """One render of `lod` through the command line; returns (image, depth, stats): the
     RGBA image (h, w, 4; 0..1, row 0 at the bottom), the Z pass (h, w; Å) and the stats
     JSON. `stem` names the files written (``.png``, ``.json``, ``.npy``)."""
-    import matplotlib.image
-
-    stem = Path(stem)
-    # appended, not Path.with_suffix: a stem such as "radius-eq3.2-level1" keeps its name
-    image, stats, depth = (stem.with_name(stem.name + suffix)
-                           for suffix in (".png", ".json", ".npy"))
+    image, depth, stats, _ = _files(stem)
     command = [sys.executable, "-m", "molod_addon", "render", lod, "-o", image, "--stats",
                stats, "--depth-out", depth, "--transparent", "--colour", colour, *options]
     done = subprocess.run([str(c) for c in command], cwd=ROOT, capture_output=True, text=True)
     if done.returncode != 0:
         sys.exit(f"bench: {' '.join(map(str, command))} failed:\n{done.stderr[-2000:]}")
+    return _read(stem)
+
+
+def render_reused(lod, stem, options, colour="chain"):
+    """:func:`render`, or what a render of the same `lod` (its name, size and mtime) with
+    the same `options` and `colour` left at `stem` (an ``.args`` file beside the others
+    says which; a ``--camera-from`` JSON counts by its content, not its path): a rerun of a
+    bench renders only what changed."""
+    status = Path(lod).stat()
+    key = json.dumps([Path(lod).name, status.st_size, status.st_mtime_ns, colour,
+                      [Path(o).read_text() if str(o).endswith(".json") else str(o)
+                       for o in options]])
+    done = _files(stem)[3]
+    if done.is_file() and done.read_text() == key:
+        return _read(stem)
+    result = render(lod, stem, options, colour)
+    done.write_text(key)
+    return result
+
+
+def _files(stem):
+    """The image, depth, stats and arguments files of the render at `stem`: suffixes
+    appended, not Path.with_suffix, so that a stem such as "radius-eq3.2-level1" keeps its
+    name."""
+    stem = Path(stem)
+    return tuple(stem.with_name(stem.name + suffix)
+                 for suffix in (".png", ".npy", ".json", ".args"))
+
+
+def _read(stem):
+    """(image, depth, stats) of the render at `stem`, as :func:`render` returns them."""
+    import matplotlib.image
+
+    image, depth, stats, _ = _files(stem)
     return (matplotlib.image.imread(image)[::-1].astype(np.float64), np.load(depth),
             json.loads(stats.read_text()))
 
