@@ -1,19 +1,28 @@
 """
-Benchmark of preprocessing: build time and peak memory, the cost of opening a ``.lod``, and a
-table of the clustering methods (build time, points per level, geometric error).
+Benchmark of preprocessing: build time and peak memory, the cost of opening a ``.lod``, a
+table of the clustering methods (build time, points per level, geometric error), and the
+build on Dask against local processes with the scaling model it gives.
 
 Writes CSV files and PNG charts to ``--out``. Run with ``make bench-preprocess``. The machine
 is shared and noisy: each figure is the median of ``--repeats`` runs made in this one run.
+Assemblies are built ``--flatten`` (every copy as atoms of its own), as they were before
+instanced builds became the default, so the figures measure the atoms of the assembly.
 """
 
 import argparse
 import csv
+import hashlib
 import json
+import os
+import re
+import resource
 import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -25,10 +34,12 @@ sys.path.insert(0, str(ROOT))
 
 from preprocess.levels import METHODS, page_levels  # noqa: E402
 from preprocess.lodfile import LodFile  # noqa: E402
+from preprocess.octree import build_pages  # noqa: E402
 from preprocess.pointcode import unpack_points  # noqa: E402
 from preprocess.structure import read_structure  # noqa: E402
 
 DATA_SETS = [("1sva", "1sva.cif.gz", "1"), ("1M4X", "1M4X.cif", "1")]
+PARTS = ("speed", "methods", "blocks", "dask")
 
 
 def main():
@@ -36,20 +47,31 @@ def main():
     parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
     parser.add_argument("--repeats", type=int, default=3, help="runs per 1sva figure")
     parser.add_argument("--skip-large", action="store_true", help="leave out 1M4X (16M atoms)")
+    parser.add_argument("--only", action="append", choices=PARTS,
+                        help="run only this part (repeatable; default: all)")
     args = parser.parse_args()
+    parts = args.only or PARTS
     args.out.mkdir(parents=True, exist_ok=True)
     for name in ("1sva.cif.gz", "1M4X.cif"):
         if not (DATA / name).is_file():
             sys.exit(f"bench: {DATA / name} is missing")
     with tempfile.TemporaryDirectory() as scratch:
         scratch = Path(scratch)
-        speed = bench_builds(scratch, args.repeats, args.skip_large)
-        write_csv(args.out / "preprocess_speed.csv", speed)
-        methods = bench_methods(scratch)
-        write_csv(args.out / "preprocess_methods.csv", methods)
-        blocks = bench_blocks()
-        write_csv(args.out / "preprocess_blocks.csv", blocks)
-    chart(methods, args.out / "preprocess_methods.png")
+        if "speed" in parts:
+            speed = bench_builds(scratch, args.repeats, args.skip_large)
+            write_csv(args.out / "preprocess_speed.csv", speed)
+        if "methods" in parts:
+            methods = bench_methods(scratch)
+            write_csv(args.out / "preprocess_methods.csv", methods)
+            chart(methods, args.out / "preprocess_methods.png")
+        if "blocks" in parts:
+            write_csv(args.out / "preprocess_blocks.csv", bench_blocks())
+        if "dask" in parts:
+            dask_rows = bench_dask(scratch, args.repeats, args.skip_large)
+            write_csv(args.out / "preprocess_dask.csv", dask_rows)
+            scaling = scaling_model(dask_rows)
+            write_csv(args.out / "preprocess_dask_scaling.csv", scaling)
+            chart_dask(dask_rows, scaling, args.out / "preprocess_dask.png")
     print(f"bench: results in {args.out}")
 
 
@@ -62,7 +84,7 @@ def bench_builds(scratch, repeats, skip_large):
             continue
         output = scratch / f"{name}.lod"
         runs = [measure([sys.executable, "-m", "preprocess", "build", DATA / file,
-                         "--assembly", assembly, "-o", output, "--jobs", "2"])
+                         "--assembly", assembly, "--flatten", "-o", output, "--jobs", "2"])
                 for _ in range(repeats if name == "1sva" else 1)]
         opens = [measure([sys.executable, "-c", OPEN_SNIPPET, output]) for _ in range(5)]
         opened = [json.loads(o["stdout"]) for o in opens]
@@ -124,7 +146,8 @@ def bench_methods(scratch):
     for method in METHODS:
         output = scratch / f"1sva-{method}.lod"
         run = measure([sys.executable, "-m", "preprocess", "build", DATA / "1sva.cif.gz",
-                       "--assembly", "1", "-o", output, "--jobs", "2", "--method", method])
+                       "--assembly", "1", "--flatten", "-o", output, "--jobs", "2",
+                       "--method", method])
         lod = LodFile(output)
         sizes = lod.pages["count"][:, 0]
         chosen = np.argsort(sizes)[[0, len(sizes) // 2, -1]]
@@ -145,8 +168,6 @@ def bench_methods(scratch):
 def bench_blocks():
     """Clustering the finest level in 4096-atom blocks versus over the whole page: time and
     level-1 points on the three largest pages of 1sva (centroid linkage)."""
-    from preprocess.octree import build_pages
-
     atoms = read_structure(DATA / "1sva.cif.gz", "1")
     order, starts, _ = build_pages(atoms.position)
     largest = np.argsort(np.diff(starts))[-3:]
@@ -190,6 +211,330 @@ def rasterise(centre, radius, low, voxel, shape):
         inside = x[:, None, None] ** 2 + y[None, :, None] ** 2 + z[None, None, :] ** 2 <= r * r
         grid[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] |= inside
     return grid
+
+
+# ---------------------------------------------------------------------------------------------
+# The build on Dask against local processes, and the scaling model
+
+#: Workers in both modes: ``--jobs 2`` local processes, and a cluster of 2 single-threaded
+#: Dask workers.
+WORKERS = 2
+#: The structure size the scaling model is stated for (atoms).
+TARGET_ATOMS = 10**9
+#: Cluster sizes the model is tabulated for.
+MODEL_WORKERS = (1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024)
+_PROGRESS = re.compile(r"^(?P<stage>[a-z ]+): (?P<done>\d+)/(?P<total>\d+)$")
+#: The client's stages, as ``preprocess build`` reports them on stderr.
+STAGE_LINES = ("reading", "dividing into pages", "clustering pages", "writing", "done")
+
+
+def bench_dask(scratch, repeats, skip_large):
+    """
+    ``build --flatten --jobs 2`` of each data set in local processes and on a Dask cluster of
+    2 workers: wall time, the client's stages (s), and the peak memory (MB) of the client, of
+    the scheduler and of each worker; medians over `repeats` runs (one of 1M4X).
+
+    The cluster is started for each run as a user starts one (``dask scheduler``,
+    ``dask worker --nworkers 2 --nthreads 1``: what ``LocalCluster(n_workers=2,
+    threads_per_worker=1)`` starts, with the scheduler in a process of its own so that its
+    memory shows), and the build is sent to it with ``--scheduler tcp://...``. A worker's
+    peak is its own ``getrusage`` maximum RSS (Dask workers) or the largest RSS seen in 0.1 s
+    polls (forked local workers, whose RSS counts the atoms they share with the client; their
+    unique memory, USS, is given too). Dividing into pages is timed on its own, in this
+    process, on the same atoms (the build reports no line between it and clustering).
+    """
+    rows = []
+    for name, file, assembly in DATA_SETS:
+        if skip_large and name == "1M4X":
+            continue
+        runs = repeats if name == "1sva" else 1
+        dividing = time_dividing(DATA / file, assembly, runs)
+        digests = {}
+        for mode in ("processes", "dask"):
+            output = scratch / f"{name}-{mode}.lod"
+            command = [sys.executable, "-m", "preprocess", "build", DATA / file, "--assembly",
+                       assembly, "--flatten", "-o", output, "--jobs", str(WORKERS)]
+            results = []
+            for _ in range(runs):
+                if mode == "processes":
+                    results.append(measure_build(command))
+                else:
+                    with dask_cluster(scratch, WORKERS) as cluster:
+                        results.append(measure_build(
+                            command + ["--scheduler", cluster["address"]], cluster))
+            digests[mode] = hashlib.sha256(output.read_bytes()).hexdigest()
+            rows.append(dask_row(name, mode, LodFile(output).metadata, results, dividing))
+            print(f"bench: {rows[-1]}", file=sys.stderr)
+        for row in rows[-2:]:
+            row["same_file"] = digests["processes"] == digests["dask"]
+    return rows
+
+
+def time_dividing(path, assembly, runs):
+    """Seconds (median of `runs`) of dividing the flattened atoms of `assembly` into pages as
+    the build does: the octree order, then the atoms taken in it."""
+    atoms = read_structure(path, assembly)
+    times = []
+    for _ in range(runs):
+        started = time.perf_counter()
+        order, _, _ = build_pages(atoms.position)
+        atoms.take(order)
+        times.append(time.perf_counter() - started)
+    return statistics.median(times)
+
+
+@contextmanager
+def dask_cluster(scratch, workers):
+    """A Dask cluster on this machine, as ``dask scheduler`` and ``dask worker`` start one,
+    with ``preprocess`` importable; yields its ``address``, a ``client`` of the bench, the
+    scheduler's process and the workers' process ids. Closed at the end, whatever ends it."""
+    from distributed import Client
+
+    scheduler_file = scratch / "scheduler.json"
+    scheduler_file.unlink(missing_ok=True)
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    quiet = {"cwd": ROOT, "env": env, "stdout": subprocess.DEVNULL,
+             "stderr": subprocess.DEVNULL}
+    processes = [psutil.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
+                               "--scheduler-file", str(scheduler_file), "--port", "0",
+                               # its HTTP server runs even without a dashboard: not on
+                               # Dask's default port, which another cluster may want
+                               "--no-dashboard", "--dashboard-address", ":0"], **quiet)]
+    try:
+        deadline = time.monotonic() + 60
+        while not scheduler_file.is_file():
+            if time.monotonic() > deadline or processes[0].poll() is not None:
+                sys.exit("bench: the dask scheduler did not start")
+            time.sleep(0.1)
+        processes.append(psutil.Popen([sys.executable, "-m", "distributed.cli.dask_worker",
+                                       "--scheduler-file", str(scheduler_file), "--nworkers",
+                                       str(workers), "--nthreads", "1", "--no-dashboard"],
+                                      **quiet))
+        with Client(scheduler_file=str(scheduler_file), set_as_default=False) as client:
+            client.wait_for_workers(workers, timeout=120)
+            yield {"address": client.scheduler.address, "client": client,
+                   "scheduler": processes[0],
+                   "worker_pids": sorted(client.run(os.getpid).values()),
+                   "cpu_before": _cpu_seconds(client)}
+    finally:
+        for process in reversed(processes):
+            process.terminate()
+            try:
+                process.wait(30)
+            except psutil.TimeoutExpired:
+                process.kill()
+
+
+def _cpu_seconds(client):
+    """CPU seconds (user + system) each Dask worker of `client` has used, by address."""
+    usage = client.run(resource.getrusage, resource.RUSAGE_SELF)
+    return {address: u.ru_utime + u.ru_stime for address, u in usage.items()}
+
+
+def measure_build(command, cluster=None):
+    """
+    Run one build, polling every 0.1 s the memory of the client (the build's process), of
+    its workers (its children, or the Dask workers of `cluster`) and of the scheduler, and
+    timing the stage lines it prints.
+
+    Returns
+    -------
+    dict
+        ``wall_s``; ``stages``: seconds from each stage line to the next (``startup`` is
+        from the start to the first line, ``exit`` from ``done`` to the end);
+        ``client_rss``, ``client_uss``, ``scheduler_rss``: peaks in bytes (0 without a
+        scheduler); ``worker_rss``, ``worker_uss``: each worker's peak, in bytes;
+        ``worker_cpu_s``: the CPU seconds all workers spent in this build.
+    """
+    lines = []
+    started = time.perf_counter()
+    process = psutil.Popen([str(c) for c in command], cwd=ROOT, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True)
+    reader = threading.Thread(target=lambda: lines.extend(
+        (time.perf_counter(), line.rstrip("\n")) for line in process.stderr), daemon=True)
+    reader.start()
+    peak = {}  # (role, pid) -> [rss, uss, cpu seconds]
+
+    def sample(role, proc):
+        try:
+            memory, cpu = proc.memory_full_info(), proc.cpu_times()
+        except psutil.Error:  # gone between listing and reading
+            return
+        kept = peak.setdefault((role, proc.pid), [0, 0, 0.0])
+        kept[0], kept[1] = max(kept[0], memory.rss), max(kept[1], memory.uss)
+        kept[2] = max(kept[2], cpu.user + cpu.system)
+
+    workers = [psutil.Process(pid) for pid in cluster["worker_pids"]] if cluster else []
+    while process.poll() is None:
+        sample("client", process)
+        try:
+            children = workers or process.children(recursive=True)
+        except psutil.Error:
+            children = []
+        for child in children:
+            sample("worker", child)
+        if cluster:
+            sample("scheduler", cluster["scheduler"])
+        time.sleep(0.1)
+    ended = time.perf_counter()
+    reader.join()
+    if process.returncode != 0:
+        sys.exit(f"bench: {' '.join(map(str, command))} failed: "
+                 f"{lines[-1][1] if lines else 'no output'}")
+    worker_rss = sorted((kept[0] for (role, _), kept in peak.items() if role == "worker"),
+                        reverse=True)
+    # forked workers: their CPU time at the last poll (they start with the pool)
+    worker_cpu = sum(kept[2] for (role, _), kept in peak.items() if role == "worker")
+    if cluster:  # each Dask worker's exact peak and CPU time, from the kernel
+        usage = cluster["client"].run(resource.getrusage, resource.RUSAGE_SELF)
+        worker_rss = sorted((u.ru_maxrss * 1024 for u in usage.values()), reverse=True)
+        worker_cpu = sum(u.ru_utime + u.ru_stime - cluster["cpu_before"][address]
+                         for address, u in usage.items())
+    return {
+        "wall_s": ended - started, "stages": stage_seconds(lines, started, ended),
+        "client_rss": peak[("client", process.pid)][0],
+        "client_uss": peak[("client", process.pid)][1],
+        "scheduler_rss": max([k[0] for (r, _), k in peak.items() if r == "scheduler"] or [0]),
+        "worker_rss": worker_rss, "worker_cpu_s": worker_cpu,
+        "worker_uss": sorted((k[1] for (r, _), k in peak.items() if r == "worker"),
+                             reverse=True),
+    }
+
+
+def stage_seconds(lines, started, ended):
+    """Seconds of each client stage from the times its first progress line arrived:
+    {"startup", "reading", "dividing+clustering", "writing", "exit"}."""
+    first = {}
+    for at, line in lines:
+        match = _PROGRESS.match(line)
+        if match:
+            first.setdefault(match["stage"], at)
+    missing = [stage for stage in STAGE_LINES if stage not in first]
+    if missing:
+        sys.exit(f"bench: the build printed no '{missing[0]}' line")
+    return {"startup": first["reading"] - started,
+            "reading": first["dividing into pages"] - first["reading"],
+            "dividing+clustering": first["writing"] - first["dividing into pages"],
+            "writing": first["done"] - first["writing"],
+            "exit": ended - first["done"]}
+
+
+def dask_row(name, mode, metadata, results, dividing):
+    """One CSV row: medians over `results` (seconds, MB, atoms/s)."""
+    def median(key):
+        return statistics.median(r["stages"][key] for r in results)
+
+    clustering = median("dividing+clustering") - dividing
+    atoms = metadata["atoms"]
+    worker_rss = [statistics.median(r["worker_rss"][i] for r in results)
+                  for i in range(min(len(r["worker_rss"]) for r in results))]
+    worker_uss = [statistics.median(r["worker_uss"][i] for r in results)
+                  for i in range(min(len(r["worker_uss"]) for r in results))]
+    return {
+        "data_set": name, "mode": mode, "workers": WORKERS, "atoms": atoms,
+        "pages": metadata["pages"], "runs": len(results),
+        "wall_s_median": statistics.median(r["wall_s"] for r in results),
+        "startup_s": median("startup"), "reading_s": median("reading"),
+        "dividing_s": dividing, "clustering_s": clustering, "writing_s": median("writing"),
+        "exit_s": median("exit"),
+        "clustering_atoms_per_s_per_worker": atoms / (clustering * WORKERS),
+        "worker_cpu_s": statistics.median(r["worker_cpu_s"] for r in results),
+        "clustering_atoms_per_cpu_s": atoms / statistics.median(
+            r["worker_cpu_s"] for r in results),
+        "client_peak_rss_mb": statistics.median(r["client_rss"] for r in results) / 1e6,
+        "client_peak_uss_mb": statistics.median(r["client_uss"] for r in results) / 1e6,
+        "client_bytes_per_atom": statistics.median(r["client_rss"] for r in results) / atoms,
+        "scheduler_peak_rss_mb": statistics.median(r["scheduler_rss"] for r in results) / 1e6,
+        "worker_peak_rss_mb": " ".join(f"{v / 1e6:.0f}" for v in worker_rss),
+        "worker_peak_uss_mb": " ".join(f"{v / 1e6:.0f}" for v in worker_uss),
+        "same_file": None,
+        "note": ("median of %d runs" % len(results) if len(results) > 1 else "one run")
+        + "; 2-core machine shared with other work",
+    }
+
+
+def scaling_model(rows):
+    """
+    Amdahl's law from the largest data set measured, for :data:`TARGET_ATOMS` atoms on N
+    workers, per mode: the client's serial stages (reading, dividing, writing) scale with
+    the atoms and run once; clustering scales with the atoms and divides by N at the
+    measured throughput of a worker that has a core to itself (atoms per CPU second of the
+    workers: on a shared machine their wall time also counts the others' work); start-up
+    and exit are fixed. Dask's own cost per page (the scheduler, moving page arrays) is in
+    the Dask workers' CPU time and the clustering stage's wall time, not separated.
+
+    Returns
+    -------
+    list of dict
+        ``predicted_s`` for each N in :data:`MODEL_WORKERS`, and the limit ``serial_s``.
+    """
+    largest = max(row["atoms"] for row in rows)
+    out = []
+    for row in (r for r in rows if r["atoms"] == largest):
+        scale = TARGET_ATOMS / row["atoms"]
+        serial = (row["reading_s"] + row["dividing_s"] + row["writing_s"]) * scale
+        fixed = row["startup_s"] + row["exit_s"]
+        rate = row["clustering_atoms_per_cpu_s"]
+        for workers in MODEL_WORKERS:
+            clustering = TARGET_ATOMS / (rate * workers)
+            out.append({
+                "basis": row["data_set"], "mode": row["mode"], "atoms": TARGET_ATOMS,
+                "workers": workers, "atoms_per_cpu_s": rate,
+                "serial_s": serial + fixed, "clustering_s": clustering,
+                "predicted_s": serial + fixed + clustering,
+                "speedup_vs_1": (serial + fixed + TARGET_ATOMS / rate)
+                / (serial + fixed + clustering),
+                "serial_share": (serial + fixed) / (serial + fixed + clustering),
+            })
+    return out
+
+
+def chart_dask(rows, scaling, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, (ax_time, ax_memory, ax_model) = plt.subplots(1, 3, figsize=(16, 4.8))
+    stages = ("startup_s", "reading_s", "dividing_s", "clustering_s", "writing_s", "exit_s")
+    labels = [f"{r['data_set']}\n{r['mode']}" for r in rows]
+    bottom = np.zeros(len(rows))
+    for stage in stages:
+        values = np.array([r[stage] / r["wall_s_median"] for r in rows])
+        ax_time.bar(labels, values, bottom=bottom, label=stage.removesuffix("_s"))
+        bottom += values
+    for index, row in enumerate(rows):
+        ax_time.text(index, 1.02, f"{row['wall_s_median']:.0f} s", ha="center")
+    ax_time.set(ylabel="share of the wall time", ylim=(0, 1.12),
+                title=f"build --flatten, {WORKERS} workers: the client's stages")
+    ax_time.legend(fontsize=8, loc="lower right")
+
+    width = 0.25
+    x = np.arange(len(rows))
+    worker_max = [max(map(float, r["worker_peak_rss_mb"].split())) for r in rows]
+    ax_memory.bar(x - width, [r["client_peak_rss_mb"] for r in rows], width, label="client")
+    ax_memory.bar(x, [r["scheduler_peak_rss_mb"] for r in rows], width, label="scheduler")
+    ax_memory.bar(x + width, worker_max, width, label="largest worker")
+    ax_memory.set(xticks=x, xticklabels=labels, ylabel="peak memory (MB)",
+                  title="peak memory per process (RSS)")
+    ax_memory.legend(fontsize=8)
+
+    for mode in dict.fromkeys(r["mode"] for r in scaling):
+        mine = [r for r in scaling if r["mode"] == mode]
+        line, = ax_model.loglog([r["workers"] for r in mine],
+                                [r["predicted_s"] / 3600 for r in mine], "o-",
+                                label=f"{mode} ({mine[0]['atoms_per_cpu_s']:,.0f} "
+                                      "atoms/s per worker)")
+        ax_model.axhline(mine[0]["serial_s"] / 3600, color=line.get_color(), ls=":",
+                         label=f"{mode}: serial limit {mine[0]['serial_s'] / 60:.0f} min")
+    ax_model.set(xlabel="workers", ylabel="hours", title=f"model: {TARGET_ATOMS:.0e} atoms "
+                 f"(from {scaling[0]['basis']})")
+    ax_model.legend(fontsize=8)
+    for axis in (ax_time, ax_memory, ax_model):
+        axis.grid(alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    print(f"bench: wrote {path}", file=sys.stderr)
 
 
 def write_csv(path, rows):

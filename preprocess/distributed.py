@@ -25,17 +25,23 @@ add-on and the plain build never need it.
 """
 
 import logging
+import sys
 import uuid
 from concurrent.futures import CancelledError
 from contextlib import ExitStack
 
-from distributed import Client, KilledWorker, LocalCluster, as_completed
-from distributed.comm import CommClosedError
-from distributed.comm.addressing import parse_address, parse_host_port
-from distributed.utils import silence_logging_cmgr
-
 from .build import _pack_page
 from .errors import InputError
+
+try:
+    from distributed import Client, KilledWorker, LocalCluster, as_completed
+    from distributed.comm import CommClosedError
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.utils import silence_logging_cmgr
+except ImportError as error:  # one line, as every error of the command line
+    raise InputError(f"--scheduler needs dask and distributed, which {sys.executable} cannot "
+                     f"import ({error}): pip install dask distributed, or build without "
+                     "--scheduler") from None
 
 __all__ = ["CONNECT_TIMEOUT", "SchedulerError", "cluster_pages_on_dask"]
 
@@ -136,11 +142,11 @@ def _connect(stack, scheduler, workers):
     """A client of `scheduler` (see :func:`cluster_pages_on_dask`) that `stack` closes, with
     the LocalCluster it started for ``"local"``."""
     if scheduler == "local":
-        # No dashboard (a second build would fail to bind its port and say so) and no
-        # messages from the workers' loggers, not even their heartbeat errors while the
-        # cluster closes.
+        # The dashboard on a free port (None still binds 8787, and a second build or any
+        # other cluster there would make it warn) and no messages from the workers'
+        # loggers, not even their heartbeat errors while the cluster closes.
         cluster = stack.enter_context(LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
             silence_logs=logging.CRITICAL))
         return stack.enter_context(Client(cluster, set_as_default=False))
     # Checked before a Client exists (a half-made one complains when it is collected); tcp

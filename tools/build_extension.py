@@ -5,7 +5,8 @@ Build molod's installable Blender extension zips, one per platform, without a Bl
 
 The extension is the repository root: ``blender_manifest.toml``, ``__init__.py`` and the
 packages ``molod_addon/``, ``preprocess/`` and ``shaders/``. They are copied into
-``build/extension/stage/`` together with the wheels of fastcluster, biotite and their whole
+``build/extension/stage/`` together with the wheels of fastcluster, biotite, dask.distributed
+(imports clustering on Dask: the add-on's Dask scheduler preference) and their whole
 dependency closure (numpy excepted: Blender ships it) for Python 3.11 (Blender 4.2-5.0) and
 3.13 (Blender 5.1+), and a copy of the manifest that lists ``wheels`` and ``platforms``. Blender's
 own extension tool (``blender_ext.py``, shipped inside the ``bpy`` wheel) then builds one zip per
@@ -46,8 +47,10 @@ PACKAGES = ("molod_addon", "preprocess", "shaders")
 IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*.pyo", "*.lod", ".*", "*.partial", "*~",
                                 "*.orig", "*.rej")
 
-# What molod imports itself; everything these need is bundled too.
-ROOTS = ("fastcluster", "biotite")
+# What molod imports itself; everything these need is bundled too. distributed brings dask
+# and its closure (some 4-5 MiB of wheels per platform; pure Python but for msgpack, psutil,
+# pyyaml, markupsafe and tornado), so that `build --scheduler` runs in Blender's own Python.
+ROOTS = ("fastcluster", "biotite", "distributed")
 # Provided by Blender's own Python (numpy 1.26 in Blender 4.2-5.0, 2.x with Python 3.13).
 PROVIDED_BY_BLENDER = {"numpy"}
 

@@ -1,7 +1,8 @@
 """
 The Blender layer: everything that imports ``bpy``. :func:`register` adds the MOLOD render
 engine, the viewport draw handler, operators, panels, the settings of data set objects and
-scenes, the File > Import and View > Cameras entries and the load/save handlers;
+scenes, the add-on's preferences, the File > Import and View > Cameras entries and the
+load/save handlers;
 :func:`unregister` removes them and frees the GPU resources.
 """
 
@@ -50,7 +51,7 @@ def unregister():
 
 
 def _classes():
-    from . import colour_panel, engine, operators, properties, ui
+    from . import colour_panel, engine, operators, preferences, properties, ui
 
-    return (properties.CLASSES + engine.CLASSES + operators.CLASSES + colour_panel.CLASSES
-            + ui.CLASSES)
+    return (properties.CLASSES + preferences.CLASSES + engine.CLASSES + operators.CLASSES
+            + colour_panel.CLASSES + ui.CLASSES)

@@ -1,0 +1,68 @@
+"""
+The add-on's preferences (Preferences > Add-ons > molod): the Dask scheduler that imports
+cluster their pages on.
+
+Empty (the default) builds in local processes, as ``preprocess build`` does without
+``--scheduler``; ``local`` starts a ``LocalCluster`` on this machine for each build; and
+``tcp://HOST:PORT`` sends the pages to a running ``dask scheduler``. The file built is the
+same byte for byte. The setting is checked as it is shown and again by each import
+(:func:`~..core.import_job.scheduler_argument`), each time as one line.
+
+Preferences exist only where molod is enabled as an add-on or extension; where it is only
+registered (``python -m molod_addon``, scripts), imports build in local processes.
+"""
+
+import bpy
+
+from ..core import import_job
+from ..core.errors import InputError
+
+__all__ = ["ADDON_NAME", "MolodPreferences", "build_scheduler", "CLASSES"]
+
+#: The module Blender knows the add-on by: the extension's package
+#: (``bl_ext.REPOSITORY.molod``) or, from a checkout, ``molod_addon``.
+ADDON_NAME = __package__.removesuffix(".blender").removesuffix(".molod_addon")
+
+_MEANING = {None: "Builds in local processes on this machine (no Dask)",
+            "local": "Each build starts a Dask LocalCluster on this machine"}
+
+
+class MolodPreferences(bpy.types.AddonPreferences):
+    bl_idname = ADDON_NAME
+
+    dask_scheduler: bpy.props.StringProperty(
+        name="Dask scheduler",
+        description="Where imports cluster their pages: empty for local processes, 'local' "
+                    "for a Dask LocalCluster on this machine, or tcp://HOST:PORT of a "
+                    "running dask scheduler (its workers need numpy, fastcluster and "
+                    "molod's preprocess folder). The file built is the same")
+
+    def draw(self, context):
+        layout = self.layout
+        layout.prop(self, "dask_scheduler")
+        try:
+            scheduler = import_job.scheduler_argument(self.dask_scheduler)
+        except InputError as error:
+            layout.label(text=str(error), icon="ERROR")
+            return
+        layout.label(text=_MEANING.get(scheduler, f"Builds send their pages to {scheduler}"),
+                     icon="INFO")
+
+
+def build_scheduler(context):
+    """
+    The ``--scheduler`` of an import's build: None (local processes), ``"local"`` or
+    ``tcp://HOST:PORT``.
+
+    Raises
+    ------
+    InputError
+        The setting is malformed or dask cannot be imported (one line naming the setting).
+    """
+    addon = context.preferences.addons.get(ADDON_NAME)
+    if addon is None:  # registered, not enabled: there are no preferences
+        return None
+    return import_job.scheduler_argument(addon.preferences.dask_scheduler)
+
+
+CLASSES = (MolodPreferences,)
