@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 BUILD := build
 
-.PHONY: demo test bench-preprocess bench-render bench-surface bench-effects bench-colour bench-levels bench-stability extension gui-test clean
+.PHONY: demo test bench-preprocess bench-render bench-surface bench-effects bench-colour bench-levels bench-stability bench-scale extension gui-test clean
 
 $(STAMP): requirements.txt
 	rm -rf $(VENV)
@@ -28,7 +28,10 @@ endif
 test: $(STAMP)
 	$(PY) -m pytest -q tests
 
-# Build times, peak memory, open cost and the clustering-method table; CSV + PNG in bench/results.
+# Build times, peak memory, open cost and the clustering-method table; the build on Dask
+# (a 2-worker cluster) against 2 local processes for 1sva and 1M4X flattened: the client's
+# stages, the peak memory of client, scheduler and each worker, and the scaling model for
+# 10^9 atoms; CSV + PNG in bench/results (`bench/bench_preprocess.py --only dask`: that part).
 bench-preprocess: $(STAMP)
 	$(PY) bench/bench_preprocess.py --out bench/results
 
@@ -66,6 +69,11 @@ bench-levels: $(STAMP)
 # thresholds outside the data and Frame rate under a noisy timer; CSV + PNG in bench/results.
 bench-stability: $(STAMP)
 	$(PY) bench/bench_stability.py --out bench/results
+
+# Instanced against flattened assemblies (build, size, memory, frame time, the image
+# difference) and lattices of 1M4X up to a billion atoms (--grid); CSV + PNG in bench/results.
+bench-scale: $(STAMP)
+	$(PY) bench/bench_scale.py --out bench/results
 
 # Installable Blender extension zips, one per platform, in build/extension (wheels cached in
 # build/wheels; the first run downloads them from PyPI). Validated with Blender's own tool.

@@ -28,14 +28,15 @@ def built_lod(cache, name, source, assembly):
 
 
 def lod_points(lod):
-    """Centres and radii (Å) of every atom as the .lod holds them (level 0)."""
-    from preprocess.lodfile import LodFile
+    """Centres and radii (Å) of every atom as the .lod holds them (level 0), where its
+    copies place them in an instanced file."""
+    from molod_addon.core.dataset import Dataset
     from preprocess.pointcode import unpack_points
 
-    stored = LodFile(lod)
-    unpacked = [unpack_points(stored.points(page, 0))[:2] for page in range(len(stored))]
-    return (np.concatenate([c for c, _ in unpacked]).astype(np.float64),
-            np.concatenate([r for _, r in unpacked]).astype(np.float64))
+    dataset = Dataset(lod)
+    unpacked = [unpack_points(dataset.points(page, 0))[:2] for page in range(dataset.n_pages)]
+    return (np.concatenate([dataset.placed(page, c) for page, (c, _) in enumerate(unpacked)])
+            .astype(np.float64), np.concatenate([r for _, r in unpacked]).astype(np.float64))
 
 
 def framing(centres, radii, aspect=1.0):

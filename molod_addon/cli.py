@@ -23,6 +23,7 @@ import numpy as np
 
 from .core.dof import MAX_COC_LIMIT
 from .core.effects import EDGE_MAX_WIDTH
+from .core.placement import MAX_GRID, lattice_offsets
 from .core.surface import DEFAULT_SHARPNESS
 from .core.units import BLENDER_UNITS_PER_ANGSTROM as WORLD_SCALE
 _VIEW_DIRECTION = np.array([0.45, -0.75, 0.48])  # from the data set towards the camera
@@ -56,6 +57,9 @@ def main(argv=None):
     render.add_argument("--view", choices=("full", "close"), default="full")
     render.add_argument("--orthographic", action="store_true")
     render.add_argument("--camera-from", type=Path, help="JSON with view, projection, size")
+    render.add_argument("--grid", type=int, default=1, metavar="N",
+                        help="draw N×N×N copies of the data set, spaced by its size (an Empty "
+                             f"each, sharing the GPU pages; 1..{MAX_GRID})")
     render.add_argument("--colour", choices=("element", "chain", "residue", "entity", "bfactor"),
                         default="element", help="colour scheme (residue, entity and bfactor "
                         "need a .lod built with them; default element)")
@@ -209,6 +213,8 @@ def _check_arguments(args):
         _within(f"--{name.replace('_', '-')}", getattr(args, name), 0, 1)
     if args.repeat < 1:
         raise _Failed(f"--repeat must be at least 1 (got {args.repeat})")
+    if not 1 <= args.grid <= MAX_GRID:
+        raise _Failed(f"--grid must be within 1..{MAX_GRID} (got {args.grid})")
     if args.target_fps is not None:
         _within("--target-fps", args.target_fps, 1, 240)  # the property's range
     if args.lod not in ("auto", "distance", "framerate"):
@@ -311,7 +317,7 @@ def _place_camera(args, scene, dataset):
     camera = args.camera
     if camera is None:
         size = (args.width, args.height)
-        _add_camera(scene, dataset, args.view, args.orthographic, size)
+        _add_camera(scene, dataset, args.view, args.orthographic, size, args.grid)
         return size
     scene[CAMERA_OVERRIDE] = json.dumps(
         {"view": camera["view"], "projection": camera["projection"]})
@@ -348,12 +354,23 @@ def _set_effects(args, scene):
 
 
 def _add_dataset(args, scene, dataset):
-    """The data set's Empty with the command line's settings."""
+    """The data set's Empty with the command line's settings, and its copies of ``--grid``
+    (Empties of the same file, as a user's duplicates are)."""
     import bpy
 
     holder = bpy.data.objects.new(dataset.metadata["source"].get("name") or "molod", None)
     holder.scale = (WORLD_SCALE,) * 3
     scene.collection.objects.link(holder)
+    _set_dataset(args, scene, dataset, holder)
+    bounds = dataset.metadata["bounds"]
+    for offset in lattice_offsets(args.grid, bounds["min"], bounds["max"])[1:]:
+        copy = holder.copy()
+        copy.location = offset * WORLD_SCALE
+        scene.collection.objects.link(copy)
+
+
+def _set_dataset(args, scene, dataset, holder):
+    """The command line's settings of the data set's Empty."""
     settings = holder.molod
     settings.lod_path = str(args.file.resolve())
     missing = dataset.missing_for(args.colour.upper())
@@ -451,17 +468,20 @@ def _set_lod(settings, lod, dataset, scene):
         settings.render_level = level
 
 
-def _bounding_sphere(dataset):
+def _bounding_sphere(dataset, grid=1):
+    """Centre and radius (Å) of the data set's bounds, or of its ``--grid`` lattice's."""
     low, high = np.array(dataset.metadata["bounds"]["min"]), np.array(dataset.metadata["bounds"]["max"])
+    high = high + (grid - 1) * (high - low)
     return (low + high) / 2, float(np.linalg.norm(high - low) / 2)
 
 
-def _add_camera(scene, dataset, view, orthographic, size):
-    """A camera that frames the whole data set, or a region of its near side (Å -> world)."""
+def _add_camera(scene, dataset, view, orthographic, size, grid=1):
+    """A camera that frames the whole data set (every copy of a ``--grid``), or a region of
+    its near side (Å -> world)."""
     import bpy
     import mathutils
 
-    centre, radius = _bounding_sphere(dataset)
+    centre, radius = _bounding_sphere(dataset, grid)
     direction = _VIEW_DIRECTION / np.linalg.norm(_VIEW_DIRECTION)
     data = bpy.data.cameras.new("molod camera")
     aspect = size[0] / size[1]

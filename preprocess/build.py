@@ -20,13 +20,16 @@ from . import __version__
 from .errors import InputError
 from .formats import MAX_COORDINATE
 from .levels import CUTOFFS, DEFAULT_RADIUS_RULE, METHODS, RADIUS_RULES, page_levels
-from .lodfile import (ATOM_FIELDS, OPTIONAL_ATOM_FIELDS, VERSION, LodWriter, atom_fields_crc,
+from .instancing import placed_bounds, round_outward
+from .lodfile import (ATOM_FIELDS, INSTANCE_DTYPE, OPTIONAL_ATOM_FIELDS, VERSION_FLAT,
+                      VERSION_INSTANCED, LodWriter, atom_fields_crc, instance_table_crc,
                       page_dtype, page_level_crc)
 from .octree import MAX_ATOMS_PER_PAGE, build_pages
 from .pointcode import RADIUS_MAX, RADIUS_MIN, pack_points, unpack_points
-from .structure import MAX_ASSEMBLY_ATOMS, read_structure
+from .structure import MAX_ASSEMBLY_ATOMS, Atoms, read_instances, read_structure
 
-__all__ = ["DEFAULT_METHOD", "DEFAULT_RADIUS_RULE", "build_lod", "build_lod_from_atoms"]
+__all__ = ["DEFAULT_METHOD", "DEFAULT_RADIUS_RULE", "build_lod", "build_lod_from_atoms",
+           "build_instanced_lod"]
 
 #: Linkage used unless asked otherwise; chosen from `make bench-preprocess` (see README).
 DEFAULT_METHOD = "centroid"
@@ -35,9 +38,12 @@ N_LEVELS = len(CUTOFFS) + 2
 
 def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATOMS_PER_PAGE,
               method=DEFAULT_METHOD, jobs=1, progress=None, max_atoms=MAX_ASSEMBLY_ATOMS,
-              altloc="first", radius_rule=DEFAULT_RADIUS_RULE, scheduler=None):
+              altloc="first", radius_rule=DEFAULT_RADIUS_RULE, scheduler=None, flatten=False):
     """
     Build the ``.lod`` file `output` from the structure file `source`.
+
+    An assembly is stored as instances (:func:`build_instanced_lod`): what its operators copy
+    once, and a transform per copy; `flatten` stores every copy's atoms instead.
 
     Parameters
     ----------
@@ -59,7 +65,8 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
     progress : callable, optional
         Called as ``progress(stage, done, total)`` while the build runs.
     max_atoms : int
-        The most atoms `assembly` may expand to (refused before its copies are made).
+        The most atoms `assembly` may expand to (refused before its copies are made); for an
+        instanced build, the most atoms its prototypes may hold.
     altloc : {"first", "occupancy", "all"}
         Atoms at alternate locations: the first location of each residue, the one of highest
         occupancy in each residue, or every location as an atom of its own. What it did is
@@ -67,6 +74,8 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
     radius_rule : str
         How a coarse point's radius follows from its atoms, one of
         :data:`.levels.RADIUS_RULES`; stored as the ``parameters.radius_rule`` metadata.
+    flatten : bool
+        Store every copy of `assembly` as atoms of its own (the file of molod before 0.4).
 
     Returns
     -------
@@ -77,14 +86,19 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
     source = Path(source)
     report = progress or (lambda stage, done, total: None)
     report("reading", 0, 1)
-    atoms, read = read_structure(source, assembly, model, max_atoms, altloc, return_report=True)
+    instanced = assembly is not None and not flatten
+    if instanced:
+        atoms, read = read_instances(source, assembly, model, max_atoms, altloc)
+    else:
+        atoms, read = read_structure(source, assembly, model, max_atoms, altloc,
+                                     return_report=True)
     described = {
         "path": str(source.resolve()), "name": source.name, "bytes": source.stat().st_size,
         "sha256": file_sha256(source),
     }
-    return build_lod_from_atoms(atoms, output, described, assembly, model, max_atoms_per_page,
-                                method, jobs, progress, read.altlocs.as_dict(),
-                                read.assembly_name, radius_rule, scheduler)
+    build = build_instanced_lod if instanced else build_lod_from_atoms
+    return build(atoms, output, described, assembly, model, max_atoms_per_page, method, jobs,
+                 progress, read.altlocs.as_dict(), read.assembly_name, radius_rule, scheduler)
 
 
 def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
@@ -106,8 +120,91 @@ def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
     order, page_starts, page_depth = build_pages(atoms.position, max_atoms_per_page)
     atoms = atoms.take(order)
     pages = _cluster_pages(atoms, page_starts, method, radius_rule, jobs, report, scheduler)
-
     report("writing", 0, 1)
+    fields = _atom_fields(atoms)
+    table = _page_table(pages, page_depth, fields, page_starts)
+    metadata = _metadata(atoms, table, source, assembly, assembly_name, model,
+                         max_atoms_per_page, method, altloc, radius_rule)
+    metadata["bounds"] = _bounds(table["level_box_min"][:, 0], table["level_box_max"][:, 0])
+    _write(output, table, pages, fields, metadata)
+    report("done", 1, 1)
+    return metadata
+
+
+def build_instanced_lod(instances, output, source, assembly=None, model=1,
+                        max_atoms_per_page=MAX_ATOMS_PER_PAGE, method=DEFAULT_METHOD, jobs=1,
+                        progress=None, altloc=None, assembly_name="",
+                        radius_rule=DEFAULT_RADIUS_RULE, scheduler=None):
+    """
+    Build an instanced ``.lod`` file from :class:`.structure.Instances`: each prototype's
+    pages and levels once, its pages after those of the prototypes before it, and the
+    instance table (a prototype and a transform per copy, :data:`.lodfile.INSTANCE_DTYPE`)
+    with each instance's chains. The stored atoms' ``chain`` indexes their prototype's chains
+    (the metadata's ``prototypes[p].chains``); ``chain_names`` are the assembly's, as a
+    flattened build names them. Parameters as for :func:`build_lod_from_atoms`.
+    """
+    _check_parameters(max_atoms_per_page, method, jobs, radius_rule)
+    for prototype in instances.prototypes:
+        _check_positions(prototype.position, source.get("name") or output)
+    report = progress or (lambda stage, done, total: None)
+    report("dividing into pages", 0, 1)
+    paged, starts, depths, page_ranges = [], [0], [], []
+    for prototype in instances.prototypes:
+        order, page_starts, page_depth = build_pages(prototype.position, max_atoms_per_page)
+        paged.append(prototype.take(order))
+        page_ranges.append([len(depths), len(depths) + len(page_depth)])
+        starts.extend((starts[-1] + page_starts[1:]).tolist())
+        depths.extend(page_depth.tolist())
+    atoms = _concatenated(paged)
+    page_starts, page_depth = np.array(starts, np.int64), np.array(depths, np.uint8)
+    pages = _cluster_pages(atoms, page_starts, method, radius_rule, jobs, report, scheduler)
+    report("writing", 0, 1)
+    fields = _atom_fields(atoms)
+    table = _page_table(pages, page_depth, fields, page_starts)
+    metadata = _metadata(atoms, table, source, assembly, assembly_name, model,
+                         max_atoms_per_page, method, altloc, radius_rule)
+    records, chains = np.zeros(len(instances), INSTANCE_DTYPE), instances.chains.astype("<u4")
+    records["prototype"] = instances.prototype
+    records["transform"][:, :, :3] = instances.rotation
+    records["transform"][:, :, 3] = instances.translation
+    # the atoms' bounds: a prototype's coarse spheres reach beyond the copies around it
+    low, high = placed_bounds([_atom_spheres(pages[first:end]) for first, end in page_ranges],
+                              records)
+    metadata.update(
+        version=VERSION_INSTANCED,
+        chain_names=list(instances.chain_names),
+        bounds={"min": low.tolist(), "max": high.tolist()},
+        prototypes=[{"pages": pages_of, "atoms": len(prototype),
+                     "chains": list(prototype.chain_names),
+                     "instances": int((instances.prototype == p).sum())}
+                    for p, (prototype, pages_of) in enumerate(zip(paged, page_ranges))],
+        instances={"count": len(instances), "atoms": instances.atoms,
+                   "crc": instance_table_crc(records, chains)})
+    _write(output, table, pages, fields, metadata,
+           {"instances": records, "instance_chains": chains})
+    report("done", 1, 1)
+    return metadata
+
+
+def _concatenated(atoms):
+    """One :class:`.structure.Atoms` of several that share their tables (the prototypes of
+    one model); the chain table is the first's (each keeps its own chain indices)."""
+    first = atoms[0]
+
+    def joined(name):
+        values = [getattr(a, name) for a in atoms]
+        return None if values[0] is None else np.concatenate(values)
+
+    return Atoms(*(joined(name) for name in ("position", "radius", "element", "chain",
+                                              "residue")),
+                 first.element_symbols, first.chain_names, joined("residue_name"),
+                 first.residue_names, joined("entity"), first.entities, joined("b_factor"))
+
+
+def _page_table(pages, page_depth, fields, page_starts):
+    """The page table (:func:`.lodfile.page_dtype`) of clustered pages (:func:`_pack_page`
+    results) and the atom fields (:func:`_atom_fields`) of the atoms they were clustered
+    from (in page order)."""
     table = np.zeros(len(pages), page_dtype(N_LEVELS))
     table["depth"] = page_depth
     counts = np.array([[len(p) for p in page["points"]] for page in pages], np.int64)
@@ -117,15 +214,24 @@ def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
         table[name] = [page[name] for page in pages]
     table["box_min"] = table["level_box_min"].min(axis=1)
     table["box_max"] = table["level_box_max"].max(axis=1)
-    # the optional fields the atoms have: residue names, entities, B-factors
-    fields = {name: getattr(atoms, name).astype(dtype) for name, dtype in
-              (*ATOM_FIELDS.items(), *OPTIONAL_ATOM_FIELDS.items())
-              if getattr(atoms, name) is not None}
     for index, start in enumerate(page_starts[:-1]):
         stop = page_starts[index + 1]
         table["atom_crc"][index] = atom_fields_crc(
             {name: values[start:stop] for name, values in fields.items()})
+    return table
 
+
+def _atom_fields(atoms):
+    """The per-atom sections of `atoms`: those of :data:`.lodfile.ATOM_FIELDS` and the
+    optional ones the atoms have (residue names, entities, B-factors)."""
+    return {name: getattr(atoms, name).astype(dtype) for name, dtype in
+            (*ATOM_FIELDS.items(), *OPTIONAL_ATOM_FIELDS.items())
+            if getattr(atoms, name) is not None}
+
+
+def _write(output, table, pages, fields, metadata, extra_sections=None):
+    """Write the file (atomically, :class:`.lodfile.LodWriter`): the page table, each level's
+    points and representative atoms, the atom `fields`, `extra_sections`, the metadata."""
     with LodWriter(output) as writer:
         writer.write_section("pages", table)
         for level in range(N_LEVELS):
@@ -135,11 +241,23 @@ def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
                 [page["atom"][level] for page in pages]))
         for name, values in fields.items():
             writer.write_section(name, values)
-        metadata = _metadata(atoms, table, source, assembly, assembly_name, model,
-                             max_atoms_per_page, method, altloc, radius_rule)
+        for name, values in (extra_sections or {}).items():
+            writer.write_section(name, values)
         writer.finish(metadata)
-    report("done", 1, 1)
-    return metadata
+
+
+def _atom_spheres(pages):
+    """The centres (Å, (m, 3)) and radii (Å, (m,)) of the atoms of clustered pages
+    (:func:`_pack_page` results), as they are drawn."""
+    spheres = [unpack_points(page["points"][0])[:2] for page in pages]
+    return (np.concatenate([centre for centre, _ in spheres]),
+            np.concatenate([radius for _, radius in spheres]))
+
+
+def _bounds(low, high):
+    """The metadata's ``bounds`` of boxes (Å, (n, 3) each): those of the atoms' spheres
+    (the pages' level-0 boxes), what a view is framed by."""
+    return {"min": np.min(low, axis=0).tolist(), "max": np.max(high, axis=0).tolist()}
 
 
 def file_sha256(path):
@@ -253,8 +371,8 @@ def _pack_page(page_position, page_radius, method, radius_rule):
         drawn_position, drawn_radius, _, _ = unpack_points(packed)
         drawn_position = drawn_position.astype(np.float64)
         drawn_radius = drawn_radius.astype(np.float64)[:, None]
-        box_min.append(_round_float32((drawn_position - drawn_radius).min(axis=0), -np.inf))
-        box_max.append(_round_float32((drawn_position + drawn_radius).max(axis=0), np.inf))
+        box_min.append(round_outward((drawn_position - drawn_radius).min(axis=0), -np.inf))
+        box_max.append(round_outward((drawn_position + drawn_radius).max(axis=0), np.inf))
         representative = level.atom.astype("<u2")
         points.append(packed)
         atom.append(representative)
@@ -265,13 +383,6 @@ def _pack_page(page_position, page_radius, method, radius_rule):
         "error_max": [level.error_max for level in levels],
         "error_mean": [level.error_mean for level in levels],
     }
-
-
-def _round_float32(value, outward):
-    """`value` as float32, rounded towards `outward` so that a box never shrinks."""
-    rounded = value.astype(np.float32)
-    inside = rounded > value if outward < 0 else rounded < value
-    return np.where(inside, np.nextafter(rounded, np.float32(outward)), rounded)
 
 
 def _metadata(atoms, table, source, assembly, assembly_name, model, max_atoms_per_page, method,
@@ -289,7 +400,7 @@ def _metadata(atoms, table, source, assembly, assembly_name, model, max_atoms_pe
         })
     return {
         "format": "molod-lod",
-        "version": VERSION,
+        "version": VERSION_FLAT,
         "created_by": f"molod preprocess {__version__}",
         "source": source,
         "assembly": assembly,
@@ -307,8 +418,6 @@ def _metadata(atoms, table, source, assembly, assembly_name, model, max_atoms_pe
         "atoms": len(atoms),
         "pages": len(table),
         "levels": levels,
-        "bounds": {"min": table["box_min"].min(axis=0).tolist(),
-                   "max": table["box_max"].max(axis=0).tolist()},
         "element_symbols": list(atoms.element_symbols),
         "chain_names": list(atoms.chain_names),
         **_optional_tables(atoms),

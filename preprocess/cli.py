@@ -78,9 +78,12 @@ def _parser():
                        help="cluster the pages on Dask: 'local' starts a LocalCluster of "
                             "--jobs workers, tcp://HOST:PORT uses a running dask scheduler "
                             "(same file, byte for byte; default: local processes, no Dask)")
+    build.add_argument("--flatten", action="store_true",
+                       help="store every copy of --assembly as atoms of its own (default: "
+                            "each distinct part once, and a transform per copy)")
     build.add_argument("--max-atoms", type=int, default=MAX_ASSEMBLY_ATOMS, metavar="N",
-                       help="refuse assemblies that expand to more atoms (default "
-                            f"{MAX_ASSEMBLY_ATOMS:,}: some 11 GB at the build's peak)")
+                       help="refuse assemblies that store more atoms (flattened: expand to; "
+                            f"default {MAX_ASSEMBLY_ATOMS:,}: some 11 GB at the build's peak)")
     build.set_defaults(run=_build)
 
     demo = commands.add_parser("demo", help="build the embedded synthetic capsid (~1M atoms)")
@@ -124,6 +127,7 @@ def _build(args):
         max_atoms_per_page=args.max_atoms_per_page, method=args.method or DEFAULT_METHOD,
         jobs=args.jobs, progress=_Progress(), max_atoms=args.max_atoms, altloc=args.altloc,
         radius_rule=args.radius_rule or DEFAULT_RADIUS_RULE, scheduler=args.scheduler,
+        flatten=args.flatten,
     )
     return _built(output, metadata, started)
 
@@ -187,6 +191,10 @@ def info_summary(lod):
         "levels": meta["levels"],
         "bounds": meta["bounds"],
         "chains": len(meta["chain_names"]),
+        # version 2: the instances' count and atoms (every copy's), and each prototype's
+        "instances": meta.get("instances"),
+        "prototypes": [{key: p[key] for key in ("atoms", "chains", "instances")}
+                       for p in meta.get("prototypes", ())] or None,
     }
 
 
@@ -199,6 +207,7 @@ def level_table(metadata, title=None):
         f"{title or 'built'}: {source}{assembly}, {metadata['atoms']:,} atoms, "
         f"{metadata['pages']:,} pages of <= {params['max_atoms_per_page']:,} atoms, "
         f"{params['method']} linkage, {radius_rule_name(params)} radii",
+        *instance_lines(metadata),
         *altloc_lines(metadata.get("altloc"), metadata["model"], metadata["assembly"]),
         f"{'level':>5}  {'cut (Å)':>8}  {'points':>12}  {'% atoms':>8}  "
         f"{'err max (Å)':>11}  {'err mean (Å)':>12}",
@@ -217,6 +226,19 @@ def level_table(metadata, title=None):
 _KEPT = {"first": "kept the first location in each residue",
          "occupancy": "kept the location of highest occupancy in each residue",
          "all": "kept every location as an atom of its own"}
+
+
+def instance_lines(metadata):
+    """What an instanced file's atoms are copies of, as one line (none for a flattened
+    file)."""
+    instances = metadata.get("instances")
+    if instances is None:
+        return []
+    prototypes = metadata["prototypes"]
+    sizes = ", ".join(f"{p['atoms']:,} atoms" for p in prototypes)
+    return [f"instanced: {instances['count']:,} copies of {len(prototypes)} "
+            f"part{'s' if len(prototypes) > 1 else ''} ({sizes}): "
+            f"{instances['atoms']:,} atoms in the scene"]
 
 
 def radius_rule_name(parameters):

@@ -18,9 +18,9 @@ import numpy as np
 
 from .pointcode import MAX_PARENT_ID
 
-__all__ = ["FileDefect", "SCHEMA", "OPTIONAL_PARAMETERS", "OPTIONAL_SCHEMA", "MAX_LEVELS",
-           "check_metadata",
-           "check_sections", "check_page_table", "check_page_level", "check_atom_fields"]
+__all__ = ["FileDefect", "SCHEMA", "OPTIONAL_PARAMETERS", "OPTIONAL_SCHEMA", "INSTANCED_SCHEMA",
+           "MAX_LEVELS", "MAX_INSTANCES", "check_metadata", "check_sections", "check_page_table",
+           "check_page_level", "check_atom_fields", "check_instances"]
 
 #: The most levels a file may have (the build writes 7).
 MAX_LEVELS = 32
@@ -67,13 +67,28 @@ OPTIONAL_SCHEMA = {
     "entities": [{"id": str, "description": str}],
     "b_factor": {"p5": _NUMBER, "p95": _NUMBER, "min": _NUMBER, "max": _NUMBER},
 }
+#: The fields of an instanced file (version 2), checked like :data:`SCHEMA`: each prototype's
+#: page range, atoms, chains and instances, and the instances' count and atoms (every copy's).
+INSTANCED_SCHEMA = {
+    "prototypes": [{"pages": [int], "atoms": int, "chains": [str], "instances": int}],
+    "instances": {"count": int, "atoms": int, "crc": int},
+}
+#: The most instances a file may have (each is one row of its instance table; 10⁶ copies of
+#: the largest page are 3·10¹⁰ atoms).
+MAX_INSTANCES = 1_000_000
+#: How far from a rotation an instance's linear part may be (largest element of RRᵀ − I):
+#: spheres stay spheres only under rotations.
+ROTATION_TOLERANCE = 1e-3
+#: The farthest an instance may move its prototype (Å): no structure reaches it.
+MAX_TRANSLATION = 1e7
 #: The most entries of a table indexed by a two-byte code.
 _U2_TABLE = 1 << 16
 
 
-def check_metadata(metadata):
+def check_metadata(metadata, version=1):
     """
-    Check the decoded metadata against :data:`SCHEMA` and its own consistency.
+    Check the decoded metadata against :data:`SCHEMA` and its own consistency; that of a
+    file of `version` 2 (instanced; the header's) against :data:`INSTANCED_SCHEMA` too.
 
     Raises
     ------
@@ -83,6 +98,18 @@ def check_metadata(metadata):
     _conform(metadata, SCHEMA, "metadata")
     if metadata["format"] != "molod-lod":
         raise FileDefect(f"format is '{metadata['format']}', not 'molod-lod'")
+    if metadata["version"] != version:
+        raise FileDefect(f"version is {metadata['version']}, the header's {version}")
+    instanced = [key for key in INSTANCED_SCHEMA if key in metadata]
+    if version == 2:
+        _conform(metadata, INSTANCED_SCHEMA, "metadata")
+        # the sizes of the instance sections follow from these: none may be negative
+        if not (1 <= metadata["instances"]["count"] <= MAX_INSTANCES and all(
+                1 <= p["instances"] <= MAX_INSTANCES and p["atoms"] >= 1
+                for p in metadata["prototypes"])):
+            raise FileDefect("instance or prototype counts out of range")
+    elif instanced:
+        raise FileDefect(f"{instanced[0]} in a version {version} file")
     levels = metadata["levels"]
     if not 1 <= len(levels) <= MAX_LEVELS:
         raise FileDefect(f"{len(levels)} levels (a file has 1 to {MAX_LEVELS})")
@@ -255,6 +282,63 @@ def check_atom_fields(fields, n_elements, n_chains, n_residue_names=0, n_entitie
             raise FileDefect(f"{name} index out of range")
     if "b_factor" in fields and not np.isfinite(fields["b_factor"]).all():
         raise FileDefect("b_factor not finite")
+
+
+def check_instances(metadata, pages, instances, chains):
+    """
+    Check an instanced file's prototypes against its page table, and its instance table.
+
+    Parameters
+    ----------
+    metadata : dict
+        Checked by :func:`check_metadata` as version 2.
+    pages : ndarray of :func:`~.lodfile.page_dtype`
+        Checked by :func:`check_page_table`.
+    instances : ndarray of :data:`~.lodfile.INSTANCE_DTYPE`, shape=(k,)
+    chains : ndarray, dtype=uint32
+        The ``instance_chains`` section.
+
+    Raises
+    ------
+    FileDefect
+        Prototypes that do not tile the pages in order or whose counts disagree with them,
+        too many instances, an instance of no prototype, a transform that is not finite, not
+        a rotation or moves beyond :data:`MAX_TRANSLATION`, or a chain beyond the file's.
+    """
+    prototypes = metadata["prototypes"]
+    ranges = [p["pages"] for p in prototypes]
+    if not ranges or any(len(r) != 2 for r in ranges):
+        raise FileDefect("prototypes' page ranges are not pairs")
+    ends = [0] + [end for _, end in ranges]
+    if [first for first, _ in ranges] != ends[:-1] or ends[-1] != len(pages) or any(
+            first >= end for first, end in ranges):
+        raise FileDefect("prototypes do not cover the pages in order")
+    atoms = pages["count"][:, 0].astype(np.int64)
+    if [int(atoms[first:end].sum()) for first, end in ranges] != [p["atoms"] for p in prototypes]:
+        raise FileDefect("prototype atoms do not add up to their pages' atoms")
+    count = metadata["instances"]["count"]
+    if not 1 <= count <= MAX_INSTANCES:
+        raise FileDefect(f"{count} instances (a file has 1 to {MAX_INSTANCES})")
+    which = instances["prototype"].astype(np.int64)
+    if int(which.max()) >= len(prototypes):
+        raise FileDefect("an instance of no prototype")
+    per_prototype = np.bincount(which, minlength=len(prototypes))
+    if per_prototype.tolist() != [p["instances"] for p in prototypes]:
+        raise FileDefect("instances per prototype do not match the table")
+    sizes = np.array([p["atoms"] for p in prototypes], np.int64)
+    if int(sizes[which].sum()) != metadata["instances"]["atoms"]:
+        raise FileDefect("instances.atoms is not the atoms of every instance")
+    transform = instances["transform"]
+    if not np.isfinite(transform).all():
+        raise FileDefect("a transform is not finite")
+    rotation = transform[:, :, :3]
+    deviation = np.abs(np.einsum("kij,klj->kil", rotation, rotation) - np.eye(3)).max()
+    if deviation > ROTATION_TOLERANCE:
+        raise FileDefect("a transform is not a rotation (singular, scaled or sheared)")
+    if np.abs(transform[:, :, 3]).max() > MAX_TRANSLATION:
+        raise FileDefect(f"a transform moves beyond {MAX_TRANSLATION:g} Å")
+    if len(chains) and int(chains.max()) >= len(metadata["chain_names"]):
+        raise FileDefect("instance chain index out of range")
 
 
 def _conform(value, schema, where):

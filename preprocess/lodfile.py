@@ -15,7 +15,16 @@ Layout (all little-endian, every section aligned to 64 bytes)::
                ``residue_names``), entity index (u2, into ``entities``), B-factor (f4, Å²;
                its percentiles in ``b_factor``); a file has each exactly when its metadata
                has that table
+    instances, instance_chains
+               version 2 (instanced) only: one record per instance (:data:`INSTANCE_DTYPE`:
+               its prototype and transform) and the assembly chain of each instance's chains
+               (u4, instance after instance)
     metadata   UTF-8 JSON: source, parameters, levels, bounds, tables and the section list
+
+Version 1 stores atoms as they are placed. Version 2 stores an assembly as instances: the
+pages hold each prototype (what the assembly's operators copy) once, prototype after
+prototype (the metadata's ``prototypes``: each one's page range, atoms and chains), and the
+instance table places the copies; a stored atom's ``chain`` indexes its prototype's chains.
 
 The file knows only bytes, dtypes and offsets; what the fields mean is documented in
 :mod:`.pointcode` and :mod:`.levels`. Each page carries one CRC-32 per level (over its points
@@ -37,14 +46,20 @@ from pathlib import Path
 import numpy as np
 
 from .errors import LodFormatError
-from .lodcheck import (FileDefect, check_atom_fields, check_metadata, check_page_level,
-                       check_page_table, check_sections)
+from .lodcheck import (FileDefect, check_atom_fields, check_instances, check_metadata,
+                       check_page_level, check_page_table, check_sections)
 
-__all__ = ["MAGIC", "VERSION", "ATOM_FIELDS", "OPTIONAL_ATOM_FIELDS", "OPTIONAL_TABLES",
-           "page_dtype", "optional_fields", "LodWriter", "LodFile"]
+__all__ = ["MAGIC", "VERSION", "VERSION_FLAT", "VERSION_INSTANCED", "ATOM_FIELDS",
+           "OPTIONAL_ATOM_FIELDS", "OPTIONAL_TABLES", "INSTANCE_DTYPE", "page_dtype",
+           "optional_fields", "instance_table_crc", "LodWriter", "LodFile"]
 
 MAGIC = b"MOLODLOD"
-VERSION = 1
+#: Files of atoms as placed, and instanced files; molod reads both.
+VERSION_FLAT, VERSION_INSTANCED = 1, 2
+VERSION = VERSION_INSTANCED
+#: One instance: its prototype, and ``[R | t]`` placing the prototype's atom x at
+#: ``R @ x + t`` (Å; R a rotation).
+INSTANCE_DTYPE = np.dtype([("prototype", "<u4"), ("transform", "<f8", (3, 4))])
 _HEADER = struct.Struct("<8sIIQQQI")  # magic, version, header size, file size, meta off/size/crc
 _HEADER_SIZE = 64
 _ALIGN = 64
@@ -87,6 +102,12 @@ def page_dtype(n_levels):
 def page_level_crc(points, atom):
     """CRC-32 of one page's points (uint32, (k, 4)) and atom indices (uint16, (k,))."""
     return zlib.crc32(atom.tobytes(), zlib.crc32(np.ascontiguousarray(points).tobytes()))
+
+
+def instance_table_crc(instances, chains):
+    """CRC-32 of an instanced file's ``instances`` and ``instance_chains`` sections."""
+    return zlib.crc32(np.ascontiguousarray(chains).tobytes(),
+                      zlib.crc32(np.ascontiguousarray(instances).tobytes()))
 
 
 def atom_fields_crc(fields):
@@ -178,8 +199,8 @@ class LodWriter:
         self._file.write(blob)
         size = self._file.tell()
         self._file.seek(0)
-        self._file.write(_HEADER.pack(MAGIC, VERSION, _HEADER_SIZE, size, offset, len(blob),
-                                      zlib.crc32(blob)))
+        self._file.write(_HEADER.pack(MAGIC, metadata["version"], _HEADER_SIZE, size, offset,
+                                      len(blob), zlib.crc32(blob)))
         self._file.flush()
         os.fsync(self._file.fileno())
         self._file.close()
@@ -219,6 +240,12 @@ class LodFile:
     optional_fields : tuple of str
         The optional per-atom fields it has (:data:`OPTIONAL_ATOM_FIELDS`), empty for files
         built before them.
+    instances : ndarray of :data:`INSTANCE_DTYPE`, shape=(k,), or None
+        The instance table of a version 2 file; None for version 1.
+    instance_chains : ndarray, dtype=uint32, or None
+        The assembly chain of each instance's chains, instance after instance.
+    prototype_pages : ndarray, dtype=int64, shape=(n_prototypes, 2), or None
+        First and end page of each prototype.
     """
 
     def __init__(self, path):
@@ -247,10 +274,11 @@ class LodFile:
             _HEADER.unpack(self._read(0, _HEADER.size)))
         if magic != MAGIC:
             raise LodFormatError(f"{self.path}: not a .lod file (wrong magic number)")
-        if version != VERSION:
+        if version not in (VERSION_FLAT, VERSION_INSTANCED):
             raise LodFormatError(
                 f"{self.path}: .lod version {version} is not supported (this molod reads "
-                f"version {VERSION}); rebuild it from its structure file")
+                f"versions {VERSION_FLAT} and {VERSION_INSTANCED}); rebuild it from its "
+                "structure file")
         if size < file_size:
             raise LodFormatError(f"{self.path}: truncated ({size} of {file_size} bytes)")
         if size > file_size or meta_offset + meta_size != file_size or meta_offset < _HEADER_SIZE:
@@ -260,7 +288,7 @@ class LodFile:
             raise LodFormatError(f"{self.path}: corrupt metadata (checksum mismatch)")
         self.metadata = self._decoded(blob)
         try:
-            check_metadata(self.metadata)
+            check_metadata(self.metadata, version)
             self.n_levels = len(self.metadata["levels"])
             expected = _expected_sections(self.metadata, page_dtype(self.n_levels))
             check_sections(self.metadata["sections"], expected, _HEADER_SIZE, meta_offset,
@@ -280,6 +308,27 @@ class LodFile:
         self._atoms_verified = np.zeros(len(self.pages), bool)
         #: The optional per-atom fields the file has (:data:`OPTIONAL_ATOM_FIELDS`).
         self.optional_fields = tuple(optional_fields(self.metadata))
+        self.instances = self.instance_chains = self.prototype_pages = None
+        # what a page's chain indices index: the file's chains, or its prototype's
+        self._page_chains = np.full(len(self.pages), len(self.metadata["chain_names"]))
+        if version == VERSION_INSTANCED:
+            self._open_instances()
+
+    def _open_instances(self):
+        metadata = self.metadata
+        self.instances = self._rows("instances", 0, metadata["instances"]["count"])
+        self.instance_chains = self._rows("instance_chains", 0,
+                                          self._sections["instance_chains"][2][0])
+        crc = instance_table_crc(self.instances, self.instance_chains)
+        if crc != metadata["instances"]["crc"]:
+            raise LodFormatError(f"{self.path}: corrupt instance table (checksum mismatch)")
+        try:
+            check_instances(metadata, self.pages, self.instances, self.instance_chains)
+        except FileDefect as defect:
+            raise LodFormatError(f"{self.path}: corrupt instance table ({defect})") from None
+        self.prototype_pages = np.array([p["pages"] for p in metadata["prototypes"]], np.int64)
+        for (first, end), prototype in zip(self.prototype_pages, metadata["prototypes"]):
+            self._page_chains[first:end] = len(prototype["chains"])
 
     def __len__(self):
         return len(self.pages)
@@ -322,7 +371,7 @@ class LodFile:
                 raise LodFormatError(f"{self.path}: page {page} is corrupt (atom fields)")
             try:
                 check_atom_fields(fields, len(self.metadata["element_symbols"]),
-                                  len(self.metadata["chain_names"]),
+                                  int(self._page_chains[page]),
                                   len(self.metadata.get("residue_names", ())),
                                   len(self.metadata.get("entities", ())))
             except FileDefect as defect:
@@ -435,4 +484,9 @@ def _expected_sections(metadata, page_record):
         sections[name] = (dtype, (metadata["atoms"],))
     for name in optional_fields(metadata):
         sections[name] = (OPTIONAL_ATOM_FIELDS[name], (metadata["atoms"],))
+    if "instances" in metadata:
+        count = metadata["instances"]["count"]
+        chains = sum(len(p["chains"]) * p["instances"] for p in metadata["prototypes"])
+        sections["instances"] = (INSTANCE_DTYPE, (count,))
+        sections["instance_chains"] = (np.dtype("<u4"), (chains,))
     return sections

@@ -17,11 +17,13 @@ import numpy as np
 
 from .elements import canonical_symbols, vdw_radii
 from .errors import InputError
+from .lodcheck import MAX_INSTANCES, ROTATION_TOLERANCE
 from .formats import (ALTLOC_POLICIES, FORMATS, MAX_ASSEMBLY_ATOMS, MAX_COORDINATE,
                       AltLocations, AssemblyTooLarge, Part, open_structure)
 
-__all__ = ["Atoms", "ReadReport", "read_structure", "inspect_structure", "list_assemblies", "FORMATS",
-           "MAX_ASSEMBLY_ATOMS", "AssemblyTooLarge", "AltLocations", "ALTLOC_POLICIES"]
+__all__ = ["Atoms", "Instances", "ReadReport", "read_structure", "read_instances",
+           "inspect_structure", "list_assemblies", "FORMATS", "MAX_ASSEMBLY_ATOMS",
+           "MAX_INSTANCES", "AssemblyTooLarge", "AltLocations", "ALTLOC_POLICIES"]
 
 # Largest number of atoms transformed in one vectorised step while expanding an assembly;
 # bounds the float64 temporaries to ~100 MB.
@@ -108,6 +110,142 @@ class ReadReport:
 
     altlocs: AltLocations
     assembly_name: str
+
+
+@dataclass(frozen=True)
+class Instances:
+    """
+    An assembly as what it copies: each distinct atom selection of its operators (a
+    prototype) once, in the model's coordinates, and each copy as a prototype with a rigid
+    transform.
+
+    Attributes
+    ----------
+    prototypes : tuple of Atoms
+        The atoms of each prototype, in the model's order. Their `chain` indexes the
+        prototype's own chains, whose `chain_names` are the model's chain ids.
+    prototype : ndarray, dtype=int64, shape=(k,)
+        Each instance's prototype, instances in the order a flattened build copies them
+        (part by part, operator by operator).
+    rotation : ndarray, dtype=float64, shape=(k, 3, 3)
+    translation : ndarray, dtype=float64, shape=(k, 3)
+        Each instance places its prototype's atom x at ``rotation @ x + translation`` (Å).
+    chains : ndarray, dtype=uint32, shape=(c,)
+        The assembly chain (index into `chain_names`) of each instance's chains, instance
+        after instance: chain j of instance i's prototype is ``chains[chain_start[i] + j]``.
+    chain_names : tuple of str
+        The assembly's chains, ``<chain>_<operator>``, named and ordered as a flattened build
+        (:func:`read_structure`) names them.
+    """
+
+    prototypes: tuple
+    prototype: np.ndarray
+    rotation: np.ndarray
+    translation: np.ndarray
+    chains: np.ndarray
+    chain_names: tuple
+
+    def __len__(self):
+        return len(self.prototype)
+
+    @property
+    def chain_start(self):
+        """Where each instance's chains begin in `chains`; int64, (k + 1,)."""
+        per_prototype = np.array([len(p.chain_names) for p in self.prototypes], np.int64)
+        return np.concatenate([[0], np.cumsum(per_prototype[self.prototype])])
+
+    @property
+    def atoms(self):
+        """Atoms of every copy together (what a flattened build holds)."""
+        sizes = np.array([len(p) for p in self.prototypes], np.int64)
+        return int(sizes[self.prototype].sum())
+
+
+def read_instances(path, assembly, model=1, max_atoms=MAX_ASSEMBLY_ATOMS, altloc="first",
+                   max_instances=MAX_INSTANCES):
+    """
+    Read a biological assembly as prototypes and instances (:class:`Instances`), without
+    copying its atoms.
+
+    Parameters
+    ----------
+    path : str or Path
+    assembly : str
+        Assembly id.
+    model : int
+    max_atoms : int
+        The most atoms the prototypes may hold together (what is stored).
+    altloc : {"first", "occupancy", "all"}
+        As for :func:`read_structure`.
+    max_instances : int
+        The most copies the assembly may have, refused before their operators are formed.
+
+    Returns
+    -------
+    instances : Instances
+    report : ReadReport
+
+    Raises
+    ------
+    InputError
+        As :func:`read_structure`; also an operator that is not a rotation (a scale, a shear,
+        a singular or non-finite matrix: build it with ``--flatten``), or one that places the
+        atoms beyond ±:data:`~.formats.MAX_COORDINATE` Å.
+    """
+    source = open_structure(path)
+    asym, altlocs = source.model_atoms(model, altloc)
+    parts = source.assembly_parts(assembly, asym, max_atoms=np.iinfo(np.int64).max,
+                                  max_copies=max_instances)
+    name = _words(source.list_assemblies()[str(assembly)])
+    parts = [part for part in parts if part.mask.any()]
+    if not parts:
+        raise InputError(f"{path}: assembly '{assembly}' selects no atoms of model {model}")
+    masks = {}  # a selection copied by several parts is one prototype
+    for part in parts:
+        masks.setdefault(part.mask.tobytes(), part.mask)
+    stored = sum(int(mask.sum()) for mask in masks.values())
+    if stored > max_atoms:
+        raise AssemblyTooLarge(f"{path}: assembly '{assembly}' stores {stored:,} atoms, more "
+                               f"than the limit of {max_atoms:,} (preprocess build --max-atoms "
+                               "raises it)", stored, sum(len(p.operator_names) for p in parts))
+    entities = source.entities(asym)
+    prototypes = [_expand(path, asym, [_identity_part(asym, mask)], entities)
+                  for mask in masks.values()]
+    index_of = {key: index for index, key in enumerate(masks)}
+    chain_ids, chain_code = np.unique(asym.chain_id, return_inverse=True)
+    chain_names, prototype, rotation, translation, chains = {}, [], [], [], []
+    for part in parts:
+        p = index_of[part.mask.tobytes()]
+        present = np.unique(chain_code[part.mask])
+        _check_rigid(path, part)
+        low, high = prototypes[p].position.min(axis=0), prototypes[p].position.max(axis=0)
+        corners = np.array(np.meshgrid(*zip(low, high), indexing="ij")).reshape(3, -1).T
+        placed = np.einsum("kij,mj->kmi", part.rotation, corners.astype(np.float64))
+        _check_placed(path, placed + part.translation[:, None, :], part.operator_names)
+        table = _chain_table(part, present, chain_ids, chain_names)
+        prototype.append(np.full(len(part.operator_names), p, np.int64))
+        rotation.append(part.rotation)
+        translation.append(part.translation)
+        chains.append(table[:, present].reshape(-1))
+    instances = Instances(
+        prototypes=tuple(prototypes), prototype=np.concatenate(prototype),
+        rotation=np.concatenate(rotation).astype(np.float64),
+        translation=np.concatenate(translation).astype(np.float64),
+        chains=np.concatenate(chains).astype(np.uint32), chain_names=tuple(chain_names))
+    return instances, ReadReport(altlocs, name)
+
+
+def _check_rigid(path, part):
+    """Refuse operators of `part` that are not rotations (within
+    :data:`ROTATION_TOLERANCE`): an instance may only turn and move its prototype."""
+    rotation = part.rotation
+    deviation = np.abs(np.einsum("kij,klj->kil", rotation, rotation) - np.eye(3)).max(axis=(1, 2))
+    bad = ~(deviation <= ROTATION_TOLERANCE)  # NaN compares False
+    if bad.any():
+        raise InputError(
+            f"{path}: assembly operator {part.operator_names[int(np.flatnonzero(bad)[0])]} is "
+            f"not a rotation (singular, scaled, sheared or not finite; {int(bad.sum())} "
+            "operator(s) are); build it with --flatten")
 
 
 def read_structure(path, assembly=None, model=1, max_atoms=MAX_ASSEMBLY_ATOMS, altloc="first",
@@ -234,9 +372,25 @@ def _words(description):
     return description.replace("_", " ")
 
 
-def _identity_part(asym):
-    """The deposited model as one part: every atom, copied once, unmoved."""
-    return Part(np.ones(asym.array_length(), bool), np.eye(3)[None], np.zeros((1, 3)), ("",))
+def _identity_part(asym, mask=None):
+    """The deposited model (or the atoms of `mask`) as one part: copied once, unmoved."""
+    mask = np.ones(asym.array_length(), bool) if mask is None else mask
+    return Part(mask, np.eye(3)[None], np.zeros((1, 3)), ("",))
+
+
+def _chain_table(part, present, chain_ids, chain_names):
+    """
+    The assembly chain of each (operator, model chain) of `part`: uint32, shape (k, number of
+    model chains), filled for the model chains `present` in the part. New names
+    (``<chain>_<operator>``, or the chain id for the unnamed identity) are added to
+    `chain_names` (name -> index) in operator order, then chain order.
+    """
+    table = np.zeros((len(part.operator_names), len(chain_ids)), np.uint32)
+    for k, op_name in enumerate(part.operator_names):
+        for c in present:
+            name = f"{chain_ids[c]}_{op_name}" if op_name else str(chain_ids[c])
+            table[k, c] = chain_names.setdefault(name, len(chain_names))
+    return table
 
 
 def _elements(asym):
@@ -307,12 +461,7 @@ def _expand(path, asym, parts, entities=None):
         if m == 0:
             continue
         # chain index of (operator, model chain): new names only for chains this part has
-        present = np.unique(chain_code[selected])
-        table = np.zeros((len(part.operator_names), len(chain_ids)), np.uint32)
-        for k, op_name in enumerate(part.operator_names):
-            for c in present:
-                name = f"{chain_ids[c]}_{op_name}" if op_name else str(chain_ids[c])
-                table[k, c] = chain_names.setdefault(name, len(chain_names))
+        table = _chain_table(part, np.unique(chain_code[selected]), chain_ids, chain_names)
         ops_per_chunk = max(1, _EXPAND_CHUNK_ATOMS // m)
         for k0 in range(0, len(part.operator_names), ops_per_chunk):
             k1 = min(k0 + ops_per_chunk, len(part.operator_names))

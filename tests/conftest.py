@@ -21,11 +21,23 @@ def data_file(name):
     return path
 
 
+#: The row of 1f2n.cif's ``pdbx_struct_assembly_gen`` that builds assembly 1 (tests rewrite it).
+ASSEMBLY_ROW_1F2N = "1 '(1-60)'           A,B,C,D,E,F,G,H,I \n"
+
+
 @pytest.fixture(scope="session")
 def lod_1f2n(tmp_path_factory):
-    """1f2n assembly 1 (283,800 atoms) built once, with --jobs 2."""
+    """1f2n assembly 1 (283,800 atoms: 60 instances of its 4,730) built once, with --jobs 2."""
     path = tmp_path_factory.mktemp("lod") / "1f2n-assembly1.lod"
     build_lod(data_file("1f2n.cif"), path, assembly="1", jobs=2)
+    return path
+
+
+@pytest.fixture(scope="session")
+def lod_1f2n_flat(tmp_path_factory):
+    """1f2n assembly 1 flattened (283,800 atoms stored, in 64 pages), built once."""
+    path = tmp_path_factory.mktemp("lod") / "1f2n-assembly1-flat.lod"
+    build_lod(data_file("1f2n.cif"), path, assembly="1", jobs=2, flatten=True)
     return path
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 
+from . import preferences
 from . import scene as molod_scene
 from ..core import fetch, framing, import_job, placement
 from ..core._preprocess import PREPROCESS_VERSION, structure_stem
@@ -59,9 +60,7 @@ def add_dataset_object(context, path, name=None):
         The file cannot be opened (message names it).
     """
     dataset = molod_scene.open_dataset(path)
-    # the atoms' spheres (level 0), not the coarse levels' larger ones
-    low = dataset.level_box_min[:, 0].min(axis=0).astype(np.float64)
-    high = dataset.level_box_max[:, 0].max(axis=0).astype(np.float64)
+    low, high = dataset.atom_bounds()  # not the coarse levels' larger spheres
     holder = bpy.data.objects.new(name or Path(path).stem, None)
     holder.empty_display_type = "CUBE"
     holder.empty_display_size = float((high - low).max() / 2)  # the cube's half-size, Å
@@ -211,6 +210,10 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
         name="Alternate locations", items=_ALTLOCS, default="first",
         description="Which of an atom's alternate locations to keep (the file may give "
                     "several)")
+    instanced: bpy.props.BoolProperty(
+        name="Copies as instances", default=True,
+        description="Store the assembly's unit once and each copy as a transform of it "
+                    "(off: every copy's atoms, a file as large as the assembly)")
     cache_location: bpy.props.EnumProperty(
         name="Cache", default="USER",
         items=[("USER", "User folder", "In the extension's user folder, shared by all files"),
@@ -230,6 +233,7 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
         layout.prop(self, "max_atoms_per_page")
         layout.prop(self, "method")
         layout.prop(self, "altloc")
+        layout.prop(self, "instanced")
         layout.prop(self, "cache_location")
 
     def _draw_assemblies(self, column):
@@ -316,14 +320,15 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         dataset = molod_scene.open_dataset(path)
-        verb = "reused" if reused else "built"
+        verb = "reused" if reused else (
+            "built" if self._job.scheduler is None else f"built on Dask {self._job.scheduler}")
         self.report({"INFO"}, f"molod: {holder.name}: {dataset.points_total:,} atoms in "
                               f"{dataset.n_pages} pages ({verb} {path})")
         return {"FINISHED"}
 
     def _parameters(self):
         return import_job.BuildParameters(self.assembly.strip(), self.max_atoms_per_page,
-                                          self.method, self.altloc)
+                                          self.method, self.altloc, self.instanced)
 
     def _name(self):
         stem = self.pdb_id.strip().upper() or structure_stem(self.filepath)
@@ -333,7 +338,9 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
     def _import_job(self):
         """The import of the chosen file, or of the PDB entry: fetched into the cache's
         ``pdb/`` folder first (off the UI thread, the job's first stage) unless it is there.
-        An invalid ID or no online access is refused before any request."""
+        An invalid ID, no online access or a Dask scheduler setting that cannot work
+        (:func:`.preferences.build_scheduler`) is refused before any request or build."""
+        scheduler = preferences.build_scheduler(bpy.context)
         pdb_id, download = self.pdb_id.strip(), None
         if not pdb_id:
             if not os.path.isfile(self.filepath):
@@ -348,7 +355,8 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
             if not source.is_file() or source.stat().st_size == 0:
                 download = fetch.FetchJob(pdb_id, source, _PDB_URL)
         return import_job.ImportJob(source, self._cache_dir(), self._parameters(),
-                                    _PACKAGE_ROOT, PREPROCESS_VERSION, fetch=download)
+                                    _PACKAGE_ROOT, PREPROCESS_VERSION, fetch=download,
+                                    scheduler=scheduler)
 
     def _cache_dir(self):
         if self.cache_location == "USER":

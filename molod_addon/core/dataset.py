@@ -10,7 +10,7 @@ import os
 import numpy as np
 
 from . import palette
-from ._preprocess import LodFile
+from ._preprocess import LodFile, as_matrices, transformed_boxes
 from .colouring import SCHEME_NEEDS, SCHEMES, Colouring, chain_groups
 
 __all__ = ["Dataset"]
@@ -29,10 +29,24 @@ class Dataset:
         Here and from every read of a page: the file is missing, truncated or corrupt (the
         message is one line that names it).
 
+    Its pages are those of the scene the file describes. A flattened file's are the pages it
+    stores. An instanced file's are each instance's copy of its prototype's pages, instance
+    after instance: page ``v`` is the stored page :attr:`stored_page` ``[v]`` placed by the
+    transform of instance :attr:`page_instance` ``[v]``; its boxes enclose it where it is
+    placed, and its points are read in its prototype's coordinates (:meth:`points`).
+
     Attributes
     ----------
     path : str
     n_pages, n_levels : int
+    instanced : bool
+        The file stores instances (version 2).
+    stored_page, page_instance : ndarray, dtype=int64, shape=(n_pages,)
+        Each page's stored page and instance (for a flattened file: the page itself, and 0).
+    instance_transform : ndarray, dtype=float64, shape=(n_instances, 4, 4)
+        Prototype coordinates (Å) to the data set's (one identity for a flattened file).
+    stored_box_min, stored_box_max : ndarray, dtype=float32, shape=(n_stored, 3)
+        The stored pages' boxes, Å, in their own coordinates.
     box_min, box_max : ndarray, dtype=float32, shape=(n_pages, 3)
         Bounds of every sphere of each page at every level, Å.
     level_box_min, level_box_max : ndarray, dtype=float32, shape=(n_pages, n_levels, 3)
@@ -48,26 +62,118 @@ class Dataset:
         self.path = os.path.abspath(os.fspath(path))
         self._lod = LodFile(self.path)
         pages = self._lod.pages
-        self.n_pages = len(pages)
         self.n_levels = self._lod.n_levels
-        self.box_min = pages["box_min"].copy()
-        self.box_max = pages["box_max"].copy()
-        self.level_box_min = pages["level_box_min"].copy()
-        self.level_box_max = pages["level_box_max"].copy()
-        self.counts = pages["count"].astype(np.int64)
-        self.error = pages["error_max"].copy()
         self.metadata = self._lod.metadata
+        self.instanced = self._lod.instances is not None
+        self._place_pages(pages)
+        self.n_pages = len(self.stored_page)
+        self.counts = pages["count"].astype(np.int64)[self.stored_page]
+        self.error = pages["error_max"][self.stored_page]
         self._element_colours = palette.element_colours(self.metadata["element_symbols"])
         self._residue_colours = palette.residue_colours(self.metadata.get("residue_names", ()))
         self._gone = False
         self._chain_groups = None
         self._chain_tables = {}  # ChainStyle -> (hidden, override) per chain
         self._page_chains = {}  # page -> its chains (sorted), once its colours were made
+        self._chain_class = None  # chain_classes by chain, once asked for
+
+    def _place_pages(self, pages):
+        """The scene's pages: the stored ones, or each instance's copy of its prototype's,
+        with their boxes where they are placed."""
+        self.stored_box_min, self.stored_box_max = pages["box_min"], pages["box_max"]
+        if not self.instanced:
+            self.stored_page = np.arange(len(pages), dtype=np.int64)
+            self.page_instance = np.zeros(len(pages), np.int64)
+            self.instance_transform = np.eye(4)[None]
+            self._instance_chains = None
+            self.box_min, self.box_max = pages["box_min"].copy(), pages["box_max"].copy()
+            self.level_box_min = pages["level_box_min"].copy()
+            self.level_box_max = pages["level_box_max"].copy()
+            return
+        lod = self._lod
+        prototype = lod.instances["prototype"].astype(np.int64)
+        first, end = lod.prototype_pages[prototype].T
+        sizes = end - first
+        self.page_instance = np.repeat(np.arange(len(prototype)), sizes)
+        starts = np.cumsum(sizes) - sizes
+        self.stored_page = (np.arange(int(sizes.sum())) - np.repeat(starts, sizes)
+                            + np.repeat(first, sizes))
+        transform = lod.instances["transform"][self.page_instance]
+        self.instance_transform = as_matrices(lod.instances["transform"])
+        self.box_min, self.box_max = transformed_boxes(
+            pages["box_min"][self.stored_page], pages["box_max"][self.stored_page], transform)
+        n, levels = len(self.stored_page), self.n_levels
+        low, high = transformed_boxes(
+            pages["level_box_min"][self.stored_page].reshape(-1, 3),
+            pages["level_box_max"][self.stored_page].reshape(-1, 3),
+            np.repeat(transform, levels, axis=0))
+        self.level_box_min, self.level_box_max = (low.reshape(n, levels, 3),
+                                                  high.reshape(n, levels, 3))
+        # chain j of instance i's prototype: the file's chain chains[start[i] + j]
+        chain_counts = np.array([len(p["chains"]) for p in self.metadata["prototypes"]])
+        per_instance = chain_counts[prototype]
+        self._instance_chains = (lod.instance_chains.astype(np.int64),
+                                 np.cumsum(per_instance) - per_instance)
+
+    @property
+    def n_instances(self):
+        """Instances of the scene (1 for a flattened file)."""
+        return len(self.instance_transform)
 
     @property
     def points_total(self):
-        """Level-0 points (atoms) of the data set."""
+        """Level-0 points (atoms) of the data set: every instance's."""
         return int(self.counts[:, 0].sum())
+
+    def atom_bounds(self):
+        """Lowest and highest corner (Å, float64, (3,) each) of the atoms' spheres: exact
+        for both kinds of file (the copies' page boxes of an instanced one enclose them
+        loosely)."""
+        if self.instanced:  # the build's exact bounds of every copy's atoms
+            bounds = self.metadata["bounds"]
+            return np.array(bounds["min"], np.float64), np.array(bounds["max"], np.float64)
+        return (self.level_box_min[:, 0].min(axis=0).astype(np.float64),
+                self.level_box_max[:, 0].max(axis=0).astype(np.float64))
+
+    def page_transform(self, pages):
+        """Prototype coordinates to the data set's of `pages` (int array): float64,
+        (len(pages), 4, 4)."""
+        return self.instance_transform[self.page_instance[np.asarray(pages, np.int64)]]
+
+    def placed(self, page, position):
+        """Positions in `page`'s prototype coordinates (Å, (n, 3)) where the page is placed:
+        in the data set's coordinates, float32 (unchanged for a flattened file)."""
+        if not self.instanced:
+            return position
+        transform = self.instance_transform[self.page_instance[page]]
+        placed = np.asarray(position, np.float64) @ transform[:3, :3].T + transform[:3, 3]
+        return placed.astype(np.float32)
+
+    def chain_classes(self, colouring):
+        """
+        Which instances' pages look the same under `colouring`: a class per instance
+        (int64, (n_instances,)), and the number of classes. By chain, copies differ where
+        their chains take other colours of the palette; by any other scheme they all look
+        alike (a chain group hidden or recoloured is the same chain of every copy).
+        """
+        scheme = colouring if isinstance(colouring, str) else colouring.scheme
+        if not self.instanced or scheme != "CHAIN":
+            return np.zeros(self.n_instances, np.int64), 1
+        if self._chain_class is None:
+            self._chain_class = self._chain_palette_classes()
+        return self._chain_class
+
+    def _chain_palette_classes(self):
+        """By chain: a class per instance of those whose chains take the same palette
+        colours (and prototype), and the number of classes."""
+        chains, start = self._instance_chains
+        words = palette.chain_colours(chains)
+        prototype = self._lod.instances["prototype"].astype(np.int64)
+        keys = {}
+        classes = np.array([keys.setdefault((int(p), words[a:a + n].tobytes()), len(keys))
+                            for p, a, n in zip(prototype, start, np.diff(
+                                np.append(start, len(chains))))], np.int64)
+        return classes, len(keys)
 
     @property
     def gone(self):
@@ -83,7 +189,8 @@ class Dataset:
         -------
         list of str
             Its source file and assembly (or model), the assembly's name where the file
-            gives one, its atoms, pages and levels, and the size of its file on disk.
+            gives one, its atoms, pages and levels (an instanced file's copies and what it
+            stores), and the size of its file on disk.
         """
         source = self.metadata.get("source", {})
         assembly = self.metadata.get("assembly")
@@ -92,9 +199,15 @@ class Dataset:
         name = self.metadata.get("assembly_name")  # absent in files built before it was kept
         on_disk = os.path.getsize(self.path) if not self._gone else 0
         atoms, pages = _counted(self.points_total, "atom"), _counted(self.n_pages, "page")
+        if self.instanced:  # its pages are the copies': say what is stored
+            stored = _counted(len(self.stored_box_min), "page")
+            size = [f"{atoms}, {self.n_levels} levels",
+                    f"{self.n_instances:,} cop{'y' if self.n_instances == 1 else 'ies'} of "
+                    f"{self.metadata['atoms']:,} atoms stored in {stored}"]
+        else:
+            size = [f"{atoms} in {pages}, {self.n_levels} levels"]
         return [f"{source.get('name') or 'no source file'}, {made_of}",
-                *([f"“{name}”"] if name else []),
-                f"{atoms} in {pages}, {self.n_levels} levels",
+                *([f"“{name}”"] if name else []), *size,
                 f"{on_disk / 1e6:,.1f} MB on disk" if on_disk else "file gone"]
 
     def available(self):
@@ -104,9 +217,17 @@ class Dataset:
         return not self._gone
 
     def points(self, page, level):
-        """Packed points (uint32, shape (k, 4)) of one page and level; see
-        :mod:`preprocess.pointcode`."""
-        return np.ascontiguousarray(self._lod.points(page, level))
+        """Packed points (uint32, shape (k, 4)) of one page and level, in its prototype's
+        coordinates (:meth:`page_transform` places them); see :mod:`preprocess.pointcode`."""
+        return np.ascontiguousarray(self._lod.points(int(self.stored_page[page]), level))
+
+    def top_spheres(self):
+        """The one sphere of each page's coarsest level, packed (uint32, (n_pages, 4)), in
+        its prototype's coordinates; each stored page is read once."""
+        top = self.n_levels - 1
+        stored = np.concatenate([self._lod.points(page, top)
+                                 for page in range(len(self.stored_box_min))])
+        return np.ascontiguousarray(stored[self.stored_page])
 
     @property
     def colour_schemes(self):
@@ -177,8 +298,9 @@ class Dataset:
         scheme = colouring.scheme
         if scheme not in self.colour_schemes:
             raise ValueError(f"{self.path}: {self.missing_for(scheme)}")
-        fields = self._lod.atom_fields(page)
-        chain = fields["chain"]
+        fields = self._lod.atom_fields(int(self.stored_page[page]))
+        chain = self._file_chains(page, fields["chain"])
+        fields = dict(fields, chain=chain)
         if page not in self._page_chains:
             self._page_chains[page] = np.unique(chain)
         hidden_chain, own_chain = self._chain_style_tables(colouring.chains)
@@ -196,7 +318,8 @@ class Dataset:
         cluster = self._atom_clusters(page, level)
         n_points = int(self.counts[page, level])
         kept = slice(None) if shown is None else shown
-        preferred = atom_words[self._lod.representative_atoms(page, level)]
+        preferred = atom_words[self._lod.representative_atoms(int(self.stored_page[page]),
+                                                              level)]
         if scheme == "BFACTOR":
             words = self._bfactor_clusters(fields["b_factor"], own, cluster, kept, n_points,
                                            preferred)
@@ -234,8 +357,18 @@ class Dataset:
         if chains is None:
             return True
         if page not in self._page_chains:
-            self._page_chains[page] = np.unique(self._lod.atom_fields(page)["chain"])
+            stored = int(self.stored_page[page])
+            self._page_chains[page] = np.unique(
+                self._file_chains(page, self._lod.atom_fields(stored)["chain"]))
         return bool(np.isin(self._page_chains[page], chains).any())
+
+    def _file_chains(self, page, chain):
+        """The file's chain (index into ``chain_names``) of each of `page`'s atoms, whose
+        stored `chain` indexes their prototype's chains in an instanced file."""
+        if self._instance_chains is None:
+            return chain
+        chains, start = self._instance_chains
+        return chains[start[self.page_instance[page]] + chain.astype(np.int64)]
 
     def _scheme_words(self, fields, scheme):
         """Each atom's colour by a categorical scheme; uint32, (n_atoms,)."""

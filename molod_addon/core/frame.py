@@ -127,6 +127,12 @@ class Residency:
     (:attr:`DrawItem.residency_key`): the LRU cache of its page slots and its frame-rate
     level. Slots are sized for the basic level and the next coarser one; the overview (one
     sphere per page, always resident) comes out of the budget first.
+
+    A slot holds what a key names (:meth:`keys`). In a flattened data set the key is the
+    page, and a page drawn at another level fills its slot again. In an instanced one the
+    copies of a stored page share it: the key is the stored page, its level and the class of
+    copies that look alike (:meth:`~.dataset.Dataset.chain_classes`), so one copy drawn near
+    and another far hold two slots, and every copy at one level draws from one.
     """
 
     def __init__(self, item):
@@ -138,8 +144,24 @@ class Residency:
         self.overview_bytes = BYTES_PER_POINT * int(dataset.counts[:, -1].sum())
         budget = item.gpu_budget_mb * 1e6 - self.overview_bytes
         n_slots = int(max(budget, 0) // self.slot_bytes)
-        self.cache = PageCache(dataset.n_pages, min(n_slots, dataset.n_pages))
+        if dataset.instanced:
+            n_stored = len(dataset.stored_box_min)
+            n_keys = dataset.chain_classes("CHAIN")[1] * n_stored * dataset.n_levels
+        else:
+            n_keys = dataset.n_pages
+        self.cache = PageCache(n_keys, min(n_slots, n_keys))
         self.framerate = FrameRateLevel(basic, dataset.n_levels - 1)
+
+    @staticmethod
+    def keys(dataset, pages, levels, colouring):
+        """The slot key of each of `pages` drawn at `levels` (int arrays) in `colouring`."""
+        pages = np.asarray(pages, np.int64)
+        if not dataset.instanced:
+            return pages
+        classes, _ = dataset.chain_classes(colouring)
+        n_stored = len(dataset.stored_box_min)
+        return ((classes[dataset.page_instance[pages]] * n_stored + dataset.stored_page[pages])
+                * dataset.n_levels + np.asarray(levels, np.int64))
 
 
 @dataclass
@@ -156,10 +178,15 @@ class ItemPlan:
     selection : PageSelection
         Visible pages, nearest first, with their levels and blends.
     cache : CachePlan
-        Slots to fill, pages drawn from slots and pages drawn from the overview.
+        Slots to fill (by key, :meth:`Residency.keys`), keys drawn from slots and keys
+        drawn from the overview.
+    keys : ndarray, dtype=int64
+        The slot key of each page of `selection`.
     drawn, overflow : ndarray, dtype=int64
         Pages drawn from their slots, and visible pages drawn at the coarsest level (over
         the budget, or their upload failed); see :meth:`retire`.
+    drawn_keys : ndarray, dtype=int64
+        The slot key of each page of `drawn`.
     """
 
     item: DrawItem
@@ -167,29 +194,50 @@ class ItemPlan:
     model_view: np.ndarray
     selection: PageSelection
     cache: CachePlan
+    keys: np.ndarray
     drawn: np.ndarray
     overflow: np.ndarray
+    drawn_keys: np.ndarray
 
     def upload_arrays(self):
-        """The uploads of the plan, one at a time: ``(page, slot, PageArrays)``."""
+        """The uploads of the plan, one at a time: ``(key, slot, PageArrays)``, each of the
+        first visible page with that key."""
         item = self.item
         colouring = item.colouring
-        for page, slot, level in self.cache.uploads:
-            yield page, slot, page_arrays(item.dataset, page, level, colouring)
+        first_page = dict(zip(self.keys[::-1].tolist(), self.selection.pages[::-1].tolist()))
+        for key, slot, level in self.cache.uploads:
+            yield key, slot, page_arrays(item.dataset, first_page[key], level, colouring)
 
-    def retire(self, pages):
-        """`pages` could not be uploaded (their slots are retired): draw them as overflow."""
-        if len(pages):
-            self.drawn = self.drawn[self.residency.cache.page_slot[self.drawn] >= 0]
-            self.overflow = np.concatenate([self.overflow, np.asarray(pages, np.int64)])
+    def retire(self, keys):
+        """The slots of `keys` could not be filled (they are retired): draw their pages as
+        overflow."""
+        if len(keys):
+            lost = self.residency.cache.page_slot[self.drawn_keys] < 0
+            self.overflow = np.concatenate([self.overflow, self.drawn[lost]])
+            self.drawn, self.drawn_keys = self.drawn[~lost], self.drawn_keys[~lost]
 
     def blends(self):
         """Blend (0..1) of each page of :attr:`drawn`, in that order."""
         blend_of = dict(zip(self.selection.pages.tolist(), self.selection.blend.tolist()))
         return [float(blend_of[page]) for page in self.drawn.tolist()]
 
+    def page_model_views(self, pages):
+        """Prototype coordinates (Å) to view of each of `pages`: float64, (n, 4, 4)."""
+        return np.einsum("ij,njk->nik", self.model_view,
+                         self.item.dataset.page_transform(pages))
 
-def plan_item(item, residency, view, projection, output_height, frame_seconds=None, now=0.0):
+    def drawn_levels(self):
+        """The level each page of `selection` is drawn at this frame: its slot's, or the
+        coarsest for one drawn from the overview; int64, (n,)."""
+        cache, dataset = self.residency.cache, self.item.dataset
+        levels = np.full(len(self.keys), dataset.n_levels - 1, np.int64)
+        resident = cache.page_slot[self.keys] >= 0
+        levels[resident] = cache.page_level[self.keys[resident]]
+        return levels
+
+
+def plan_item(item, residency, view, projection, output_height, frame_seconds=None, now=0.0,
+              frame=None):
     """
     Plan one item's frame: cull, choose levels, assign slots (the cache's LRU state moves on).
 
@@ -206,6 +254,9 @@ def plan_item(item, residency, view, projection, output_height, frame_seconds=No
         Duration of the previous frame (FRAMERATE mode), None for the first.
     now : float
         Seconds on a monotonic clock (FRAMERATE mode).
+    frame : int, optional
+        The renderer's frame number, shared by the items of one frame
+        (:meth:`.page_cache.PageCache.plan`).
 
     Returns
     -------
@@ -215,10 +266,21 @@ def plan_item(item, residency, view, projection, output_height, frame_seconds=No
     model_view = np.asarray(view, np.float64) @ np.asarray(item.model_matrix, np.float64)
     if lod.mode == "FRAMERATE" and frame_seconds is not None:
         residency.framerate.update(frame_seconds, now, lod.target_fps)
-    selection = select_pages(item.dataset, lod, model_view, projection, output_height,
+    dataset = item.dataset
+    selection = select_pages(dataset, lod, model_view, projection, output_height,
                              item.cull, residency.framerate.level, item.error_scale)
-    cache = residency.cache.plan(selection.pages, selection.fine)
-    return ItemPlan(item, residency, model_view, selection, cache, cache.drawn, cache.overflow)
+    keys = Residency.keys(dataset, selection.pages, selection.fine, item.colouring)
+    if not dataset.instanced:
+        cache = residency.cache.plan(selection.pages, selection.fine, frame)
+        return ItemPlan(item, residency, model_view, selection, cache, keys, cache.drawn,
+                        cache.overflow, cache.drawn)
+    # each key once, where its nearest page puts it; its level is part of it
+    unique, first = np.unique(keys, return_index=True)
+    wanted = unique[np.argsort(first, kind="stable")]
+    cache = residency.cache.plan(wanted, wanted % dataset.n_levels, frame)
+    has_slot = np.isin(keys, cache.drawn)
+    return ItemPlan(item, residency, model_view, selection, cache, keys,
+                    selection.pages[has_slot], selection.pages[~has_slot], keys[has_slot])
 
 
 def nearest_depth(plan):
@@ -231,6 +293,7 @@ def nearest_depth(plan):
     dataset, pages = plan.item.dataset, plan.selection.pages
     if not len(pages):
         return np.inf
+    # the boxes where the pages are placed (a copy's encloses it: never farther than it)
     low = dataset.box_min[pages].astype(np.float64)
     high = dataset.box_max[pages].astype(np.float64)
     if plan.item.style == "SURFACE":
@@ -291,7 +354,8 @@ def page_arrays(dataset, page, level, colouring):
 
 def page_origins(dataset):
     """
-    The origin of each page: the centre of its box, as float32 (Å, shape (n_pages, 3)).
+    The origin of each page: the centre of its stored box, as float32 (Å, in its
+    prototype's coordinates for an instanced data set; shape (n_pages, 3)).
 
     The shaders place a page's points relative to it: a float32 point minus a float32 origin
     near it is exact (Sterbenz), and the origin's view-space position is worked out in
@@ -299,8 +363,9 @@ def page_origins(dataset):
     from the origin, seen from close by, cancels 10⁶ Å against 10⁶ Å) ever rounds away the
     ångströms that are drawn.
     """
-    centre = (dataset.box_min.astype(np.float64) + dataset.box_max.astype(np.float64)) / 2
-    return centre.astype(np.float32)
+    centre = (dataset.stored_box_min.astype(np.float64)
+              + dataset.stored_box_max.astype(np.float64)) / 2
+    return centre.astype(np.float32)[dataset.stored_page]
 
 
 def origin_in_view(model_view, origin):
@@ -319,17 +384,21 @@ def page_colours(dataset, page, level, colouring):
 
 def overview_arrays(dataset, colouring, pages=None):
     """
-    The coarsest level of every page, page after page: packed points (uint32, (n_pages, 4))
-    and their RGBA8 colours (uint32, (n_pages,)); with `pages`, only those pages' colours
-    (uint32, (len(pages),)) and no points.
+    The coarsest level of every page, page after page: packed points (uint32, (n_pages, 4),
+    in each page's prototype coordinates) and their RGBA8 colours (uint32, (n_pages,)); with
+    `pages`, only those pages' colours (uint32, (len(pages),)) and no points. The copies of a
+    stored page that look alike are coloured once.
     """
     top = dataset.n_levels - 1
-    if pages is not None:
-        return np.array([dataset.colours(p, top, colouring)[0] for p in pages], np.uint32)
-    points = np.concatenate([dataset.points(p, top) for p in range(dataset.n_pages)])
-    colours = np.concatenate([dataset.colours(p, top, colouring)
-                              for p in range(dataset.n_pages)])
-    return points, colours
+    every = pages is None
+    pages = np.arange(dataset.n_pages) if every else np.asarray(pages, np.int64)
+    keys = Residency.keys(dataset, pages, np.full(len(pages), top), colouring)
+    unique, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    colours = np.array([dataset.colours(int(pages[i]), top, colouring)[0] for i in first],
+                       np.uint32)[inverse.ravel()]
+    if not every:
+        return colours
+    return dataset.top_spheres(), colours
 
 
 @dataclass
@@ -359,7 +428,8 @@ class FrameStats:
         Resident pages whose colours alone were uploaded again this frame (a new colour
         scheme, coarse rule, or chains shown, hidden or recoloured).
     gpu_bytes, slots : int
-        GPU memory of the pages, and page slots.
+        GPU memory of the pages, and page slots. The frame's count the pages that items of
+        one file share (duplicated objects) once; pages_resident too.
     surface_entries, surface_capacity, surface_overflow : int
         The Gaussian surface's list entries pushed this frame, the entries the storage
         holds, and those left out for want of room (frame totals; 0 in items).

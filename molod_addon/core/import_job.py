@@ -7,9 +7,15 @@ file is moved to its cache name, so a failure or a cancel leaves nothing behind.
 name encodes the source file's SHA-256 and the build parameters: importing the same file
 with the same parameters again reuses the file. An :class:`ImportJob` puts the download of a
 PDB entry (:mod:`.fetch`) before the build, as its first stage. No ``bpy``.
+
+The build may cluster its pages on Dask (``build --scheduler``; the add-on's
+:data:`SCHEDULER_SETTING`): :func:`scheduler_argument` checks the setting and that dask can
+be imported before a build starts, so that a bad setting is one line and no child process.
+The file is the same either way, so the scheduler is no part of the cache name.
 """
 
 import hashlib
+import importlib.machinery
 import os
 import queue
 import re
@@ -22,17 +28,94 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from ._preprocess import file_name_part, structure_stem
+from ._preprocess import InputError, file_name_part, structure_stem
 
 __all__ = ["BuildParameters", "cache_path", "child_environment", "BuildJob", "ImportJob",
-           "STAGES"]
+           "STAGES", "SCHEDULER_SETTING", "DASK_MODULES", "build_command",
+           "scheduler_argument", "dask_missing"]
 
 #: Build stages as ``preprocess build`` reports them, with the share of the whole build each
 #: one starts at (clustering dominates: see bench/results/preprocess.csv).
 STAGES = {"reading": 0.0, "dividing into pages": 0.08, "clustering pages": 0.1,
           "writing": 0.95, "done": 1.0}
+#: Seconds a cancelled build has to end on SIGTERM before it is killed.
+CANCEL_SECONDS = 5
 _PROGRESS_LINE = re.compile(r"^(?P<stage>[a-z ]+): (?P<done>\d+)/(?P<total>\d+)$")
 _ERROR_PREFIX = "molod: error: "
+
+#: The add-on's Dask scheduler setting, as messages name it.
+SCHEDULER_SETTING = "Dask scheduler (Preferences > Add-ons > molod)"
+#: What ``build --scheduler`` imports (``preprocess/distributed.py``); the extension zips
+#: bundle both with their dependencies (``tools/build_extension.py``).
+DASK_MODULES = ("dask", "distributed")
+# tcp://HOST:PORT as dask.distributed parses it: a host name, an IPv4 address or a
+# bracketed IPv6 address, and a port (tcp only: tls:// needs certificates the build has not).
+_ADDRESS = re.compile(r"tcp://(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?)"
+                      r":(?P<port>[0-9]{1,5})")
+
+
+def scheduler_argument(setting, path=None):
+    """
+    The ``--scheduler`` of a build from the add-on's Dask scheduler setting.
+
+    Parameters
+    ----------
+    setting : str
+        As the user typed it: empty (local processes, no Dask), ``local`` (a
+        ``LocalCluster`` on this machine) or ``tcp://HOST:PORT`` (a running scheduler);
+        spaces around it do not count.
+    path : list of str, optional
+        Where the build's child process finds its modules; default ``sys.path``, which
+        :func:`child_environment` hands on to it.
+
+    Returns
+    -------
+    str or None
+        None for an empty setting, else the setting.
+
+    Raises
+    ------
+    InputError
+        One line naming :data:`SCHEDULER_SETTING`: the setting is none of the three, or
+        dask cannot be imported (:func:`dask_missing`).
+    """
+    text = setting.strip()
+    if not text:
+        return None
+    if text != "local":
+        match = _ADDRESS.fullmatch(text)
+        if match is None or not 1 <= int(match["port"]) <= 65535:
+            raise InputError(f"{SCHEDULER_SETTING}: '{text}' is neither 'local' nor a dask "
+                             "scheduler address tcp://HOST:PORT (port 1-65535); leave it "
+                             "empty to build without Dask")
+    missing = dask_missing(path)
+    if missing is not None:
+        raise InputError(missing)
+    return text
+
+
+def dask_missing(path=None):
+    """
+    Why a build with a scheduler cannot run here, in one line, or None when it can.
+
+    Parameters
+    ----------
+    path : list of str, optional
+        Where to look for :data:`DASK_MODULES` (default ``sys.path``). Found is not yet
+        imported: a broken install fails the build itself, in one line too.
+
+    Returns
+    -------
+    str or None
+    """
+    missing = [name for name in DASK_MODULES
+               if importlib.machinery.PathFinder.find_spec(name, path) is None]
+    if not missing:
+        return None
+    return (f"{SCHEDULER_SETTING} is set, but this Python cannot import "
+            f"{' and '.join(missing)}: install molod's extension zip for this platform "
+            "(it bundles them) or pip install dask distributed into this Python, or "
+            "empty the setting to build without Dask")
 
 
 @dataclass(frozen=True)
@@ -43,12 +126,15 @@ class BuildParameters:
     max_atoms_per_page: int = 32768
     method: str = "centroid"
     altloc: str = "first"  # alternate locations: "first", "occupancy" or "all"
+    instanced: bool = True  # an assembly's copies as instances (False: --flatten)
 
     def arguments(self):
         """``preprocess build`` options for these parameters."""
         options = ["--max-atoms-per-page", str(self.max_atoms_per_page), "--method", self.method,
                    "--altloc", self.altloc]
-        return options + (["--assembly", self.assembly] if self.assembly else [])
+        if not self.assembly:
+            return options
+        return options + ["--assembly", self.assembly] + ([] if self.instanced else ["--flatten"])
 
 
 def child_environment(package_root):
@@ -91,6 +177,15 @@ def cache_path(cache_dir, source, parameters, format_version):
     return Path(cache_dir) / f"{name}{suffix}-{key}.lod"
 
 
+def build_command(python, source, output, parameters, jobs=None, scheduler=None):
+    """The command line of a :class:`BuildJob` (list of str): ``python -m preprocess build``
+    of `source` into `output` with `parameters`, `jobs` workers (default: all cores) and
+    ``--scheduler`` when `scheduler` is given."""
+    command = [str(python), "-m", "preprocess", "build", str(source), "-o", str(output),
+               "--jobs", str(jobs or os.cpu_count() or 1), *parameters.arguments()]
+    return command + (["--scheduler", scheduler] if scheduler is not None else [])
+
+
 class BuildJob:
     """
     One ``preprocess build`` running in a child process.
@@ -109,11 +204,14 @@ class BuildJob:
     python : str
         The Python interpreter to run (Blender's own, so its bundled wheels are found).
     jobs : int
-        Clustering worker processes.
+        Clustering worker processes (those of the ``LocalCluster`` for ``"local"``).
+    scheduler : str, optional
+        ``build --scheduler``: ``"local"`` or ``tcp://HOST:PORT``, as
+        :func:`scheduler_argument` returns it; None builds in local processes.
     """
 
     def __init__(self, source, output, parameters, package_root, python=sys.executable,
-                 jobs=None):
+                 jobs=None, scheduler=None):
         self.source = Path(source)
         self.output = Path(output)
         self.parameters = parameters
@@ -125,9 +223,8 @@ class BuildJob:
         self._stderr = []
         self.output.parent.mkdir(parents=True, exist_ok=True)
         self._workdir = Path(tempfile.mkdtemp(prefix=".molod-build-", dir=self.output.parent))
-        command = [python, "-m", "preprocess", "build", str(self.source),
-                   "-o", str(self._workdir / self.output.name),
-                   "--jobs", str(jobs or os.cpu_count() or 1), *parameters.arguments()]
+        command = build_command(python, self.source, self._workdir / self.output.name,
+                                parameters, jobs, scheduler)
         posix = os.name == "posix"
         self._process = subprocess.Popen(
             command, env=child_environment(package_root), stdin=subprocess.DEVNULL,
@@ -162,17 +259,29 @@ class BuildJob:
         """Stop the build and its workers; nothing is written."""
         if self.state != "running":
             return
-        if os.name == "posix":
-            try:
-                os.killpg(self._process.pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
-        else:
-            self._process.terminate()
-        self._process.wait()
+        self._stop(kill=False)
+        try:
+            self._process.wait(timeout=CANCEL_SECONDS)
+        except subprocess.TimeoutExpired:
+            # a build that does not end on SIGTERM (seen once, its pool's teardown stuck
+            # under load) is killed: Esc must never hang Blender; its files are in the
+            # job's own folder, removed below
+            self._stop(kill=True)
+            self._process.wait()
         self._reader.join()
         self.state = "cancelled"
         self._clean()
+
+    def _stop(self, kill):
+        """End the build and its workers: SIGTERM, or SIGKILL with `kill` (on Windows,
+        which has no process groups here: terminate or kill the build)."""
+        if os.name != "posix":
+            (self._process.kill if kill else self._process.terminate)()
+            return
+        try:
+            os.killpg(self._process.pid, signal.SIGKILL if kill else signal.SIGTERM)
+        except ProcessLookupError:
+            pass
 
     def _read(self):
         for line in self._process.stderr:
@@ -234,7 +343,7 @@ class ImportJob:
         As for :func:`cache_path`.
     fetch : FetchJob, optional
         A download of `source`, started.
-    python, jobs
+    python, jobs, scheduler
         As for :class:`BuildJob`.
 
     Attributes
@@ -245,10 +354,12 @@ class ImportJob:
         The ``.lod`` (None until the source is there).
     reused : bool
         The ``.lod`` was in the cache already (no build ran).
+    scheduler : str or None
+        Where a build clusters its pages (the `scheduler` parameter).
     """
 
     def __init__(self, source, cache_dir, parameters, package_root, format_version,
-                 fetch=None, python=sys.executable, jobs=None):
+                 fetch=None, python=sys.executable, jobs=None, scheduler=None):
         self.source = Path(source)
         self.name = fetch.pdb_id if fetch is not None else str(self.source)
         self.parameters = parameters
@@ -258,6 +369,7 @@ class ImportJob:
         self.error = None
         self._cache_dir, self._package_root = cache_dir, package_root
         self._format_version, self._python, self._jobs = format_version, python, jobs
+        self.scheduler = scheduler
         self._fetch, self._build = fetch, None
         if fetch is None:
             self._start_build()
@@ -318,7 +430,7 @@ class ImportJob:
             self.reused, self.state = True, "done"
             return
         self._build = BuildJob(self.source, self.output, self.parameters, self._package_root,
-                               self._python, self._jobs)
+                               self._python, self._jobs, self.scheduler)
 
     def _take(self, state, error=None):
         if state != "running":

@@ -17,7 +17,7 @@ Pure numpy: no ``bpy``, no ``gpu``.
 import numpy as np
 
 __all__ = ["BLOCK_POINTS", "DEPTH_TEXEL", "MAX_BANDS", "block_boxes", "box_windows",
-           "outside_screen", "depth_layers", "DepthPyramid"]
+           "outside_screen", "beyond_far_plane", "depth_layers", "DepthPyramid"]
 
 # Chosen on 1M4X's full view at 1920x1080 (bench_render.py's camera), where they draw 29 % of
 # the points at 0.38 of the unculled frame time on llvmpipe; blocks of 32 drew 37 %, 32-pixel
@@ -73,7 +73,7 @@ def block_boxes(position, radius, parent_position, parent_radius):
     return tight, hull
 
 
-def box_windows(boxes, model_view, projection, width, height):
+def box_windows(boxes, model_view, projection, width, height, which=None):
     """
     Screen rectangles and depths of boxes.
 
@@ -86,9 +86,12 @@ def box_windows(boxes, model_view, projection, width, height):
         Lowest and highest corners in object space.
     model_view, projection : ndarray, shape=(4, 4)
         Object to view (the camera looks down -z), view to clip (OpenGL conventions,
-        perspective or orthographic).
+        perspective or orthographic). With `which`, `model_view` holds several, shape
+        (m, 4, 4).
     width, height : int
         Pixels.
+    which : ndarray, dtype=int, shape=(k,), optional
+        The model-view of each box, an index into `model_view`.
 
     Returns
     -------
@@ -103,9 +106,13 @@ def box_windows(boxes, model_view, projection, width, height):
         always drawn, and its rectangle and depth are 0.
     """
     boxes = np.asarray(boxes, np.float64)
-    rotation = np.asarray(model_view, np.float64)[:3, :3]
-    centre = (boxes[:, 0] + boxes[:, 1]) / 2 @ rotation.T + model_view[:3, 3]
-    half = (boxes[:, 1] - boxes[:, 0]) / 2 @ np.abs(rotation).T
+    model_view = np.asarray(model_view, np.float64)
+    if which is not None:  # each box's own
+        model_view = model_view[np.asarray(which, np.int64)]
+    rotation, translation = model_view[..., :3, :3], model_view[..., :3, 3]
+    centre = np.einsum("...ij,...j->...i", rotation, (boxes[:, 0] + boxes[:, 1]) / 2)
+    centre += translation
+    half = np.einsum("...ij,...j->...i", np.abs(rotation), (boxes[:, 1] - boxes[:, 0]) / 2)
     low, high = centre - half, centre + half
     p = np.asarray(projection, np.float64)
     front = high[:, 2]  # the nearest view-space z
@@ -137,6 +144,32 @@ def outside_screen(rectangle, testable, width, height):
     """Boxes whose rectangles lie wholly off the screen; shape (k,), bool."""
     return testable & ((rectangle[:, 2] < 0) | (rectangle[:, 3] < 0)
                        | (rectangle[:, 0] >= width) | (rectangle[:, 1] >= height))
+
+
+def beyond_far_plane(near_distance, testable, projection):
+    """
+    Boxes whose nearest point lies beyond the far clipping plane, so that the GPU would
+    clip everything they hold; shape (k,), bool.
+
+    Parameters
+    ----------
+    near_distance : ndarray, shape=(k,)
+        Distance of each box's nearest point from the camera plane (:func:`box_windows`),
+        view units.
+    testable : ndarray, dtype=bool, shape=(k,)
+    projection : ndarray, shape=(4, 4)
+        View to clip (OpenGL conventions; an infinitely far plane clips nothing).
+    """
+    p = np.asarray(projection, np.float64)
+    # where clip z reaches clip w: perspective -z = P23 / (P22 + 1), orthographic
+    # -z = (P23 - 1) / P22
+    if p[3, 3] != 0:
+        far = (p[2, 3] - 1) / p[2, 2]
+    elif p[2, 2] + 1 == 0:  # an infinitely far plane
+        return np.zeros(np.shape(near_distance), bool)
+    else:
+        far = p[2, 3] / (p[2, 2] + 1)
+    return testable & (np.asarray(near_distance) > far)
 
 
 def depth_layers(near_distance, rectangle, band_width, width, height, tile=TILE):

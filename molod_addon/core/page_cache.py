@@ -69,7 +69,7 @@ class PageCache:
         self.slot_page[slot] = -1
         self.slot_retired[slot] = True
 
-    def plan(self, visible, level):
+    def plan(self, visible, level, frame=None):
         """
         Assign slots for one frame.
 
@@ -79,16 +79,20 @@ class PageCache:
             Visible pages, most important first.
         level : ndarray, dtype=int, shape=(n,)
             The level each visible page must hold.
+        frame : int, optional
+            The caller's frame number. The plans of several items that share the cache in
+            one frame (duplicated objects) give the same number, so that none takes a slot
+            another draws in that frame; None counts each plan as a frame of its own.
 
         Returns
         -------
         CachePlan
         """
-        self.frame += 1
+        self.frame = self.frame + 1 if frame is None else int(frame)
         visible = np.asarray(visible, dtype=np.int64)
         level = np.asarray(level, dtype=np.int64)
         wanted, wanted_level = visible[: self.usable], level[: self.usable]
-        overflow = visible[self.usable:]
+        overflow = [visible[self.usable:]]
         uploads, evicted = [], []
         resident = self.page_slot[wanted] >= 0
         # keep what is resident first, so that no wanted page loses its slot to another
@@ -99,6 +103,9 @@ class PageCache:
                 uploads.append((int(page), int(self.page_slot[page]), int(page_level)))
         for page, page_level in zip(wanted[~resident], wanted_level[~resident]):
             slot = self._free_slot()
+            if slot is None:  # every slot is drawn this frame, by this item or another
+                overflow.append(np.array([page], np.int64))
+                continue
             old = self.slot_page[slot]
             if old >= 0:
                 self.page_slot[old] = -1
@@ -109,6 +116,9 @@ class PageCache:
             self.page_slot[page] = slot
             self.page_level[page] = page_level
             uploads.append((int(page), int(slot), int(page_level)))
+        overflow = np.concatenate(overflow)
+        if len(overflow) > len(visible) - len(wanted):
+            wanted = wanted[self.page_slot[wanted] >= 0]
         return CachePlan(wanted, uploads, evicted, overflow)
 
     def age(self):
@@ -124,9 +134,12 @@ class PageCache:
         return int((self.slot_page >= 0).sum())
 
     def _free_slot(self):
-        """An empty slot, else the least recently used one not drawn this frame."""
+        """An empty slot, else the least recently used one not drawn this frame; None when
+        every slot is drawn this frame."""
         empty = np.flatnonzero((self.slot_page < 0) & ~self.slot_retired)
         if len(empty):
             return int(empty[0])
         candidates = np.flatnonzero((self.slot_used < self.frame) & ~self.slot_retired)
+        if not len(candidates):
+            return None
         return int(candidates[np.argmin(self.slot_used[candidates])])

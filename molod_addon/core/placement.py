@@ -6,7 +6,10 @@ import numpy as np
 
 from .framing import box_points
 
-__all__ = ["place_beside", "world_box"]
+__all__ = ["place_beside", "world_box", "lattice_offsets", "MAX_GRID"]
+
+#: The most copies along each axis of a lattice (:func:`lattice_offsets`): 16³ = 4,096.
+MAX_GRID = 16
 
 #: The gap left beside an occupied box, as a fraction of the new box's width along x.
 GAP = 0.1
@@ -59,3 +62,27 @@ def place_beside(half_size, at, occupied):
         return centre
     centre[0] = occupied[:, 1, 0].max() + (1 + 2 * GAP) * half_size[0]
     return centre
+
+
+def lattice_offsets(n, low, high):
+    """
+    Where the copies of an n × n × n lattice of a data set go: spaced by its size, so that
+    their boxes touch, the first where the data set is.
+
+    Parameters
+    ----------
+    n : int
+        Copies along each axis, 1 .. :data:`MAX_GRID`.
+    low, high : array_like, shape=(3,)
+        The data set's bounds (Å).
+
+    Returns
+    -------
+    ndarray, dtype=float64, shape=(n³, 3)
+        Offsets (Å), x fastest.
+    """
+    if not 1 <= n <= MAX_GRID:
+        raise ValueError(f"a lattice has 1..{MAX_GRID} copies along each axis (got {n})")
+    spacing = np.asarray(high, np.float64) - np.asarray(low, np.float64)
+    index = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    return index[:, ::-1] * spacing

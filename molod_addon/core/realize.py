@@ -77,6 +77,7 @@ def realized_points(item, views, output_height):
     positions, radii, colours = [], [], []
     for page, page_level in zip(*needed_levels(item, views, output_height)):
         position, radius, _, _ = unpack_points(dataset.points(page, page_level))
+        position = dataset.placed(page, position)
         words = dataset.colours(page, page_level, colouring)
         shown = words != 0  # alpha 0: a hidden chain, left out as the viewport leaves it
         positions.append(position[shown])

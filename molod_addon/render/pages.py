@@ -107,8 +107,9 @@ class ResidentPages:
         changed = dataset.changed_chains(self.colouring, colouring)
         self.colouring = colouring
         slot_page = self.residency.cache.slot_page
-        self._stale.update(slot for slot in self.slots if slot_page[slot] >= 0
-                           and dataset.page_has_chains(int(slot_page[slot]), changed))
+        # an instanced data set's slots hold stored pages shared by copies: all are stale
+        self._stale.update(slot for slot in self.slots if slot_page[slot] >= 0 and (
+            dataset.instanced or dataset.page_has_chains(int(slot_page[slot]), changed)))
         self.overview.mark_stale(None if changed is None else [
             page for page in range(dataset.n_pages) if dataset.page_has_chains(page, changed)])
 
@@ -130,14 +131,14 @@ class ResidentPages:
         """
         cache = self.residency.cache
         retired = []
-        for page, slot, arrays in plan.upload_arrays():
+        for key, slot, arrays in plan.upload_arrays():
             self._stale.discard(slot)  # filled in the current colouring
             try:
                 self.slots[slot] = GpuPage(arrays)
             except RuntimeError:  # Blender could not allocate the textures: GPU memory is out
                 cache.retire(slot)
                 self.slots.pop(slot, None)
-                retired.append(page)
+                retired.append(key)
         plan.retire(retired)
         self.recoloured = self._refresh(plan)
         if not retired:
@@ -152,8 +153,10 @@ class ResidentPages:
         uploading their colour textures alone; returns how many slots it recoloured."""
         dataset, slot_of = plan.item.dataset, self.residency.cache.page_slot
         recoloured = 0
-        for page in plan.drawn.tolist() if self._stale else ():
-            slot = int(slot_of[page])
+        # a key's pages all look alike: the first drawn gives its colours
+        drawn = zip(plan.drawn.tolist(), plan.drawn_keys.tolist()) if self._stale else ()
+        for page, key in drawn:
+            slot = int(slot_of[key])
             if slot in self._stale:
                 gpu_page = self.slots[slot]
                 gpu_page.recolour(*page_colours(dataset, page, gpu_page.level, self.colouring))
@@ -163,10 +166,12 @@ class ResidentPages:
         return recoloured
 
     def drawn_pages(self, plan):
-        """(blend, GpuPage) of each page `plan` draws from a slot, in its order."""
+        """(blend, GpuPage, model-view) of each page `plan` draws from a slot, in its order;
+        the model-view places the page's prototype coordinates in view (float64, (4, 4))."""
         slot_of = self.residency.cache.page_slot
-        return [(blend, self.slots[slot_of[page]])
-                for blend, page in zip(plan.blends(), plan.drawn.tolist())]
+        return [(blend, self.slots[slot_of[key]], model_view)
+                for blend, key, model_view in zip(plan.blends(), plan.drawn_keys.tolist(),
+                                                  plan.page_model_views(plan.drawn))]
 
 
 class PageStore:

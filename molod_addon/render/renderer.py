@@ -122,6 +122,11 @@ class Renderer:
         for item in item_stats:
             item.points_selected = item.points_drawn + item.points_occluded
             stats.add(item)
+        # items of one file share their pages (duplicates, a lattice): count those once
+        shared = {id(prepared.pages): prepared.pages for prepared in drawn}.values()
+        stats.gpu_bytes = sum(pages.nbytes for pages in shared)
+        stats.slots = sum(pages.residency.cache.n_slots for pages in shared)
+        stats.pages_resident = sum(pages.residency.cache.resident for pages in shared)
         self._previous_seconds = time.perf_counter() - started
         stats.frame_ms = 1000 * self._previous_seconds
         return stats
@@ -193,7 +198,7 @@ class Renderer:
             return None
         pages = self._store.pages_for(item)
         plan = plan_item(item, pages.residency, view, projection, output_height,
-                         frame_seconds, now)
+                         frame_seconds, now, self._store.frame)
         uploaded, error = pages.upload(plan)
         if error:
             stats.errors.append(error)

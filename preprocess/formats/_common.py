@@ -30,10 +30,15 @@ class AssemblyTooLarge(InputError):
         self.copies = copies
 
 
-def check_assembly_size(path, assembly_id, atoms, copies, max_atoms):
+def check_assembly_size(path, assembly_id, atoms, copies, max_atoms, max_copies=None):
     """Raise :class:`AssemblyTooLarge` when `atoms` (the assembly's, `copies` copies of parts of
-    the model) exceed `max_atoms`. Each format calls it before it makes the copies' operators
-    (:meth:`Part.atoms` counts a part's)."""
+    the model) exceed `max_atoms`, or `copies` exceed `max_copies` (None: any number). Each
+    format calls it before it makes the copies' operators (:meth:`Part.atoms` counts a
+    part's)."""
+    if max_copies is not None and copies > max_copies:
+        raise AssemblyTooLarge(
+            f"{path}: assembly '{assembly_id}' has {copies:,} copies, more than the limit of "
+            f"{max_copies:,} instances", atoms, copies)
     if atoms > max_atoms:
         raise AssemblyTooLarge(
             f"{path}: assembly '{assembly_id}' expands to {atoms:,} atoms ({copies:,} copies), "
@@ -241,7 +246,7 @@ class Reader:
         """
         return chain_entities(asym, {})
 
-    def assembly_parts(self, assembly_id, asym, max_atoms=MAX_ASSEMBLY_ATOMS):
+    def assembly_parts(self, assembly_id, asym, max_atoms=MAX_ASSEMBLY_ATOMS, max_copies=None):
         """
         The parts (atom selection + operators) that build assembly `assembly_id`.
 
@@ -252,6 +257,8 @@ class Reader:
             The model the assembly is built from, as :meth:`model_atoms` returns it.
         max_atoms : int
             The most atoms the assembly may expand to.
+        max_copies : int, optional
+            The most copies (operators, summed over its parts) it may have.
 
         Returns
         -------
@@ -263,13 +270,14 @@ class Reader:
         InputError
             The file defines no such assembly, or defines it badly.
         AssemblyTooLarge
-            It expands to more than `max_atoms` (found before its copies are made).
+            It expands to more than `max_atoms`, or has more than `max_copies` copies (found
+            before its copies are made).
         """
         assembly_id = str(assembly_id)
         if assembly_id not in self.list_assemblies():
             available = ", ".join(self.list_assemblies()) or "none"
             raise InputError(f"{self.path}: no assembly '{assembly_id}' (available: {available})")
-        return self._parts(assembly_id, asym, max_atoms)
+        return self._parts(assembly_id, asym, max_atoms, max_copies)
 
     # The format-specific part: one small method each.
 
@@ -292,9 +300,10 @@ class Reader:
         ``"occupancy"`` and the file has occupancies."""
         raise NotImplementedError
 
-    def _parts(self, assembly_id, asym, max_atoms):
+    def _parts(self, assembly_id, asym, max_atoms, max_copies):
         """The parts of assembly `assembly_id` (checked to exist), refused with
-        :func:`check_assembly_size` beyond `max_atoms`; see :meth:`assembly_parts`."""
+        :func:`check_assembly_size` beyond `max_atoms` or `max_copies`; see
+        :meth:`assembly_parts`."""
         raise NotImplementedError
 
 

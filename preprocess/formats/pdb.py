@@ -44,7 +44,7 @@ class PDBReader(Reader):
     def list_assemblies(self):
         return {assembly_id: "" for assembly_id in self._remark_350}
 
-    def _parts(self, assembly_id, asym, max_atoms):
+    def _parts(self, assembly_id, asym, max_atoms, max_copies):
         # BIOMT rows are written out one by one, so their matrices are no larger than the
         # file: the size is checked once they are read, before any atom is copied
         parts = [
@@ -52,7 +52,7 @@ class PDBReader(Reader):
             for chains, rotation, translation, names in self._remark_350[assembly_id]
         ]
         check_assembly_size(self.path, assembly_id, sum(p.atoms for p in parts),
-                            sum(len(p.operator_names) for p in parts), max_atoms)
+                            sum(len(p.operator_names) for p in parts), max_atoms, max_copies)
         return parts
 
     @cached_property

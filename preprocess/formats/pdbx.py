@@ -86,8 +86,8 @@ class PDBxReader(Reader):
             return {}
         return pdbx.list_assemblies(self.file)
 
-    def _parts(self, assembly_id, asym, max_atoms):
-        return _pdbx_parts(self.path, self.file.block, assembly_id, asym, max_atoms)
+    def _parts(self, assembly_id, asym, max_atoms, max_copies):
+        return _pdbx_parts(self.path, self.file.block, assembly_id, asym, max_atoms, max_copies)
 
 
 class CIFReader(PDBxReader):
@@ -138,11 +138,11 @@ def _decoded(file):
     return file
 
 
-def _pdbx_parts(path, block, assembly_id, asym, max_atoms):
+def _pdbx_parts(path, block, assembly_id, asym, max_atoms, max_copies=None):
     """
     One :class:`Part` per ``pdbx_struct_assembly_gen`` row of assembly `assembly_id`, in the
     file's order; its atoms are those whose ``label_asym_id`` the row lists. The assembly's
-    size is checked against `max_atoms` before any operator product is formed.
+    size is checked against `max_atoms` and `max_copies` before any operator product is formed.
     """
     operators = _pdbx_operators(path, block)
     rows = []
@@ -159,7 +159,7 @@ def _pdbx_parts(path, block, assembly_id, asym, max_atoms):
     copies = [math.prod(len(step) for step in steps) for steps, _ in rows]
     check_assembly_size(path, assembly_id,
                         sum(n * int(mask.sum()) for n, (_, mask) in zip(copies, rows)),
-                        sum(copies), max_atoms)
+                        sum(copies), max_atoms, max_copies)
     parts = []
     for steps, mask in rows:
         products = list(itertools.product(*steps))

@@ -86,7 +86,7 @@ def test_import_builds_once_then_reuses_and_adds_a_centred_empty(saved_scene, tm
     from molod_addon.blender.scene import open_dataset
 
     dataset = open_dataset(cached[0])
-    low, high = dataset.level_box_min[:, 0].min(0), dataset.level_box_max[:, 0].max(0)
+    low, high = dataset.atom_bounds()
     assert (high - low).max() == pytest.approx(300, abs=15)  # 1f2n: a 300 Å capsid
     assert holder.empty_display_size == pytest.approx((high - low).max() / 2, rel=1e-5)
     assert np.array(holder.molod.origin_offset) == pytest.approx(-(low + high) / 2, abs=1e-3)
@@ -399,10 +399,10 @@ def test_realize_turns_the_cameras_selection_into_points_with_radius_and_colour(
 
 
 def test_realize_for_the_frame_range_holds_what_every_frame_of_a_moving_camera_needs(
-        lod_1f2n):
+        lod_1f2n_flat):
     import bpy
 
-    scene, holder = _level_2_scene(lod_1f2n)
+    scene, holder = _level_2_scene(lod_1f2n_flat)
     settings = scene.scene
     _render_size(settings, 160, 120)
     camera = settings.camera

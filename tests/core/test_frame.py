@@ -35,8 +35,8 @@ def _item(lod_1f2n, **settings):
     return DrawItem(dataset, model, **settings)
 
 
-def test_a_full_view_uploads_every_visible_page_once(lod_1f2n):
-    item = _item(lod_1f2n, lod=LodSettings(mode="MANUAL", render_level=1.0))
+def test_a_full_view_uploads_every_visible_page_once(lod_1f2n_flat):
+    item = _item(lod_1f2n_flat, lod=LodSettings(mode="MANUAL", render_level=1.0))
     residency = Residency(item)
     view, projection = _camera(1500)
     plan = plan_item(item, residency, view, projection, 720)
@@ -59,12 +59,12 @@ def test_upload_arrays_hold_the_page_and_its_parents(lod_1f2n):
     assert arrays.nbytes == BYTES_PER_POINT * (counts[1] + counts[2])
 
 
-def test_a_budget_for_two_slots_draws_the_rest_from_the_overview(lod_1f2n):
-    item = _item(lod_1f2n)
+def test_a_budget_for_two_slots_draws_the_rest_from_the_overview(lod_1f2n_flat):
+    item = _item(lod_1f2n_flat)
     dataset = item.dataset
     slot_mb = (BYTES_PER_POINT * (dataset.counts[:, 0].max() + dataset.counts[:, 1].max())
                + BYTES_PER_POINT * dataset.n_pages) / 1e6
-    item = _item(lod_1f2n, gpu_budget_mb=2 * slot_mb)
+    item = _item(lod_1f2n_flat, gpu_budget_mb=2 * slot_mb)
     residency = Residency(item)
     assert residency.cache.n_slots == 2
     plan = plan_item(item, residency, *_camera(1500), 720)
@@ -122,3 +122,25 @@ def test_auto_counts_a_levels_error_two_and_a_half_times_for_the_surface(lod_1f2
     assert np.allclose([surface[p] for p in surface], [as_spheres[p] for p in surface])
     assert all(surface[page] <= spheres[page] for page in spheres)
     assert sum(spheres.values()) > sum(surface.values())
+
+
+def test_duplicates_in_one_frame_keep_each_others_slots(lod_1f2n_flat):
+    """Two objects of one file share its slots: the second's plan in the same frame must not
+    take a slot the first draws from, or the first would draw the second's page."""
+    dataset = Dataset(lod_1f2n_flat)
+    slot_mb = (BYTES_PER_POINT * (dataset.counts[:, 0].max() + dataset.counts[:, 1].max())
+               + BYTES_PER_POINT * dataset.n_pages) / 1e6
+    first = _item(lod_1f2n_flat, gpu_budget_mb=2 * slot_mb)
+    turned = np.diag([-1.0, 1.0, -1.0, 1.0]) @ first.model_matrix  # its far side faces us
+    second = DrawItem(first.dataset, turned, gpu_budget_mb=2 * slot_mb)
+    residency = Residency(first)
+    view, projection = _camera(1500)
+    planned = plan_item(first, residency, view, projection, 720, frame=1)
+    slots = residency.cache.page_slot[planned.drawn].copy()
+    other = plan_item(second, residency, view, projection, 720, frame=1)
+    assert not set(other.selection.pages[:2].tolist()) & set(planned.drawn.tolist())
+    assert np.array_equal(residency.cache.page_slot[planned.drawn], slots)  # kept
+    assert len(other.drawn) == 0 and len(other.overflow) == len(other.selection.pages)
+    # in the next frame it takes them
+    again = plan_item(second, residency, view, projection, 720, frame=2)
+    assert np.array_equal(again.drawn, other.selection.pages[:2])

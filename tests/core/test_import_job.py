@@ -30,13 +30,16 @@ def test_cache_name_follows_the_bytes_and_the_parameters(tmp_path):
         (BuildParameters("2"), __version__), (BuildParameters("1", method="ward"), __version__),
         (BuildParameters("1", max_atoms_per_page=4096), __version__),
         (BuildParameters("1", altloc="occupancy"), __version__),
+        (BuildParameters("1", instanced=False), __version__),
         (BuildParameters("1"), "0.0.0")]}
-    assert one not in others and len(others) == 5
+    assert one not in others and len(others) == 6
 
 
 def test_a_build_reports_progress_and_moves_the_finished_file_into_place(tmp_path):
     output = tmp_path / "cache" / "1f2n.lod"
-    job = BuildJob(data_file("1f2n.cif"), output, BuildParameters("1"), ROOT, jobs=2)
+    # flattened: 64 pages to cluster, so that the progress has steps to show
+    job = BuildJob(data_file("1f2n.cif"), output, BuildParameters("1", instanced=False), ROOT,
+                   jobs=2)
     stages, fractions = set(), []
     while job.poll() == "running":
         stages.add(job.stage)
@@ -70,7 +73,9 @@ def test_an_unknown_assembly_names_the_available_ones(tmp_path):
 
 def test_cancel_stops_the_build_and_its_workers_and_leaves_nothing(tmp_path):
     output = tmp_path / "cache" / "1sva.lod"
-    job = BuildJob(data_file("1sva.cif.gz"), output, BuildParameters("1"), ROOT, jobs=2)
+    # flattened, so that the clustering lasts a minute (instanced, a few seconds)
+    job = BuildJob(data_file("1sva.cif.gz"), output, BuildParameters("1", instanced=False),
+                   ROOT, jobs=2)
     deadline = time.monotonic() + 120
     while job.poll() == "running" and job.stage != "clustering pages":
         assert time.monotonic() < deadline, "the build never reached clustering"

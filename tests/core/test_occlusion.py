@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from blender_scene import orthographic, perspective
-from molod_addon.core.occlusion import (BLOCK_POINTS, MAX_BANDS, DepthPyramid, block_boxes,
-                                   box_windows, depth_layers, outside_screen)
+from molod_addon.core.occlusion import (BLOCK_POINTS, MAX_BANDS, DepthPyramid,
+                                        beyond_far_plane, block_boxes, box_windows,
+                                        depth_layers, outside_screen)
 
 
 def test_blocks_bound_their_points_and_every_blend_towards_the_parents():
@@ -113,3 +114,20 @@ def test_blocks_are_drawn_front_layer_first_in_each_tile():
                           [0, 0, 3, 3]], float)
     band = depth_layers(near, rectangle, band_width=5.0, width=16, height=4, tile=4)
     assert band.tolist() == [0, 0, 6, 0, MAX_BANDS - 1]
+
+
+@pytest.mark.parametrize("projection", [perspective(np.radians(40), 1.0, 10.0, 100.0),
+                                        orthographic(20.0, 1.0, 10.0, 100.0)])
+def test_blocks_beyond_the_far_plane_are_culled_and_those_reaching_into_it_kept(projection):
+    # boxes 2 Å deep on the view axis, their near sides at 95, 99.9, 100.1 and 150 Å
+    near_side = np.array([95.0, 99.9, 100.1, 150.0])
+    boxes = np.stack([np.stack([[-1, -1, -n - 2] for n in near_side]),
+                      np.stack([[1, 1, -n] for n in near_side])], axis=1)
+    _, _, near, _, testable = box_windows(boxes, np.eye(4), projection, 100, 100)
+    assert np.allclose(near, near_side)
+    assert beyond_far_plane(near, testable, projection).tolist() == [False, False, True, True]
+    # an infinitely far plane (Blender's viewport can have none) culls nothing
+    infinite = projection.copy()
+    if projection[3, 3] == 0:
+        infinite[2, 2], infinite[2, 3] = -1.0, -20.0
+        assert not beyond_far_plane(near, testable, infinite).any()

@@ -1,8 +1,9 @@
 """Where a new data set goes: at the cursor, or beside what is already there."""
 
 import numpy as np
+import pytest
 
-from molod_addon.core.placement import GAP, place_beside, world_box
+from molod_addon.core.placement import GAP, lattice_offsets, place_beside, world_box
 
 
 def test_a_free_place_is_kept():
@@ -31,3 +32,14 @@ def test_world_box_follows_rotation_scale_and_translation():
     box = world_box(np.array([[0, 0, 0], [100, 0, 0]]), np.array([[10, 20, 30], [110, 20, 30]]),
                     quarter_turn)
     assert np.allclose(box, [[5 - 0.2, 0, 0], [5, 1.1, 0.3]])
+
+
+def test_a_lattice_spaces_its_copies_by_the_data_sets_size():
+    offsets = lattice_offsets(3, [-1.0, 0.0, 2.0], [3.0, 2.0, 3.0])
+    assert offsets.shape == (27, 3) and np.array_equal(offsets[0], [0, 0, 0])
+    assert np.array_equal(offsets[1], [4, 0, 0])  # x fastest: the next copy touches the first
+    assert np.array_equal(offsets[-1], [8, 4, 2])
+    assert len({tuple(o) for o in offsets}) == 27
+    for n in (0, 17):
+        with pytest.raises(ValueError, match=f"1..16 copies along each axis \\(got {n}\\)"):
+            lattice_offsets(n, [0, 0, 0], [1, 1, 1])

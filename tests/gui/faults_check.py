@@ -366,8 +366,9 @@ def cancelled_import():
     bar_before = status_bar(Frames.full)
     started = time.time()
     with override():
+        # flattened, so that the build runs long enough to be cancelled (instanced: seconds)
         returned = bpy.ops.molod.import_structure(filepath=str(source), assembly=CANCEL_ASSEMBLY,
-                                                  cache_location="USER")
+                                                  cache_location="USER", instanced=False)
     jobs = list(operators._RUNNING)
     if returned != {"RUNNING_MODAL"} or len(jobs) != 1:
         check("Esc cancels a running import", False,

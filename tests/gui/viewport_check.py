@@ -359,8 +359,10 @@ def import_structure():
         old.unlink()
     started = time.time()
     with override():
+        # flattened: the checks below follow the page cache page by page (an instanced
+        # import draws its 60 copies from one stored page; tests/render covers it)
         returned = bpy.ops.molod.import_structure(
-            filepath=str(STRUCTURE), assembly=ASSEMBLY, cache_location="USER")
+            filepath=str(STRUCTURE), assembly=ASSEMBLY, cache_location="USER", instanced=False)
     call_s = time.time() - started
     jobs = list(operators._RUNNING)
     check("import operator goes modal (build in a child process)",

@@ -7,7 +7,7 @@ import pytest
 from preprocess.lodfile import LodFile
 
 from cli_run import expect_one_line_error, run
-from conftest import data_file
+from conftest import ASSEMBLY_ROW_1F2N, data_file
 
 
 def test_build_info_and_inspect_json(tmp_path):
@@ -20,7 +20,9 @@ def test_build_info_and_inspect_json(tmp_path):
     info = run("info", out, "--json", "--verify")
     assert info.returncode == 0, info.stderr
     summary = json.loads(info.stdout)
-    assert summary["levels"][0] == {**summary["levels"][0], "level": 0, "points": 283_800}
+    # an assembly is stored as its unit once and 60 copies of it
+    assert summary["levels"][0] == {**summary["levels"][0], "level": 0, "points": 4_730}
+    assert summary["instances"]["atoms"] == 283_800
     assert [lv["level"] for lv in summary["levels"]] == list(range(8))
     assert summary["levels"][-1]["points"] == summary["pages"]
     assert summary["verified"] is True
@@ -99,7 +101,6 @@ def test_info_refuses_damaged_files(lod_1f2n, tmp_path):
     assert "corrupt" in result.stderr and "Traceback" not in result.stderr
 
 
-_ASSEMBLY_ROW = "1 '(1-60)'           A,B,C,D,E,F,G,H,I \n"
 
 
 @pytest.mark.parametrize("row, problem", [
@@ -115,9 +116,9 @@ _ASSEMBLY_ROW = "1 '(1-60)'           A,B,C,D,E,F,G,H,I \n"
 ])
 def test_malformed_assemblies_are_one_line_and_write_nothing(tmp_path, row, problem):
     text = data_file("1f2n.cif").read_text()
-    assert _ASSEMBLY_ROW in text
+    assert ASSEMBLY_ROW_1F2N in text
     path = tmp_path / "bad.cif"
-    path.write_text(text.replace(_ASSEMBLY_ROW, row))
+    path.write_text(text.replace(ASSEMBLY_ROW_1F2N, row))
     result = run("build", path, "--assembly", "1", "-o", tmp_path / "out.lod")
     expect_one_line_error(result, str(path), problem)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.cif"]
@@ -126,19 +127,22 @@ def test_malformed_assemblies_are_one_line_and_write_nothing(tmp_path, row, prob
 def test_an_assembly_too_large_is_refused_before_it_is_made_and_inspect_counts_it(tmp_path):
     path = tmp_path / "cubed.cif"
     path.write_text(data_file("1f2n.cif").read_text().replace(
-        _ASSEMBLY_ROW, "1 '(1-60)(1-60)(1-60)' A,B,C,D,E,F,G,H,I \n"))
-    # 4,730 atoms × 216,000 copies would take 11.4 GiB of coordinates alone
-    result = run("build", path, "--assembly", "1", "-o", tmp_path / "out.lod")
+        ASSEMBLY_ROW_1F2N, "1 '(1-60)(1-60)(1-60)' A,B,C,D,E,F,G,H,I \n"))
+    # flattened, 4,730 atoms × 216,000 copies would take 11.4 GiB of coordinates alone
+    result = run("build", path, "--assembly", "1", "--flatten", "-o", tmp_path / "out.lod")
     expect_one_line_error(result, str(path), "assembly '1' expands to 1,021,680,000 atoms "
                            "(216,000 copies), more than the limit of 100,000,000 "
                            "(preprocess build --max-atoms raises it)")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cubed.cif"]
     lower = run("build", data_file("1f2n.cif"), "--assembly", "1", "--max-atoms", "100000",
-                "-o", tmp_path / "out.lod")
+                "--flatten", "-o", tmp_path / "out.lod")
     expect_one_line_error(lower, "expands to 283,800 atoms (60 copies), more than the limit "
                                   "of 100,000")
     from_pdb = run("build", data_file("1f2n.pdb"), "--assembly", "1", "--max-atoms", "100000",
-                   "-o", tmp_path / "out.lod")  # REMARK 350's operators, checked alike
+                   "--flatten", "-o", tmp_path / "out.lod")  # REMARK 350's, checked alike
+    stored = run("build", data_file("1f2n.cif"), "--assembly", "1", "--max-atoms", "4000",
+                 "-o", tmp_path / "out.lod")  # instanced: the atoms it stores are counted
+    expect_one_line_error(stored, "assembly '1' stores 4,730 atoms, more than the limit of 4,000")
     expect_one_line_error(from_pdb, "assembly '1' expands to ", "more than the limit of 100,000")
     described = json.loads(run("inspect", path, "--json").stdout)
     cubed = next(a for a in described["assemblies"] if a["id"] == "1")

@@ -22,23 +22,27 @@ from preprocess.build import build_lod
 from cli_run import expect_one_line_error, run
 from conftest import ROOT, data_file
 
-#: 1f2n assembly 1 in pages of at most 4096 atoms: 283,800 atoms in 271 pages, so that the
-#: tasks are many and a worker can be killed while most of them are still to come.
+#: 1f2n assembly 1 flattened, in pages of at most 4096 atoms: 283,800 atoms in 271 pages, so
+#: that the tasks are many and a worker can be killed while most of them are still to come
+#: (Dask is for what instancing cannot shrink: structures of distinct atoms).
 SMALL_PAGES = 4096
 
 
 @pytest.fixture(scope="module")
 def local_1f2n(tmp_path_factory):
-    """1f2n assembly 1 built without Dask (two local processes), in pages of SMALL_PAGES."""
+    """1f2n assembly 1 flattened, built without Dask (two local processes), in pages of
+    SMALL_PAGES."""
     path = tmp_path_factory.mktemp("local") / "1f2n-1.lod"
-    build_lod(data_file("1f2n.cif"), path, assembly="1", jobs=2, max_atoms_per_page=SMALL_PAGES)
+    build_lod(data_file("1f2n.cif"), path, assembly="1", jobs=2, max_atoms_per_page=SMALL_PAGES,
+              flatten=True)
     return path
 
 
 def test_a_local_cluster_builds_the_same_file_and_says_only_its_progress(local_1f2n, tmp_path):
     out = tmp_path / "dask.lod"
-    built = run("build", data_file("1f2n.cif"), "--assembly", "1", "--max-atoms-per-page",
-                SMALL_PAGES, "--scheduler", "local", "--jobs", "2", "-o", out)
+    built = run("build", data_file("1f2n.cif"), "--assembly", "1", "--flatten",
+                "--max-atoms-per-page", SMALL_PAGES, "--scheduler", "local", "--jobs", "2",
+                "-o", out)
     assert built.returncode == 0, built.stderr
     assert "clustering pages: 271/271" in built.stderr
     # no Dask log lines: every line on stderr is the build's own
@@ -52,8 +56,9 @@ def test_1sva_through_dask_is_byte_identical(tmp_path):
     """1sva assembly 1 (958,980 atoms, 60 pages): both builds take some 2 min on 2 busy
     cores (55 s local, 70 s on Dask, which starts its workers)."""
     local, dask = tmp_path / "local.lod", tmp_path / "dask.lod"
-    build_lod(data_file("1sva.cif.gz"), local, assembly="1", jobs=2)
-    build_lod(data_file("1sva.cif.gz"), dask, assembly="1", jobs=2, scheduler="local")
+    build_lod(data_file("1sva.cif.gz"), local, assembly="1", jobs=2, flatten=True)
+    build_lod(data_file("1sva.cif.gz"), dask, assembly="1", jobs=2, scheduler="local",
+              flatten=True)
     assert dask.read_bytes() == local.read_bytes()
 
 
@@ -73,7 +78,7 @@ def test_a_worker_killed_mid_build_loses_no_page(local_1f2n, tmp_path):
 
         out = tmp_path / "killed.lod"
         build_lod(data_file("1f2n.cif"), out, assembly="1", max_atoms_per_page=SMALL_PAGES,
-                  scheduler=cluster.scheduler_address, progress=progress)
+                  scheduler=cluster.scheduler_address, progress=progress, flatten=True)
         assert victim not in client.run(os.getpid).values()  # it did die
     assert killed == [victim]
     assert out.read_bytes() == local_1f2n.read_bytes()
@@ -100,7 +105,8 @@ def test_a_scheduler_that_dies_mid_build_is_one_line_and_writes_nothing(tmp_path
         out = tmp_path / "never.lod"
         build = subprocess.Popen(
             [sys.executable, "-m", "preprocess", "build", data_file("1f2n.cif"), "--assembly",
-             "1", "--max-atoms-per-page", str(SMALL_PAGES), "--scheduler", address, "-o", out],
+             "1", "--flatten", "--max-atoms-per-page", str(SMALL_PAGES), "--scheduler",
+             address, "-o", out],
             cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
         for line in build.stderr:
             if "clustering pages" in line:

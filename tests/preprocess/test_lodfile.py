@@ -12,9 +12,9 @@ from preprocess.structure import read_structure
 from conftest import data_file
 
 
-def test_round_trip_keeps_every_atom(lod_1f2n):
+def test_round_trip_keeps_every_atom(lod_1f2n_flat):
     atoms = read_structure(data_file("1f2n.cif"), "1")
-    lod = LodFile(lod_1f2n)
+    lod = LodFile(lod_1f2n_flat)
     assert lod.metadata["atoms"] == len(atoms) == 283_800
     assert lod.metadata["levels"][0]["points"] == len(atoms)
     positions, radii, chains = [], [], []
@@ -81,9 +81,9 @@ def test_interrupted_build_leaves_nothing(tmp_path):
 # --- damaged files: one-line errors that name the file ---
 
 @pytest.fixture
-def copy(lod_1f2n, tmp_path):
+def copy(lod_1f2n_flat, tmp_path):
     path = tmp_path / "copy.lod"
-    path.write_bytes(lod_1f2n.read_bytes())
+    path.write_bytes(lod_1f2n_flat.read_bytes())
     return path
 
 

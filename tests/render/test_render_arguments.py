@@ -59,6 +59,8 @@ def _refused(done, folder, message):
     (["--target-fps", "500"], "--target-fps must be within 1..240 (got 500)"),
     (["--distance-threshold", "inf"], "--distance-threshold must be within 0..1e+09 (got inf)"),
     (["--repeat", "0"], "--repeat must be at least 1 (got 0)"),
+    (["--grid", "0"], "--grid must be within 1..16 (got 0)"),
+    (["--grid", "17"], "--grid must be within 1..16 (got 17)"),
     (["--dof-focus", "500"], "--dof-focus and --dof-fstop go together"),
     (["--dof-fstop", "2"], "--dof-focus and --dof-fstop go together"),
     (["--dof-focus", "3", "--dof-fstop", "2"], "--dof-focus must lie beyond the lens' focal "
@@ -166,8 +168,8 @@ def test_a_nan_camera_is_refused(tmp_path, one_atom):
                                       "numbers within ±1e+09")
 
 
-def test_a_budget_too_small_for_the_view_renders_coarsely_and_says_so(tmp_path, lod_1f2n):
-    done = _run(lod_1f2n, "-o", tmp_path / "x.png", "--width", "64", "--height", "48",
+def test_a_budget_too_small_for_the_view_renders_coarsely_and_says_so(tmp_path, lod_1f2n_flat):
+    done = _run(lod_1f2n_flat, "-o", tmp_path / "x.png", "--width", "64", "--height", "48",
                 "--gpu-budget-mb", "1", "--stats", tmp_path / "x.json")
     assert done.returncode == 0, done.stderr
     stats = json.loads((tmp_path / "x.json").read_text())
@@ -196,3 +198,17 @@ def test_a_page_that_cannot_be_read_is_one_error_line_without_blenders_prefixes(
     errors = [line for line in done.stderr.splitlines() if line.startswith("molod: error")]
     assert len(errors) == 1 and errors[0].startswith(f"molod: error: {corrupt}"), done.stderr
     assert not any(p.suffix == ".png" or ".partial" in p.name for p in tmp_path.iterdir())
+
+
+def test_a_grid_draws_every_copy_and_counts_their_atoms(tmp_path):
+    # two atoms 10 Å apart along x: the bounds are 13.4 × 3.4 × 3.4 Å
+    lod = atoms_lod(tmp_path / "two.lod", [[0, 0, 0], [10, 0, 0]])
+    stats = tmp_path / "grid.json"
+    done = _run(lod, "-o", tmp_path / "grid.png", "--grid", "3", "--lod", "0", "--width", "96",
+                "--height", "96", "--stats", stats, "--orthographic")
+    assert done.returncode == 0, done.stderr
+    frame = json.loads(stats.read_text())
+    assert frame["points_total"] == frame["points_drawn"] == 2 * 27
+    assert len(frame["items"]) == 27
+    assert frame["pages_uploaded"] == 1  # the copies share the file's one page
+    assert frame["gpu_bytes"] == frame["items"][0]["gpu_bytes"] > 0  # counted once

@@ -109,15 +109,15 @@ def test_a_budget_too_small_for_the_lists_leaves_entries_out_and_says_so(lod_1f2
     assert np.all(covered[on_spheres])
     assert np.all(tight["depth"][on_spheres] <= spheres["depth"][on_spheres] + 1e-3)
     assert np.isfinite(tight["depth"][covered]).all()
-    assert tight["colour"].min() >= 0 and tight["colour"].max() <= 1
+    # (linear colour: the rim light adds up to 0.12 to a colour of 1, shaders/lib/shading.glsl)
+    assert tight["colour"].min() >= 0 and tight["colour"].max() <= 1.12 + 1e-3
 
 
 def _capsid_view(lod):
     """1f2n assembly 1 (Å as Blender units) filling a 160x120 view."""
     from molod_addon.core.dataset import Dataset
 
-    dataset = Dataset(lod)
-    low, high = dataset.box_min.min(axis=0), dataset.box_max.max(axis=0)
+    low, high = Dataset(lod).atom_bounds()
     centre, radius = (low + high) / 2, float(np.linalg.norm(high - low) / 2)
     view = camera_at(centre[2] + 2.2 * radius, x=centre[0], y=centre[1])
     return view, perspective(np.radians(40), 4 / 3, radius, 5 * radius), (160, 120)
@@ -183,17 +183,19 @@ def test_the_command_line_renders_a_surface_and_refuses_a_sharpness_out_of_range
         assert not (tmp_path / "bad.png").exists()
 
 
-def test_hidden_blocks_push_nothing_so_culling_them_leaves_the_surface_the_same(lod_1f2n):
-    view, projection, size = _capsid_view(lod_1f2n)
+@pytest.mark.parametrize("stored", ["lod_1f2n", "lod_1f2n_flat"])
+def test_hidden_blocks_push_nothing_so_culling_them_leaves_the_surface_the_same(stored, request):
+    lod = request.getfixturevalue(stored)
+    view, projection, size = _capsid_view(lod)
     scene = Scene()
-    holder = scene.add(lod_1f2n, scale=1.0, style="SURFACE", occlusion_culling=False)
+    holder = scene.add(lod, scale=1.0, style="SURFACE", occlusion_culling=False)
     every = scene.render(view, projection, size)
     holder.molod.occlusion_culling = True
     culled = scene.render(view, projection, size)
     drawn, kept = every["stats"]["surface_points"], culled["stats"]["surface_points"]
     # without culling every point the spheres drew; with it, the far side of the capsid is
     # skipped
-    assert drawn == every["stats"]["points_drawn"] and kept < 0.6 * drawn
+    assert drawn == every["stats"]["points_drawn"] and kept < 0.6 * drawn, kept / drawn
     # the entries culled were rejected by the depth test anyway
     assert culled["stats"]["surface_entries"] == every["stats"]["surface_entries"]
     assert np.array_equal(culled["depth"], every["depth"])

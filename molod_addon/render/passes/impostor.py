@@ -11,7 +11,7 @@ import numpy as np
 
 from ...core.frame import origin_in_view
 from ...core.occlusion import (BLOCK_POINTS, DEPTH_TEXEL, MAX_BANDS, DepthPyramid,
-                               box_windows, depth_layers, outside_screen)
+                               beyond_far_plane, box_windows, depth_layers, outside_screen)
 from .. import shaders
 from ..pages import word_texture
 from ..uniforms import FRAME_DATA
@@ -54,26 +54,29 @@ class ImpostorPass:
             self._no_blocks = block_list(np.zeros(1, np.uint32))
         draw = PageDraw(shaders.program(shaders.IMPOSTOR), frame, drawn, self._no_blocks)
         if len(plan.overflow):
-            draw.overview(drawn.pages.overview, plan.overflow, plan.item.dataset.n_levels - 1)
+            draw.overview(drawn.pages.overview, plan.overflow, plan.item.dataset.n_levels - 1,
+                          plan.page_model_views(plan.overflow))
             drawn.stats.count_level(plan.item.dataset.n_levels - 1, len(plan.overflow))
         pages = drawn.pages.drawn_pages(plan)
         if plan.item.occlusion:
-            self._draw_front_to_back(frame, pages, draw, plan.model_view, drawn.stats)
+            self._draw_front_to_back(frame, pages, draw, drawn.stats)
         else:
-            for page_blend, gpu_page in pages:
-                draw.whole(page_blend, gpu_page)
+            for page_blend, gpu_page, model_view in pages:
+                draw.whole(page_blend, gpu_page, model_view)
                 drawn.stats.count_level(gpu_page.level, gpu_page.count)
 
-    def _draw_front_to_back(self, frame, pages, draw, model_view, stats):
-        """Draw the blocks of `pages` ((blend, GpuPage) pairs) in depth bands, nearest first;
-        a block hidden behind the depth drawn by earlier bands is skipped."""
+    def _draw_front_to_back(self, frame, pages, draw, stats):
+        """Draw the blocks of `pages` ((blend, GpuPage, model-view) triples) in depth bands,
+        nearest first; a block hidden behind the depth drawn by earlier bands is skipped."""
         if not pages:
             return
         width, height = frame.width, frame.height
         boxes, owner, block, points = block_boxes_of(pages, draw.lod)
         rectangle, near_depth, near, far, testable = box_windows(
-            boxes, model_view, frame.projection, width, height)
-        off = outside_screen(rectangle, testable, width, height)
+            boxes, np.array([model_view for _, _, model_view in pages]), frame.projection,
+            width, height, which=owner)
+        off = (outside_screen(rectangle, testable, width, height)
+               | beyond_far_plane(near, testable, frame.projection))
         stats.points_occluded += int(points[off].sum())
         kept = np.flatnonzero(~off)
         # a band about one block deep: what hides a block mostly lies a block nearer
@@ -132,21 +135,23 @@ class PageDraw:
         program.uniform_int("uUseBlocks", 0)
         program.uniform_sampler("tBlocks", no_blocks)
 
-    def overview(self, overview, pages, top):
-        """The overview's sphere of each of `pages` (their coarsest level)."""
+    def overview(self, overview, pages, top, model_views):
+        """The overview's sphere of each of `pages` (their coarsest level), each placed by
+        its model-view (float64, (len(pages), 4, 4))."""
         self.program.uniform_float("uBlend", 0.0)
         # the coarsest level has no parents: it stands in for its own
         _bind_textures(self.program, overview.width, overview.points, overview.points,
                        overview.colours, overview.colours)
         self._level_offset(top)
-        for page in pages:
+        for page, model_view in zip(pages, model_views):
+            self._place(model_view)
             self._origin(overview.origins[page])
             self.resources.corner_quad.draw_instanced(self.program, instance_start=int(page),
                                                       instance_count=1)
 
-    def whole(self, page_blend, gpu_page):
-        """Every point of the page."""
-        self._bind(page_blend, gpu_page)
+    def whole(self, page_blend, gpu_page, model_view):
+        """Every point of the page, placed by `model_view` (prototype coordinates to view)."""
+        self._bind(page_blend, gpu_page, model_view)
         self.resources.corner_quad.draw_instanced(self.program, instance_start=0,
                                                   instance_count=gpu_page.count)
 
@@ -175,25 +180,34 @@ class PageDraw:
         runs = [(int(owner[chosen[first]]), int(first), int(end))
                 for first, end in zip(starts[:-1], starts[1:])]
         for page, first, end in runs:
-            page_blend, gpu_page = pages[page]
-            self.blocks(page_blend, gpu_page, first, end - first)
+            self.blocks(*pages[page], first, end - first)
         self.use_blocks(None)
         return listed, runs
 
-    def blocks(self, page_blend, gpu_page, offset, n_blocks):
+    def blocks(self, page_blend, gpu_page, model_view, offset, n_blocks):
         """The page's blocks listed in the bound block list from `offset` on."""
-        self._bind(page_blend, gpu_page)
+        self._bind(page_blend, gpu_page, model_view)
         self.program.uniform_int("uBlockOffset", offset)
         self.program.uniform_int("uCount", gpu_page.count)
         self.resources.corner_quad.draw_instanced(self.program, instance_start=0,
                                                   instance_count=n_blocks * BLOCK_POINTS)
 
-    def _bind(self, page_blend, gpu_page):
+    def _bind(self, page_blend, gpu_page, model_view):
         self.program.uniform_float("uBlend", page_blend)
         _bind_textures(self.program, gpu_page.width, gpu_page.points, gpu_page.parents,
                        gpu_page.colours, gpu_page.parent_colours)
         self._level_offset(gpu_page.level)
+        self._place(model_view)
         self._origin(gpu_page.origin)
+
+    def _place(self, model_view):
+        """Draw from now on with `model_view` (an instance's; the frame data holds the last
+        one set)."""
+        if model_view is not self.model_view and not np.array_equal(model_view,
+                                                                    self.model_view):
+            self.model_view = model_view
+            FRAME_DATA.set(self.frame_data, "model_view", model_view)
+            self._ubo.update(self.frame_data)
 
     def _origin(self, origin):
         """The bound page's origin, and its view-space position worked out in float64: the
@@ -211,22 +225,22 @@ class PageDraw:
 
 def block_boxes_of(pages, lod):
     """
-    The blocks of `pages` ((blend, GpuPage) pairs), page after page.
+    The blocks of `pages` ((blend, GpuPage, model-view) triples), page after page.
 
     Returns
     -------
     boxes : ndarray, shape=(k, 2, 3)
-        Each block's box (Å, object space): around every blend towards the parents where
-        the page blends.
+        Each block's box (Å, its page's prototype coordinates): around every blend towards
+        the parents where the page blends.
     owner, block, points : ndarray, dtype=int, shape=(k,)
         The index in `pages` of the block's page, the block's index in it, and its points.
     """
     boxes = np.concatenate([
         gpu_page.blocks if page_blend == 0 and lod.mode != "DISTANCE"
-        else gpu_page.blended_blocks for page_blend, gpu_page in pages])
-    owner = np.repeat(np.arange(len(pages)), [len(p.blocks) for _, p in pages])
-    block = np.concatenate([np.arange(len(p.blocks)) for _, p in pages])
-    points = np.minimum(BLOCK_POINTS, np.array([p.count for _, p in pages])[owner]
+        else gpu_page.blended_blocks for page_blend, gpu_page, _ in pages])
+    owner = np.repeat(np.arange(len(pages)), [len(p.blocks) for _, p, _ in pages])
+    block = np.concatenate([np.arange(len(p.blocks)) for _, p, _ in pages])
+    points = np.minimum(BLOCK_POINTS, np.array([p.count for _, p, _ in pages])[owner]
                         - block * BLOCK_POINTS)
     return boxes, owner, block, points
 

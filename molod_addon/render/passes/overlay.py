@@ -45,13 +45,11 @@ def _draw_boxes(drawn, projection):
     dataset, cache = plan.item.dataset, plan.residency.cache
     pages = plan.selection.pages
     if plan.item.overlay == "AGE":
-        age = cache.age()[pages].astype(np.float64)
+        age = cache.age()[plan.keys].astype(np.float64)
         t = np.clip(np.where(age < 0, 1.0, age / 60.0), 0.0, 1.0)  # 0 = just drawn
         colour = np.stack([t, 1 - t, np.zeros_like(t), np.ones_like(t)], 1)
     else:
-        drawn_level = np.full(len(pages), dataset.n_levels - 1, np.float64)
-        resident = cache.page_slot[pages] >= 0
-        drawn_level[resident] = cache.page_level[pages[resident]]
+        drawn_level = plan.drawn_levels().astype(np.float64)
         colour = _level_colours(drawn_level / max(dataset.n_levels - 1, 1))
     corners = box_corners(dataset.box_min[pages].astype(np.float64),
                           dataset.box_max[pages].astype(np.float64))

@@ -24,7 +24,7 @@ lies between the spheres and the full surface) and ``surface_overflow`` says how
 import numpy as np
 
 from ...core import surface as model
-from ...core.occlusion import box_windows, outside_screen
+from ...core.occlusion import beyond_far_plane, box_windows, outside_screen
 from .. import shaders
 from ..uniforms import FRAME_DATA
 from .impostor import PageDraw, block_boxes_of, block_list, reduce_depth
@@ -115,12 +115,13 @@ class SurfacePass:
         program.uniform_float("uInfluenceScale", scale)
         program.uniform_float("uSharpness", float(sharpness))
         if len(plan.overflow):
-            draw.overview(drawn.pages.overview, plan.overflow, plan.item.dataset.n_levels - 1)
+            draw.overview(drawn.pages.overview, plan.overflow, plan.item.dataset.n_levels - 1,
+                          plan.page_model_views(plan.overflow))
             frame.stats.surface_points += len(plan.overflow)
         pages = drawn.pages.drawn_pages(plan)
         if not plan.item.occlusion:
-            for page_blend, gpu_page in pages:
-                draw.whole(page_blend, gpu_page)
+            for page_blend, gpu_page, model_view in pages:
+                draw.whole(page_blend, gpu_page, model_view)
                 frame.stats.surface_points += gpu_page.count
             return
         if not pages:
@@ -128,10 +129,11 @@ class SurfacePass:
         # blocks whose spheres of influence lie behind the spheres everywhere they cover
         # would push nothing (the early depth test rejects each of their fragments): skip them
         boxes, owner, block, points = block_boxes_of(pages, draw.lod)
-        rectangle, near_depth, _, _, testable = box_windows(
-            influence_boxes(boxes, scale), plan.model_view, frame.projection, frame.width,
-            frame.height)
+        rectangle, near_depth, near, _, testable = box_windows(
+            influence_boxes(boxes, scale), np.array([mv for _, _, mv in pages]),
+            frame.projection, frame.width, frame.height, which=owner)
         kept = np.flatnonzero(~outside_screen(rectangle, testable, frame.width, frame.height)
+                              & ~beyond_far_plane(near, testable, frame.projection)
                               & ~spheres.hidden(rectangle, near_depth, testable))
         if not len(kept):
             return

@@ -1,0 +1,99 @@
+"""Planning the frames of an instanced data set (1f2n assembly 1: 60 copies of one stored
+page): culling, levels and GPU slots per copy, without a GPU."""
+
+import numpy as np
+
+from molod_addon.core.dataset import Dataset
+from molod_addon.core.frame import DrawItem, Residency, plan_item
+from molod_addon.core.lod import LodSettings
+
+from blender_scene import look_at, perspective
+
+
+def _copies(path, **settings):
+    """The data set at `path`, a draw item of it with `settings`, the centres of its copies'
+    boxes and the middle of its atoms (Å)."""
+    dataset = Dataset(path)
+    low, high = dataset.atom_bounds()
+    return (dataset, DrawItem(dataset, np.eye(4), **settings),
+            (dataset.box_min + dataset.box_max) / 2, (low + high) / 2)
+
+
+def test_the_pages_of_an_instanced_file_are_its_copies(lod_1f2n, lod_1f2n_flat):
+    dataset = Dataset(lod_1f2n)
+    assert dataset.instanced and dataset.n_instances == dataset.n_pages == 60
+    assert dataset.points_total == Dataset(lod_1f2n_flat).points_total == 283_800
+    assert np.array_equal(dataset.stored_page, np.zeros(60))
+    # each copy's box encloses its atoms where the copy is placed
+    for page in (0, 17, 59):
+        from molod_addon.core._preprocess import unpack_points
+
+        position, radius, _, _ = unpack_points(dataset.points(page, 0))
+        placed = dataset.placed(page, position)
+        assert (placed - radius[:, None] >= dataset.level_box_min[page, 0] - 1e-3).all()
+        assert (placed + radius[:, None] <= dataset.level_box_max[page, 0] + 1e-3).all()
+    assert not Dataset(lod_1f2n_flat).instanced
+
+
+def test_a_near_copy_is_drawn_finer_than_a_far_one_from_shared_slots(lod_1f2n):
+    dataset, item, centres, middle = _copies(
+        lod_1f2n, lod=LodSettings(mode="AUTO", error_pixels=4.0))
+    near_copy = int(np.argmax(centres[:, 2]))
+    eye = centres[near_copy] + (centres[near_copy] - middle) / np.linalg.norm(
+        centres[near_copy] - middle) * 60.0
+    view = look_at(eye, middle)
+    plan = plan_item(item, Residency(item), view, perspective(np.radians(60), 1.0, 1.0, 2e3),
+                     100)
+    level_of = dict(zip(plan.selection.pages.tolist(), plan.selection.fine.tolist()))
+    far_copy = int(np.argmin(centres @ (eye - middle)))
+    assert level_of[near_copy] == 0 and level_of.get(far_copy, 7) >= 2
+    # one stored page: one slot per level drawn, whatever the number of copies at it
+    levels = sorted(set(level_of.values()))
+    assert len(plan.cache.uploads) == len(levels)
+    assert sorted(level for _, _, level in plan.cache.uploads) == levels
+    assert len(plan.drawn) == len(plan.selection.pages) and not len(plan.overflow)
+
+
+def test_copies_outside_the_view_are_not_planned(lod_1f2n):
+    dataset, item, centres, middle = _copies(
+        lod_1f2n, lod=LodSettings(mode="MANUAL", render_level=0.0))
+    target = int(np.argmax(centres[:, 0]))
+    # from the capsid's centre, a narrow view out through one copy
+    plan = plan_item(item, Residency(item), look_at(middle, centres[target]),
+                     perspective(np.radians(4), 1.0, 1.0, 5e3), 512)
+    # the copies whose boxes reach into the narrow cone, of 60
+    assert target in plan.selection.pages.tolist() and len(plan.selection.pages) <= 10
+    assert len(plan.cache.uploads) == 1 and len(plan.drawn) == len(plan.selection.pages)
+
+
+def test_copies_coloured_by_chain_share_slots_by_their_palette_colours(lod_1f2n):
+    dataset, item, _, middle = _copies(lod_1f2n, colour_scheme="CHAIN",
+                                       lod=LodSettings(mode="MANUAL", render_level=0.0))
+    classes, count = dataset.chain_classes("CHAIN")
+    # three chains a copy, twelve palette colours: copy i starts at colour 3i mod 12
+    assert count == 4 and np.array_equal(classes, np.arange(60) % 4)
+    assert dataset.chain_classes("ELEMENT")[1] == 1
+    plan = plan_item(item, Residency(item), look_at(middle + [0, 1500.0, 0], middle),
+                     perspective(np.radians(30), 1.0, 10.0, 5e3), 512)
+    assert len(plan.selection.pages) == 60 and len(plan.cache.uploads) == 4
+    first, fifth = (dataset.colours(page, 0, "CHAIN") for page in (0, 4))
+    assert np.array_equal(first, fifth)  # copies 0 and 4: colours 0-2 and 12-14 = 0-2
+    assert not np.array_equal(first, dataset.colours(1, 0, "CHAIN"))
+
+
+def test_realize_places_every_copy_as_the_flattened_file_holds_it(lod_1f2n, lod_1f2n_flat):
+    from molod_addon.core.realize import realized_points
+
+    def realized(lod):
+        _, item, _, middle = _copies(lod, lod=LodSettings(mode="MANUAL", render_level=0.0))
+        view = look_at(middle + [0, 1500.0, 0], middle)
+        position, radius, colour = realized_points(
+            item, [(view, perspective(np.radians(30), 1.0, 10.0, 5e3))], 512)
+        order = np.lexsort(np.round(position, 2).T)
+        return position[order], radius[order], colour[order]
+
+    instanced, flattened = realized(lod_1f2n), realized(lod_1f2n_flat)
+    assert len(instanced[0]) == len(flattened[0]) == 283_800
+    assert np.abs(instanced[0] - flattened[0]).max() <= 1e-3
+    assert np.array_equal(instanced[1], flattened[1])
+    assert np.array_equal(instanced[2], flattened[2])

@@ -1,0 +1,51 @@
+"""An instanced file and the flattened file of the same assembly draw the same picture
+(through the MOLOD render engine in the bpy wheel), the instanced one from one stored page."""
+
+import numpy as np
+import pytest
+
+from blender_scene import Scene, look_at, perspective
+
+
+def _render(lod, view, size=(320, 240), **settings):
+    scene = Scene()
+    scene.add(lod, **settings)
+    return scene.render(view, perspective(np.radians(35), size[0] / size[1], 50.0, 3000.0),
+                        size)
+
+
+_MIDDLE = np.array([72.0, 0.0, 73.0])  # 1f2n assembly 1's centre, Å
+_VIEW = look_at(_MIDDLE + [180.0, -620.0, 250.0], _MIDDLE)
+
+
+def _both(lod_1f2n, lod_1f2n_flat, colour, level):
+    settings = dict(colour_scheme=colour, lod_mode="MANUAL", basic_level=level,
+                    render_level=float(level))
+    return (_render(lod, _VIEW, **settings) for lod in (lod_1f2n, lod_1f2n_flat))
+
+
+@pytest.mark.parametrize("colour", ["ELEMENT", "CHAIN"])
+def test_instanced_and_flattened_files_draw_the_same_atoms(lod_1f2n, lod_1f2n_flat, colour):
+    instanced, flattened = _both(lod_1f2n, lod_1f2n_flat, colour, 0)
+    covered = flattened["colour"][..., 3] > 0
+    assert covered.mean() > 0.25  # the capsid fills much of the view
+    assert np.array_equal(instanced["colour"][..., 3] > 0, covered)
+    differs = np.abs(instanced["colour"] - flattened["colour"]).max(axis=2) > 2 / 255
+    assert differs.mean() < 1e-3  # ties between spheres at a few pixels
+    depth_error = np.abs(instanced["depth"] - flattened["depth"])[covered]
+    assert np.percentile(depth_error, 99.9) < 0.01  # Å
+    one, every = instanced["stats"], flattened["stats"]
+    assert one["points_total"] == every["points_total"] == 283_800
+    # the instanced file holds one copy on the GPU (four by chain: their palette colours),
+    # uploaded or recoloured from the last test's
+    assert one["pages_uploaded"] + one["pages_recoloured"] == (4 if colour == "CHAIN" else 1)
+    assert one["gpu_bytes"] * 10 < every["gpu_bytes"]
+
+
+def test_coarse_levels_of_instanced_and_flattened_files_look_alike(lod_1f2n, lod_1f2n_flat):
+    # a flattened file clusters pages that cut across copies, so its coarse points differ
+    instanced, flattened = _both(lod_1f2n, lod_1f2n_flat, "CHAIN", 2)
+    one, every = (frame["colour"][..., 3] > 0.5 for frame in (instanced, flattened))
+    assert (one & every).sum() / (one | every).sum() > 0.97
+    both = one & every
+    assert np.abs(instanced["colour"] - flattened["colour"])[both].mean() < 0.05
