@@ -958,9 +958,10 @@ def file_open_during_import():
     yield from screenshot("open-before-import")
     bar_before = status_bar(Frames.full)
     with override():
+        # flattened, so that the build still runs when the file is opened
         returned = bpy.ops.molod.import_structure(filepath=str(CANCEL_STRUCTURE),
                                                   assembly=CANCEL_ASSEMBLY,
-                                                  cache_location="USER")
+                                                  cache_location="USER", instanced=False)
     jobs = list(operators._RUNNING)
     if returned != {"RUNNING_MODAL"} or len(jobs) != 1:
         check("File > Open while an import runs cancels it", False,
