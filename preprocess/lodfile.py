@@ -49,14 +49,13 @@ from .errors import LodFormatError
 from .lodcheck import (FileDefect, check_atom_fields, check_instances, check_metadata,
                        check_page_level, check_page_table, check_sections)
 
-__all__ = ["MAGIC", "VERSION", "VERSION_FLAT", "VERSION_INSTANCED", "ATOM_FIELDS",
+__all__ = ["MAGIC", "VERSION_FLAT", "VERSION_INSTANCED", "ATOM_FIELDS",
            "OPTIONAL_ATOM_FIELDS", "OPTIONAL_TABLES", "INSTANCE_DTYPE", "page_dtype",
            "optional_fields", "instance_table_crc", "LodWriter", "LodFile"]
 
 MAGIC = b"MOLODLOD"
 #: Files of atoms as placed, and instanced files; molod reads both.
 VERSION_FLAT, VERSION_INSTANCED = 1, 2
-VERSION = VERSION_INSTANCED
 #: One instance: its prototype, and ``[R | t]`` placing the prototype's atom x at
 #: ``R @ x + t`` (Å; R a rotation).
 INSTANCE_DTYPE = np.dtype([("prototype", "<u4"), ("transform", "<f8", (3, 4))])

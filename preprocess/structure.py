@@ -132,7 +132,8 @@ class Instances:
         Each instance places its prototype's atom x at ``rotation @ x + translation`` (Å).
     chains : ndarray, dtype=uint32, shape=(c,)
         The assembly chain (index into `chain_names`) of each instance's chains, instance
-        after instance: chain j of instance i's prototype is ``chains[chain_start[i] + j]``.
+        after instance: chain j of instance i's prototype is ``chains[s + j]``, s the number
+        of chains of the instances before it.
     chain_names : tuple of str
         The assembly's chains, ``<chain>_<operator>``, named and ordered as a flattened build
         (:func:`read_structure`) names them.
@@ -147,12 +148,6 @@ class Instances:
 
     def __len__(self):
         return len(self.prototype)
-
-    @property
-    def chain_start(self):
-        """Where each instance's chains begin in `chains`; int64, (k + 1,)."""
-        per_prototype = np.array([len(p.chain_names) for p in self.prototypes], np.int64)
-        return np.concatenate([[0], np.cumsum(per_prototype[self.prototype])])
 
     @property
     def atoms(self):
