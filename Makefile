@@ -84,7 +84,8 @@ extension: $(STAMP)
 # 4.3 under Xvfb, as root): builds the linux-x64 zip, installs it, imports 1f2n assembly 1,
 # checks statistics and screenshots (build/gui/); then, in a second Blender, bad input, a
 # cancelled import, a deleted .lod, a tiny GPU budget, undo/redo, F3, F12, save and reopen
-# (build/gui/faults/). Skips, saying why, only when the rig cannot be set up. Not part of
+# (build/gui/faults/); then, in a third, a billion-atom lattice of instanced 1M4X
+# (build/gui/scale/). Skips, saying why, only when the rig cannot be set up. Not part of
 # `make test`.
 gui-test: $(STAMP)
 	$(PY) tests/gui/run.py

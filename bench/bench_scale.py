@@ -15,10 +15,14 @@ billion atoms.
    1,042,191,360 atoms) at 480×270: frame time, points drawn, GPU bytes and peak memory in
    a full view of every copy, a view from inside the lattice and a close view of one
    capsid.
+4. Culling in those three views of the 64-copy lattice (their cameras from part 3): the time
+   of finding each Empty's pages in view through the hierarchy of page boxes
+   (:class:`~molod_addon.core.frustum.BoxHierarchy`) against testing every page box, and the
+   boxes each tests, summed over the 64 Empties (107,520 pages).
 
-Writes ``scale_builds.csv``, ``scale_renders.csv``, ``scale_lattice.csv`` and
-``scale.png`` to ``--out``; builds are cached in ``build/bench/scale``. Run with
-``make bench-scale`` (``--parts`` runs some of the three). Frame times on this shared
+Writes ``scale_builds.csv``, ``scale_renders.csv``, ``scale_lattice.csv``,
+``scale_culling.csv`` and ``scale.png`` to ``--out``; builds are cached in
+``build/bench/scale``. Run with ``make bench-scale`` (``--parts`` runs some of the four). Frame times on this shared
 machine (Mesa llvmpipe, 2 cores) are noisy: compare within one run; points drawn and memory
 are the costs to read.
 """
@@ -46,7 +50,7 @@ SIZE = (960, 540)
 #: The lattices' images: at 960×540 a frame of 64 copies takes some 20 minutes on llvmpipe.
 LATTICE_SIZE = (480, 270)
 GRIDS = (1, 2, 4)
-PARTS = ("builds", "renders", "lattice")
+PARTS = ("builds", "renders", "lattice", "culling")
 
 # Opening a .lod as the renderer does, in a fresh interpreter: seconds and resident MB.
 OPEN_SNIPPET = """
@@ -89,6 +93,9 @@ def main():
         if "lattice" in parts:
             write_csv(args.out / "scale_lattice.csv",
                       _lattice(cache, files["1M4X", "instanced"]))
+        if "culling" in parts:
+            write_csv(args.out / "scale_culling.csv",
+                      _culling(cache, files["1M4X", "instanced"]))
     chart(args.out)
 
 
@@ -180,6 +187,55 @@ def _lattice(cache, instanced):
     return rows
 
 
+def _culling(cache, instanced, grid=4, repeats=7):
+    """Pages in view of each Empty of the `grid`³ lattice, through the hierarchy and box by
+    box, from the cameras of :func:`_lattice`'s renders: median milliseconds over
+    `repeats`, boxes tested and pages found, summed over the Empties."""
+    import time
+
+    from molod_addon.core.dataset import Dataset
+    from molod_addon.core.frustum import boxes_visible
+    from molod_addon.core.placement import lattice_offsets
+    from molod_addon.core.units import BLENDER_UNITS_PER_ANGSTROM as SCALE
+
+    dataset = Dataset(instanced)
+    low, high = dataset.atom_bounds()
+    models = []
+    for offset in lattice_offsets(grid, low, high):
+        model = np.diag([SCALE, SCALE, SCALE, 1.0])
+        model[:3, 3] = offset * SCALE
+        models.append(model)
+    dataset.hierarchy  # built once when the data set is first drawn: not timed here
+    rows = []
+    for view in ("full", "inside", "close"):
+        camera = json.loads((cache / f"lattice-{grid}-{view}.json").read_text())["camera"]
+        clips = [np.array(camera["projection"]) @ np.array(camera["view"]) @ model
+                 for model in models]
+        for method in ("hierarchy", "every box"):
+            times = []
+            for _ in range(repeats):
+                started = time.perf_counter()
+                if method == "hierarchy":
+                    found = [dataset.hierarchy.visible(clip) for clip in clips]
+                else:
+                    found = [np.flatnonzero(boxes_visible(dataset.box_min, dataset.box_max,
+                                                          clip)) for clip in clips]
+                times.append(time.perf_counter() - started)
+            tested = (sum(_tested(dataset.hierarchy, clip) for clip in clips)
+                      if method == "hierarchy" else dataset.n_pages * len(clips))
+            rows.append({"view": view, "method": method, "empties": len(clips),
+                         "pages": dataset.n_pages * len(clips),
+                         "pages_in_view": sum(len(f) for f in found), "boxes_tested": tested,
+                         "culling_ms": 1000 * statistics.median(times)})
+            print(f"bench: {rows[-1]}", file=sys.stderr)
+    return rows
+
+
+def _tested(hierarchy, clip):
+    hierarchy.visible(clip)
+    return hierarchy.tested
+
+
 def _inside_camera(cache, grid, low, high):
     """A camera between the lattice's copies, at the middle of its first octant's gap,
     looking along the lattice's diagonal (Blender units; a 60° view)."""
@@ -208,7 +264,9 @@ def chart(out):
     import matplotlib.pyplot as plt
 
     lattice, builds = read_csv(out / "scale_lattice.csv"), read_csv(out / "scale_builds.csv")
-    figure, (ax_time, ax_build) = plt.subplots(1, 2, figsize=(12, 4.5))
+    culling = read_csv(out / "scale_culling.csv")
+    figure, (ax_time, ax_build, ax_cull) = plt.subplots(
+        1, 3, figsize=(17, 4.5), gridspec_kw={"width_ratios": [1.2, 1.2, 0.8]})
     for view, marker in (("full", "o"), ("inside", "s"), ("close", "^")):
         rows = [r for r in lattice if r["view"] == view]
         atoms = [float(r["points_total"]) for r in rows]
@@ -230,6 +288,18 @@ def chart(out):
     ax_build.set_xticks(x, labels)
     ax_build.set(title="builds, --jobs 2")
     ax_build.legend(fontsize=8)
+    views = ["full", "inside", "close"]
+    x = np.arange(len(views))
+    for offset, method in ((-0.2, "hierarchy"), (0.2, "every box")):
+        rows = {r["view"]: r for r in culling if r["method"] == method}
+        bars = ax_cull.bar(x + offset, [float(rows[v]["culling_ms"]) for v in views], 0.4,
+                           label=method)
+        ax_cull.bar_label(bars, [f"{int(rows[v]['boxes_tested']):,}" for v in views],
+                          fontsize=7)
+    ax_cull.set_xticks(x, views)
+    ax_cull.set(ylabel="ms per frame (labels: boxes tested)",
+                title="culling the 64-copy lattice\n(107,520 pages)")
+    ax_cull.legend(fontsize=8)
     figure.tight_layout()
     figure.savefig(out / "scale.png", dpi=110)
 

@@ -2,10 +2,15 @@
  * coarser level and both colours are fetched from textures. Blending (thesis 4.2): children
  * migrate to their parent and shrink to nothing, the heir grows to the parent's radius.
  *
+ * One draw places every copy of a page held at one level: instance i draws point i % uCount
+ * of record uRecordOffset + i / uCount (core/frame.py draw_records: the copy's rotation and
+ * scale, its origin in view, its blend, and the index of its first point).
+ *
  * A point whose colour has alpha 0 (a hidden chain) is not drawn.
  *
- * With occlusion culling the instances are the points of a list of blocks (tBlocks, block ids
- * from uBlockOffset on, BLOCK_POINTS points each) instead of all points of the page.
+ * With occlusion culling the instances are the points of a list of blocks (tBlocks: block id
+ * and record of each entry from uBlockOffset on, BLOCK_POINTS points each) instead of every
+ * point of the records' pages.
  *
  * The strip covers the exact screen-space bounds of the perspective-projected sphere
  * (M. Mara, M. McGuire, "2D Polyhedral Bounds of a Clipped, Perspective-Projected 3D Sphere",
@@ -14,6 +19,13 @@
 ivec2 texel_of(int index)
 {
   return ivec2(index % uTexWidth, index / uTexWidth);
+}
+
+vec4 record_texel(int record, int k)
+{
+  int index = record * RECORD_TEXELS + k;
+  return texelFetch(tRecords, ivec2(index % RECORD_TEXTURE_WIDTH, index / RECORD_TEXTURE_WIDTH),
+                    0);
 }
 
 /* Bounds of x / depth over a sphere at (centre_axis, depth) of radius r, depth > r. */
@@ -36,17 +48,26 @@ vec2 box_bounds(float centre_axis, float near, float far, float r)
 
 void main()
 {
-  int index = gpu_InstanceIndex;
+  int instance = gpu_InstanceIndex;
+  int record, index;
   if (uUseBlocks != 0) {
-    int entry = uBlockOffset + index / BLOCK_POINTS;
+    int entry = uBlockOffset + instance / BLOCK_POINTS;
     ivec2 texel = ivec2(entry % BLOCK_TEXTURE_WIDTH, entry / BLOCK_TEXTURE_WIDTH);
-    int block = int(floatBitsToUint(texelFetch(tBlocks, texel, 0).r));
-    index = block * BLOCK_POINTS + index % BLOCK_POINTS;
+    vec2 listed = texelFetch(tBlocks, texel, 0).rg;
+    index = int(floatBitsToUint(listed.r)) * BLOCK_POINTS + instance % BLOCK_POINTS;
+    record = int(floatBitsToUint(listed.g));
     if (index >= uCount) { /* past the end of the page's last, partial block */
       gl_Position = vec4(2.0, 2.0, 2.0, 1.0);
       return;
     }
   }
+  else {
+    record = uRecordOffset + instance / uCount;
+    index = instance % uCount;
+  }
+  vec4 place = record_texel(record, 3);
+  vec4 origin = record_texel(record, 4);
+  index += int(floatBitsToUint(origin.w));
   vec4 point = texelFetch(tPoints, texel_of(index), 0);
   uint bits = floatBitsToUint(point.w);
   int parent_index = int((bits >> 16) & 0x7FFFu);
@@ -55,17 +76,18 @@ void main()
   float radius = decode_radius(bits & 0xFFFFu);
   float parent_radius = decode_radius(floatBitsToUint(parent.w) & 0xFFFFu);
 
-  /* Positions relative to the page's origin uOrigin (a float32 difference of nearby values,
-   * exact), turned to view space by the model-view's rotation and scale plus the origin's view
-   * position uOriginView, which the CPU works out in float64: no float32 sum of large terms,
-   * so a structure 10^6 A from the origin or the camera draws as it does at the origin. */
-  mat3 rotation = mat3(frame.model_view);
-  vec3 local = point.xyz - uOrigin;
-  vec3 parent_local = parent.xyz - uOrigin;
+  /* Positions relative to the page's origin (a float32 difference of nearby values, exact),
+   * turned to view space by the copy's rotation and scale plus the origin's view position,
+   * which the CPU works out in float64: no float32 sum of large terms, so a structure 10^6 A
+   * from the origin or the camera draws as it does at the origin. */
+  mat3 rotation = mat3(record_texel(record, 0).xyz, record_texel(record, 1).xyz,
+                       record_texel(record, 2).xyz);
+  vec3 local = point.xyz - origin.xyz;
+  vec3 parent_local = parent.xyz - origin.xyz;
 
-  float blend = uBlend;
+  float blend = place.w;
   if (uBlendByDistance == 1) {
-    float distance = length(rotation * local + uOriginView) / uScale;
+    float distance = length(rotation * local + place.xyz) / uScale;
     vec2 band = frame.distance_band;
     blend = clamp(clamp((distance - band.x) / band.y, 0.0, 1.0) - frame.level_offset, 0.0, 1.0);
   }
@@ -86,7 +108,7 @@ void main()
   }
   vColor.a = 1.0;
 
-  vec3 c = rotation * centre + uOriginView;
+  vec3 c = rotation * centre + place.xyz;
   vCentre = c;
   vRadius = r;
   mat4 p = frame.projection;

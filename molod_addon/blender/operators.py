@@ -23,7 +23,8 @@ from ..core import fetch, framing, import_job, placement
 from ..core._preprocess import PREPROCESS_VERSION, structure_stem
 from ..core.assembly_listing import DEPOSITED_MODEL, AssemblyListing, assembly_line
 from ..core.errors import InputError, LodFormatError
-from ..core.realize import realized_points, realized_surface
+from ..core.realize import (instance_placements, realized_points, realized_prototypes,
+                             realized_surface)
 from ..core.units import BLENDER_UNITS_PER_ANGSTROM
 
 __all__ = ["add_dataset_object", "blend_relative", "cancel_imports", "cancel_listings",
@@ -393,8 +394,9 @@ class MOLOD_OT_open_lod(bpy.types.Operator):
 
 class MOLOD_OT_realize(bpy.types.Operator):
     """Turn what the scene camera needs into geometry for Cycles and EEVEE: a point cloud
-    (mesh + Geometry Nodes) with radius and colour, or for the surface style a mesh of the
-    same Gaussian surface with vertex colours"""
+    (mesh + Geometry Nodes) with radius and colour, instances of each prototype's points for
+    an instanced .lod, or for the surface style a mesh of the same Gaussian surface with
+    vertex colours"""
 
     bl_idname = "molod.realize"
     bl_label = "Realize for Cycles/EEVEE"
@@ -436,15 +438,23 @@ class MOLOD_OT_realize(bpy.types.Operator):
         offset = np.array(source.molod.origin_offset, np.float32)
         name = f"{source.name} (realized)"
         started = time.perf_counter()
+        # an instanced file's points as Blender instances; its surface stays one mesh of every
+        # copy (one copy's surface lacks its neighbours' field where they touch)
+        as_instances = item.dataset.instanced and item.style != "SURFACE"
         try:
             if item.style == "SURFACE":
                 surface = realized_surface(item, views, size[1], source.molod.mesh_spacing)
+            elif as_instances:
+                prototypes = realized_prototypes(item, views, size[1])
             else:
                 position, radius, colour = realized_points(item, views, size[1])
         except LodFormatError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        if item.style == "SURFACE":
+        if as_instances:
+            target = _instanced_object(context, name, prototypes, offset)
+            what = _instanced_said(prototypes)
+        elif item.style == "SURFACE":
             target = _surface_object(context, name, surface.vertices + offset, surface.quads,
                                      surface.colour)
             what = (f"a surface of {len(surface.quads):,} faces from {surface.points:,} points "
@@ -520,6 +530,54 @@ class MOLOD_OT_camera_frame_selected(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class MOLOD_OT_place_lattice(bpy.types.Operator):
+    """Place copies of the active data set in a lattice of N × N × N, spaced by its size:
+    Empties of the same .lod, which share its pages on the GPU and are culled and drawn at
+    their own levels of detail, copy by copy"""
+
+    bl_idname = "molod.place_lattice"
+    bl_label = "Place Copies in a Lattice"
+    bl_options = {"REGISTER", "UNDO"}
+
+    count: bpy.props.IntProperty(
+        name="Copies per axis", default=2, min=1, max=placement.MAX_GRID,
+        description="Copies along each axis; the lattice holds this number cubed, the data "
+                    "set itself at its first corner")
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if obj is not None and obj.molod.lod_path:
+            return True
+        cls.poll_message_set("Make a data set (an Empty with a .lod) active")
+        return False
+
+    def execute(self, context):
+        source = context.active_object
+        try:
+            dataset = molod_scene.open_dataset(source.molod.lod_path)
+        except LodFormatError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        bounds = dataset.metadata["bounds"]
+        offsets = placement.lattice_offsets(self.count, bounds["min"], bounds["max"])
+        collection = (source.users_collection or [context.collection])[0]
+        to_world = np.array(source.matrix_world.to_3x3())
+        width = len(str(self.count - 1))
+        for index, offset in zip(placement.lattice_indices(self.count)[1:].tolist(),
+                                 offsets[1:]):
+            copy = source.copy()
+            copy.name = f"{source.name} [{','.join(f'{i:0{width}d}' for i in index)}]"
+            world = source.matrix_world.copy()
+            world.translation = np.array(world.translation) + to_world @ offset
+            copy.matrix_world = world
+            collection.objects.link(copy)
+        atoms = dataset.points_total * len(offsets)
+        self.report({"INFO"}, f"molod: placed {len(offsets) - 1:,} copies of {source.name}: "
+                              f"{len(offsets):,} in all, {atoms:,} atoms")
+        return {"FINISHED"}
+
+
 def _new_camera(context):
     """The scene camera of a scene without one: looking the way the 3D view looks, or as
     Blender's default camera does outside a 3D view."""
@@ -578,6 +636,104 @@ def _points_object(context, name, position, radius, colour):
     return target
 
 
+def _instanced_object(context, name, prototypes, offset):
+    """
+    An Empty whose children place `prototypes` (:class:`~..core.realize.RealizedPrototype`)
+    at their copies: per prototype a mesh of one vertex per copy (at its translation +
+    `offset`, Å, with its "rotation" and "scale") whose Geometry Nodes put an instance of the
+    prototype's points at each vertex, and as its child the prototype, a points object
+    (:func:`_points_object`) in the prototype's coordinates, disabled in viewports and
+    renders: only its instances are seen, and Blender holds its points once.
+    """
+    root = bpy.data.objects.new(name, None)
+    root.empty_display_size = 10.0  # Å, as its children's coordinates
+    context.collection.objects.link(root)
+    for prototype in prototypes:
+        said = f"page {prototype.stored_page} level {prototype.level}"
+        if prototype.colour_class:
+            said += f" colours {prototype.colour_class}"
+        points = _points_object(context, f"{name} {said} prototype", prototype.position,
+                                prototype.radius, prototype.colour)
+        # the instances still draw it: Object Info reads objects that are not shown
+        points.hide_viewport = points.hide_render = True
+        copies = _copies_object(context, f"{name} {said}", prototype.transforms, offset, points)
+        points.parent, copies.parent = copies, root
+    return root
+
+
+def _copies_object(context, name, transforms, offset, prototype):
+    """A mesh object of one vertex per transform (k, 4, 4; prototype -> file, Å), moved by
+    `offset` (Å, (3,)), with its rotation ("rotation", a quaternion) and sign ("scale", -1
+    for a reflection), whose Geometry Nodes place an instance of `prototype` on each."""
+    translation, quaternion, sign = instance_placements(transforms)
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(len(translation))
+    mesh.vertices.foreach_set("co", (translation + offset).astype(np.float32).ravel())
+    rotation = mesh.attributes.new("rotation", "QUATERNION", "POINT")
+    rotation.data.foreach_set("value", quaternion.astype(np.float32).ravel())
+    scale = mesh.attributes.new("scale", "FLOAT", "POINT")
+    scale.data.foreach_set("value", sign.astype(np.float32))
+    mesh.update()
+    target = bpy.data.objects.new(name, mesh)
+    context.collection.objects.link(target)
+    modifier = target.modifiers.new("molod instances", "NODES")
+    modifier.node_group = _instances_node_group()
+    modifier[modifier.node_group.interface.items_tree["Prototype"].identifier] = prototype
+    return target
+
+
+def _node_group(name, inputs):
+    """The Geometry Nodes group `name`, and whether it is new: a new one has a Geometry input,
+    then `inputs` ((name, socket type) pairs), a Geometry output and no nodes yet."""
+    group = bpy.data.node_groups.get(name)
+    if group is not None:
+        return group, False
+    group = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    for socket, kind in [("Geometry", "NodeSocketGeometry"), *inputs]:
+        group.interface.new_socket(socket, in_out="INPUT", socket_type=kind)
+    group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    return group, True
+
+
+def _instances_node_group():
+    """Instance on Points of the geometry of the object input "Prototype" as it is stored
+    (Object Info, Original: where the prototype's object is does not move its instances),
+    turned by the points' "rotation" and scaled by their "scale"."""
+    group, new = _node_group("molod instances", [("Prototype", "NodeSocketObject")])
+    if not new:
+        return group
+    nodes, links = group.nodes, group.links
+    inputs, outputs = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
+    info = nodes.new("GeometryNodeObjectInfo")
+    info.transform_space = "ORIGINAL"
+    instance = nodes.new("GeometryNodeInstanceOnPoints")
+    rotation = nodes.new("GeometryNodeInputNamedAttribute")
+    rotation.data_type = "QUATERNION"
+    rotation.inputs["Name"].default_value = "rotation"
+    scale = nodes.new("GeometryNodeInputNamedAttribute")
+    scale.data_type = "FLOAT"
+    scale.inputs["Name"].default_value = "scale"
+    links.new(inputs.outputs["Geometry"], instance.inputs["Points"])
+    links.new(inputs.outputs["Prototype"], info.inputs["Object"])
+    links.new(info.outputs["Geometry"], instance.inputs["Instance"])
+    links.new(rotation.outputs["Attribute"], instance.inputs["Rotation"])
+    links.new(scale.outputs["Attribute"], instance.inputs["Scale"])
+    links.new(instance.outputs["Instances"], outputs.inputs["Geometry"])
+    return group
+
+
+def _instanced_said(prototypes):
+    """The report's words for `prototypes`: the points placed, the points Blender holds and
+    the copies (the pages, one a copy of each stored page) that place them."""
+    placed = sum(p.placed_points for p in prototypes)
+    held = sum(len(p.position) for p in prototypes)
+    copies = sum(len(p.pages) for p in prototypes)
+    if len(prototypes) == 1:
+        return f"{placed:,} points ({held:,} points × {copies:,} copies, instanced)"
+    return (f"{placed:,} points ({held:,} points of {len(prototypes)} prototypes placed "
+            f"{copies:,} times, instanced)")
+
+
 def _surface_object(context, name, vertices, quads, colour):
     """A smooth-shaded mesh object of quads with a "colour" attribute that its material
     reads."""
@@ -600,13 +756,9 @@ def _surface_object(context, name, vertices, quads, colour):
 
 def _points_node_group():
     """Mesh to Points with the "radius" attribute, and a material that reads "colour"."""
-    name = "molod points"
-    group = bpy.data.node_groups.get(name)
-    if group is not None:
+    group, new = _node_group("molod points", [])
+    if not new:
         return group
-    group = bpy.data.node_groups.new(name, "GeometryNodeTree")
-    group.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
     nodes, links = group.nodes, group.links
     inputs, outputs = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
     to_points = nodes.new("GeometryNodeMeshToPoints")
@@ -640,4 +792,4 @@ def _colour_material():
 
 
 CLASSES = (MOLOD_OT_import_structure, MOLOD_OT_open_lod, MOLOD_OT_realize,
-           MOLOD_OT_camera_frame_selected)
+           MOLOD_OT_camera_frame_selected, MOLOD_OT_place_lattice)

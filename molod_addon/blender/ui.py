@@ -110,6 +110,7 @@ class MOLOD_PT_level_of_detail(_DataSetSubpanel, bpy.types.Panel):
         layout.prop(settings, "occlusion_culling")
         _choice(layout, settings, "debug_overlay")
         layout.operator(operators.MOLOD_OT_realize.bl_idname, icon="POINTCLOUD_DATA")
+        layout.operator(operators.MOLOD_OT_place_lattice.bl_idname, icon="MOD_ARRAY")
 
 
 def _draw_view_distance(layout, context):

@@ -5,6 +5,7 @@ points and colours of one page at one level, read when asked for.
 Pure Python and numpy: no ``bpy``, no ``gpu``.
 """
 
+import functools
 import os
 
 import numpy as np
@@ -12,6 +13,7 @@ import numpy as np
 from . import palette
 from ._preprocess import LodFile, as_matrices, transformed_boxes
 from .colouring import SCHEME_NEEDS, SCHEMES, Colouring, chain_groups
+from .frustum import BoxHierarchy
 
 __all__ = ["Dataset"]
 
@@ -114,6 +116,13 @@ class Dataset:
         per_instance = chain_counts[prototype]
         self._instance_chains = (lod.instance_chains.astype(np.int64),
                                  np.cumsum(per_instance) - per_instance)
+
+    @functools.cached_property
+    def hierarchy(self):
+        """The page boxes (:attr:`box_min`, :attr:`box_max`) in a
+        :class:`~.frustum.BoxHierarchy`: culling that grows with the pages in view, not with
+        the copies of an instanced file."""
+        return BoxHierarchy(self.box_min, self.box_max)
 
     @property
     def n_instances(self):

@@ -26,7 +26,7 @@ from .selection import PageSelection, select_pages
 from .surface import DEFAULT_SHARPNESS, SURFACE_ERROR_SCALE
 
 __all__ = ["DrawItem", "Residency", "ItemPlan", "plan_item", "PageArrays", "page_arrays",
-           "page_origins", "origin_in_view", "nearest_depth",
+           "page_origins", "origin_in_view", "draw_records", "RECORD_TEXELS", "nearest_depth",
            "page_colours", "overview_arrays", "FrameStats", "FRAME_KEYS", "BYTES_PER_POINT",
            "STYLES"]
 
@@ -374,6 +374,49 @@ def origin_in_view(model_view, origin):
     return model_view[:3, :3] @ np.asarray(origin, np.float64) + model_view[:3, 3]
 
 
+#: RGBA32F texels of one record of :func:`draw_records`.
+RECORD_TEXELS = 5
+
+
+def draw_records(model_views, origins, blends, first_points=0):
+    """
+    What the impostor vertex stage reads of each page it draws: one instanced draw places
+    every copy of a stored page held at one level, and the copies differ by these alone.
+
+    Parameters
+    ----------
+    model_views : ndarray, shape=(n, 4, 4)
+        Each page's prototype coordinates (Å) to view, float64.
+    origins : ndarray, shape=(n, 3)
+        Each page's origin (:func:`page_origins`), float32, Å.
+    blends : array_like, shape=(n,)
+        Each page's blend towards its parents, 0..1.
+    first_points : int or array_like of int, shape=(n,)
+        Index of each page's first point in the texture its draw reads (0 for a page's own
+        textures; the page for the overview, one sphere per page).
+
+    Returns
+    -------
+    ndarray, dtype=float32, shape=(n, RECORD_TEXELS, 4)
+        Texels 0–2: the model-view's first three columns (its rotation and scale) in xyz;
+        texel 3: the origin's view-space position, worked out in float64
+        (:func:`origin_in_view`), and the blend in w; texel 4: the origin and, in w, the
+        bits of the first point's index (uint32).
+    """
+    model_views = np.asarray(model_views, np.float64).reshape(-1, 4, 4)
+    origins = np.asarray(origins, np.float32).reshape(-1, 3)
+    n = len(model_views)
+    records = np.zeros((n, RECORD_TEXELS, 4), np.float32)
+    records[:, :3, :3] = np.swapaxes(model_views[:, :3, :3], 1, 2)  # texel k: column k
+    records[:, 3, :3] = (np.einsum("nij,nj->ni", model_views[:, :3, :3],
+                                   origins.astype(np.float64)) + model_views[:, :3, 3])
+    records[:, 3, 3] = np.broadcast_to(np.asarray(blends, np.float32), (n,))
+    records[:, 4, :3] = origins
+    first = np.broadcast_to(np.asarray(first_points, np.int64), (n,)).astype(np.uint32)
+    records[:, 4, 3] = first.view(np.float32)
+    return records
+
+
 def page_colours(dataset, page, level, colouring):
     """The colours of `page` at `level` and at the next coarser level (its parents), as
     :class:`PageArrays` holds them: what a new colouring uploads again."""
@@ -421,6 +464,9 @@ class FrameStats:
         Points of blocks skipped as hidden, or wholly off screen.
     occlusion_passes : int
         Depth bands drawn.
+    draw_calls : int
+        Draws of points by the impostor pass: each draws every copy of a stored page held
+        at one level (or their blocks of one depth band), or every sphere of the overview.
     pages_visible, pages_resident, pages_uploaded, pages_overflow : int
         Pages inside the view, in GPU slots, uploaded this frame, drawn coarsest for want
         of a slot.
@@ -450,6 +496,7 @@ class FrameStats:
     points_selected: int = 0
     points_occluded: int = 0
     occlusion_passes: int = 0
+    draw_calls: int = 0
     pages_total: int = 0
     pages_visible: int = 0
     pages_resident: int = 0

@@ -7,8 +7,11 @@ M @ p``) and work on all pages at once. No ``bpy``, no ``gpu``.
 
 import numpy as np
 
-__all__ = ["frustum_planes", "boxes_visible", "box_corners", "box_view_depth", "pixels_per_unit",
-           "with_near_plane"]
+__all__ = ["frustum_planes", "boxes_visible", "BoxHierarchy", "box_corners", "box_view_depth",
+           "pixels_per_unit", "with_near_plane", "FAN_OUT"]
+
+#: Children per node of a :class:`BoxHierarchy`.
+FAN_OUT = 64
 
 
 def frustum_planes(clip_matrix):
@@ -47,6 +50,67 @@ def boxes_visible(box_min, box_max, clip_matrix):
     furthest = np.where(normal[None] >= 0, box_max[:, None, :], box_min[:, None, :])
     distance = np.einsum("npk,pk->np", furthest, normal) + offset
     return np.all(distance >= 0, axis=1)
+
+
+class BoxHierarchy:
+    """
+    Boxes in a tree for frustum culling whose cost grows with what is visible rather than
+    with the number of boxes: the boxes in Morton order of their centres, and over them
+    levels of nodes, each the box around :data:`FAN_OUT` consecutive nodes (or boxes) of the
+    level below, up to at most FAN_OUT nodes at the top. A view tests the top nodes, then the
+    children of those it sees, down to the boxes.
+
+    Parameters
+    ----------
+    box_min, box_max : ndarray, shape=(n, 3)
+        The boxes (a data set's pages, Å).
+
+    Attributes
+    ----------
+    tested : int
+        Boxes and nodes the last :meth:`visible` call tested.
+    """
+
+    def __init__(self, box_min, box_max):
+        box_min = np.asarray(box_min, np.float64).reshape(-1, 3)
+        box_max = np.asarray(box_max, np.float64).reshape(-1, 3)
+        self.order = np.argsort(_morton_codes((box_min + box_max) / 2), kind="stable")
+        self.n = len(self.order)
+        # levels[0]: the boxes in order; levels[k]: nodes over FAN_OUT of levels[k - 1]
+        self.levels = [(box_min[self.order], box_max[self.order])]
+        while len(self.levels[-1][0]) > FAN_OUT:
+            low, high = self.levels[-1]
+            starts = np.arange(0, len(low), FAN_OUT)
+            self.levels.append((np.minimum.reduceat(low, starts),
+                                np.maximum.reduceat(high, starts)))
+        self.tested = 0
+
+    def visible(self, clip_matrix):
+        """The indices of the boxes :func:`boxes_visible` keeps, ascending: int64, (k,)."""
+        top = len(self.levels) - 1
+        nodes = np.arange(len(self.levels[top][0]))
+        self.tested = 0
+        for depth in range(top, -1, -1):
+            low, high = self.levels[depth]
+            if depth < top:  # the children of the nodes seen at the level above
+                nodes = (nodes[:, None] * FAN_OUT + np.arange(FAN_OUT)).ravel()
+                nodes = nodes[nodes < len(low)]
+            self.tested += len(nodes)
+            nodes = nodes[boxes_visible(low[nodes], high[nodes], clip_matrix)]
+        return np.sort(self.order[nodes])
+
+
+def _morton_codes(points):
+    """Morton (Z-order) codes of points (n, 3) on a 2^10 grid over their bounds: uint64, (n,)."""
+    if not len(points):
+        return np.zeros(0, np.uint64)
+    low, high = points.min(axis=0), points.max(axis=0)
+    cells = ((points - low) / np.maximum(high - low, 1e-30) * 1023).astype(np.uint64)
+    code = np.zeros(len(points), np.uint64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((cells[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(3 * bit + axis)
+    return code
 
 
 def box_corners(box_min, box_max):

@@ -6,7 +6,7 @@ import numpy as np
 
 from .framing import box_points
 
-__all__ = ["place_beside", "world_box", "lattice_offsets", "MAX_GRID"]
+__all__ = ["place_beside", "world_box", "lattice_indices", "lattice_offsets", "MAX_GRID"]
 
 #: The most copies along each axis of a lattice (:func:`lattice_offsets`): 16³ = 4,096.
 MAX_GRID = 16
@@ -81,8 +81,14 @@ def lattice_offsets(n, low, high):
     ndarray, dtype=float64, shape=(n³, 3)
         Offsets (Å), x fastest.
     """
+    spacing = np.asarray(high, np.float64) - np.asarray(low, np.float64)
+    return lattice_indices(n) * spacing
+
+
+def lattice_indices(n):
+    """Each copy's (x, y, z) index in an n × n × n lattice (n in 1 .. :data:`MAX_GRID`), x
+    fastest: int64, (n³, 3)."""
     if not 1 <= n <= MAX_GRID:
         raise ValueError(f"a lattice has 1..{MAX_GRID} copies along each axis (got {n})")
-    spacing = np.asarray(high, np.float64) - np.asarray(low, np.float64)
     index = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    return index[:, ::-1] * spacing
+    return index[:, ::-1]

@@ -41,8 +41,8 @@ def select_pages(dataset, lod, model_view, projection, output_height, cull=True,
     Parameters
     ----------
     dataset : Dataset
-        Anything with the page boxes, level boxes, errors and level count of a
-        :class:`~.dataset.Dataset`.
+        Anything with the page boxes (and their hierarchy), level boxes, errors and level
+        count of a :class:`~.dataset.Dataset`.
     lod : LodSettings
     model_view, projection : ndarray, shape=(4, 4)
         Object (Å) to view, view to clip.
@@ -64,9 +64,10 @@ def select_pages(dataset, lod, model_view, projection, output_height, cull=True,
     clip = projection @ model_view
     scale = abs(np.linalg.det(model_view[:3, :3])) ** (1 / 3)
 
-    # first the box of every level (cheap and conservative), then that of the levels drawn
+    # first the box of every level (cheap and conservative), through the boxes' hierarchy,
+    # then that of the levels drawn
     if cull:
-        pages = np.flatnonzero(boxes_visible(dataset.box_min, dataset.box_max, clip))
+        pages = dataset.hierarchy.visible(clip)
     else:
         pages = np.arange(dataset.n_pages)
     near, _ = box_view_depth(dataset.level_box_min[pages, 0],

@@ -9,11 +9,14 @@ Points live in RGBA32F textures and colours in R32F textures, their bits written
 Python.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from ..core.frame import BYTES_PER_POINT, Residency, overview_arrays, page_colours, page_origins
+from ..core.frame import (BYTES_PER_POINT, Residency, draw_records, overview_arrays,
+                          page_colours, page_origins)
 
-__all__ = ["GpuPage", "Overview", "ResidentPages", "PageStore", "word_texture",
+__all__ = ["GpuPage", "Overview", "ResidentPages", "SlotDraws", "PageStore", "word_texture",
            "TEXTURE_WIDTH"]
 
 #: Texels per row of the point and colour textures.
@@ -166,12 +169,60 @@ class ResidentPages:
         return recoloured
 
     def drawn_pages(self, plan):
-        """(blend, GpuPage, model-view) of each page `plan` draws from a slot, in its order;
-        the model-view places the page's prototype coordinates in view (float64, (4, 4))."""
+        """The pages `plan` draws from slots, grouped by slot (:class:`SlotDraws`)."""
         slot_of = self.residency.cache.page_slot
-        return [(blend, self.slots[slot_of[key]], model_view)
-                for blend, key, model_view in zip(plan.blends(), plan.drawn_keys.tolist(),
-                                                  plan.page_model_views(plan.drawn))]
+        keys = plan.drawn_keys
+        # groups in the order of their first page (nearest first), pages in plan order
+        unique, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+        by_first = np.argsort(first, kind="stable")
+        rank = np.empty(len(unique), np.int64)
+        rank[by_first] = np.arange(len(unique))
+        group = rank[inverse.ravel()]
+        order = np.argsort(group, kind="stable")
+        counts = np.bincount(group, minlength=len(unique))
+        return SlotDraws(
+            pages=[self.slots[slot_of[key]] for key in unique[by_first].tolist()],
+            starts=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+            blends=np.asarray(plan.blends(), np.float32).reshape(-1)[order],
+            model_views=plan.page_model_views(plan.drawn[order]))
+
+
+@dataclass
+class SlotDraws:
+    """
+    The pages one item draws from slots, grouped by slot: every page of a group (the copies
+    of a stored page at one level that look alike) is drawn from the group's
+    :class:`GpuPage` by one instanced draw.
+
+    Attributes
+    ----------
+    pages : list of GpuPage
+        Each group's.
+    starts : ndarray, dtype=int64, shape=(g + 1,)
+        Group k holds pages ``starts[k]:starts[k + 1]`` of the arrays below.
+    blends : ndarray, dtype=float32, shape=(n,)
+        Each page's blend towards its parents.
+    model_views : ndarray, shape=(n, 4, 4)
+        Each page's prototype coordinates (Å) to view, float64.
+    """
+
+    pages: list
+    starts: np.ndarray
+    blends: np.ndarray
+    model_views: np.ndarray
+
+    def __len__(self):
+        return len(self.blends)
+
+    @property
+    def group(self):
+        """The group of each page: int64, (n,)."""
+        return np.repeat(np.arange(len(self.pages)), np.diff(self.starts))
+
+    def records(self):
+        """The pages' :func:`~..core.frame.draw_records`, in order."""
+        origins = np.array([page.origin for page in self.pages], np.float32).reshape(-1, 3)
+        return draw_records(self.model_views, origins[self.group], self.blends)
 
 
 class PageStore:

@@ -15,13 +15,14 @@ from pathlib import Path
 
 from ..core._preprocess import RADIUS_MAX, RADIUS_MIN
 from ..core.effects import AO_SAMPLES
+from ..core.frame import RECORD_TEXELS
 from ..core.occlusion import BLOCK_POINTS, DEPTH_TEXEL
 from .uniforms import FRAME_DATA
 
 __all__ = ["ProgramSpec", "IMPOSTOR", "SURFACE_LISTS", "SURFACE", "BARRIER", "BOX",
            "COMPOSITE", "DEPTH_REDUCE", "DEPTH_OF_FIELD", "COPY", "AMBIENT_OCCLUSION", "AO_BLUR",
            "EDGES", "program", "release", "SHADER_DIR", "BLOCK_TEXTURE_WIDTH",
-           "SURFACE_NODE_WIDTH", "SURFACE_MAX_LIST", "AO_BLUR_RADIUS"]
+           "SURFACE_NODE_WIDTH", "RECORD_TEXTURE_WIDTH", "SURFACE_MAX_LIST", "AO_BLUR_RADIUS"]
 
 SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
 
@@ -50,6 +51,8 @@ _FULLSCREEN = dict(vertex=("fullscreen.vert.glsl",), vertex_in=((0, "VEC2", "aPo
                    interface=(("smooth", "VEC2", "vUv"),))
 #: Texels per row of the block list texture of occlusion culling.
 BLOCK_TEXTURE_WIDTH = 4096
+#: Texels per row of the texture of drawn pages' records (:func:`~..core.frame.draw_records`).
+RECORD_TEXTURE_WIDTH = 4096
 
 IMPOSTOR = ProgramSpec(
     name="impostor",
@@ -60,16 +63,18 @@ IMPOSTOR = ProgramSpec(
                ("flat", "VEC4", "vColor")),
     samplers=((0, "FLOAT_2D", "tPoints"), (1, "FLOAT_2D", "tParents"),
               (2, "FLOAT_2D", "tColors"), (3, "FLOAT_2D", "tParentColors"),
-              (4, "FLOAT_2D", "tBlocks")),
+              (4, "FLOAT_2D", "tBlocks"), (5, "FLOAT_2D", "tRecords")),
     uniform_buffers=((0, FRAME_DATA, "frame"),),
-    push_constants=(("FLOAT", "uBlend"), ("FLOAT", "uScale"), ("INT", "uTexWidth"),
-                    ("INT", "uBlendByDistance"), ("INT", "uUseBlocks"), ("INT", "uBlockOffset"),
-                    ("INT", "uCount"), ("VEC3", "uOrigin"), ("VEC3", "uOriginView")),
+    push_constants=(("FLOAT", "uScale"), ("INT", "uTexWidth"), ("INT", "uBlendByDistance"),
+                    ("INT", "uUseBlocks"), ("INT", "uBlockOffset"), ("INT", "uCount"),
+                    ("INT", "uRecordOffset")),
     fragment_out=_GBUFFER_OUT,
     # the radius code of preprocess.pointcode, so that the shader decodes what was encoded
     defines={"RADIUS_LOG_MIN": f"{math.log(RADIUS_MIN):.9g}",
              "RADIUS_LOG_STEP": f"{(math.log(RADIUS_MAX) - math.log(RADIUS_MIN)) / 65535:.9g}",
-             "BLOCK_POINTS": str(BLOCK_POINTS), "BLOCK_TEXTURE_WIDTH": str(BLOCK_TEXTURE_WIDTH)},
+             "BLOCK_POINTS": str(BLOCK_POINTS), "BLOCK_TEXTURE_WIDTH": str(BLOCK_TEXTURE_WIDTH),
+             "RECORD_TEXELS": str(RECORD_TEXELS),
+             "RECORD_TEXTURE_WIDTH": str(RECORD_TEXTURE_WIDTH)},
     writes_depth=True,
 )
 

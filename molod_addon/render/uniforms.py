@@ -55,10 +55,9 @@ class UniformBlock:
         data[self._slices[name]] = value.ravel()
 
 
-#: Per data set and frame: object space (Å) to view and clip space, the viewport and the
-#: DISTANCE mode's band (Å).
+#: Per data set and frame: view to clip space, the viewport and the DISTANCE mode's band (Å).
+#: (Each drawn page's model-view is in its record: core/frame.py draw_records.)
 FRAME_DATA = UniformBlock("FrameData", (
-    ("model_view", "mat4", "object (Å) to view (points use its 3x3 and uOriginView)"),
     ("projection", "mat4", "view to clip"),
     ("inverse_projection", "mat4", "clip to view"),
     ("viewport", "vec4", "x, y, width, height in pixels"),

@@ -360,17 +360,17 @@ def _render_size(scene, width, height):
     scene.render.resolution_percentage = 100
 
 
-def test_realize_turns_the_cameras_selection_into_points_with_radius_and_colour(lod_1f2n,
-                                                                             tmp_path):
+def test_realize_turns_the_cameras_selection_into_points_with_radius_and_colour(
+        lod_1f2n_flat, tmp_path):
     import bpy
 
-    scene, holder = _level_2_scene(lod_1f2n)
+    scene, holder = _level_2_scene(lod_1f2n_flat)
     scene.scene.camera.location = (0, 0, 6)
     _render_size(scene.scene, 320, 240)
     drawn = _rendered_by_camera(scene)
     assert 0 < drawn["points_drawn"] < 283_800
     assert bpy.ops.molod.realize() == {"FINISHED"}
-    points = bpy.data.objects["1f2n-assembly1 (realized)"]
+    points = bpy.data.objects["1f2n-assembly1-flat (realized)"]
     mesh = points.data
     # the render skips hidden blocks; Realize keeps them (other views, reflections, shadows)
     assert set(drawn["points_drawn_per_level"]) == {"2"}
@@ -390,6 +390,64 @@ def test_realize_turns_the_cameras_selection_into_points_with_radius_and_colour(
     assert np.allclose(np.array(points.matrix_world), np.array(holder.matrix_world))
 
     # Cycles draws the realized points where MOLOD draws the spheres
+    from molod_addon.blender import engine
+
+    ours = engine.last_frame["colour"][..., 3] > 0.5
+    cycles = _cycles_alpha(scene, tmp_path / "cycles.png") > 0.5
+    iou = (ours & cycles).sum() / (ours | cycles).sum()
+    assert ours.sum() > 2000 and iou > 0.9
+
+
+def test_realize_of_an_instanced_file_places_one_prototype_at_every_copy(lod_1f2n, tmp_path):
+    import bpy
+
+    from molod_addon.core.dataset import Dataset
+
+    scene, holder = _level_2_scene(lod_1f2n)
+    holder.molod.basic_level, holder.molod.render_level = 0, 0.0  # every atom
+    scene.scene.camera.location = (0, 0, 12)  # the whole capsid in view
+    _render_size(scene.scene, 160, 120)
+    drawn = _rendered_by_camera(scene)
+    assert drawn["points_selected"] == 283_800
+    assert bpy.ops.molod.realize() == {"FINISHED"}
+    root = bpy.data.objects["1f2n-assembly1 (realized)"]
+    assert root.type == "EMPTY" and root["molod_realized_for"] == "frames 1–250"
+    assert np.allclose(np.array(root.matrix_world), np.array(holder.matrix_world))
+    # one stored page at one level in one colour: one prototype, one object placing it
+    (copies,) = root.children
+    (prototype,) = copies.children
+    assert prototype.hide_render and prototype.hide_viewport
+    assert copies.modifiers["molod instances"].node_group.name == "molod instances"
+
+    # what Cycles gets: an instance of the prototype's points at each copy, all sharing them
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    instances = [(np.array(i.matrix_world), i.object.data) for i in depsgraph.object_instances
+                 if i.is_instance and i.parent.original == copies
+                 and isinstance(i.object.data, bpy.types.PointCloud)]
+    dataset = Dataset(lod_1f2n)
+    assert len(instances) == dataset.n_instances == 60
+    assert len({data.as_pointer() for _, data in instances}) == 1
+    assert sum(len(data.points) for _, data in instances) == 283_800  # as flattened
+    # the memory point: Blender's meshes hold the prototype's atoms and one vertex a copy
+    held = sum(len(o.data.vertices) for o in (copies, prototype))
+    assert held == 4_730 + 60 < 283_800 / 10
+    # the spheres of every instance, in the file's coordinates, fill the atoms' box (1 Å)
+    to_file = np.linalg.inv(np.array(holder.matrix_world))
+    low, high = np.full(3, np.inf), np.full(3, -np.inf)
+    for matrix, data in instances:
+        position = np.zeros(3 * len(data.points), np.float32)
+        data.attributes["position"].data.foreach_get("vector", position)
+        radius = np.zeros(len(data.points), np.float32)
+        data.attributes["radius"].data.foreach_get("value", radius)
+        local = to_file @ matrix  # prototype (Å) to the data set's object space (Å)
+        centre = position.reshape(-1, 3) @ local[:3, :3].T + local[:3, 3]
+        centre -= np.array(holder.molod.origin_offset)
+        low = np.minimum(low, (centre - radius[:, None]).min(axis=0))
+        high = np.maximum(high, (centre + radius[:, None]).max(axis=0))
+    atoms_low, atoms_high = dataset.atom_bounds()
+    assert np.abs(low - atoms_low).max() < 1.0 and np.abs(high - atoms_high).max() < 1.0
+
+    # Cycles draws the instances where MOLOD draws the spheres (the prototype itself unseen)
     from molod_addon.blender import engine
 
     ours = engine.last_frame["colour"][..., 3] > 0.5
@@ -536,6 +594,34 @@ def test_a_second_data_set_is_placed_beside_the_first_not_inside_it(lod_1f2n):
     width = one[1, 0] - one[0, 0]
     assert 0 < gap < 0.25 * width  # beside it, not far off
     assert np.allclose(second.location[1:], first.location[1:])
+
+
+def test_place_lattice_puts_copies_side_by_side_that_share_the_file(lod_1f2n):
+    import bpy
+
+    from molod_addon.blender.scene import open_dataset
+
+    Scene()
+    bpy.ops.molod.open_lod(filepath=str(lod_1f2n))
+    first = bpy.context.active_object
+    first.rotation_euler = (0.0, 0.0, np.pi / 2)  # the lattice follows the object's axes
+    first.molod.colour_scheme = "CHAIN"
+    assert bpy.ops.molod.place_lattice(count=2) == {"FINISHED"}
+    copies = [obj for obj in bpy.data.objects if obj.molod.lod_path == first.molod.lod_path]
+    assert len(copies) == 8
+    assert sorted(obj.name for obj in copies if obj is not first) == sorted(
+        f"{first.name} [{x},{y},{z}]" for x in (0, 1) for y in (0, 1) for z in (0, 1))[1:]
+    assert all(obj.molod.colour_scheme == "CHAIN" for obj in copies)  # the settings go along
+    bounds = open_dataset(first.molod.lod_path).metadata["bounds"]
+    size = (np.array(bounds["max"]) - np.array(bounds["min"])) * first.scale[0]  # the atoms'
+    # turned by 90° about z, the object's x axis is the world's y: its copy [1,0,0] lies
+    # beside it along y, spaced by the atoms' bounds
+    beside = bpy.data.objects[f"{first.name} [1,0,0]"]
+    assert np.allclose(beside.location - first.location, [0.0, size[0], 0.0], atol=1e-6)
+    corner = bpy.data.objects[f"{first.name} [1,1,1]"]
+    assert np.allclose(corner.location - first.location, [-size[1], size[0], size[2]],
+                       atol=1e-6)
+    assert all(np.allclose(obj.rotation_euler, first.rotation_euler) for obj in copies)
 
 
 def test_a_pdb_id_without_online_access_is_refused_with_the_reason():

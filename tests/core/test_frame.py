@@ -9,7 +9,7 @@ from molod_addon.core.lod import LodSettings
 
 # the keys `python -m molod_addon render --stats` documents (README), in this order
 STATS_KEYS = ["points_total", "points_drawn", "points_drawn_per_level", "points_selected",
-              "points_occluded", "occlusion_passes", "pages_total", "pages_visible",
+              "points_occluded", "occlusion_passes", "draw_calls", "pages_total", "pages_visible",
               "pages_resident", "pages_uploaded", "pages_overflow", "pages_recoloured",
               "gpu_bytes", "slots",
               "surface_entries", "surface_capacity", "surface_overflow", "surface_max_list",
@@ -144,3 +144,31 @@ def test_duplicates_in_one_frame_keep_each_others_slots(lod_1f2n_flat):
     # in the next frame it takes them
     again = plan_item(second, residency, view, projection, 720, frame=2)
     assert np.array_equal(again.drawn, other.selection.pages[:2])
+
+
+def test_a_draw_record_places_a_page_far_from_the_origin_as_its_model_view_does():
+    from molod_addon.core.frame import RECORD_TEXELS, draw_records
+
+    angle = 0.7
+    rotation = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0],
+                         [0, 0, 1]]) * 0.01  # an Empty's scale
+    model_views = np.tile(np.eye(4), (2, 1, 1))
+    model_views[:, :3, :3] = rotation
+    origins = np.array([[1e6, -2e6, 5e5], [10.0, 20.0, 30.0]], np.float32)  # Å
+    # the first page 10⁶ Å out, seen from 3 Blender units (300 Å) away
+    model_views[0, :3, 3] = -rotation @ origins[0] + [0.5, -0.2, -3.0]
+    model_views[1, :3, 3] = [5.0, 5.0, -30.0]
+    records = draw_records(model_views, origins, [0.25, 1.0], [0, 7])
+    assert records.shape == (2, RECORD_TEXELS, 4) and records.dtype == np.float32
+    # what the vertex stage does: (point - origin) turned by the columns, plus the origin's
+    # view position; a point 2 Å from an origin 10⁶ Å out lands where float64 puts it
+    points = origins + np.float32(2.0)
+    columns = records[:, :3, :3].astype(np.float64)
+    placed = (np.einsum("nki,nk->ni", columns, (points - origins).astype(np.float64))
+              + records[:, 3, :3])
+    exact = (np.einsum("nij,nj->ni", model_views[:, :3, :3], points.astype(np.float64))
+             + model_views[:, :3, 3])
+    assert np.abs(placed - exact).max() < 1e-5  # Blender units: 0.001 Å
+    assert records[:, 3, 3].tolist() == [0.25, 1.0]
+    assert np.array_equal(records[:, 4, :3], origins)
+    assert records[:, 4, 3].view(np.uint32).tolist() == [0, 7]

@@ -1,7 +1,9 @@
 """Planning the frames of an instanced data set (1f2n assembly 1: 60 copies of one stored
-page): culling, levels and GPU slots per copy, without a GPU."""
+page): culling, levels and GPU slots per copy, and what Realize places per copy, without a
+GPU."""
 
 import numpy as np
+import pytest
 
 from molod_addon.core.dataset import Dataset
 from molod_addon.core.frame import DrawItem, Residency, plan_item
@@ -97,3 +99,73 @@ def test_realize_places_every_copy_as_the_flattened_file_holds_it(lod_1f2n, lod_
     assert np.abs(instanced[0] - flattened[0]).max() <= 1e-3
     assert np.array_equal(instanced[1], flattened[1])
     assert np.array_equal(instanced[2], flattened[2])
+
+
+def _placed(prototypes):
+    """Every copy's points of `prototypes` placed in the file: positions, radii, colours."""
+    positions, radii, colours = [], [], []
+    for prototype in prototypes:
+        rotation, translation = prototype.transforms[:, :3, :3], prototype.transforms[:, :3, 3]
+        placed = np.einsum("kij,mj->kmi", rotation, prototype.position.astype(np.float64))
+        positions.append((placed + translation[:, None]).reshape(-1, 3))
+        radii.append(np.tile(prototype.radius, len(prototype.pages)))
+        colours.append(np.tile(prototype.colour, (len(prototype.pages), 1)))
+    return np.concatenate(positions), np.concatenate(radii), np.concatenate(colours)
+
+
+def test_realized_prototypes_place_the_points_realize_gives_once_per_look(lod_1f2n):
+    from molod_addon.core.colouring import ChainStyle
+    from molod_addon.core.realize import realized_points, realized_prototypes
+
+    # near one side of the capsid, by chain, one chain group hidden: copies at several levels
+    # in four colour classes, the far side culled
+    dataset, item, centres, middle = _copies(
+        lod_1f2n, colour_scheme="CHAIN", chain_style=ChainStyle.of(hidden={"C"}),
+        lod=LodSettings(mode="AUTO", error_pixels=4.0))
+    near = int(np.argmax(centres[:, 2]))
+    view = look_at(centres[near] + (centres[near] - middle) * 0.4, middle)
+    views = [(view, perspective(np.radians(30), 1.0, 1.0, 2e3))]
+    prototypes = realized_prototypes(item, views, 200)
+    flat = realized_points(item, views, 200)
+    looks = {(p.stored_page, p.level, p.colour_class) for p in prototypes}
+    assert len(looks) == len(prototypes) >= 6
+    assert len({p.level for p in prototypes}) >= 2
+    assert len({p.colour_class for p in prototypes}) == 4
+    pages = np.concatenate([p.pages for p in prototypes])
+    assert len(pages) == len(set(pages.tolist())) < 60
+    # the same points, placed alike (1e-3 Å), with the same radii and colours
+    assert sum(p.placed_points for p in prototypes) == len(flat[0])
+    from scipy.spatial import cKDTree
+
+    ours = _placed(prototypes)
+    distance, match = cKDTree(flat[0]).query(ours[0])
+    assert distance.max() <= 1e-3 and len(np.unique(match)) == len(match)
+    assert np.array_equal(ours[1], flat[1][match]) and np.array_equal(ours[2], flat[2][match])
+    # what is stored: each look once, far fewer points than are placed
+    assert sum(len(p.position) for p in prototypes) < len(flat[0]) / 5
+    for p in prototypes:
+        assert p.transforms.shape == (len(p.pages), 4, 4) and p.position.dtype == np.float32
+
+
+def test_instance_placements_are_the_transforms_rotation_translation_and_sign(lod_1f2n):
+    from molod_addon.core.realize import instance_placements
+
+    transforms = Dataset(lod_1f2n).instance_transform
+    mirrored = transforms[:3] @ np.diag([1.0, -1.0, 1.0, 1.0])  # a reflection, det -1
+    translation, quaternion, sign = instance_placements(np.concatenate([transforms, mirrored]))
+    w, x, y, z = quaternion.T
+    rotation = np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
+    expected = np.concatenate([transforms, mirrored])
+    assert np.allclose(np.linalg.norm(quaternion, axis=1), 1.0) and (w >= 0).all()
+    # the file's rotations are orthonormal to ~1e-8: the quaternions give the nearest rotation
+    assert np.abs(sign[:, None, None] * rotation - expected[:, :3, :3]).max() < 1e-7
+    assert np.array_equal(translation, expected[:, :3, 3])
+    assert np.array_equal(sign, [1.0] * 60 + [-1.0] * 3)
+    # the identity, and a half turn (trace -1, where the usual formula divides by ~0)
+    _, quaternion, _ = instance_placements(np.stack([np.eye(4), np.diag([1.0, -1, -1, 1])]))
+    assert np.allclose(np.abs(quaternion), [[1, 0, 0, 0], [0, 1, 0, 0]])
+    with pytest.raises(ValueError, match="not a rotation"):
+        instance_placements(np.diag([2.0, 1, 1, 1]))

@@ -15,10 +15,12 @@ molod in a real Blender window: ``make gui-test`` runs this.
 4. runs ``tests/gui/faults_check.py`` the same way, in a Blender of its own (bad input, a
    cancelled import of ``../shared/data/1sva.cif.gz`` assembly 1, a deleted .lod, a tiny GPU
    budget, undo/redo, F3, F12, save and reopen; results in OUT/faults),
-5. prints every check of both ``result.json`` files and where the screenshots are, and exits 1
-   when a check failed, a script did not finish or screenshots are missing.
+5. runs ``tests/gui/scale_check.py`` the same way: a billion-atom lattice of 64 Empties of
+   ``../shared/data/1M4X.cif`` assembly 1, imported instanced (results in OUT/scale),
+6. prints every check of the three ``result.json`` files and where the screenshots are, and
+   exits 1 when a check failed, a script did not finish or screenshots are missing.
 
-``--only viewport`` or ``--only faults`` runs one of the two scripts.
+``--only viewport``, ``--only faults`` or ``--only scale`` runs one of the scripts.
 
 No pytest: the plain suite (``make test``) does not run this.
 """
@@ -39,6 +41,7 @@ DATA = ROOT.parent / "shared" / "data"
 HERE = Path(__file__).resolve().parent
 STRUCTURE, ASSEMBLY = "1f2n.cif", "1"
 CANCEL_STRUCTURE, CANCEL_ASSEMBLY = "1sva.cif.gz", "1"  # ~12 s to build: time to press Esc
+SCALE_STRUCTURE, SCALE_ASSEMBLY = "1M4X.cif", "1"  # 1,680 copies: a lattice of 64 is 10^9 atoms
 # name -> (script, results folder under OUT ("" is OUT), screenshots it must write)
 RUNS = {
     "viewport": (HERE / "viewport_check.py", "",
@@ -46,6 +49,7 @@ RUNS = {
                   "effects-dof", "rendered", "window")),
     "faults": (HERE / "faults_check.py", "faults",
                ("cancel-during", "budget-tiny", "lod-gone-sidebar", "reopened")),
+    "scale": (HERE / "scale_check.py", "scale", ("lattice-full", "lattice-close")),
 }
 
 
@@ -94,7 +98,7 @@ def build_zip():
 def stage(zip_path, src):
     """The folder the rig copies to /src: the zip, the structures, config.json and
     viewport_check.py (faults_check.py imports its helpers)."""
-    structures = [DATA / STRUCTURE, DATA / CANCEL_STRUCTURE]
+    structures = [DATA / STRUCTURE, DATA / CANCEL_STRUCTURE, DATA / SCALE_STRUCTURE]
     for structure in structures:
         if not structure.is_file():
             fail(f"{structure} is missing (the GUI test imports it)")
@@ -108,7 +112,8 @@ def stage(zip_path, src):
     shutil.copy2(RUNS["viewport"][0], src / RUNS["viewport"][0].name)
     (src / "config.json").write_text(json.dumps(
         {"zip": zip_path.name, "structure": STRUCTURE, "assembly": ASSEMBLY,
-         "cancel_structure": CANCEL_STRUCTURE, "cancel_assembly": CANCEL_ASSEMBLY}))
+         "cancel_structure": CANCEL_STRUCTURE, "cancel_assembly": CANCEL_ASSEMBLY,
+         "scale_structure": SCALE_STRUCTURE, "scale_assembly": SCALE_ASSEMBLY}))
 
 
 def clean_blender_user_state():

@@ -49,3 +49,36 @@ def test_coarse_levels_of_instanced_and_flattened_files_look_alike(lod_1f2n, lod
     assert (one & every).sum() / (one | every).sum() > 0.97
     both = one & every
     assert np.abs(instanced["colour"] - flattened["colour"])[both].mean() < 0.05
+
+
+@pytest.mark.parametrize("occlusion", [False, True])
+def test_every_copy_of_a_stored_page_at_one_level_is_one_draw(lod_1f2n, lod_1f2n_flat,
+                                                              occlusion):
+    settings = dict(colour_scheme="ELEMENT", lod_mode="MANUAL", basic_level=0, render_level=0.0,
+                    occlusion_culling=occlusion)
+    instanced, flattened = (_render(lod, _VIEW, **settings)["stats"]
+                            for lod in (lod_1f2n, lod_1f2n_flat))
+    # 60 copies from one slot: one draw, or one per depth band (each of the band's blocks)
+    assert instanced["points_drawn_per_level"] == {"0": instanced["points_drawn"]}
+    assert instanced["draw_calls"] == max(instanced["occlusion_passes"], 1)
+    # the flattened file's pages are drawn one by one
+    assert flattened["draw_calls"] >= flattened["pages_visible"] > 20
+
+
+def test_copies_out_of_view_in_a_lattice_upload_and_draw_nothing(lod_1f2n_flat):
+    # 3 × 3 Empties 1,000 Å apart, seen closely from above the middle one's centre; a
+    # budget of their own, so that no earlier render left their pages resident
+    scene = Scene()
+    for x in (-1000.0, 0.0, 1000.0):
+        for y in (-1000.0, 0.0, 1000.0):
+            scene.add(lod_1f2n_flat, location=(x, y, 0.0), colour_scheme="ELEMENT",
+                      gpu_budget_mb=1001.0)
+    view = look_at(_MIDDLE + [0.0, 0.0, 400.0], _MIDDLE, up=(0.0, 1.0, 0.0))
+    frame = scene.render(view, perspective(np.radians(30), 1.0, 10.0, 5000.0), (160, 160))
+    stats = frame["stats"]
+    drawing = [item for item in stats["items"] if item["points_drawn"]]
+    assert len(stats["items"]) == 9 and len(drawing) == 1
+    assert all(item["pages_visible"] == 0 and item["pages_uploaded"] == 0
+               for item in stats["items"] if item not in drawing)
+    assert stats["pages_uploaded"] == drawing[0]["pages_uploaded"] > 0
+    assert stats["points_total"] == 9 * 283_800

@@ -6,15 +6,15 @@ from molod_addon.render.uniforms import FRAME_DATA, UniformBlock
 
 
 def test_frame_data_is_packed_as_std140_declares_it():
-    model_view = np.arange(16, dtype=np.float64).reshape(4, 4)
-    data = FRAME_DATA.pack(model_view=model_view, viewport=(0, 0, 640, 480),
+    projection = np.arange(16, dtype=np.float64).reshape(4, 4)
+    data = FRAME_DATA.pack(projection=projection, viewport=(0, 0, 640, 480),
                            distance_band=(400.0, 200.0), level_offset=2)
-    assert data.dtype == np.float32 and data.shape == (56,)  # 14 vec4s
-    assert data[:16].tolist() == model_view.T.ravel().tolist()  # column-major
-    assert data[48:52].tolist() == [0, 0, 640, 480]
-    assert data[52:56].tolist() == [400.0, 200.0, 2.0, 0.0]
+    assert data.dtype == np.float32 and data.shape == (40,)  # 10 vec4s
+    assert data[:16].tolist() == projection.T.ravel().tolist()  # column-major
+    assert data[32:36].tolist() == [0, 0, 640, 480]
+    assert data[36:40].tolist() == [400.0, 200.0, 2.0, 0.0]
     assert "  vec2 distance_band;" in FRAME_DATA.glsl()
-    assert FRAME_DATA.glsl().startswith("struct FrameData {\n  mat4 model_view;")
+    assert FRAME_DATA.glsl().startswith("struct FrameData {\n  mat4 projection;")
 
 
 def test_members_are_aligned_as_std140_asks():

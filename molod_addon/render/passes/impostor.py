@@ -9,14 +9,18 @@ bands hidden behind it are skipped (:mod:`...core.occlusion`; the image does not
 
 import numpy as np
 
-from ...core.frame import origin_in_view
+from ...core.frame import draw_records
 from ...core.occlusion import (BLOCK_POINTS, DEPTH_TEXEL, MAX_BANDS, DepthPyramid,
                                beyond_far_plane, box_windows, depth_layers, outside_screen)
 from .. import shaders
-from ..pages import word_texture
+from ..pages import float_texture
 from ..uniforms import FRAME_DATA
 
-__all__ = ["ImpostorPass", "PageDraw", "block_list", "reduce_depth", "block_boxes_of"]
+__all__ = ["ImpostorPass", "PageDraw", "block_list", "reduce_depth", "block_boxes_of",
+           "MAX_INSTANCES"]
+
+#: Most points one draw call draws (gpu_InstanceIndex is a 32-bit int).
+MAX_INSTANCES = 1 << 30
 
 
 class ImpostorPass:
@@ -25,11 +29,12 @@ class ImpostorPass:
 
     def __init__(self):
         self._no_blocks = None  # what tBlocks is bound to while no block list is used
-        self._band_blocks = None
+        self._draws = []  # this frame's PageDraws: their textures outlive the draws
 
     def run(self, frame):
         import gpu
 
+        self._draws = []
         with frame.targets.gbuffer.bind():
             self._begin(frame)
             for drawn in frame.items:
@@ -51,30 +56,32 @@ class ImpostorPass:
     def _draw_item(self, frame, drawn):
         plan = drawn.plan
         if self._no_blocks is None:
-            self._no_blocks = block_list(np.zeros(1, np.uint32))
+            self._no_blocks = block_list(np.zeros((1, 2), np.uint32))
         draw = PageDraw(shaders.program(shaders.IMPOSTOR), frame, drawn, self._no_blocks)
+        self._draws.append(draw)  # its textures must outlive the pass's draws
+        top = plan.item.dataset.n_levels - 1
         if len(plan.overflow):
-            draw.overview(drawn.pages.overview, plan.overflow, plan.item.dataset.n_levels - 1,
+            draw.overview(drawn.pages.overview, plan.overflow, top,
                           plan.page_model_views(plan.overflow))
-            drawn.stats.count_level(plan.item.dataset.n_levels - 1, len(plan.overflow))
+            drawn.stats.count_level(top, len(plan.overflow))
         pages = drawn.pages.drawn_pages(plan)
         if plan.item.occlusion:
             self._draw_front_to_back(frame, pages, draw, drawn.stats)
         else:
-            for page_blend, gpu_page, model_view in pages:
-                draw.whole(page_blend, gpu_page, model_view)
-                drawn.stats.count_level(gpu_page.level, gpu_page.count)
+            draw.whole(pages)
+            for gpu_page, n in zip(pages.pages, np.diff(pages.starts).tolist()):
+                drawn.stats.count_level(gpu_page.level, gpu_page.count * n)
+        drawn.stats.draw_calls += draw.calls
 
     def _draw_front_to_back(self, frame, pages, draw, stats):
-        """Draw the blocks of `pages` ((blend, GpuPage, model-view) triples) in depth bands,
-        nearest first; a block hidden behind the depth drawn by earlier bands is skipped."""
-        if not pages:
+        """Draw the blocks of `pages` (:class:`~..pages.SlotDraws`) in depth bands, nearest
+        first; a block hidden behind the depth drawn by earlier bands is skipped."""
+        if not len(pages):
             return
         width, height = frame.width, frame.height
         boxes, owner, block, points = block_boxes_of(pages, draw.lod)
         rectangle, near_depth, near, far, testable = box_windows(
-            boxes, np.array([model_view for _, _, model_view in pages]), frame.projection,
-            width, height, which=owner)
+            boxes, pages.model_views, frame.projection, width, height, which=owner)
         off = (outside_screen(rectangle, testable, width, height)
                | beyond_far_plane(near, testable, frame.projection))
         stats.points_occluded += int(points[off].sum())
@@ -93,10 +100,8 @@ class ImpostorPass:
                 chosen = chosen[~hidden]
             if len(chosen) == 0:
                 continue
-            # kept until the next band's: the texture must outlive the draws that read it
-            self._band_blocks, runs = draw.listed_blocks(pages, owner, block, chosen)
-            for page, first, end in runs:
-                stats.count_level(pages[page][1].level, int(points[chosen[first:end]].sum()))
+            for group, first, end in draw.listed_blocks(pages, owner, block, chosen):
+                stats.count_level(pages.pages[group].level, int(points[chosen[first:end]].sum()))
             stats.occlusion_passes += 1
             if stop < len(kept):
                 pyramid = reduce_depth(frame)
@@ -107,7 +112,10 @@ class PageDraw:
     """
     The draw calls of one item's points with a bound program of the impostor vertex stage
     (the impostor pass's, or the surface lists'): sets the item's frame data, scale and
-    blending mode, then draws pages whole, by blocks or from the overview.
+    blending mode, then draws pages whole, by blocks or from the overview. Each draw is
+    instanced over the records (:func:`~...core.frame.draw_records`) of every page it
+    places: all copies of a stored page at one level are one draw. The textures it makes are
+    kept until it is dropped, which must not happen before its draws are done.
 
     Parameters
     ----------
@@ -117,14 +125,18 @@ class PageDraw:
     drawn : DrawnItem
     no_blocks : GPUTexture
         What the block list is bound to while whole pages are drawn.
+
+    Attributes
+    ----------
+    calls : int
+        Draws issued.
     """
 
     def __init__(self, program, frame, drawn, no_blocks):
         plan, lod = drawn.plan, drawn.plan.item.lod
         self.program, self.resources, self.lod = program, frame.resources, lod
-        self.model_view = plan.model_view
         self.frame_data = FRAME_DATA.pack(
-            model_view=plan.model_view, projection=frame.projection,
+            projection=frame.projection,
             inverse_projection=np.linalg.inv(frame.projection),
             viewport=(0, 0, frame.width, frame.height),
             distance_band=_distance_band(lod))
@@ -134,87 +146,90 @@ class PageDraw:
         program.uniform_int("uBlendByDistance", int(lod.mode == "DISTANCE"))
         program.uniform_int("uUseBlocks", 0)
         program.uniform_sampler("tBlocks", no_blocks)
+        self.calls = 0
+        self._textures = []
+        self._records_of = self._records_texture = None
 
     def overview(self, overview, pages, top, model_views):
         """The overview's sphere of each of `pages` (their coarsest level), each placed by
-        its model-view (float64, (len(pages), 4, 4))."""
-        self.program.uniform_float("uBlend", 0.0)
+        its model-view (float64, (len(pages), 4, 4)), in one draw."""
+        pages = np.asarray(pages, np.int64)
+        self.program.uniform_sampler("tRecords", self._records(
+            draw_records(model_views, overview.origins[pages], 0.0, pages)))
         # the coarsest level has no parents: it stands in for its own
         _bind_textures(self.program, overview.width, overview.points, overview.points,
                        overview.colours, overview.colours)
         self._level_offset(top)
-        for page, model_view in zip(pages, model_views):
-            self._place(model_view)
-            self._origin(overview.origins[page])
-            self.resources.corner_quad.draw_instanced(self.program, instance_start=int(page),
-                                                      instance_count=1)
+        self._draw_records(0, len(pages), 1)
 
-    def whole(self, page_blend, gpu_page, model_view):
-        """Every point of the page, placed by `model_view` (prototype coordinates to view)."""
-        self._bind(page_blend, gpu_page, model_view)
-        self.resources.corner_quad.draw_instanced(self.program, instance_start=0,
-                                                  instance_count=gpu_page.count)
-
-    def use_blocks(self, block_list):
-        """Draw the blocks listed in `block_list` (a texture of block ids) from now on, or
-        whole pages again (None)."""
-        if block_list is not None:
-            self.program.uniform_sampler("tBlocks", block_list)
-        self.program.uniform_int("uUseBlocks", int(block_list is not None))
+    def whole(self, pages):
+        """Every point of `pages` (:class:`~..pages.SlotDraws`), one draw per group."""
+        self._bind_records(pages)
+        for group, gpu_page in enumerate(pages.pages):
+            self._bind(gpu_page)
+            start, stop = pages.starts[group:group + 2].tolist()
+            self._draw_records(start, stop - start, gpu_page.count)
 
     def listed_blocks(self, pages, owner, block, chosen):
         """
         Draw blocks `chosen` (indices into `owner` and `block` of :func:`block_boxes_of`,
-        grouped by page) of `pages`, then whole pages again.
+        in the order of their pages) of `pages` (:class:`~..pages.SlotDraws`), one draw per
+        group, then whole pages again.
 
         Returns
         -------
-        GPUTexture
-            The block list the draws read: keep it until the next one.
         list of (int, int, int)
-            Per page drawn, its index in `pages` and the range of `chosen` drawn with it.
+            Per draw, its group and the range of `chosen` it drew.
         """
-        listed = block_list(block[chosen].astype(np.uint32))
-        self.use_blocks(listed)
-        starts = np.flatnonzero(np.diff(owner[chosen], prepend=-1, append=-1))
-        runs = [(int(owner[chosen[first]]), int(first), int(end))
+        self._bind_records(pages)
+        listed = block_list(np.stack([block[chosen], owner[chosen]], axis=1).astype(np.uint32))
+        self._textures.append(listed)
+        self.program.uniform_sampler("tBlocks", listed)
+        self.program.uniform_int("uUseBlocks", 1)
+        group = pages.group[owner[chosen]]
+        starts = np.flatnonzero(np.diff(group, prepend=-1, append=-1))
+        runs = [(int(group[first]), int(first), int(end))
                 for first, end in zip(starts[:-1], starts[1:])]
-        for page, first, end in runs:
-            self.blocks(*pages[page], first, end - first)
-        self.use_blocks(None)
-        return listed, runs
+        for run_group, first, end in runs:
+            gpu_page = pages.pages[run_group]
+            self._bind(gpu_page)
+            self.program.uniform_int("uBlockOffset", first)
+            self.program.uniform_int("uCount", gpu_page.count)
+            self.resources.corner_quad.draw_instanced(
+                self.program, instance_start=0, instance_count=(end - first) * BLOCK_POINTS)
+            self.calls += 1
+        self.program.uniform_int("uUseBlocks", 0)
+        return runs
 
-    def blocks(self, page_blend, gpu_page, model_view, offset, n_blocks):
-        """The page's blocks listed in the bound block list from `offset` on."""
-        self._bind(page_blend, gpu_page, model_view)
-        self.program.uniform_int("uBlockOffset", offset)
-        self.program.uniform_int("uCount", gpu_page.count)
-        self.resources.corner_quad.draw_instanced(self.program, instance_start=0,
-                                                  instance_count=n_blocks * BLOCK_POINTS)
+    def _bind_records(self, pages):
+        """Bind the records of `pages` (a :class:`~..pages.SlotDraws`), made once."""
+        if self._records_of is not pages:
+            self._records_of, self._records_texture = pages, self._records(pages.records())
+        self.program.uniform_sampler("tRecords", self._records_texture)
 
-    def _bind(self, page_blend, gpu_page, model_view):
-        self.program.uniform_float("uBlend", page_blend)
+    def _records(self, records):
+        """The texture of `records` ((n, RECORD_TEXELS, 4) float32), kept while this lives."""
+        texture = float_texture(records.reshape(-1, 4), shaders.RECORD_TEXTURE_WIDTH,
+                                "RGBA32F")
+        self._textures.append(texture)
+        return texture
+
+    def _draw_records(self, first, n, count):
+        """Draw `count` points of each of the `n` bound records from `first` on, in draws of
+        at most MAX_INSTANCES points."""
+        per_draw = max(1, MAX_INSTANCES // max(count, 1))
+        self.program.uniform_int("uCount", count)
+        for start in range(first, first + n, per_draw):
+            self.program.uniform_int("uRecordOffset", start)
+            self.resources.corner_quad.draw_instanced(
+                self.program, instance_start=0,
+                instance_count=min(per_draw, first + n - start) * count)
+            self.calls += 1
+
+    def _bind(self, gpu_page):
         _bind_textures(self.program, gpu_page.width, gpu_page.points, gpu_page.parents,
                        gpu_page.colours, gpu_page.parent_colours)
         self._level_offset(gpu_page.level)
-        self._place(model_view)
-        self._origin(gpu_page.origin)
-
-    def _place(self, model_view):
-        """Draw from now on with `model_view` (an instance's; the frame data holds the last
-        one set)."""
-        if model_view is not self.model_view and not np.array_equal(model_view,
-                                                                    self.model_view):
-            self.model_view = model_view
-            FRAME_DATA.set(self.frame_data, "model_view", model_view)
-            self._ubo.update(self.frame_data)
-
-    def _origin(self, origin):
-        """The bound page's origin, and its view-space position worked out in float64: the
-        shader draws the points relative to it (:func:`~...core.frame.page_origins`)."""
-        self.program.uniform_float("uOrigin", tuple(map(float, origin)))
-        self.program.uniform_float("uOriginView",
-                                   tuple(map(float, origin_in_view(self.model_view, origin))))
 
     def _level_offset(self, level):
         """DISTANCE mode: how many levels above the basic level the bound page holds."""
@@ -225,7 +240,7 @@ class PageDraw:
 
 def block_boxes_of(pages, lod):
     """
-    The blocks of `pages` ((blend, GpuPage, model-view) triples), page after page.
+    The blocks of `pages` (:class:`~..pages.SlotDraws`), page after page.
 
     Returns
     -------
@@ -235,14 +250,21 @@ def block_boxes_of(pages, lod):
     owner, block, points : ndarray, dtype=int, shape=(k,)
         The index in `pages` of the block's page, the block's index in it, and its points.
     """
-    boxes = np.concatenate([
-        gpu_page.blocks if page_blend == 0 and lod.mode != "DISTANCE"
-        else gpu_page.blended_blocks for page_blend, gpu_page, _ in pages])
-    owner = np.repeat(np.arange(len(pages)), [len(p.blocks) for _, p, _ in pages])
-    block = np.concatenate([np.arange(len(p.blocks)) for _, p, _ in pages])
-    points = np.minimum(BLOCK_POINTS, np.array([p.count for _, p, _ in pages])[owner]
-                        - block * BLOCK_POINTS)
-    return boxes, owner, block, points
+    boxes, owner, block, points = [], [], [], []
+    for group, gpu_page in enumerate(pages.pages):
+        start, stop = pages.starts[group:group + 2].tolist()
+        n_blocks = len(gpu_page.blocks)
+        plain = (pages.blends[start:stop] == 0) & (lod.mode != "DISTANCE")
+        boxes.append(np.where(plain[:, None, None, None], gpu_page.blocks[None],
+                              gpu_page.blended_blocks[None]).reshape(-1, 2, 3))
+        owner.append(np.repeat(np.arange(start, stop), n_blocks))
+        indices = np.arange(n_blocks)
+        block.append(np.tile(indices, stop - start))
+        points.append(np.tile(np.minimum(BLOCK_POINTS, gpu_page.count - indices * BLOCK_POINTS),
+                              stop - start))
+    if not boxes:
+        return (np.zeros((0, 2, 3), np.float32), *(np.zeros(0, np.int64) for _ in range(3)))
+    return tuple(np.concatenate(parts) for parts in (boxes, owner, block, points))
 
 
 def _distance_band(lod):
@@ -259,9 +281,11 @@ def _bind_textures(program, width, points, parents, colours, parent_colours):
     program.uniform_sampler("tParentColors", parent_colours)
 
 
-def block_list(blocks):
-    """A texture of block ids (uint32 bits in R32F)."""
-    return word_texture(blocks, shaders.BLOCK_TEXTURE_WIDTH)
+def block_list(entries):
+    """A texture of block list entries ((n, 2) uint32: block id and record, their bits in
+    RG32F)."""
+    data = np.ascontiguousarray(entries, dtype=np.uint32).view(np.float32)
+    return float_texture(data.reshape(-1, 2), shaders.BLOCK_TEXTURE_WIDTH, "RG32F")
 
 
 def reduce_depth(frame):

@@ -50,7 +50,7 @@ class SurfacePass:
         self._nodes = None  # (links, centres) images of the capacity
         self._counter = None
         self._no_blocks = None
-        self._blocks = None
+        self._draws = []  # this frame's PageDraws: their textures outlive the draws
 
     def run(self, frame):
         items = [drawn for drawn in frame.items if drawn.plan.item.style == "SURFACE"]
@@ -59,6 +59,7 @@ class SurfacePass:
         limit = capacity_limit([drawn.plan.item.gpu_budget_mb for drawn in items])
         capacity = min(max(self._capacity, INITIAL_CAPACITY), limit)
         spheres = reduce_depth(frame)  # what hides a sphere of influence: the spheres drawn
+        self._draws = []
         while True:
             entries = self._build_lists(frame, items, capacity, spheres)
             if entries <= capacity or capacity >= limit:
@@ -89,7 +90,7 @@ class SurfacePass:
                                                color_slots=(scratch,))
         program = shaders.program(shaders.SURFACE_LISTS)
         if self._no_blocks is None:
-            self._no_blocks = block_list(np.zeros(1, np.uint32))
+            self._no_blocks = block_list(np.zeros((1, 2), np.uint32))
         with framebuffer.bind():
             gpu.state.viewport_set(0, 0, frame.width, frame.height)
             gpu.state.depth_test_set("LESS_EQUAL")
@@ -111,6 +112,7 @@ class SurfacePass:
     def _push_item(self, program, frame, drawn, spheres):
         plan, sharpness = drawn.plan, drawn.plan.item.sharpness
         draw = PageDraw(program, frame, drawn, self._no_blocks)
+        self._draws.append(draw)  # its textures must outlive the lists' draws
         scale = float(model.influence_radius(1.0, sharpness, n=model.INFLUENCE_N))
         program.uniform_float("uInfluenceScale", scale)
         program.uniform_float("uSharpness", float(sharpness))
@@ -120,24 +122,24 @@ class SurfacePass:
             frame.stats.surface_points += len(plan.overflow)
         pages = drawn.pages.drawn_pages(plan)
         if not plan.item.occlusion:
-            for page_blend, gpu_page, model_view in pages:
-                draw.whole(page_blend, gpu_page, model_view)
-                frame.stats.surface_points += gpu_page.count
+            draw.whole(pages)
+            frame.stats.surface_points += sum(
+                gpu_page.count * n for gpu_page, n in zip(pages.pages, np.diff(pages.starts)))
             return
-        if not pages:
+        if not len(pages):
             return
         # blocks whose spheres of influence lie behind the spheres everywhere they cover
         # would push nothing (the early depth test rejects each of their fragments): skip them
         boxes, owner, block, points = block_boxes_of(pages, draw.lod)
         rectangle, near_depth, near, _, testable = box_windows(
-            influence_boxes(boxes, scale), np.array([mv for _, _, mv in pages]),
+            influence_boxes(boxes, scale), pages.model_views,
             frame.projection, frame.width, frame.height, which=owner)
         kept = np.flatnonzero(~outside_screen(rectangle, testable, frame.width, frame.height)
                               & ~beyond_far_plane(near, testable, frame.projection)
                               & ~spheres.hidden(rectangle, near_depth, testable))
         if not len(kept):
             return
-        self._blocks, _ = draw.listed_blocks(pages, owner, block, kept)  # alive while drawn
+        draw.listed_blocks(pages, owner, block, kept)
         frame.stats.surface_points += int(points[kept].sum())
 
     def _trace(self, frame):
