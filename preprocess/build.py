@@ -84,6 +84,11 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
     """
     _check_parameters(max_atoms_per_page, method, jobs, radius_rule)
     source = Path(source)
+    if scheduler is not None:
+        # imported only here: the add-on and the plain build never need dask
+        from .distributed import check_scheduler
+
+        check_scheduler(scheduler)  # before the reading, which may take minutes
     report = progress or (lambda stage, done, total: None)
     report("reading", 0, 1)
     instanced = assembly is not None and not flatten

@@ -13,7 +13,8 @@ every page came back (atomically, as a local build does).
 ``"local"`` starts a ``LocalCluster`` of ``jobs`` single-threaded worker processes on this
 machine, closed at the end of the build whatever ends it; an address
 (``tcp://HOST:PORT``) uses a cluster the user started with ``dask scheduler`` and
-``dask worker``.
+``dask worker``. Before anything is read, the build checks that the scheduler answers and has
+a worker (:func:`check_scheduler`), and again when it sends the pages.
 
 A worker that dies takes its tasks with it; the scheduler runs them again on the others
 (Dask's default, up to ``distributed.scheduler.allowed-failures`` = 3 deaths per task), so
@@ -43,10 +44,13 @@ except ImportError as error:  # one line, as every error of the command line
                      f"import ({error}): pip install dask distributed, or build without "
                      "--scheduler") from None
 
-__all__ = ["CONNECT_TIMEOUT", "SchedulerError", "cluster_pages_on_dask"]
+__all__ = ["CONNECT_TIMEOUT", "WORKER_TIMEOUT", "SchedulerError", "check_scheduler",
+           "cluster_pages_on_dask"]
 
 #: Seconds to wait for the scheduler of ``--scheduler ADDRESS`` to answer.
 CONNECT_TIMEOUT = 5
+#: Seconds to wait for a first worker to join a scheduler that has none.
+WORKER_TIMEOUT = 30
 
 
 class SchedulerError(InputError):
@@ -84,8 +88,8 @@ def cluster_pages_on_dask(position, radius, page_starts, schedule, method, radiu
     Raises
     ------
     SchedulerError
-        The scheduler cannot be reached within :data:`CONNECT_TIMEOUT` s, or pages were
-        lost (see the module docstring).
+        The scheduler cannot be reached within :data:`CONNECT_TIMEOUT` s, no worker joined
+        it within :data:`WORKER_TIMEOUT` s, or pages were lost (see the module docstring).
     """
     n_pages = len(page_starts) - 1
     with ExitStack() as stack:  # closes the client and a LocalCluster, also on Ctrl-C
@@ -130,6 +134,25 @@ def cluster_pages_on_dask(position, radius, page_starts, schedule, method, radiu
     return results
 
 
+def check_scheduler(scheduler):
+    """
+    Connect to the scheduler at address `scheduler` and wait for a worker, then let go:
+    what a build does before it reads anything, so that a wrong address or a cluster without
+    workers fails in seconds, not after the minutes a large structure takes to read. A
+    ``"local"`` cluster is started by the build itself and needs no check.
+
+    Raises
+    ------
+    SchedulerError
+        As :func:`cluster_pages_on_dask` raises it when it connects.
+    """
+    if scheduler == "local":
+        return
+    with ExitStack() as stack:
+        stack.enter_context(silence_logging_cmgr(logging.CRITICAL))
+        _connect(stack, scheduler, 0)
+
+
 def _import_error(error):
     """The ImportError that `error` is or was raised from (the scheduler wraps one it met
     unpickling a task in a RuntimeError), or None."""
@@ -160,12 +183,20 @@ def _connect(stack, scheduler, workers):
         raise SchedulerError(f"--scheduler {scheduler}: not 'local' nor a dask scheduler "
                              f"address tcp://HOST:PORT ({error})") from None
     try:
-        return stack.enter_context(Client(scheduler, timeout=CONNECT_TIMEOUT,
-                                          set_as_default=False))
+        client = stack.enter_context(Client(scheduler, timeout=CONNECT_TIMEOUT,
+                                            set_as_default=False))
     except OSError as error:  # refused, timed out, unknown host
         reason = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise SchedulerError(f"cannot reach the dask scheduler at {scheduler} "
                              f"within {CONNECT_TIMEOUT} s: {reason}") from None
+    # a scheduler without workers would hold the pages forever
+    try:
+        client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
+    except TimeoutError:
+        raise SchedulerError(f"the dask scheduler at {scheduler} has no workers: none joined "
+                             f"within {WORKER_TIMEOUT} s (start some with: dask worker "
+                             f"{scheduler})") from None
+    return client
 
 
 def _name(scheduler, client):

@@ -133,11 +133,31 @@ def test_an_unreachable_scheduler_is_one_line_and_writes_nothing(tmp_path):
     out = tmp_path / "never.lod"
     started = time.monotonic()
     result = run("build", data_file("1f2n.cif"), "--scheduler", address, "-o", out)
-    # the build's own 5 s connect timeout, not Dask's default of 30 s (a loaded machine adds
-    # the reading and partitioning before it)
+    # the build's own 5 s connect timeout, not Dask's default of 30 s, before any reading
     assert time.monotonic() - started < 25
     expect_one_line_error(result, "cannot reach the dask scheduler", address, "within 5 s")
+    assert "reading" not in result.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_scheduler_without_workers_is_one_line_before_anything_is_read(tmp_path,
+                                                                        monkeypatch):
+    from preprocess import distributed
+    from preprocess.errors import InputError
+
+    monkeypatch.setattr(distributed, "WORKER_TIMEOUT", 2)
+    stages = []
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp",
+                      dashboard_address=":0") as empty:
+        address = empty.scheduler_address
+        started = time.monotonic()
+        with pytest.raises(InputError) as raised:
+            build_lod(data_file("1f2n.cif"), tmp_path / "never.lod", scheduler=address,
+                      progress=lambda stage, done, total: stages.append(stage))
+    assert time.monotonic() - started < 20  # the 2 s wait, not forever
+    assert str(raised.value) == (f"the dask scheduler at {address} has no workers: none "
+                                 f"joined within 2 s (start some with: dask worker {address})")
+    assert stages == [] and list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("address", ["nonsense", "tcp://127.0.0.1", "ucx://127.0.0.1:8786"])
