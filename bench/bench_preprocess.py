@@ -449,7 +449,7 @@ def dask_row(name, mode, metadata, results, dividing):
         "worker_peak_uss_mb": " ".join(f"{v / 1e6:.0f}" for v in worker_uss),
         "same_file": None,
         "note": ("median of %d runs" % len(results) if len(results) > 1 else "one run")
-        + "; 2-core machine shared with other work",
+        + f"; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores at its end",
     }
 
 

@@ -22,9 +22,9 @@ billion atoms.
 
 Writes ``scale_builds.csv``, ``scale_renders.csv``, ``scale_lattice.csv``,
 ``scale_culling.csv`` and ``scale.png`` to ``--out``; builds are cached in
-``build/bench/scale``. Run with ``make bench-scale`` (``--parts`` runs some of the four). Frame times on this shared
-machine (Mesa llvmpipe, 2 cores) are noisy: compare within one run; points drawn and memory
-are the costs to read.
+``build/bench/scale``. Run with ``make bench-scale`` (``--parts`` runs some of the four).
+Frame times on this shared machine (Mesa llvmpipe, 2 cores) are noisy: compare within one
+run; points drawn and memory are the costs to read.
 """
 
 import argparse

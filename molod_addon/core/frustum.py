@@ -75,7 +75,6 @@ class BoxHierarchy:
         box_min = np.asarray(box_min, np.float64).reshape(-1, 3)
         box_max = np.asarray(box_max, np.float64).reshape(-1, 3)
         self.order = np.argsort(_morton_codes((box_min + box_max) / 2), kind="stable")
-        self.n = len(self.order)
         # levels[0]: the boxes in order; levels[k]: nodes over FAN_OUT of levels[k - 1]
         self.levels = [(box_min[self.order], box_max[self.order])]
         while len(self.levels[-1][0]) > FAN_OUT:
@@ -107,9 +106,10 @@ def _morton_codes(points):
     low, high = points.min(axis=0), points.max(axis=0)
     cells = ((points - low) / np.maximum(high - low, 1e-30) * 1023).astype(np.uint64)
     code = np.zeros(len(points), np.uint64)
+    one = np.uint64(1)
     for bit in range(10):
         for axis in range(3):
-            code |= ((cells[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(3 * bit + axis)
+            code |= ((cells[:, axis] >> np.uint64(bit)) & one) << np.uint64(3 * bit + axis)
     return code
 
 
