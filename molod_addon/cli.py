@@ -23,7 +23,7 @@ import numpy as np
 
 from .core.dof import MAX_COC_LIMIT
 from .core.effects import EDGE_MAX_WIDTH
-from .core.placement import MAX_GRID, lattice_offsets
+from .core.placement import MAX_GRID
 from .core.surface import DEFAULT_SHARPNESS
 from .core.units import BLENDER_UNITS_PER_ANGSTROM as WORLD_SCALE
 _VIEW_DIRECTION = np.array([0.45, -0.75, 0.48])  # from the data set towards the camera
@@ -358,15 +358,14 @@ def _add_dataset(args, scene, dataset):
     (Empties of the same file, as a user's duplicates are)."""
     import bpy
 
+    from .blender.scene import place_lattice
+
     holder = bpy.data.objects.new(dataset.metadata["source"].get("name") or "molod", None)
     holder.scale = (WORLD_SCALE,) * 3
     scene.collection.objects.link(holder)
     _set_dataset(args, scene, dataset, holder)
     bounds = dataset.metadata["bounds"]
-    for offset in lattice_offsets(args.grid, bounds["min"], bounds["max"])[1:]:
-        copy = holder.copy()
-        copy.location = offset * WORLD_SCALE
-        scene.collection.objects.link(copy)
+    place_lattice(holder, args.grid, bounds["min"], bounds["max"])
 
 
 def _set_dataset(args, scene, dataset, holder):

@@ -8,7 +8,8 @@ its eight corners, which is exact for the box and conservative for what it holds
 
 import numpy as np
 
-__all__ = ["transformed_boxes", "placed_bounds", "as_matrices", "round_outward"]
+__all__ = ["transformed_boxes", "placed_bounds", "as_matrices", "round_outward",
+           "rotation_deviation"]
 
 # Largest (3 instances) × points product formed at once by placed_bounds (float64, ~100 MB).
 _BOUNDS_CHUNK = 12_000_000
@@ -88,6 +89,13 @@ def _turned_extent(rotation, centre, radius):
         low.append((along - radius).min(axis=1).reshape(-1, 3))
         high.append((along + radius).max(axis=1).reshape(-1, 3))
     return np.concatenate(low), np.concatenate(high)
+
+
+def rotation_deviation(rotation):
+    """How far each matrix (k, 3, 3) is from a rotation or reflection: the largest entry of
+    |R Rᵀ − I|, float64 (k,); NaN where R is not finite."""
+    rotation = np.asarray(rotation, np.float64).reshape(-1, 3, 3)
+    return np.abs(np.einsum("kij,klj->kil", rotation, rotation) - np.eye(3)).max(axis=(1, 2))
 
 
 def as_matrices(transform):

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from .instancing import rotation_deviation
 from .pointcode import MAX_PARENT_ID
 
 __all__ = ["FileDefect", "SCHEMA", "OPTIONAL_PARAMETERS", "OPTIONAL_SCHEMA", "INSTANCED_SCHEMA",
@@ -331,9 +332,7 @@ def check_instances(metadata, pages, instances, chains):
     transform = instances["transform"]
     if not np.isfinite(transform).all():
         raise FileDefect("a transform is not finite")
-    rotation = transform[:, :, :3]
-    deviation = np.abs(np.einsum("kij,klj->kil", rotation, rotation) - np.eye(3)).max()
-    if deviation > ROTATION_TOLERANCE:
+    if rotation_deviation(transform[:, :, :3]).max() > ROTATION_TOLERANCE:
         raise FileDefect("a transform is not a rotation (singular, scaled or sheared)")
     if np.abs(transform[:, :, 3]).max() > MAX_TRANSLATION:
         raise FileDefect(f"a transform moves beyond {MAX_TRANSLATION:g} Å")

@@ -17,6 +17,7 @@ import numpy as np
 
 from .elements import canonical_symbols, vdw_radii
 from .errors import InputError
+from .instancing import rotation_deviation
 from .lodcheck import MAX_INSTANCES, ROTATION_TOLERANCE
 from .formats import (ALTLOC_POLICIES, FORMATS, MAX_ASSEMBLY_ATOMS, MAX_COORDINATE,
                       AltLocations, AssemblyTooLarge, Part, open_structure)
@@ -233,9 +234,7 @@ def read_instances(path, assembly, model=1, max_atoms=MAX_ASSEMBLY_ATOMS, altloc
 def _check_rigid(path, part):
     """Refuse operators of `part` that are not rotations (within
     :data:`ROTATION_TOLERANCE`): an instance may only turn and move its prototype."""
-    rotation = part.rotation
-    deviation = np.abs(np.einsum("kij,klj->kil", rotation, rotation) - np.eye(3)).max(axis=(1, 2))
-    bad = ~(deviation <= ROTATION_TOLERANCE)  # NaN compares False
+    bad = ~(rotation_deviation(part.rotation) <= ROTATION_TOLERANCE)  # NaN compares False
     if bad.any():
         raise InputError(
             f"{path}: assembly operator {part.operator_names[int(np.flatnonzero(bad)[0])]} is "

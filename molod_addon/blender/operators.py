@@ -560,21 +560,10 @@ class MOLOD_OT_place_lattice(bpy.types.Operator):
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         bounds = dataset.metadata["bounds"]
-        offsets = placement.lattice_offsets(self.count, bounds["min"], bounds["max"])
-        collection = (source.users_collection or [context.collection])[0]
-        to_world = np.array(source.matrix_world.to_3x3())
-        width = len(str(self.count - 1))
-        for index, offset in zip(placement.lattice_indices(self.count)[1:].tolist(),
-                                 offsets[1:]):
-            copy = source.copy()
-            copy.name = f"{source.name} [{','.join(f'{i:0{width}d}' for i in index)}]"
-            world = source.matrix_world.copy()
-            world.translation = np.array(world.translation) + to_world @ offset
-            copy.matrix_world = world
-            collection.objects.link(copy)
-        atoms = dataset.points_total * len(offsets)
-        self.report({"INFO"}, f"molod: placed {len(offsets) - 1:,} copies of {source.name}: "
-                              f"{len(offsets):,} in all, {atoms:,} atoms")
+        copies = molod_scene.place_lattice(source, self.count, bounds["min"], bounds["max"])
+        atoms = dataset.points_total * (len(copies) + 1)
+        self.report({"INFO"}, f"molod: placed {len(copies):,} copies of {source.name}: "
+                              f"{len(copies) + 1:,} in all, {atoms:,} atoms")
         return {"FINISHED"}
 
 

@@ -15,11 +15,12 @@ from ..core.dof import DepthOfField
 from ..core.effects import AmbientOcclusion, Edges
 from ..core.errors import LodFormatError
 from ..core.frame import DrawItem
+from ..core.placement import lattice_indices, lattice_offsets
 from ..core.units import BLENDER_UNITS_PER_ANGSTROM
 from ..render import shaders
 from ..render.renderer import Renderer
 
-__all__ = ["open_dataset", "dataset_box", "renderer", "scene_items", "camera_matrices",
+__all__ = ["open_dataset", "dataset_box", "place_lattice", "renderer", "scene_items", "camera_matrices",
            "camera_depth_of_field", "view_depth_of_field", "screen_effects", "world_colour",
            "release", "release_renderer", "CAMERA_OVERRIDE"]
 
@@ -77,6 +78,35 @@ def dataset_box(obj):
     offset[:3, 3] = obj.molod.origin_offset
     return (dataset.level_box_min[:, 0], dataset.level_box_max[:, 0],
             np.array(obj.matrix_world) @ offset)
+
+
+def place_lattice(source, count, low, high):
+    """
+    The copies of data set `source` (an Empty) that make it a `count` × `count` × `count`
+    lattice, spaced by its atoms' bounds `low` .. `high` (Å, (3,)) along its own axes: Empties
+    of the same ``.lod`` with its settings, linked to its first collection and named by their
+    place (``NAME [i,j,k]``); `source` is the first corner.
+
+    Returns
+    -------
+    list of bpy.types.Object
+        The count³ − 1 copies.
+    """
+    bpy.context.view_layer.update()  # the source's matrix_world, also just after it was made
+    offsets = lattice_offsets(count, low, high)
+    collection = (source.users_collection or [bpy.context.collection])[0]
+    to_world = np.array(source.matrix_world.to_3x3())
+    width = len(str(count - 1))
+    copies = []
+    for index, offset in zip(lattice_indices(count)[1:].tolist(), offsets[1:]):
+        copy = source.copy()
+        copy.name = f"{source.name} [{','.join(f'{i:0{width}d}' for i in index)}]"
+        world = source.matrix_world.copy()
+        world.translation = np.array(world.translation) + to_world @ offset
+        copy.matrix_world = world
+        collection.objects.link(copy)
+        copies.append(copy)
+    return copies
 
 
 def renderer(name):

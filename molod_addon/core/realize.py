@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._preprocess import unpack_points
+from ._preprocess import ROTATION_TOLERANCE, rotation_deviation, unpack_points
+from .frame import Residency
 from .selection import select_pages
 from .surface_mesh import field_grid, grid_spacing, surface_nets, vertex_colours
 
@@ -147,15 +148,14 @@ def realized_prototypes(item, views, output_height):
     Returns
     -------
     tuple of RealizedPrototype
-        By stored page, then level, then colour class; a group whose points are all hidden
-        is left out.
+        By colour class, then stored page, then level (the order of the renderer's slot
+        keys, :meth:`.frame.Residency.keys`); a group whose points are all hidden is left out.
     """
     dataset, colouring = item.dataset, item.colouring
     pages, levels = needed_levels(item, views, output_height)
     classes = dataset.chain_classes(colouring)[0][dataset.page_instance[pages]]
     stored = dataset.stored_page[pages]
-    # one integer per look, ordered by stored page, level, class
-    look = (stored * dataset.n_levels + levels) * (classes.max(initial=0) + 1) + classes
+    look = Residency.keys(dataset, pages, levels, colouring)  # the renderer's slot, a look
     _, first, count = np.unique(look, return_index=True, return_counts=True)
     order = np.argsort(look, kind="stable")  # pages ascending within each look
     prototypes = []
@@ -182,7 +182,7 @@ def instance_placements(transforms):
     ----------
     transforms : ndarray, shape=(k, 4, 4)
         ``[R | t]`` with R orthonormal (the file's instances are checked to be, within
-        1e-3); a reflection (det R = -1) is allowed.
+        ``ROTATION_TOLERANCE``); a reflection (det R = -1) is allowed.
 
     Returns
     -------
@@ -197,13 +197,13 @@ def instance_placements(transforms):
     Raises
     ------
     ValueError
-        A transform is not rigid (R is not orthonormal within 1e-3, or the last row is not
-        (0, 0, 0, 1)).
+        A transform is not rigid (R is not orthonormal within ``ROTATION_TOLERANCE``, 1e-3,
+        or the last row is not (0, 0, 0, 1)).
     """
     transforms = np.asarray(transforms, np.float64).reshape(-1, 4, 4)
     rotation = transforms[:, :3, :3]
-    deviation = np.abs(np.einsum("kij,klj->kil", rotation, rotation) - np.eye(3))
-    if (transforms[:, 3] != [0, 0, 0, 1]).any() or not (deviation <= 1e-3).all():
+    rigid = rotation_deviation(rotation) <= ROTATION_TOLERANCE  # NaN compares False
+    if (transforms[:, 3] != [0, 0, 0, 1]).any() or not rigid.all():
         raise ValueError("an instance transform is not a rotation and a translation")
     sign = np.sign(np.linalg.det(rotation))
     return transforms[:, :3, 3].copy(), _quaternions(rotation * sign[:, None, None]), sign
