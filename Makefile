@@ -31,7 +31,9 @@ test: $(STAMP)
 # Build times, peak memory, open cost and the clustering-method table; the build on Dask
 # (a 2-worker cluster) against 2 local processes for 1sva and 1M4X flattened: the client's
 # stages, the peak memory of client, scheduler and each worker, and the scaling model for
-# 10^9 atoms; CSV + PNG in bench/results (`bench/bench_preprocess.py --only dask`: that part).
+# 10^9 atoms; the out-of-core build of a synthetic crowd of 10^8 distinct atoms within 2 GB
+# against the in-memory build (--only outofcore: some 45 min on 2 cores); CSV + PNG in
+# bench/results (`bench/bench_preprocess.py --only dask`: one part).
 bench-preprocess: $(STAMP)
 	$(PY) bench/bench_preprocess.py --out bench/results
 

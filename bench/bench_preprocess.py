@@ -1,7 +1,8 @@
 """
 Benchmark of preprocessing: build time and peak memory, the cost of opening a ``.lod``, a
 table of the clustering methods (build time, points per level, geometric error), and the
-build on Dask against local processes with the scaling model it gives.
+build on Dask against local processes with the scaling model it gives, and the out-of-core
+build of a synthetic non-repetitive crowd of 10^8 atoms against the in-memory one.
 
 Writes CSV files and PNG charts to ``--out``. Run with ``make bench-preprocess``. The machine
 is shared and noisy: each figure is the median of ``--repeats`` runs made in this one run.
@@ -39,7 +40,10 @@ from preprocess.pointcode import unpack_points  # noqa: E402
 from preprocess.structure import read_structure  # noqa: E402
 
 DATA_SETS = [("1sva", "1sva.cif.gz", "1"), ("1M4X", "1M4X.cif", "1")]
-PARTS = ("speed", "methods", "blocks", "dask")
+PARTS = ("speed", "methods", "blocks", "dask", "outofcore", "reading")
+#: The out-of-core runs: (capsids of the synthetic crowd, --memory-limit or None for the
+#: in-memory build); 106 capsids are 1.0e8 atoms.
+OUT_OF_CORE_RUNS = ((8, None), (8, "1GB"), (106, "2GB"))
 
 
 def main():
@@ -72,6 +76,12 @@ def main():
             scaling = scaling_model(dask_rows)
             write_csv(args.out / "preprocess_dask_scaling.csv", scaling)
             chart_dask(dask_rows, scaling, args.out / "preprocess_dask.png")
+        if "outofcore" in parts:
+            out_of_core = bench_out_of_core(scratch)
+            write_csv(args.out / "preprocess_outofcore.csv", out_of_core)
+            chart_out_of_core(out_of_core, args.out / "preprocess_outofcore.png")
+        if "reading" in parts:
+            write_csv(args.out / "preprocess_reading.csv", bench_reading(args.repeats))
     print(f"bench: results in {args.out}")
 
 
@@ -270,6 +280,128 @@ def bench_dask(scratch, repeats, skip_large):
     return rows
 
 
+def bench_out_of_core(scratch):
+    """
+    ``crowd`` (the synthetic non-repetitive crowd of capsids) built in memory and out of core
+    (``--memory-limit``), ``--jobs 2``, one run each (:data:`OUT_OF_CORE_RUNS`): wall time,
+    the client's stages, the peak memory of the client and of the whole build (the client's
+    RSS and its workers' unique memory, USS, summed in each poll: what the limit bounds), and
+    whether the in-memory and out-of-core files of one crowd are the same.
+    """
+    rows, digests = [], {}
+    for capsids, limit in OUT_OF_CORE_RUNS:
+        output = scratch / f"crowd-{capsids}-{limit or 'memory'}.lod"
+        command = [sys.executable, "-m", "preprocess", "crowd", "--capsids", str(capsids),
+                   "-o", output, "--jobs", str(WORKERS)]
+        result = measure_build(command + (["--memory-limit", limit] if limit else []))
+        metadata = LodFile(output).metadata
+        digests[capsids, limit] = hashlib.sha256(output.read_bytes()).hexdigest()
+        same = [digest == digests[capsids, limit] for (c, other), digest in digests.items()
+                if c == capsids and other != limit]
+        rows.append({
+            "data_set": f"crowd of {capsids}", "atoms": metadata["atoms"],
+            "pages": metadata["pages"], "mode": "out of core" if limit else "in memory",
+            "memory_limit": limit or "", "workers": WORKERS, "wall_s": result["wall_s"],
+            **{f"{stage}_s": seconds for stage, seconds in result["stages"].items()},
+            "client_peak_rss_mb": result["client_rss"] / 1e6,
+            "client_peak_uss_mb": result["client_uss"] / 1e6,
+            "build_peak_mb": result["tree_peak"] / 1e6,
+            "build_bytes_per_atom": result["tree_peak"] / metadata["atoms"],
+            "worker_peak_uss_mb": " ".join(f"{v / 1e6:.0f}" for v in result["worker_uss"]),
+            "lod_mb": output.stat().st_size / 1e6,
+            "same_file_as_other_mode": same[0] if same else None,
+            "note": f"one run; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} "
+                    "cores at its end",
+        })
+        print(f"bench: {rows[-1]}", file=sys.stderr)
+        if capsids > 8:
+            output.unlink()  # 3 GB
+    return rows
+
+
+#: mmCIF files whose reading is timed: the largest deposited model of ../shared/data, plain
+#: and gzip-compressed (1M4X: one asymmetric unit).
+READING_FILES = ("4v5a.cif.gz", "1M4X.cif")
+
+
+def bench_reading(repeats):
+    """Seconds (median of `repeats`) and µs per atom of reading the deposited model of each
+    of :data:`READING_FILES` whole through biotite (:func:`read_structure`, the in-memory
+    build's reader) and in chunks (:class:`CIFChunks`, ``--memory-limit``'s), in this
+    process; the two give the same atoms (tested)."""
+    import warnings
+
+    from preprocess.formats.cif_chunks import CIFChunks
+
+    rows = []
+    for name in READING_FILES:
+        for reader in ("biotite, whole file", "chunks"):
+            times = []
+            for _ in range(repeats):
+                started = time.perf_counter()
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    if reader == "chunks":
+                        atoms = sum(len(c) for c in CIFChunks(DATA / name).chunks())
+                    else:
+                        atoms = len(read_structure(DATA / name))
+                times.append(time.perf_counter() - started)
+            rows.append({"file": name, "reader": reader, "atoms": atoms,
+                         "seconds_median": statistics.median(times),
+                         "us_per_atom": statistics.median(times) / atoms * 1e6,
+                         "runs": repeats,
+                         "note": f"load average {os.getloadavg()[0]:.1f} on "
+                                 f"{os.cpu_count()} cores at its end"})
+            print(f"bench: {rows[-1]}", file=sys.stderr)
+    return rows
+
+
+def chart_out_of_core(rows, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, (ax_memory, ax_time) = plt.subplots(1, 2, figsize=(12, 4.5))
+    labels = [f"{r['atoms'] / 1e6:.1f} M atoms\n{r['mode']}"
+              + (f" ({r['memory_limit']})" if r["memory_limit"] else "") for r in rows]
+    x = np.arange(len(rows))
+    ax_memory.bar(x - 0.2, [r["build_peak_mb"] for r in rows], 0.4,
+                  label="build (client RSS + workers' USS)")
+    ax_memory.bar(x + 0.2, [r["client_peak_rss_mb"] for r in rows], 0.4, label="client RSS")
+    in_memory = [r for r in rows if not r["memory_limit"]]
+    for index, row in enumerate(rows):
+        if row["memory_limit"]:
+            limit = float(row["memory_limit"].removesuffix("GB")) * 1e3
+            ax_memory.hlines(limit, index - 0.45, index + 0.45, colors="k", linestyles=":")
+            if in_memory and row["atoms"] > in_memory[0]["atoms"]:
+                # what the in-memory build would hold, at its measured bytes per atom
+                estimate = in_memory[0]["build_bytes_per_atom"] * row["atoms"] / 1e6
+                ax_memory.text(index, limit * 1.04, f"in memory: ~{estimate / 1e3:.1f} GB\n"
+                               f"({in_memory[0]['build_bytes_per_atom']:.0f} B/atom, "
+                               "extrapolated)", ha="center", fontsize=8)
+    top = max([r["build_peak_mb"] for r in rows]
+              + [float(r["memory_limit"].removesuffix("GB")) * 1e3 for r in rows
+                 if r["memory_limit"]])
+    ax_memory.set(xticks=x, xticklabels=labels, ylabel="peak memory (MB)", ylim=(0, top * 1.3),
+                  title="peak memory (dotted: --memory-limit)")
+    ax_memory.legend(fontsize=8, loc="upper left")
+    stages = ("reading_s", "dividing_s", "clustering_s", "writing_s")
+    bottom = np.zeros(len(rows))
+    for stage in stages:
+        values = np.array([r[stage] / 60 for r in rows])
+        ax_time.bar(x, values, bottom=bottom, label=stage.removesuffix("_s"))
+        bottom += values
+    ax_time.set(xticks=x, xticklabels=labels, ylabel="minutes",
+                title=f"wall time by stage, {WORKERS} workers")
+    ax_time.legend(fontsize=8)
+    for axis in (ax_memory, ax_time):
+        axis.grid(alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    print(f"bench: wrote {path}", file=sys.stderr)
+
+
 def time_dividing(path, assembly, runs):
     """Seconds (median of `runs`) of dividing the flattened atoms of `assembly` into pages as
     the build does: the octree order, then the atoms taken in it."""
@@ -344,7 +476,8 @@ def measure_build(command, cluster=None):
         from the start to the first line, ``exit`` from ``done`` to the end);
         ``client_rss``, ``client_uss``, ``scheduler_rss``: peaks in bytes (0 without a
         scheduler); ``worker_rss``, ``worker_uss``: each worker's peak, in bytes;
-        ``worker_cpu_s``: the CPU seconds all workers spent in this build.
+        ``worker_cpu_s``: the CPU seconds all workers spent in this build; ``tree_peak``:
+        the largest sum, in one poll, of the client's RSS and its forked workers' USS.
     """
     lines = []
     started = time.perf_counter()
@@ -365,6 +498,7 @@ def measure_build(command, cluster=None):
         kept[2] = max(kept[2], cpu.user + cpu.system)
 
     workers = [psutil.Process(pid) for pid in cluster["worker_pids"]] if cluster else []
+    tree_peak = 0  # the client's RSS and its own workers' USS, summed in one poll
     while process.poll() is None:
         sample("client", process)
         try:
@@ -373,6 +507,11 @@ def measure_build(command, cluster=None):
             children = []
         for child in children:
             sample("worker", child)
+        try:
+            tree_peak = max(tree_peak, process.memory_info().rss + sum(
+                child.memory_full_info().uss for child in children if not workers))
+        except psutil.Error:
+            pass
         if cluster:
             sample("scheduler", cluster["scheduler"])
         time.sleep(0.1)
@@ -395,7 +534,7 @@ def measure_build(command, cluster=None):
         "client_rss": peak[("client", process.pid)][0],
         "client_uss": peak[("client", process.pid)][1],
         "scheduler_rss": max([k[0] for (r, _), k in peak.items() if r == "scheduler"] or [0]),
-        "worker_rss": worker_rss, "worker_cpu_s": worker_cpu,
+        "worker_rss": worker_rss, "worker_cpu_s": worker_cpu, "tree_peak": tree_peak,
         "worker_uss": sorted((k[1] for (r, _), k in peak.items() if r == "worker"),
                              reverse=True),
     }
@@ -403,7 +542,8 @@ def measure_build(command, cluster=None):
 
 def stage_seconds(lines, started, ended):
     """Seconds of each client stage from the times its first progress line arrived:
-    {"startup", "reading", "dividing+clustering", "writing", "exit"}."""
+    {"startup", "reading", "dividing+clustering", "dividing", "clustering", "writing",
+    "exit"}."""
     first = {}
     for at, line in lines:
         match = _PROGRESS.match(line)
@@ -415,6 +555,9 @@ def stage_seconds(lines, started, ended):
     return {"startup": first["reading"] - started,
             "reading": first["dividing into pages"] - first["reading"],
             "dividing+clustering": first["writing"] - first["dividing into pages"],
+            # to the first page's line: a page's clustering counts as dividing
+            "dividing": first["clustering pages"] - first["dividing into pages"],
+            "clustering": first["writing"] - first["clustering pages"],
             "writing": first["done"] - first["writing"],
             "exit": ended - first["done"]}
 

@@ -12,6 +12,7 @@ import os
 import signal
 import sys
 import zlib
+from contextlib import closing
 from pathlib import Path
 
 import numpy as np
@@ -38,12 +39,15 @@ N_LEVELS = len(CUTOFFS) + 2
 
 def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATOMS_PER_PAGE,
               method=DEFAULT_METHOD, jobs=1, progress=None, max_atoms=MAX_ASSEMBLY_ATOMS,
-              altloc="first", radius_rule=DEFAULT_RADIUS_RULE, scheduler=None, flatten=False):
+              altloc="first", radius_rule=DEFAULT_RADIUS_RULE, scheduler=None, flatten=False,
+              memory_limit=None):
     """
     Build the ``.lod`` file `output` from the structure file `source`.
 
     An assembly is stored as instances (:func:`build_instanced_lod`): what its operators copy
-    once, and a transform per copy; `flatten` stores every copy's atoms instead.
+    once, and a transform per copy; `flatten` stores every copy's atoms instead. With
+    `memory_limit`, the deposited model of an mmCIF file is read in chunks and built out of
+    core (:mod:`.outofcore`), into the same file.
 
     Parameters
     ----------
@@ -76,6 +80,9 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
         :data:`.levels.RADIUS_RULES`; stored as the ``parameters.radius_rule`` metadata.
     flatten : bool
         Store every copy of `assembly` as atoms of its own (the file of molod before 0.4).
+    memory_limit : int, optional
+        Bytes of memory the build may hold (:func:`.outofcore.in_core_atoms_for`); None
+        builds in memory.
 
     Returns
     -------
@@ -84,6 +91,9 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
     """
     _check_parameters(max_atoms_per_page, method, jobs, radius_rule)
     source = Path(source)
+    if memory_limit is not None:
+        return _build_out_of_core(source, output, assembly, model, max_atoms_per_page, method,
+                                  jobs, progress, altloc, radius_rule, scheduler, memory_limit)
     if scheduler is not None:
         # imported only here: the add-on and the plain build never need dask
         from .distributed import check_scheduler
@@ -97,13 +107,43 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
     else:
         atoms, read = read_structure(source, assembly, model, max_atoms, altloc,
                                      return_report=True)
-    described = {
-        "path": str(source.resolve()), "name": source.name, "bytes": source.stat().st_size,
-        "sha256": file_sha256(source),
-    }
     build = build_instanced_lod if instanced else build_lod_from_atoms
-    return build(atoms, output, described, assembly, model, max_atoms_per_page, method, jobs,
-                 progress, read.altlocs.as_dict(), read.assembly_name, radius_rule, scheduler)
+    return build(atoms, output, _described(source), assembly, model, max_atoms_per_page, method,
+                 jobs, progress, read.altlocs.as_dict(), read.assembly_name, radius_rule,
+                 scheduler)
+
+
+def _build_out_of_core(source, output, assembly, model, max_atoms_per_page, method, jobs,
+                       progress, altloc, radius_rule, scheduler, memory_limit):
+    """:func:`build_lod` with `memory_limit`: the deposited model of an mmCIF file, read in
+    chunks (:class:`.formats.cif_chunks.CIFChunks`) and built out of core."""
+    from .formats import structure_format
+    from .formats.cif_chunks import CIFChunks
+    from .outofcore import build_lod_out_of_core, in_core_atoms_for
+
+    if assembly is not None:
+        raise InputError(f"{source}: --memory-limit builds the deposited model; an assembly "
+                         "is stored as instances, which need little memory: build it without "
+                         "--memory-limit")
+    format = structure_format(source)
+    if format != "mmCIF":
+        raise InputError(f"{source}: --memory-limit reads mmCIF files (.cif, .mmcif, "
+                         f"optionally .gz) in chunks, not {format}: convert it, or build "
+                         "without --memory-limit")
+    in_core_atoms = in_core_atoms_for(memory_limit, jobs)
+    report = progress or (lambda stage, done, total: None)
+    report("reading", 0, 1)
+    reader = CIFChunks(source, model, altloc, report)
+    return build_lod_out_of_core(
+        reader.chunks(), output, _described(source), in_core_atoms, None, model,
+        max_atoms_per_page, method, jobs, progress, lambda: reader.altlocs.as_dict(), "",
+        radius_rule, scheduler, reader.table_order)
+
+
+def _described(source):
+    """The ``source`` metadata of a structure file."""
+    return {"path": str(source.resolve()), "name": source.name, "bytes": source.stat().st_size,
+            "sha256": file_sha256(source)}
 
 
 def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
@@ -127,9 +167,10 @@ def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
     pages = _cluster_pages(atoms, page_starts, method, radius_rule, jobs, report, scheduler)
     report("writing", 0, 1)
     fields = _atom_fields(atoms)
-    table = _page_table(pages, page_depth, fields, page_starts)
-    metadata = _metadata(atoms, table, source, assembly, assembly_name, model,
-                         max_atoms_per_page, method, altloc, radius_rule)
+    table = _page_table([_page_summary(page) for page in pages], page_depth,
+                        _atom_crcs(fields, page_starts))
+    metadata = _metadata(len(atoms), _atom_tables(atoms), table, source, assembly,
+                         assembly_name, model, max_atoms_per_page, method, altloc, radius_rule)
     metadata["bounds"] = _bounds(table["level_box_min"][:, 0], table["level_box_max"][:, 0])
     _write(output, table, pages, fields, metadata)
     report("done", 1, 1)
@@ -165,9 +206,10 @@ def build_instanced_lod(instances, output, source, assembly=None, model=1,
     pages = _cluster_pages(atoms, page_starts, method, radius_rule, jobs, report, scheduler)
     report("writing", 0, 1)
     fields = _atom_fields(atoms)
-    table = _page_table(pages, page_depth, fields, page_starts)
-    metadata = _metadata(atoms, table, source, assembly, assembly_name, model,
-                         max_atoms_per_page, method, altloc, radius_rule)
+    table = _page_table([_page_summary(page) for page in pages], page_depth,
+                        _atom_crcs(fields, page_starts))
+    metadata = _metadata(len(atoms), _atom_tables(atoms), table, source, assembly,
+                         assembly_name, model, max_atoms_per_page, method, altloc, radius_rule)
     records, chains = np.zeros(len(instances), INSTANCE_DTYPE), instances.chains.astype("<u4")
     records["prototype"] = instances.prototype
     records["transform"][:, :, :3] = instances.rotation
@@ -206,24 +248,40 @@ def _concatenated(atoms):
                  first.residue_names, joined("entity"), first.entities, joined("b_factor"))
 
 
-def _page_table(pages, page_depth, fields, page_starts):
-    """The page table (:func:`.lodfile.page_dtype`) of clustered pages (:func:`_pack_page`
-    results) and the atom fields (:func:`_atom_fields`) of the atoms they were clustered
-    from (in page order)."""
+def _page_table(pages, page_depth, atom_crc):
+    """The page table (:func:`.lodfile.page_dtype`) of clustered pages: `pages` are their
+    :func:`_page_summary`, `page_depth` their octree depths and `atom_crc` the CRC of each
+    page's atom fields (:func:`_atom_crcs`)."""
     table = np.zeros(len(pages), page_dtype(N_LEVELS))
     table["depth"] = page_depth
-    counts = np.array([[len(p) for p in page["points"]] for page in pages], np.int64)
+    counts = np.array([page["count"] for page in pages], np.int64).reshape(-1, N_LEVELS)
     table["count"] = counts
     table["offset"] = np.cumsum(counts, axis=0) - counts
-    for name in ("error_max", "error_mean", "crc", "level_box_min", "level_box_max"):
+    for name in _LEVEL_COLUMNS:
         table[name] = [page[name] for page in pages]
     table["box_min"] = table["level_box_min"].min(axis=1)
     table["box_max"] = table["level_box_max"].max(axis=1)
-    for index, start in enumerate(page_starts[:-1]):
-        stop = page_starts[index + 1]
-        table["atom_crc"][index] = atom_fields_crc(
-            {name: values[start:stop] for name, values in fields.items()})
+    table["atom_crc"] = atom_crc
     return table
+
+
+# What the page table keeps of a clustered page besides its point counts.
+_LEVEL_COLUMNS = ("error_max", "error_mean", "crc", "level_box_min", "level_box_max")
+
+
+def _page_summary(page):
+    """What the page table needs of a :func:`_pack_page` result: the point count of each
+    level and the per-level columns, without the points."""
+    return {"count": [len(points) for points in page["points"]],
+            **{name: page[name] for name in _LEVEL_COLUMNS}}
+
+
+def _atom_crcs(fields, page_starts):
+    """The CRC of each page's atom fields (:func:`.lodfile.atom_fields_crc`) of `fields`
+    (:func:`_atom_fields`, in page order); uint32, (pages,)."""
+    return np.array([atom_fields_crc({name: values[start:stop]
+                                      for name, values in fields.items()})
+                     for start, stop in zip(page_starts[:-1], page_starts[1:])], np.uint32)
 
 
 def _atom_fields(atoms):
@@ -298,13 +356,50 @@ def _check_positions(position, name):
                          f"±{MAX_COORDINATE:g} Å (first: atom {int(np.flatnonzero(outside)[0])})")
 
 
-# Inputs of the worker processes, set before they fork so that they share the atoms.
+class PagesInMemory:
+    """
+    The atoms of a build's pages, held in memory: what the clustering reads a page from.
+
+    `position` (float32, (n, 3), Å) and `radius` (float32, (n,), Å) are the atoms in page
+    order; page ``i`` is ``page_starts[i]:page_starts[i + 1]``. The out-of-core build reads
+    its pages from files instead (:class:`.outofcore.PagedAtoms`), through the same two
+    members.
+    """
+
+    def __init__(self, position, radius, page_starts):
+        self.position, self.radius, self.page_starts = position, radius, page_starts
+
+    def page_atoms(self, index):
+        """Positions (float32, (k, 3), Å) and radii (float32, (k,), Å) of page `index`."""
+        start, stop = self.page_starts[index], self.page_starts[index + 1]
+        return self.position[start:stop], self.radius[start:stop]
+
+
+# Inputs of the worker processes, set before they fork so that they share them.
 _WORK = {}
 
 
 def _cluster_pages(atoms, page_starts, method, radius_rule, jobs, report, scheduler=None):
-    """The :func:`_pack_page` result of every page, in page order, clustered in `jobs`
-    local processes or, when `scheduler` is given, on Dask (:mod:`.distributed`)."""
+    """The :func:`_pack_page` result of every page, in page order (see
+    :func:`clustered_pages`)."""
+    results = [None] * (len(page_starts) - 1)
+    pages = PagesInMemory(atoms.position, atoms.radius, page_starts)
+    with closing(clustered_pages(pages, page_starts, method, radius_rule, jobs, report,
+                                 scheduler)) as clustered:
+        for index, result in clustered:
+            results[index] = result
+    return results
+
+
+def clustered_pages(pages, page_starts, method, radius_rule, jobs, report, scheduler=None):
+    """
+    Cluster every page, in `jobs` local processes or, when `scheduler` is given, on Dask
+    (:mod:`.distributed`), and yield ``(index, packed levels)`` (:func:`_pack_page`) as each
+    page is done, in no particular order.
+
+    `pages` gives a page's atoms (:class:`PagesInMemory` or :class:`.outofcore.PagedAtoms`);
+    `page_starts` (int, (pages + 1,)) are their offsets, which order the work.
+    """
     n_pages = len(page_starts) - 1
     # Largest pages first keeps both workers busy to the end; results are put back in order.
     schedule = np.argsort(-np.diff(page_starts), kind="stable")
@@ -312,27 +407,24 @@ def _cluster_pages(atoms, page_starts, method, radius_rule, jobs, report, schedu
         # imported only here: the add-on and the plain build never need dask
         from .distributed import cluster_pages_on_dask
 
-        return cluster_pages_on_dask(atoms.position, atoms.radius, page_starts, schedule,
-                                     method, radius_rule, scheduler, jobs, report)
-    _WORK.update(position=atoms.position, radius=atoms.radius, starts=page_starts, method=method,
-                 radius_rule=radius_rule)
-    results = [None] * n_pages
+        yield from cluster_pages_on_dask(pages, schedule, method, radius_rule, scheduler, jobs,
+                                         report)
+        return
+    _WORK.update(pages=pages, method=method, radius_rule=radius_rule)
     try:
         if jobs == 1 or n_pages == 1:
-            outputs = map(_page_result, schedule)
-            for done, (index, result) in enumerate(outputs, 1):
-                results[index] = result
+            for done, (index, result) in enumerate(map(_page_result, schedule), 1):
                 report("clustering pages", done, n_pages)
+                yield index, result
         else:
             with multiprocessing.get_context("fork").Pool(min(jobs, n_pages),
                                                           initializer=_quiet_worker) as pool:
                 for done, (index, result) in enumerate(
                         pool.imap_unordered(_page_result, schedule), 1):
-                    results[index] = result
                     report("clustering pages", done, n_pages)
+                    yield index, result
     finally:
         _WORK.clear()
-    return results
 
 
 def _quiet_worker():
@@ -353,9 +445,8 @@ def _quiet_worker():
 
 def _page_result(index):
     """``(index, levels of page index packed as they are stored)``, from :data:`_WORK`."""
-    start, stop = _WORK["starts"][index], _WORK["starts"][index + 1]
-    return index, _pack_page(_WORK["position"][start:stop], _WORK["radius"][start:stop],
-                             _WORK["method"], _WORK["radius_rule"])
+    position, radius = _WORK["pages"].page_atoms(index)
+    return index, _pack_page(position, radius, _WORK["method"], _WORK["radius_rule"])
 
 
 def _pack_page(page_position, page_radius, method, radius_rule):
@@ -390,8 +481,10 @@ def _pack_page(page_position, page_radius, method, radius_rule):
     }
 
 
-def _metadata(atoms, table, source, assembly, assembly_name, model, max_atoms_per_page, method,
-              altloc, radius_rule):
+def _metadata(n_atoms, atom_tables, table, source, assembly, assembly_name, model,
+              max_atoms_per_page, method, altloc, radius_rule):
+    """The file's metadata (without ``bounds``, the instanced build's entries and the
+    section list): `atom_tables` as :func:`_atom_tables` gives them."""
     counts = table["count"].astype(np.int64)
     atom_counts = counts[:, 0]
     levels = []
@@ -420,29 +513,37 @@ def _metadata(atoms, table, source, assembly, assembly_name, model, max_atoms_pe
             "radius_rule": radius_rule,
             "radius_code": {"scale": "log", "min": RADIUS_MIN, "max": RADIUS_MAX, "bits": 16},
         },
-        "atoms": len(atoms),
+        "atoms": n_atoms,
         "pages": len(table),
         "levels": levels,
-        "element_symbols": list(atoms.element_symbols),
-        "chain_names": list(atoms.chain_names),
-        **_optional_tables(atoms),
+        **atom_tables,
         "pages_crc": zlib.crc32(table.tobytes()),
     }
 
 
-def _optional_tables(atoms):
-    """The metadata tables of the optional atom fields the atoms have (each implies its
-    section, :data:`.lodfile.OPTIONAL_TABLES`): residue names, entities, and the B-factors'
-    range and 5th and 95th percentiles (Å², what the B-factor colours span)."""
-    tables = {}
+def _atom_tables(atoms):
+    """The metadata's tables of what atom fields index: ``element_symbols``,
+    ``chain_names`` and those of the optional fields the atoms have
+    (:data:`.lodfile.OPTIONAL_TABLES`): residue names, entities, and the B-factors' range
+    and 5th and 95th percentiles (Å², what the B-factor colours span)."""
+    tables = {"element_symbols": list(atoms.element_symbols),
+              "chain_names": list(atoms.chain_names)}
     if atoms.residue_name is not None:
         tables["residue_names"] = list(atoms.residue_names)
     if atoms.entity is not None:
-        tables["entities"] = [{"id": str(entity_id), "description": str(description)}
-                              for entity_id, description in atoms.entities]
+        tables["entities"] = entity_table(atoms.entities)
     if atoms.b_factor is not None:
         p5, p95 = np.percentile(atoms.b_factor, [5, 95])
-        tables["b_factor"] = {"p5": float(p5), "p95": float(p95),
-                              "min": float(atoms.b_factor.min()),
-                              "max": float(atoms.b_factor.max())}
+        tables["b_factor"] = b_factor_table(p5, p95, atoms.b_factor.min(), atoms.b_factor.max())
     return tables
+
+
+def entity_table(entities):
+    """The metadata's ``entities``: (id, description) pairs as dicts."""
+    return [{"id": str(entity_id), "description": str(description)}
+            for entity_id, description in entities]
+
+
+def b_factor_table(p5, p95, low, high):
+    """The metadata's ``b_factor``: 5th and 95th percentiles, least and greatest (Å²)."""
+    return {"p5": float(p5), "p95": float(p95), "min": float(low), "max": float(high)}

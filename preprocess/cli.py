@@ -78,6 +78,10 @@ def _parser():
                        help="cluster the pages on Dask: 'local' starts a LocalCluster of "
                             "--jobs workers, tcp://HOST:PORT uses a running dask scheduler "
                             "(same file, byte for byte; default: local processes, no Dask)")
+    build.add_argument("--memory-limit", metavar="SIZE",
+                       help="build out of core within SIZE of memory (e.g. 4GB), through "
+                            "files beside the output; reads mmCIF (.cif) files in chunks "
+                            "(same file, byte for byte; default: in memory)")
     build.add_argument("--flatten", action="store_true",
                        help="store every copy of --assembly as atoms of its own (default: "
                             "each distinct part once, and a transform per copy)")
@@ -90,6 +94,17 @@ def _parser():
     demo.add_argument("-o", "--output", type=Path, default=Path("demo.lod"))
     demo.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="N")
     demo.set_defaults(run=_demo)
+
+    crowd = commands.add_parser("crowd", help="build a synthetic crowd of capsids, every "
+                                "atom moved at random (~0.94 M atoms each), to test scale")
+    crowd.add_argument("-o", "--output", type=Path, default=Path("crowd.lod"))
+    crowd.add_argument("--capsids", type=int, default=8, metavar="N",
+                       help="capsids in the crowd (default 8: 7.5 M atoms; 106: 10^8)")
+    crowd.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="N")
+    crowd.add_argument("--memory-limit", metavar="SIZE",
+                       help="build out of core within SIZE of memory (default: in memory)")
+    crowd.add_argument("--scheduler", metavar="ADDRESS", help="as for build")
+    crowd.set_defaults(run=_crowd)
 
     info = commands.add_parser("info", help="levels, pages and parameters of a .lod file")
     info.add_argument("file", type=Path)
@@ -127,9 +142,45 @@ def _build(args):
         max_atoms_per_page=args.max_atoms_per_page, method=args.method or DEFAULT_METHOD,
         jobs=args.jobs, progress=_Progress(), max_atoms=args.max_atoms, altloc=args.altloc,
         radius_rule=args.radius_rule or DEFAULT_RADIUS_RULE, scheduler=args.scheduler,
-        flatten=args.flatten,
+        flatten=args.flatten, memory_limit=_memory_limit(args),
     )
     return _built(output, metadata, started)
+
+
+def _memory_limit(args):
+    """Bytes of ``--memory-limit``, or None."""
+    from .memory import parse_memory_limit
+
+    return None if args.memory_limit is None else parse_memory_limit(args.memory_limit)
+
+
+def _crowd(args):
+    from .build import build_lod_from_atoms
+    from .outofcore import build_lod_out_of_core, in_core_atoms_for
+    from .synthetic import crowd_atoms, crowd_description, synthetic_crowd
+
+    if args.capsids < 1:
+        raise InputError(f"--capsids must be at least 1 (got {args.capsids})")
+    description = crowd_description(args.capsids)
+    print(f"molod crowd: {description}", file=sys.stderr)
+    source = {"name": "synthetic crowd", "path": None, "sha256": None,
+              "description": description}
+    started, progress, limit = time.perf_counter(), _Progress(), _memory_limit(args)
+    if limit is None:
+        progress("reading", 0, 1)
+        metadata = build_lod_from_atoms(crowd_atoms(args.capsids), args.output, source,
+                                        jobs=args.jobs, progress=progress,
+                                        scheduler=args.scheduler)
+    else:
+        def capsids():
+            for done, capsid in enumerate(synthetic_crowd(args.capsids)):
+                progress("reading", done, args.capsids)
+                yield capsid
+
+        metadata = build_lod_out_of_core(capsids(), args.output, source,
+                                         in_core_atoms_for(limit, args.jobs), jobs=args.jobs,
+                                         progress=progress, scheduler=args.scheduler)
+    return _built(args.output, metadata, started)
 
 
 def _demo(args):

@@ -8,7 +8,10 @@ run), so the client writes the same file as a local build, byte for byte. Worker
 same numpy and fastcluster as the client and this package importable (``preprocess``, pure
 Python), and so does the scheduler, which unpickles the tasks (numpy and ``preprocess``);
 they never read a structure file or write the ``.lod``: the client writes it once, after
-every page came back (atomically, as a local build does).
+every page came back (atomically, as a local build does). The client keeps
+:data:`PAGES_PER_WORKER` pages per worker in flight, so that neither it nor the scheduler
+holds more than a few pages' atoms at a time (an out-of-core build reads them from its
+files as it sends them).
 
 ``"local"`` starts a ``LocalCluster`` of ``jobs`` single-threaded worker processes on this
 machine, closed at the end of the build whatever ends it; an address
@@ -25,6 +28,7 @@ dask is imported here only, and this module only when a scheduler is asked for, 
 add-on and the plain build never need it.
 """
 
+import itertools
 import logging
 import sys
 import uuid
@@ -44,30 +48,32 @@ except ImportError as error:  # one line, as every error of the command line
                      f"import ({error}): pip install dask distributed, or build without "
                      "--scheduler") from None
 
-__all__ = ["CONNECT_TIMEOUT", "WORKER_TIMEOUT", "SchedulerError", "check_scheduler",
+__all__ = ["CONNECT_TIMEOUT", "WORKER_TIMEOUT", "PAGES_PER_WORKER", "SchedulerError", "check_scheduler",
            "cluster_pages_on_dask"]
 
 #: Seconds to wait for the scheduler of ``--scheduler ADDRESS`` to answer.
 CONNECT_TIMEOUT = 5
 #: Seconds to wait for a first worker to join a scheduler that has none.
 WORKER_TIMEOUT = 30
+#: Pages in flight per worker of the cluster: enough that no worker waits for the client,
+#: few enough that the pages' atoms in flight stay small.
+PAGES_PER_WORKER = 4
 
 
 class SchedulerError(InputError):
     """A Dask scheduler that cannot be reached, or a cluster that lost pages."""
 
 
-def cluster_pages_on_dask(position, radius, page_starts, schedule, method, radius_rule,
-                          scheduler, jobs, report):
+def cluster_pages_on_dask(pages, schedule, method, radius_rule, scheduler, jobs, report):
     """
-    Cluster every page on Dask and return the results in page order.
+    Cluster every page on Dask, yielding ``(index, packed levels)`` as each page comes back.
 
     Parameters
     ----------
-    position : ndarray, dtype=float32, shape=(n, 3), Å
-        The atoms, in page order (page ``i`` is ``page_starts[i]:page_starts[i + 1]``).
-    radius : ndarray, dtype=float32, shape=(n,), Å
-    page_starts : ndarray, dtype=int, shape=(pages + 1,)
+    pages : object
+        Gives page `i`'s atoms as ``pages.page_atoms(i)``: positions (float32, (k, 3), Å)
+        and radii (float32, (k,), Å) (:class:`.build.PagesInMemory`,
+        :class:`.outofcore.PagedAtoms`).
     schedule : ndarray, dtype=int, shape=(pages,)
         Page indices in the order to run them (largest first, so that no worker is left
         with a large page at the end).
@@ -80,10 +86,11 @@ def cluster_pages_on_dask(position, radius, page_starts, schedule, method, radiu
     report : callable
         Called as ``report("clustering pages", done, pages)`` as each page comes back.
 
-    Returns
-    -------
-    list of dict
-        :func:`.build._pack_page` of each page, in page order.
+    Yields
+    ------
+    index : int
+    levels : dict
+        :func:`.build._pack_page` of page `index`.
 
     Raises
     ------
@@ -91,7 +98,7 @@ def cluster_pages_on_dask(position, radius, page_starts, schedule, method, radiu
         The scheduler cannot be reached within :data:`CONNECT_TIMEOUT` s, no worker joined
         it within :data:`WORKER_TIMEOUT` s, or pages were lost (see the module docstring).
     """
-    n_pages = len(page_starts) - 1
+    n_pages = len(schedule)
     with ExitStack() as stack:  # closes the client and a LocalCluster, also on Ctrl-C
         # Dask's own loggers in this process stay quiet (a lost scheduler is logged before it
         # is raised): the build's progress and its one-line errors are what go to stderr.
@@ -100,21 +107,34 @@ def cluster_pages_on_dask(position, radius, page_starts, schedule, method, radiu
         # Unique keys: several builds may share one cluster, and identical pages of two
         # builds must not be taken for one task.
         build = uuid.uuid4().hex
-        futures = []
-        for rank, index in enumerate(schedule):
-            start, stop = page_starts[index], page_starts[index + 1]
-            futures.append(client.submit(
-                _pack_page, position[start:stop], radius[start:stop], method, radius_rule,
-                key=f"molod-page-{index}-{build}", priority=n_pages - rank, pure=False))
-        page_of = {future.key: int(index) for future, index in zip(futures, schedule)}
-        results = [None] * n_pages
+        # A window of pages in flight, refilled as pages come back and widened as workers
+        # join: the client and the scheduler hold a few pages' atoms at a time, not the
+        # structure's.
+        waiting = iter(schedule.tolist())
+        page_of = {}
+        pending = as_completed(loop=client.loop)
+
+        def fill():
+            workers = len(client.scheduler_info()["workers"])
+            for index in itertools.islice(waiting, max(PAGES_PER_WORKER * max(workers, 1)
+                                                       - len(page_of), 0)):
+                future = client.submit(_pack_page, *pages.page_atoms(index), method,
+                                       radius_rule, key=f"molod-page-{index}-{build}",
+                                       pure=False)
+                page_of[future.key] = index
+                pending.add(future)
+
         try:
+            fill()
             # Results are fetched here, not by as_completed (with_results): a fetch that fails
             # there, as when the scheduler goes away, is logged and its page never arrives.
-            for done, future in enumerate(as_completed(futures, loop=client.loop), 1):
-                results[page_of[future.key]] = future.result()
+            for done, future in enumerate(pending, 1):
+                result = future.result()
                 future.release()  # the result is here now; the cluster may forget it
+                index = page_of.pop(future.key)
+                fill()
                 report("clustering pages", done, n_pages)
+                yield index, result
         except KilledWorker:
             raise SchedulerError(
                 f"dask scheduler {_name(scheduler, client)}: workers died on one page more "
@@ -131,7 +151,6 @@ def cluster_pages_on_dask(position, radius, page_starts, schedule, method, radiu
                 f"dask scheduler {_name(scheduler, client)}: the scheduler or a worker cannot "
                 f"import what a page needs ({missing}); start them with molod's preprocess "
                 "folder importable (PYTHONPATH) and the same numpy and fastcluster") from None
-    return results
 
 
 def check_scheduler(scheduler):

@@ -38,6 +38,7 @@ import glob
 import json
 import os
 import secrets
+import shutil
 import stat
 import struct
 import zlib
@@ -51,7 +52,8 @@ from .lodcheck import (FileDefect, check_atom_fields, check_instances, check_met
 
 __all__ = ["MAGIC", "VERSION_FLAT", "VERSION_INSTANCED", "ATOM_FIELDS",
            "OPTIONAL_ATOM_FIELDS", "OPTIONAL_TABLES", "INSTANCE_DTYPE", "page_dtype",
-           "optional_fields", "instance_table_crc", "LodWriter", "LodFile"]
+           "optional_fields", "instance_table_crc", "remove_stale_temporaries",
+           "temporary_name", "LodWriter", "LodFile"]
 
 MAGIC = b"MOLODLOD"
 #: Files of atoms as placed, and instanced files; molod reads both.
@@ -125,13 +127,24 @@ def optional_fields(metadata):
     return [name for name, table in OPTIONAL_TABLES.items() if table in metadata]
 
 
-def _remove_stale_partials(path):
-    """Remove the temporary files that earlier builds of `path` left when they could not
-    clean up (killed with SIGKILL, the machine stopped): those whose process is gone."""
-    for stale in path.parent.glob(f".{glob.escape(path.name)}.*.partial"):
+def remove_stale_temporaries(path, suffix=".partial"):
+    """Remove the temporaries (files, or folders such as an out-of-core build's spill) that
+    earlier builds of `path` left beside it, named ``.NAME.PID.TOKEN<suffix>``, when they
+    could not clean up (killed with SIGKILL, the machine stopped): those whose process is
+    gone."""
+    for stale in path.parent.glob(f".{glob.escape(path.name)}.*{suffix}"):
         pid = stale.name[len(path.name) + 2:].split(".", 1)[0]
         if pid.isdigit() and not _process_alive(int(pid)):
-            stale.unlink(missing_ok=True)
+            if stale.is_dir() and not stale.is_symlink():
+                shutil.rmtree(stale, ignore_errors=True)
+            else:
+                stale.unlink(missing_ok=True)
+
+
+def temporary_name(path, suffix=".partial"):
+    """An unpredictable name beside `path` for a temporary of this process,
+    ``.NAME.PID.TOKEN<suffix>`` (what :func:`remove_stale_temporaries` recognises)."""
+    return path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(8)}{suffix}")
 
 
 def _process_alive(pid):
@@ -157,13 +170,12 @@ class LodWriter:
         self.path = Path(path)
         # unpredictable, and created only where nothing is (not even a link): a link planted
         # at the name cannot make the build write through it
-        self._temporary = self.path.with_name(
-            f".{self.path.name}.{os.getpid()}.{secrets.token_hex(8)}.partial")
+        self._temporary = temporary_name(self.path)
         self._sections = {}
         self._file = None
 
     def __enter__(self):
-        _remove_stale_partials(self.path)
+        remove_stale_temporaries(self.path)
         try:
             descriptor = os.open(self._temporary, _CREATE_NEW, 0o666)
         except OSError as error:
@@ -182,13 +194,26 @@ class LodWriter:
 
     def write_section(self, name, array):
         """Append `array` (C order, little-endian dtype) as section `name`."""
+        self.write_section_chunks(name, array.dtype, array.shape, [array])
+
+    def write_section_chunks(self, name, dtype, shape, chunks):
+        """Append section `name` of `dtype` (little-endian) and `shape` from `chunks`:
+        arrays of `dtype` whose rows, one after the other, are the section's, so that a
+        section larger than memory is written a part at a time."""
         self._pad()
-        array = np.ascontiguousarray(array)
+        dtype = np.dtype(dtype)
         self._sections[name] = {
-            "offset": self._file.tell(), "dtype": array.dtype.descr if array.dtype.names
-            else array.dtype.str, "shape": list(array.shape),
+            "offset": self._file.tell(), "dtype": dtype.descr if dtype.names else dtype.str,
+            "shape": list(shape),
         }
-        self._file.write(memoryview(array).cast("B"))
+        written = 0
+        for chunk in chunks:
+            if chunk.dtype != dtype:
+                raise ValueError(f"section {name}: a part of dtype {chunk.dtype}, not {dtype}")
+            self._file.write(memoryview(np.ascontiguousarray(chunk)).cast("B"))
+            written += chunk.nbytes
+        if written != dtype.itemsize * int(np.prod(shape, dtype=np.int64)):
+            raise ValueError(f"section {name}: {written} bytes written for shape {shape}")
 
     def finish(self, metadata):
         self._pad()

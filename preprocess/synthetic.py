@@ -1,6 +1,7 @@
 """
 The embedded default data set: a deterministic synthetic icosahedral capsid of about one
-million atoms, for demos and tests that must run offline.
+million atoms, for demos and tests that must run offline; and a crowd of such capsids, each
+atom of each moved at random, as a non-repetitive structure of any size.
 
 One asymmetric unit of three protein-like chains (random-walk Cα traces, 3.8 Å steps, confined
 to a flat ellipsoid tangent to a 200 Å sphere, with backbone and side-chain atoms around each
@@ -12,10 +13,14 @@ import numpy as np
 from .elements import vdw_radii
 from .structure import Atoms
 
-__all__ = ["DESCRIPTION", "icosahedral_rotations", "synthetic_capsid"]
+__all__ = ["DESCRIPTION", "CROWD_SPACING", "icosahedral_rotations", "synthetic_capsid",
+           "crowd_description", "synthetic_crowd", "crowd_atoms"]
 
 DESCRIPTION = ("synthetic icosahedral capsid: 60 copies of a 3-chain asymmetric unit on a "
                "200 Å sphere (deterministic, seed 2020)")
+#: Distance between the centres of neighbouring capsids of a crowd, Å (a capsid reaches
+#: about 250 Å from its centre).
+CROWD_SPACING = 560.0
 
 _SYMBOLS = ("C", "N", "O", "S")
 _SIDE_CHAIN_ELEMENTS = np.array([0, 0, 0, 0, 1, 2, 0, 2, 1, 3])  # ~ C 63 %, N 17 %, O 19 %, S 1 %
@@ -120,6 +125,59 @@ def synthetic_capsid(residues_per_chain=700, seed=2020):
         element_symbols=_SYMBOLS,
         chain_names=chain_names,
     )
+
+
+def crowd_description(capsids, jitter=0.5):
+    """What :func:`synthetic_crowd` makes, in words (a file's ``source.description``)."""
+    return (f"synthetic crowd: {capsids} capsids of 60 copies of a 3-chain unit, each turned "
+            f"at random and each atom moved by a Gaussian of {jitter:g} Å (deterministic, "
+            "seed 2020)")
+
+
+def synthetic_crowd(capsids, residues_per_chain=700, seed=2020, jitter=0.5):
+    """
+    A crowd of `capsids` synthetic capsids (:func:`synthetic_capsid`) on a cubic lattice
+    :data:`CROWD_SPACING` Å apart, each turned by a random rotation and each of its atoms
+    moved by a Gaussian of `jitter` Å, so that no two capsids, nor two units of one, are
+    alike: a non-repetitive structure of about ``capsids * 943,680`` atoms, made one capsid
+    at a time, so that a crowd larger than memory can be built out of core.
+
+    Yields
+    ------
+    Atoms
+        One capsid, its chains named ``<chain>.<capsid>`` (``A_1.1``: chain A of unit 1 of
+        capsid 1); capsid k is the same whatever the number of capsids.
+    """
+    unit = synthetic_capsid(residues_per_chain, seed)
+    side = max(1, int(np.ceil(capsids ** (1 / 3) - 1e-9)))
+    for k in range(capsids):
+        rng = np.random.default_rng([seed, k])
+        q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+        rotation = q * np.sign(np.diag(r))
+        if np.linalg.det(rotation) < 0:
+            rotation[:, 0] = -rotation[:, 0]
+        site = np.array(np.unravel_index(k, (side,) * 3), np.float64) * CROWD_SPACING
+        position = unit.position @ rotation.T + site
+        position += rng.normal(scale=jitter, size=position.shape)
+        yield Atoms(position=position.astype(np.float32), radius=unit.radius,
+                    element=unit.element, chain=unit.chain, residue=unit.residue,
+                    element_symbols=unit.element_symbols,
+                    chain_names=tuple(f"{name}.{k + 1}" for name in unit.chain_names))
+
+
+def crowd_atoms(capsids, **options):
+    """The whole crowd of :func:`synthetic_crowd` (same `options`) as one Atoms, its chain
+    table the capsids' chains one capsid after another."""
+    chunks = list(synthetic_crowd(capsids, **options))
+    chain_offsets = np.cumsum([0] + [len(c.chain_names) for c in chunks[:-1]])
+    return Atoms(
+        position=np.concatenate([c.position for c in chunks]),
+        radius=np.concatenate([c.radius for c in chunks]),
+        element=np.concatenate([c.element for c in chunks]),
+        chain=np.concatenate([c.chain + np.uint32(o) for c, o in zip(chunks, chain_offsets)]),
+        residue=np.concatenate([c.residue for c in chunks]),
+        element_symbols=chunks[0].element_symbols,
+        chain_names=tuple(name for c in chunks for name in c.chain_names))
 
 
 def _confined_walk(rng, start, steps, semi_axes):

@@ -50,3 +50,19 @@ def release_gpu_resources():
 
     if "molod_addon.blender.scene" in sys.modules:
         sys.modules["molod_addon.blender.scene"].release()
+
+
+@pytest.fixture
+def preferences(tmp_path):
+    """molod enabled as an add-on (so it has preferences) in a scene saved as
+    tmp/scene.blend (bpy-wheel tests); disabled again afterwards."""
+    import bpy  # first: it puts Blender's modules (addon_utils) on the path
+    import addon_utils
+
+    from blender_scene import Scene
+
+    Scene()
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "scene.blend"))
+    addon_utils.enable("molod_addon", default_set=True)
+    yield bpy.context.preferences.addons["molod_addon"].preferences
+    addon_utils.disable("molod_addon", default_set=True)

@@ -339,8 +339,9 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
     def _import_job(self):
         """The import of the chosen file, or of the PDB entry: fetched into the cache's
         ``pdb/`` folder first (off the UI thread, the job's first stage) unless it is there.
-        An invalid ID, no online access or a Dask scheduler setting that cannot work
-        (:func:`.preferences.build_scheduler`) is refused before any request or build."""
+        An invalid ID, no online access, or a Dask scheduler or memory limit setting that
+        cannot work (:func:`.preferences.build_scheduler`,
+        :func:`.preferences.build_memory_limit`) is refused before any request or build."""
         scheduler = preferences.build_scheduler(bpy.context)
         pdb_id, download = self.pdb_id.strip(), None
         if not pdb_id:
@@ -353,11 +354,12 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
                 raise InputError(f"{pdb_id}: fetching from the PDB needs online access "
                                  "(Preferences > System > Network)")
             source = fetch.fetch_target(self._cache_dir() / "pdb", pdb_id)
-            if not source.is_file() or source.stat().st_size == 0:
-                download = fetch.FetchJob(pdb_id, source, _PDB_URL)
+        memory_limit = preferences.build_memory_limit(bpy.context, source, self._parameters())
+        if pdb_id and (not source.is_file() or source.stat().st_size == 0):
+            download = fetch.FetchJob(pdb_id, source, _PDB_URL)
         return import_job.ImportJob(source, self._cache_dir(), self._parameters(),
                                     _PACKAGE_ROOT, PREPROCESS_VERSION, fetch=download,
-                                    scheduler=scheduler)
+                                    scheduler=scheduler, memory_limit=memory_limit)
 
     def _cache_dir(self):
         if self.cache_location == "USER":

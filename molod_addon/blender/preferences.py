@@ -1,12 +1,16 @@
 """
 The add-on's preferences (Preferences > Add-ons > molod): the Dask scheduler that imports
-cluster their pages on.
+cluster their pages on, and the memory limit within which they build out of core.
 
 Empty (the default) builds in local processes, as ``preprocess build`` does without
 ``--scheduler``; ``local`` starts a ``LocalCluster`` on this machine for each build; and
 ``tcp://HOST:PORT`` sends the pages to a running ``dask scheduler``. The file built is the
 same byte for byte. The setting is checked as it is shown and again by each import
 (:func:`~..core.import_job.scheduler_argument`), each time as one line.
+
+The memory limit (empty: in memory) builds the deposited model of an mmCIF file out of core
+(``build --memory-limit``), into the same file; other imports build in memory
+(:func:`~..core.import_job.memory_limit_argument`).
 
 Preferences exist only where molod is enabled as an add-on or extension; where it is only
 registered (``python -m molod_addon``, scripts), imports build in local processes.
@@ -17,7 +21,8 @@ import bpy
 from ..core import import_job
 from ..core.errors import InputError
 
-__all__ = ["ADDON_NAME", "MolodPreferences", "build_scheduler", "CLASSES"]
+__all__ = ["ADDON_NAME", "MolodPreferences", "build_scheduler", "build_memory_limit",
+           "CLASSES"]
 
 #: The module Blender knows the add-on by: the extension's package
 #: (``bl_ext.REPOSITORY.molod``) or, from a checkout, ``molod_addon``.
@@ -37,16 +42,31 @@ class MolodPreferences(bpy.types.AddonPreferences):
                     "running dask scheduler (its workers need numpy, fastcluster and "
                     "molod's preprocess folder). The file built is the same")
 
+    memory_limit: bpy.props.StringProperty(
+        name="Memory limit",
+        description="Build the deposited model of mmCIF files out of core within this much "
+                    "memory (for example 4GB), through files beside the cache: for "
+                    "structures larger than memory. Empty builds in memory. The file built "
+                    "is the same")
+
     def draw(self, context):
         layout = self.layout
         layout.prop(self, "dask_scheduler")
         try:
             scheduler = import_job.scheduler_argument(self.dask_scheduler)
+            layout.label(text=_MEANING.get(scheduler,
+                                           f"Builds send their pages to {scheduler}"),
+                         icon="INFO")
         except InputError as error:
             layout.label(text=str(error), icon="ERROR")
-            return
-        layout.label(text=_MEANING.get(scheduler, f"Builds send their pages to {scheduler}"),
-                     icon="INFO")
+        layout.prop(self, "memory_limit")
+        try:
+            limited = import_job.memory_limit_argument(
+                self.memory_limit, "model.cif", import_job.BuildParameters())
+            layout.label(text="Builds in memory" if limited is None else
+                         f"mmCIF models build out of core within {limited}", icon="INFO")
+        except InputError as error:
+            layout.label(text=str(error), icon="ERROR")
 
 
 def build_scheduler(context):
@@ -63,6 +83,22 @@ def build_scheduler(context):
     if addon is None:  # registered, not enabled: there are no preferences
         return None
     return import_job.scheduler_argument(addon.preferences.dask_scheduler)
+
+
+def build_memory_limit(context, source, parameters):
+    """
+    The ``--memory-limit`` of an import's build of `source` with `parameters`: None (in
+    memory) or the setting (:func:`~..core.import_job.memory_limit_argument`).
+
+    Raises
+    ------
+    InputError
+        The setting is not a memory size (one line naming the setting).
+    """
+    addon = context.preferences.addons.get(ADDON_NAME)
+    if addon is None:  # registered, not enabled: there are no preferences
+        return None
+    return import_job.memory_limit_argument(addon.preferences.memory_limit, source, parameters)
 
 
 CLASSES = (MolodPreferences,)

@@ -12,17 +12,21 @@ and the add-on does it in child processes (:mod:`.import_job`, :mod:`.assembly_l
 if __package__.count(".") >= 2:  # molod_addon.core inside a package
     from ... import preprocess as _package
     from ...preprocess.errors import InputError, LodFormatError
+    from ...preprocess.formats import format_from_name
     from ...preprocess.instancing import as_matrices, rotation_deviation, transformed_boxes
     from ...preprocess.lodcheck import ROTATION_TOLERANCE
     from ...preprocess.lodfile import LodFile
+    from ...preprocess.memory import parse_memory_limit
     from ...preprocess.names import file_name_part, structure_stem
     from ...preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, unpack_points
 else:
     import preprocess as _package
     from preprocess.errors import InputError, LodFormatError
+    from preprocess.formats import format_from_name
     from preprocess.instancing import as_matrices, rotation_deviation, transformed_boxes
     from preprocess.lodcheck import ROTATION_TOLERANCE
     from preprocess.lodfile import LodFile
+    from preprocess.memory import parse_memory_limit
     from preprocess.names import file_name_part, structure_stem
     from preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, unpack_points
 
@@ -31,5 +35,6 @@ PREPROCESS_VERSION = _package.__version__
 
 __all__ = ["InputError", "LodFile", "LodFormatError", "RADIUS_MAX", "RADIUS_MIN",
            "ROTATION_TOLERANCE", "as_matrices", "rotation_deviation", "transformed_boxes",
-           "file_name_part", "structure_stem", "unpack_points", "PREPROCESS_VERSION"]
+           "file_name_part", "format_from_name", "parse_memory_limit", "structure_stem",
+           "unpack_points", "PREPROCESS_VERSION"]
 

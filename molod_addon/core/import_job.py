@@ -11,7 +11,9 @@ PDB entry (:mod:`.fetch`) before the build, as its first stage. No ``bpy``.
 The build may cluster its pages on Dask (``build --scheduler``; the add-on's
 :data:`SCHEDULER_SETTING`): :func:`scheduler_argument` checks the setting and that dask can
 be imported before a build starts, so that a bad setting is one line and no child process.
-The file is the same either way, so the scheduler is no part of the cache name.
+The file is the same either way, so the scheduler is no part of the cache name. So is the
+add-on's :data:`MEMORY_LIMIT_SETTING` (``build --memory-limit``, :func:`memory_limit_argument`):
+the deposited model of an mmCIF file is built out of core into the same file.
 """
 
 import hashlib
@@ -28,11 +30,12 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from ._preprocess import InputError, file_name_part, structure_stem
+from ._preprocess import (InputError, file_name_part, format_from_name, parse_memory_limit,
+                          structure_stem)
 
 __all__ = ["BuildParameters", "cache_path", "child_environment", "BuildJob", "ImportJob",
-           "STAGES", "SCHEDULER_SETTING", "DASK_MODULES", "build_command",
-           "scheduler_argument", "dask_missing"]
+           "STAGES", "SCHEDULER_SETTING", "MEMORY_LIMIT_SETTING", "DASK_MODULES",
+           "build_command", "scheduler_argument", "memory_limit_argument", "dask_missing"]
 
 #: Build stages as ``preprocess build`` reports them, with the share of the whole build each
 #: one starts at (clustering dominates: see bench/results/preprocess.csv).
@@ -45,6 +48,8 @@ _ERROR_PREFIX = "molod: error: "
 
 #: The add-on's Dask scheduler setting, as messages name it.
 SCHEDULER_SETTING = "Dask scheduler (Preferences > Add-ons > molod)"
+#: The add-on's memory limit setting, as messages name it.
+MEMORY_LIMIT_SETTING = "Memory limit (Preferences > Add-ons > molod)"
 #: What ``build --scheduler`` imports (``preprocess/distributed.py``); the extension zips
 #: bundle both with their dependencies (``tools/build_extension.py``).
 DASK_MODULES = ("dask", "distributed")
@@ -91,6 +96,44 @@ def scheduler_argument(setting, path=None):
     missing = dask_missing(path)
     if missing is not None:
         raise InputError(missing)
+    return text
+
+
+def memory_limit_argument(setting, source, parameters):
+    """
+    The ``--memory-limit`` of a build from the add-on's memory limit setting.
+
+    Only the deposited model of an mmCIF file is built out of core (``preprocess build``
+    reads no other format in chunks, and an assembly is stored as instances, which need
+    little memory); other imports build in memory whatever the setting.
+
+    Parameters
+    ----------
+    setting : str
+        As the user typed it: empty (in memory) or a size (``4GB``, ``512MiB``).
+    source : str or Path
+        The structure file (its name says its format; it may not be downloaded yet).
+    parameters : BuildParameters
+
+    Returns
+    -------
+    str or None
+
+    Raises
+    ------
+    InputError
+        One line naming :data:`MEMORY_LIMIT_SETTING`: the setting is not a memory size.
+    """
+    text = setting.strip()
+    if not text:
+        return None
+    try:
+        parse_memory_limit(text)
+    except InputError:
+        raise InputError(f"{MEMORY_LIMIT_SETTING}: '{text}' is not a memory size (for example "
+                         "4GB or 512MiB); leave it empty to build in memory") from None
+    if parameters.assembly or format_from_name(source) != "mmCIF":
+        return None
     return text
 
 
@@ -177,13 +220,17 @@ def cache_path(cache_dir, source, parameters, format_version):
     return Path(cache_dir) / f"{name}{suffix}-{key}.lod"
 
 
-def build_command(python, source, output, parameters, jobs=None, scheduler=None):
+def build_command(python, source, output, parameters, jobs=None, scheduler=None,
+                  memory_limit=None):
     """The command line of a :class:`BuildJob` (list of str): ``python -m preprocess build``
-    of `source` into `output` with `parameters`, `jobs` workers (default: all cores) and
-    ``--scheduler`` when `scheduler` is given."""
+    of `source` into `output` with `parameters`, `jobs` workers (default: all cores),
+    ``--scheduler`` when `scheduler` is given and ``--memory-limit`` when `memory_limit`
+    is."""
     command = [str(python), "-m", "preprocess", "build", str(source), "-o", str(output),
                "--jobs", str(jobs or os.cpu_count() or 1), *parameters.arguments()]
-    return command + (["--scheduler", scheduler] if scheduler is not None else [])
+    if scheduler is not None:
+        command += ["--scheduler", scheduler]
+    return command + (["--memory-limit", memory_limit] if memory_limit is not None else [])
 
 
 class BuildJob:
@@ -208,10 +255,13 @@ class BuildJob:
     scheduler : str, optional
         ``build --scheduler``: ``"local"`` or ``tcp://HOST:PORT``, as
         :func:`scheduler_argument` returns it; None builds in local processes.
+    memory_limit : str, optional
+        ``build --memory-limit``, as :func:`memory_limit_argument` returns it; None builds
+        in memory.
     """
 
     def __init__(self, source, output, parameters, package_root, python=sys.executable,
-                 jobs=None, scheduler=None):
+                 jobs=None, scheduler=None, memory_limit=None):
         self.source = Path(source)
         self.output = Path(output)
         self.parameters = parameters
@@ -224,7 +274,7 @@ class BuildJob:
         self.output.parent.mkdir(parents=True, exist_ok=True)
         self._workdir = Path(tempfile.mkdtemp(prefix=".molod-build-", dir=self.output.parent))
         command = build_command(python, self.source, self._workdir / self.output.name,
-                                parameters, jobs, scheduler)
+                                parameters, jobs, scheduler, memory_limit)
         posix = os.name == "posix"
         self._process = subprocess.Popen(
             command, env=child_environment(package_root), stdin=subprocess.DEVNULL,
@@ -343,7 +393,7 @@ class ImportJob:
         As for :func:`cache_path`.
     fetch : FetchJob, optional
         A download of `source`, started.
-    python, jobs, scheduler
+    python, jobs, scheduler, memory_limit
         As for :class:`BuildJob`.
 
     Attributes
@@ -359,7 +409,8 @@ class ImportJob:
     """
 
     def __init__(self, source, cache_dir, parameters, package_root, format_version,
-                 fetch=None, python=sys.executable, jobs=None, scheduler=None):
+                 fetch=None, python=sys.executable, jobs=None, scheduler=None,
+                 memory_limit=None):
         self.source = Path(source)
         self.name = fetch.pdb_id if fetch is not None else str(self.source)
         self.parameters = parameters
@@ -369,7 +420,7 @@ class ImportJob:
         self.error = None
         self._cache_dir, self._package_root = cache_dir, package_root
         self._format_version, self._python, self._jobs = format_version, python, jobs
-        self.scheduler = scheduler
+        self.scheduler, self._memory_limit = scheduler, memory_limit
         self._fetch, self._build = fetch, None
         if fetch is None:
             self._start_build()
@@ -430,7 +481,7 @@ class ImportJob:
             self.reused, self.state = True, "done"
             return
         self._build = BuildJob(self.source, self.output, self.parameters, self._package_root,
-                               self._python, self._jobs, self.scheduler)
+                               self._python, self._jobs, self.scheduler, self._memory_limit)
 
     def _take(self, state, error=None):
         if state != "running":

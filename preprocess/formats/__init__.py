@@ -16,7 +16,7 @@ from ._common import (ALTLOC_POLICIES, MAX_ASSEMBLY_ATOMS, MAX_COORDINATE, AltLo
 from .pdb import PDBReader
 from .pdbx import BinaryCIFReader, CIFReader
 
-__all__ = ["FORMATS", "open_structure", "Part", "Reader", "AltLocations", "ALTLOC_POLICIES",
+__all__ = ["FORMATS", "open_structure", "structure_format", "format_from_name", "Part", "Reader", "AltLocations", "ALTLOC_POLICIES",
            "AssemblyTooLarge", "MAX_ASSEMBLY_ATOMS", "MAX_COORDINATE"]
 
 #: Recognised file name endings (before an optional ``.gz``) and the format each means.
@@ -52,21 +52,39 @@ def open_structure(path):
         The file is missing, empty, of an unknown format or cannot be parsed as its format.
     """
     path = Path(path)
+    format = structure_format(path)
+    try:
+        return _READERS[format].read(path, _ending(path)[1])
+    except Exception as error:  # biotite raises many types for malformed input
+        raise InputError(f"{path}: cannot be read as {format}: {one_line(error)}") from None
+
+
+def structure_format(path):
+    """
+    The format of structure file `path` (a name of :data:`FORMATS`), from its ending.
+
+    Raises
+    ------
+    InputError
+        The file is missing, empty or of an unknown format.
+    """
+    path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such file")
     if path.stat().st_size == 0:
         raise InputError(f"{path}: file is empty")
-    ending, compressed = _ending(path)
-    if ending not in FORMATS:
+    format = format_from_name(path)
+    if format is None:
         raise InputError(
             f"{path}: unknown format '{''.join(path.suffixes) or path.name}' "
             f"(expected {_EXPECTED}, optionally .gz)"
         )
-    format = FORMATS[ending]
-    try:
-        return _READERS[format].read(path, compressed)
-    except Exception as error:  # biotite raises many types for malformed input
-        raise InputError(f"{path}: cannot be read as {format}: {one_line(error)}") from None
+    return format
+
+
+def format_from_name(path):
+    """The format (a name of :data:`FORMATS`) that the ending of `path` means, or None."""
+    return FORMATS.get(_ending(Path(path))[0])
 
 
 def _ending(path):

@@ -9,23 +9,8 @@ import textwrap
 
 import pytest
 
-from blender_scene import Scene
 from conftest import ROOT, data_file
 from without_dask import site_without_dask
-
-
-@pytest.fixture
-def preferences(tmp_path):
-    """molod enabled as an add-on (so it has preferences) in a scene saved as
-    tmp/scene.blend; disabled again afterwards."""
-    import bpy  # first: it puts Blender's modules (addon_utils) on the path
-    import addon_utils
-
-    Scene()
-    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "scene.blend"))
-    addon_utils.enable("molod_addon", default_set=True)
-    yield bpy.context.preferences.addons["molod_addon"].preferences
-    addon_utils.disable("molod_addon", default_set=True)
 
 
 def _import(**options):
