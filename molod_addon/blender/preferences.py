@@ -61,8 +61,7 @@ class MolodPreferences(bpy.types.AddonPreferences):
             layout.label(text=str(error), icon="ERROR")
         layout.prop(self, "memory_limit")
         try:
-            limited = import_job.memory_limit_argument(
-                self.memory_limit, "model.cif", import_job.BuildParameters())
+            limited = import_job.memory_limit_setting(self.memory_limit)
             layout.label(text="Builds in memory" if limited is None else
                          f"mmCIF models build out of core within {limited}", icon="INFO")
         except InputError as error:

@@ -35,7 +35,8 @@ from ._preprocess import (InputError, file_name_part, format_from_name, parse_me
 
 __all__ = ["BuildParameters", "cache_path", "child_environment", "BuildJob", "ImportJob",
            "STAGES", "SCHEDULER_SETTING", "MEMORY_LIMIT_SETTING", "DASK_MODULES",
-           "build_command", "scheduler_argument", "memory_limit_argument", "dask_missing"]
+           "build_command", "scheduler_argument", "memory_limit_argument",
+           "memory_limit_setting", "dask_missing"]
 
 #: Build stages as ``preprocess build`` reports them, with the share of the whole build each
 #: one starts at (clustering dominates: see bench/results/preprocess.csv).
@@ -122,6 +123,21 @@ def memory_limit_argument(setting, source, parameters):
     Raises
     ------
     InputError
+        As :func:`memory_limit_setting`.
+    """
+    text = memory_limit_setting(setting)
+    if text is None or parameters.assembly or format_from_name(source) != "mmCIF":
+        return None
+    return text
+
+
+def memory_limit_setting(setting):
+    """
+    The add-on's memory limit setting checked: None when empty, else the size as typed.
+
+    Raises
+    ------
+    InputError
         One line naming :data:`MEMORY_LIMIT_SETTING`: the setting is not a memory size.
     """
     text = setting.strip()
@@ -132,8 +148,6 @@ def memory_limit_argument(setting, source, parameters):
     except InputError:
         raise InputError(f"{MEMORY_LIMIT_SETTING}: '{text}' is not a memory size (for example "
                          "4GB or 512MiB); leave it empty to build in memory") from None
-    if parameters.assembly or format_from_name(source) != "mmCIF":
-        return None
     return text
 
 

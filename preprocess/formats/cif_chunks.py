@@ -159,8 +159,7 @@ class CIFChunks:
                     with_altloc += with_altloc_here
                     left_out += left_out_here
                     row += len(table)
-                    if atoms is not None:
-                        yield atoms
+                    yield atoms
                 self.report("reading", position - self.rows_start,
                             self.rows_end - self.rows_start)
                 if last:
@@ -240,8 +239,8 @@ class CIFChunks:
         return table.column(name)
 
     def _atoms(self, table, state, first_row):
-        """The Atoms of model :attr:`model` among rows `table` (or None where it has none),
-        and (atoms with an alternate location, atoms the policy left out)."""
+        """The Atoms of model :attr:`model` among rows `table` (none, where they are all of
+        other models), and (atoms with an alternate location, atoms the policy left out)."""
         models = self._column(table, "pdbx_PDB_model_num", b"1")
         keep = state.select(models, self.model)
         entity = self._column(table, "label_entity_id", b"?")
@@ -251,9 +250,8 @@ class CIFChunks:
             raise InputError(f"{self.path}: atom_site rows without label_entity_id (first: "
                              f"row {first_row + int(np.flatnonzero(_masked(entity))[0]) + 1:,}); "
                              "build it without --memory-limit")
+        # a block without rows of the model still says, with no atoms, that B-factors lack
         with_b_factor = not _masked(b_column).any()
-        if not keep.any():
-            return None, (0, 0)
 
         def column(name, default=None):  # of the model's rows
             return self._column(table, name, default)[keep]

@@ -20,6 +20,7 @@ import preprocess.outofcore as outofcore
 from preprocess.build import build_lod, build_lod_from_atoms
 from preprocess.errors import InputError
 from preprocess.formats.cif_chunks import CIFChunks
+from preprocess.lodfile import LodFile
 from preprocess.memory import parse_memory_limit
 from preprocess.outofcore import _b_factor_table, build_lod_out_of_core, in_core_atoms_for
 from preprocess.structure import Atoms, read_structure
@@ -103,24 +104,46 @@ def test_the_command_line_builds_the_same_file_within_a_limit(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["memory.lod", "ooc.lod"]
 
 
-def test_a_second_model_is_read_as_biotite_numbers_models(tmp_path, small_blocks):
-    """1f2n with a model 2, 10 Å along x of model 1: model 2 is that one; model 3 is not."""
+def _two_models(folder, b_factor=None):
+    """1f2n with a model 2, 10 Å along x of model 1, its last 100 B-factors `b_factor`
+    where given (fields as in its atom_site loop: 10 x, 14 B-factor, 20 model)."""
     lines = data_file("1f2n.cif").read_text().splitlines()
     rows = [i for i, line in enumerate(lines) if line.startswith(("ATOM", "HETATM"))]
     second = []
-    for line in (lines[i] for i in rows):
+    for number, line in enumerate(lines[i] for i in rows):
         fields = line.split()
         fields[10] = f"{float(fields[10]) + 10:.3f}"
-        fields[-1] = "2"
+        if b_factor is not None and number >= len(rows) - 100:
+            fields[14] = b_factor
+        fields[20] = "2"
         second.append(" ".join(fields))
-    path = tmp_path / "two-models.cif"
+    path = folder / "two-models.cif"
     path.write_text("\n".join(lines[:rows[-1] + 1] + second + lines[rows[-1] + 1:]) + "\n")
+    return path
+
+
+def test_a_second_model_is_read_as_biotite_numbers_models(tmp_path, small_blocks):
+    """Model 2 is the second in the file; model 3 is not there."""
+    path = _two_models(tmp_path)
     chunks = list(CIFChunks(path, model=2).chunks())
     position = np.concatenate([chunk.position for chunk in chunks])
     assert np.array_equal(position, read_structure(path, model=2).position)
     assert np.allclose(position[:, 0], read_structure(path).position[:, 0] + 10, atol=1e-3)
     with pytest.raises(InputError, match="no model 3 \\(the file has 2\\)"):
         list(CIFChunks(path, model=3).chunks())
+
+
+def test_b_factors_missing_in_another_model_leave_them_out_as_in_memory(
+        tmp_path, small_blocks, nodes_of):
+    """Model 2's last 100 rows without B-factors ('?'): model 1 is stored without them
+    both ways (biotite asks every row), although the blocks that hold its rows all have
+    them."""
+    path = _two_models(tmp_path, b_factor="?")
+    in_memory, out_of_core = tmp_path / "memory.lod", tmp_path / "ooc.lod"
+    build_lod(path, in_memory, max_atoms_per_page=1024, jobs=1)
+    build_lod(path, out_of_core, max_atoms_per_page=1024, jobs=1, memory_limit=nodes_of(2000))
+    assert out_of_core.read_bytes() == in_memory.read_bytes()
+    assert "b_factor" not in LodFile(out_of_core).metadata
 
 
 def test_a_crowd_in_chunks_is_the_crowd_in_memory(tmp_path, divided_sizes):
