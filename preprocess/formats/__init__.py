@@ -16,8 +16,9 @@ from ._common import (ALTLOC_POLICIES, MAX_ASSEMBLY_ATOMS, MAX_COORDINATE, AltLo
 from .pdb import PDBReader
 from .pdbx import BinaryCIFReader, CIFReader
 
-__all__ = ["FORMATS", "open_structure", "structure_format", "format_from_name", "Part", "Reader", "AltLocations", "ALTLOC_POLICIES",
-           "AssemblyTooLarge", "MAX_ASSEMBLY_ATOMS", "MAX_COORDINATE"]
+__all__ = ["FORMATS", "open_structure", "structure_format", "format_from_name", "Part",
+           "Reader", "AltLocations", "ALTLOC_POLICIES", "AssemblyTooLarge",
+           "MAX_ASSEMBLY_ATOMS", "MAX_COORDINATE"]
 
 #: Recognised file name endings (before an optional ``.gz``) and the format each means.
 FORMATS = {".pdb": "PDB", ".ent": "PDB", ".cif": "mmCIF", ".mmcif": "mmCIF", ".bcif": "BinaryCIF"}
