@@ -94,11 +94,7 @@ def build_lod(source, output, assembly=None, model=1, max_atoms_per_page=MAX_ATO
     if memory_limit is not None:
         return _build_out_of_core(source, output, assembly, model, max_atoms_per_page, method,
                                   jobs, progress, altloc, radius_rule, scheduler, memory_limit)
-    if scheduler is not None:
-        # imported only here: the add-on and the plain build never need dask
-        from .distributed import check_scheduler
-
-        check_scheduler(scheduler)  # before the reading, which may take minutes
+    _check_scheduler(scheduler)
     report = progress or (lambda stage, done, total: None)
     report("reading", 0, 1)
     instanced = assembly is not None and not flatten
@@ -346,14 +342,26 @@ def _check_parameters(max_atoms_per_page, method, jobs, radius_rule=DEFAULT_RADI
         raise InputError(f"--jobs must be at least 1 (got {jobs})")
 
 
-def _check_positions(position, name):
+def _check_positions(position, name, first=0):
     """Refuse atoms a ``.lod`` cannot hold: not finite, or beyond ±:data:`MAX_COORDINATE` Å.
     The readers name the first such atom of a file; atoms from a script are checked here,
-    before anything is computed or written."""
+    before anything is computed or written. `first` is the index of the first of them
+    (a chunk's place in the whole)."""
     outside = ~(np.abs(position) <= MAX_COORDINATE).all(axis=1)  # NaN compares False
     if outside.any():
         raise InputError(f"{name}: {int(outside.sum())} atom(s) not finite or beyond "
-                         f"±{MAX_COORDINATE:g} Å (first: atom {int(np.flatnonzero(outside)[0])})")
+                         f"±{MAX_COORDINATE:g} Å (first: atom "
+                         f"{first + int(np.flatnonzero(outside)[0])})")
+
+
+def _check_scheduler(scheduler):
+    """Connect to the Dask `scheduler` (when one is given) before anything is read, which
+    may take minutes (:func:`.distributed.check_scheduler`)."""
+    if scheduler is not None:
+        # imported only here: the add-on and the plain build never need dask
+        from .distributed import check_scheduler
+
+        check_scheduler(scheduler)
 
 
 class PagesInMemory:

@@ -37,10 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .build import (N_LEVELS, _bounds, _check_parameters, _metadata,
-                    _page_summary, _page_table, b_factor_table, clustered_pages, entity_table)
+from .build import (N_LEVELS, _bounds, _check_parameters, _check_positions, _check_scheduler,
+                    _metadata, _page_summary, _page_table, b_factor_table, clustered_pages,
+                    entity_table)
 from .errors import InputError
-from .formats import MAX_COORDINATE
 from .levels import DEFAULT_RADIUS_RULE
 from .lodfile import (ATOM_FIELDS, OPTIONAL_ATOM_FIELDS, LodWriter, atom_fields_crc,
                       remove_stale_temporaries, temporary_name)
@@ -63,8 +63,6 @@ MIN_IN_CORE_ATOMS = 1 << 20
 # The tables of what atom codes index, and the record field of each.
 _TABLES = {"element_symbols": "element", "chain_names": "chain",
            "residue_names": "residue_name", "entities": "entity"}
-# The record field and the Atoms attribute holding each optional field's table.
-_OPTIONAL_TABLE_OF = {"residue_name": "residue_names", "entity": "entities"}
 
 
 def in_core_atoms_for(memory_limit, jobs):
@@ -160,11 +158,7 @@ def build_lod_out_of_core(chunks, output, source, in_core_atoms, assembly=None, 
         The metadata written to the file.
     """
     _check_parameters(max_atoms_per_page, method, jobs, radius_rule)
-    if scheduler is not None:
-        # imported only here: the add-on and the plain build never need dask
-        from .distributed import check_scheduler
-
-        check_scheduler(scheduler)  # before the reading, which may take minutes
+    _check_scheduler(scheduler)
     report = progress or (lambda stage, done, total: None)
     output = Path(output)
     remove_stale_temporaries(output, ".spill")
@@ -209,18 +203,14 @@ def build_lod_out_of_core(chunks, output, source, in_core_atoms, assembly=None, 
 
 def _spill(chunks, folder, name):
     """Stage 1: append every chunk's atoms to ``folder/atoms`` as records, with codes of
-    shared tables; checks each chunk's positions as :func:`.build._check_positions` does,
-    naming atoms by their place in the whole."""
+    shared tables; each chunk's positions are checked (:func:`.build._check_positions`),
+    atoms named by their place in the whole."""
     spilled = _Spilled(folder / "atoms")
     dtype = record_dtype()
     with open(spilled.path, "wb") as file:
         for chunk in chunks:
             position = np.asarray(chunk.position, np.float32)
-            outside = ~(np.abs(position) <= MAX_COORDINATE).all(axis=1)  # NaN compares False
-            if outside.any():
-                raise InputError(
-                    f"{name}: atom(s) not finite or beyond ±{MAX_COORDINATE:g} Å (first: atom "
-                    f"{spilled.count + int(np.flatnonzero(outside)[0])})")
+            _check_positions(position, name, spilled.count)
             records = np.zeros(len(chunk), dtype)
             records["position"] = position
             records["radius"] = chunk.radius
@@ -437,17 +427,20 @@ def _write(output, folder, table, spill_rows, fields, n_atoms, metadata):
 
 def _b_factor_table(path, count):
     """The metadata's ``b_factor`` of the B-factors in `path` (float32, `count`), with the
-    5th and 95th percentiles exactly as ``numpy.percentile`` gives them (linear), from two
-    passes over the file instead of a sort in memory."""
+    5th and 95th percentiles exactly as ``numpy.percentile`` gives them (linear), from three
+    passes over the file (its range, then :func:`_order_statistics`) instead of a sort in
+    memory."""
     low, high = np.inf, -np.inf
     for values in _chunks(path, np.dtype("<f4"), count):
         low, high = min(low, values.min()), max(high, values.max())
+    virtual = [(count - 1) * np.float64(q) for q in (0.05, 0.95)]
+    below = [int(np.floor(v)) for v in virtual]
+    # both percentiles' neighbours from one selection
+    neighbours = _order_statistics(path, count, [rank for first in below
+                                                 for rank in (first, min(first + 1, count - 1))])
     percentiles = []
-    for q in (0.05, 0.95):
-        virtual = (count - 1) * np.float64(q)
-        below = int(np.floor(virtual))
-        a, b = _order_statistics(path, count, [below, min(below + 1, count - 1)])
-        gamma = np.asarray(virtual - below)
+    for v, first, a, b in zip(virtual, below, neighbours[0::2], neighbours[1::2]):
+        gamma = np.asarray(v - first)
         a, b = np.asarray(a), np.asarray(b)
         # numpy's linear interpolation (numpy.lib.function_base._lerp), step for step
         difference = b - a

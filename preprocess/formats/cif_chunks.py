@@ -25,6 +25,7 @@ import numpy as np
 from ..elements import canonical_symbols, vdw_radii
 from ..errors import InputError
 from ._common import ALTLOC_POLICIES, MAX_COORDINATE, AltLocations, one_line
+from .pdbx import entity_category, entity_description
 
 __all__ = ["ROWS_PER_CHUNK", "CIFChunks"]
 
@@ -113,17 +114,10 @@ class CIFChunks:
         import biotite.structure.io.pdbx as pdbx
 
         try:
-            block = pdbx.CIFFile.read(io.StringIO(header.decode("utf-8", "replace"))).block
-            if "entity" not in block:
-                return {}
-            category = block["entity"]
-            listed = category["id"].as_array(str).tolist()
-            texts = (category["pdbx_description"].as_array(str).tolist()
-                     if "pdbx_description" in category else listed)
+            return entity_category(
+                pdbx.CIFFile.read(io.StringIO(header.decode("utf-8", "replace"))).block)
         except Exception as error:  # biotite raises many types for malformed input
             raise InputError(f"{self.path}: cannot be read as mmCIF: {one_line(error)}") from None
-        return {entity_id: (index, text) for index, (entity_id, text)
-                in enumerate(zip(listed, texts))}
 
     # --- the second pass: the rows, a chunk at a time ---
 
@@ -219,7 +213,7 @@ class CIFChunks:
                 raise InputError(f"{self.path}: an atom_site row longer than "
                                  f"{len(block):,} bytes")
             block, pending = block[:cut], block[cut:]
-        table = _Rows(block, self.columns)
+        table = _Rows(np.frombuffer(block, np.uint8), self.columns)
         rows = block.count(b"\n") + (not block.endswith(b"\n"))
         if table.tokens != rows * len(self.columns):  # blank lines, or values with spaces
             rows = sum(1 for line in block.splitlines() if line.strip())
@@ -311,8 +305,7 @@ class CIFChunks:
         entities = []
         for entity_id in entity_ids:
             text = self.entity_order.get(entity_id, (0, ""))[1]
-            entities.append((entity_id, text if text not in ("", "?", ".")
-                             else f"entity {entity_id}"))
+            entities.append((entity_id, entity_description(entity_id, text)))
         b_factor = None
         if b_column is not None:
             b_factor = b_column.astype(np.float64).astype(np.float32)
@@ -338,8 +331,8 @@ class _Rows:
     read cost nothing.
     """
 
-    def __init__(self, block, columns, starts=None, ends=None):
-        self.data, self.columns = np.frombuffer(block, np.uint8), columns
+    def __init__(self, data, columns, starts=None, ends=None):
+        self.data, self.columns = data, columns  # data: the block's bytes, uint8
         if starts is None:
             token = np.zeros(len(self.data) + 2, np.int8)
             token[1:-1] = ~_WHITESPACE[self.data]
@@ -369,8 +362,8 @@ class _Rows:
     def head(self, rows):
         """The first `rows` rows."""
         width = len(self.columns)
-        head = _Rows(b"", self.columns, self.starts[:rows * width], self.ends[:rows * width])
-        head.data = self.data
+        head = _Rows(self.data, self.columns, self.starts[:rows * width],
+                     self.ends[:rows * width])
         head._arrays = {name: array[:rows] for name, array in self._arrays.items()}
         return head
 

@@ -12,7 +12,8 @@ import numpy as np
 from ..errors import InputError
 from ._common import Part, Reader, check_assembly_size, one_line
 
-__all__ = ["PDBxReader", "CIFReader", "BinaryCIFReader"]
+__all__ = ["PDBxReader", "CIFReader", "BinaryCIFReader", "entity_category",
+           "entity_description"]
 
 
 class PDBxReader(Reader):
@@ -59,19 +60,11 @@ class PDBxReader(Reader):
         if "label_entity_id" not in asym.get_annotation_categories():
             return super().entities(asym)
         ids, code = np.unique(asym.label_entity_id, return_inverse=True)
-        described = {}  # entity id -> (position in the file's entity category, description)
-        if "entity" in self.file.block:
-            category = self.file.block["entity"]
-            listed = category["id"].as_array(str)
-            texts = (category["pdbx_description"].as_array(str)
-                     if "pdbx_description" in category else listed)
-            described = {entity_id: (index, text) for index, (entity_id, text)
-                         in enumerate(zip(listed.tolist(), texts.tolist()))}
+        described = entity_category(self.file.block)
         table = []
         for entity_id in ids.tolist():
             index, text = described.get(entity_id, (len(described), ""))
-            table.append((index, entity_id,
-                          text if text not in ("", "?", ".") else f"entity {entity_id}"))
+            table.append((index, entity_id, entity_description(entity_id, text)))
         order = sorted(range(len(table)), key=lambda i: table[i][0])
         rank = np.empty(len(table), np.int64)
         rank[order] = np.arange(len(table))
@@ -88,6 +81,24 @@ class PDBxReader(Reader):
 
     def _parts(self, assembly_id, asym, max_atoms, max_copies):
         return _pdbx_parts(self.path, self.file.block, assembly_id, asym, max_atoms, max_copies)
+
+
+def entity_category(block):
+    """Entity id -> (its place in the block's ``entity`` category, its description as
+    given); empty without the category."""
+    if "entity" not in block:
+        return {}
+    category = block["entity"]
+    listed = category["id"].as_array(str).tolist()
+    texts = (category["pdbx_description"].as_array(str).tolist()
+             if "pdbx_description" in category else listed)
+    return {entity_id: (index, text) for index, (entity_id, text)
+            in enumerate(zip(listed, texts))}
+
+
+def entity_description(entity_id, text):
+    """An entity's description: its text, or ``entity ID`` where the file gives none."""
+    return text if text not in ("", "?", ".") else f"entity {entity_id}"
 
 
 class CIFReader(PDBxReader):
