@@ -219,7 +219,8 @@ def build_instanced_lod(instances, output, source, assembly=None, model=1,
         bounds={"min": low.tolist(), "max": high.tolist()},
         prototypes=[{"pages": pages_of, "atoms": len(prototype),
                      "chains": list(prototype.chain_names),
-                     "instances": int((instances.prototype == p).sum())}
+                     "instances": int((instances.prototype == p).sum()),
+                     **_ingredient(instances.ingredients, p)}
                     for p, (prototype, pages_of) in enumerate(zip(paged, page_ranges))],
         instances={"count": len(instances), "atoms": instances.atoms,
                    "crc": instance_table_crc(records, chains)})
@@ -227,6 +228,15 @@ def build_instanced_lod(instances, output, source, assembly=None, model=1,
            {"instances": records, "instance_chains": chains})
     report("done", 1, 1)
     return metadata
+
+
+def _ingredient(ingredients, prototype):
+    """The metadata of an ensemble's prototype: its ``model`` and ``ingredient`` (name);
+    nothing for other assemblies (`ingredients` None, :attr:`.structure.Instances.ingredients`)."""
+    if ingredients is None:
+        return {}
+    model, name = ingredients[prototype]
+    return {"model": model, "ingredient": name}
 
 
 def _concatenated(atoms):

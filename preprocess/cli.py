@@ -286,9 +286,12 @@ def instance_lines(metadata):
     if instances is None:
         return []
     prototypes = metadata["prototypes"]
-    sizes = ", ".join(f"{p['atoms']:,} atoms" for p in prototypes)
+    # an ensemble's prototypes are its ingredients, each with its own copies
+    sizes = ", ".join(f"{p['ingredient']} {p['instances']:,} × {p['atoms']:,} atoms"
+                      if "ingredient" in p else f"{p['atoms']:,} atoms" for p in prototypes)
+    kind = "ingredient" if "ingredient" in prototypes[0] else "part"
     return [f"instanced: {instances['count']:,} copies of {len(prototypes)} "
-            f"part{'s' if len(prototypes) > 1 else ''} ({sizes}): "
+            f"{kind}{'s' if len(prototypes) > 1 else ''} ({sizes}): "
             f"{instances['atoms']:,} atoms in the scene"]
 
 
@@ -332,7 +335,22 @@ def _inspect(args):
     for assembly in summary["assemblies"]:
         print(f"assembly {assembly['id']}: {assembly['operators']} operators, "
               f"{assembly['atoms']:,} atoms  {assembly['name']}")
+        print("  " + reading_line(assembly))
+        for ingredient in assembly["ingredients"] or ():
+            print(f"  ingredient {ingredient['name']} (model {ingredient['model']}): "
+                  f"{ingredient['copies']:,} copies of {ingredient['atoms']:,} atoms")
     return 0
+
+
+def reading_line(assembly):
+    """How an assembly of ``inspect`` was read, as words: ``rows copy chains of the model
+    by label_asym_id``, or, for an ensemble, ``an ensemble of 8 ingredients: each row
+    copies chains of the model its PDB_model_num names, by auth_asym_id``."""
+    reading = assembly["reading"]
+    if reading["models"] is None:
+        return f"rows copy chains of the model read, by {reading['chains']}"
+    return (f"an ensemble of {len(assembly['ingredients']):,} ingredients: each row copies "
+            f"chains of the model its {reading['models']} names, by {reading['chains']}")
 
 
 class _Progress:

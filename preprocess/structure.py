@@ -138,6 +138,10 @@ class Instances:
     chain_names : tuple of str
         The assembly's chains, ``<chain>_<operator>``, named and ordered as a flattened build
         (:func:`read_structure`) names them.
+    ingredients : tuple of (int, str) or None
+        In an ensemble (an assembly whose rows copy models of their own), each prototype's
+        model and the name of the ingredient it holds
+        (:meth:`~.formats.Reader.ingredient_names`); None for every other assembly.
     """
 
     prototypes: tuple
@@ -146,6 +150,7 @@ class Instances:
     translation: np.ndarray
     chains: np.ndarray
     chain_names: tuple
+    ingredients: tuple = None
 
     def __len__(self):
         return len(self.prototype)
@@ -189,16 +194,17 @@ def read_instances(path, assembly, model=1, max_atoms=MAX_ASSEMBLY_ATOMS, altloc
         atoms beyond ±:data:`~.formats.MAX_COORDINATE` Å.
     """
     source = open_structure(path)
-    asym, altlocs = source.model_atoms(model, altloc)
+    asym, altlocs = source.assembly_atoms(assembly, model, altloc)
     parts = source.assembly_parts(assembly, asym, max_atoms=np.iinfo(np.int64).max,
                                   max_copies=max_instances)
     name = _words(source.list_assemblies()[str(assembly)])
     parts = [part for part in parts if part.mask.any()]
     if not parts:
         raise InputError(f"{path}: assembly '{assembly}' selects no atoms of model {model}")
-    masks = {}  # a selection copied by several parts is one prototype
+    masks, models = {}, {}  # a selection copied by several parts is one prototype
     for part in parts:
         masks.setdefault(part.mask.tobytes(), part.mask)
+        models.setdefault(part.mask.tobytes(), part.model)
     stored = sum(int(mask.sum()) for mask in masks.values())
     if stored > max_atoms:
         raise AssemblyTooLarge(f"{path}: assembly '{assembly}' stores {stored:,} atoms, more "
@@ -227,8 +233,19 @@ def read_instances(path, assembly, model=1, max_atoms=MAX_ASSEMBLY_ATOMS, altloc
         prototypes=tuple(prototypes), prototype=np.concatenate(prototype),
         rotation=np.concatenate(rotation).astype(np.float64),
         translation=np.concatenate(translation).astype(np.float64),
-        chains=np.concatenate(chains).astype(np.uint32), chain_names=tuple(chain_names))
+        chains=np.concatenate(chains).astype(np.uint32), chain_names=tuple(chain_names),
+        ingredients=_ingredients(source, models.values()))
     return instances, ReadReport(altlocs, name)
+
+
+def _ingredients(source, models):
+    """(model, ingredient name) of each of `models` (those of an ensemble's prototypes), or
+    None where they are not an ensemble's (all None)."""
+    models = list(models)
+    if all(model is None for model in models):
+        return None
+    names = source.ingredient_names()
+    return tuple((model, names[model]) for model in models)
 
 
 def _check_rigid(path, part):
@@ -280,17 +297,23 @@ def read_structure(path, assembly=None, model=1, max_atoms=MAX_ASSEMBLY_ATOMS, a
         larger than `max_atoms` (:class:`~.formats.AssemblyTooLarge`), or `altloc` is not one
         of :data:`ALTLOC_POLICIES`.
     """
-    source = open_structure(path)
-    asym, altlocs = source.model_atoms(model, altloc)
+    atoms, report = _read(open_structure(path), assembly, model, max_atoms, altloc)
+    return (atoms, report) if return_report else atoms
+
+
+def _read(source, assembly, model, max_atoms, altloc):
+    """:func:`read_structure` of an opened file: the atoms and their :class:`ReadReport`."""
+    asym, altlocs = source.assembly_atoms(assembly, model, altloc)
     if assembly is None:
         parts, name = [_identity_part(asym)], ""
     else:
         parts = source.assembly_parts(assembly, asym, max_atoms)
         name = _words(source.list_assemblies()[str(assembly)])
-    atoms = _expand(path, asym, parts, source.entities(asym))
+    atoms = _expand(source.path, asym, parts, source.entities(asym))
     if len(atoms) == 0:
-        raise InputError(f"{path}: assembly '{assembly}' selects no atoms of model {model}")
-    return (atoms, ReadReport(altlocs, name)) if return_report else atoms
+        raise InputError(f"{source.path}: assembly '{assembly}' selects no atoms of model "
+                         f"{model}")
+    return atoms, ReadReport(altlocs, name)
 
 
 def list_assemblies(path):
@@ -314,14 +337,15 @@ def inspect_structure(path, assembly=None, model=1, altloc="first"):
     dict
         ``file``, ``format``, ``models``, ``model``, ``assembly``, ``atoms`` and ``chains`` (of
         the chosen model or assembly), ``bounds`` (``min``/``max`` in Å), ``elements``
-        (symbol -> count), ``altloc`` (:meth:`AltLocations.as_dict`, counted in the model)
-        and ``assemblies`` (each with ``id``, ``name``, ``operators``, ``chains`` and
-        ``atoms``; ``chains`` is None for one too large to build).
+        (symbol -> count), ``altloc`` (:meth:`AltLocations.as_dict`, counted in the models
+        read, before an assembly copies them) and ``assemblies``: each with ``id``, ``name``,
+        ``operators``, ``chains`` (None for one too large to build), ``atoms``, ``reading``
+        (how its rows were read, :meth:`~.formats.Reader.assembly_reading`) and
+        ``ingredients`` (for an ensemble, each model's ``model``, ``name``, ``atoms`` of one
+        copy and ``copies``; None for any other assembly).
     """
     source = open_structure(path)
-    asym, altlocs = source.model_atoms(model, altloc)
-    assemblies = _describe_assemblies(source, asym)
-    atoms = read_structure(path, assembly, model, altloc=altloc)
+    atoms, report = _read(source, assembly, model, MAX_ASSEMBLY_ATOMS, altloc)
     symbols, counts = np.unique(atoms.element, return_counts=True)
     return {
         "file": str(path),
@@ -336,28 +360,53 @@ def inspect_structure(path, assembly=None, model=1, altloc="first"):
             "max": [float(v) for v in atoms.position.max(axis=0)],
         },
         "elements": {atoms.element_symbols[s]: int(c) for s, c in zip(symbols, counts)},
-        "altloc": altlocs.as_dict(),
-        "assemblies": assemblies,
+        "altloc": report.altlocs.as_dict(),
+        "assemblies": _describe_assemblies(source, model, altloc),
     }
 
 
-def _describe_assemblies(source, asym):
-    """Each assembly of `source` with its size: id, name (the file's description, as words),
-    operators (copies), chains (each copy of a chain counted) and atoms, counted from its
-    parts without making its copies."""
-    assemblies = []
+def _describe_assemblies(source, model, altloc):
+    """Each assembly of `source` with its size (id, name as words, operators, chains, atoms),
+    how its rows were read and, for an ensemble, its ingredients, counted from its parts
+    without making its copies. Each is counted in the atoms it is built from (model `model`,
+    or an ensemble's models)."""
+    assemblies, read = [], {}
     for assembly_id, name in source.list_assemblies().items():
+        models = source.assembly_models(assembly_id)
+        key = None if models is None else tuple(models)
+        if key not in read:
+            read[key] = source.assembly_atoms(None if key is None else assembly_id, model,
+                                              altloc)[0]
+        asym = read[key]
+        ingredients = None
         try:
             parts = source.assembly_parts(assembly_id, asym)
             operators = sum(len(p.operator_names) for p in parts)
             atoms = sum(p.atoms for p in parts)
             chains = sum(len(p.operator_names) * len(np.unique(asym.chain_id[p.mask]))
                          for p in parts)
+            if models is not None:
+                ingredients = _describe_ingredients(parts, source.ingredient_names())
         except AssemblyTooLarge as error:  # counted, not built
             operators, atoms, chains = error.copies, error.atoms, None
         assemblies.append({"id": assembly_id, "name": _words(name),
-                           "operators": operators, "chains": chains, "atoms": atoms})
+                           "operators": operators, "chains": chains, "atoms": atoms,
+                           "reading": source.assembly_reading(assembly_id, asym),
+                           "ingredients": ingredients})
     return assemblies
+
+
+def _describe_ingredients(parts, names):
+    """Each model an ensemble's `parts` copy, in model order: its number, ingredient name,
+    atoms of one copy (those its rows select) and copies (its rows' operators)."""
+    ingredients = []
+    for model in sorted({part.model for part in parts}):
+        own = [part for part in parts if part.model == model]
+        selected = np.logical_or.reduce([part.mask for part in own])
+        ingredients.append({"model": model, "name": names[model],
+                            "atoms": int(selected.sum()),
+                            "copies": sum(len(part.operator_names) for part in own)})
+    return ingredients
 
 
 def _words(description):

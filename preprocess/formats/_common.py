@@ -13,7 +13,8 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["Part", "Reader", "AltLocations", "ALTLOC_POLICIES", "AssemblyTooLarge",
-           "MAX_ASSEMBLY_ATOMS", "check_assembly_size", "chain_entities", "one_line"]
+           "MAX_ASSEMBLY_ATOMS", "check_assembly_size", "chain_entities", "first_five",
+           "one_line"]
 
 #: The most atoms an assembly may expand to unless the caller allows more: about 11 GB at the
 #: build's peak of some 110 bytes per atom (1M4X assembly 1, 16.3 M atoms, peaks at 1.8 GB).
@@ -63,12 +64,16 @@ class Part:
     operator_names : tuple of str
         `k` names, e.g. ``"12"``, or ``"1x61"`` for a product of operators; ``""`` for the
         identity of the deposited model.
+    model : int, optional
+        The model whose chains the operators copy, where the row names one (an ensemble,
+        :meth:`Reader.assembly_models`); None where they copy the model asked for.
     """
 
     mask: np.ndarray
     rotation: np.ndarray
     translation: np.ndarray
     operator_names: tuple
+    model: int = None
 
     @property
     def atoms(self):
@@ -222,6 +227,82 @@ class Reader:
             )
         return atoms, altlocs
 
+    def assembly_atoms(self, assembly_id, model, altloc="first"):
+        """
+        The atoms assembly `assembly_id` is built from: model `model`, or, where the
+        assembly's rows bind their operators to models (an ensemble of ingredients,
+        :meth:`assembly_models`), every model they name.
+
+        Parameters
+        ----------
+        assembly_id : str or None
+            None for the deposited model.
+        model : int
+            The model read where the assembly names none.
+        altloc : {"first", "occupancy", "all"}
+
+        Returns
+        -------
+        atoms : AtomArray, shape=(m,)
+            As :meth:`model_atoms`; an ensemble's models one after another, with an
+            ``ensemble_model`` annotation (each atom's model number) and its chains named
+            ``<ingredient>/<chain>`` (:meth:`ingredient_names`), so that the same chain id
+            in two models names two chains.
+        altlocs : AltLocations
+            Summed over the models read.
+
+        Raises
+        ------
+        InputError
+            As :meth:`model_atoms`; also an assembly row that names a model the file lacks.
+        """
+        models = None if assembly_id is None else self.assembly_models(self._known(assembly_id))
+        if models is None:
+            return self.model_atoms(model, altloc)
+        from biotite.structure import concatenate
+
+        count = self.model_count()
+        lacking = [m for m in models if not 1 <= m <= count]
+        if lacking:
+            raise InputError(f"{self.path}: assembly '{assembly_id}' copies model {lacking[0]}, "
+                             f"which the file lacks (it has {count})")
+        names = self.ingredient_names()
+        read, altlocs = [], []
+        for number in models:
+            atoms, found = self.model_atoms(number, altloc)
+            atoms.set_annotation("ensemble_model", np.full(atoms.array_length(), number))
+            atoms.chain_id = np.char.add(f"{names[number]}/", atoms.chain_id.astype(str))
+            read.append(atoms)
+            altlocs.append(found)
+        return concatenate(read), AltLocations(
+            altloc, sum(a.atoms_with_altloc for a in altlocs), sum(a.left_out for a in altlocs))
+
+    def assembly_models(self, assembly_id):
+        """The models (sorted, unique) whose chains assembly `assembly_id`'s rows copy, where
+        its rows name models; None where they copy the model the caller reads (every
+        standard file)."""
+        return None
+
+    def assembly_reading(self, assembly_id, asym):
+        """
+        How assembly `assembly_id`'s rows are read, for ``inspect``: ``models``, the column
+        that binds rows to models (None where the rows copy the model read), and ``chains``,
+        what their chain lists name.
+
+        `asym` is what :meth:`assembly_atoms` gave for it.
+        """
+        return {"models": None, "chains": self._chain_reading(assembly_id, asym)}
+
+    def _chain_reading(self, assembly_id, asym):
+        """What assembly `assembly_id`'s chain lists name (an ``atom_site`` column, or the
+        format's field)."""
+        raise NotImplementedError
+
+    def ingredient_names(self):
+        """Model number -> the name of the ingredient it holds in an ensemble: the file's
+        name for it where it gives every model a distinct one, else ``model N``."""
+        return {number: f"model {number}" for number in range(1, self.model_count() + 1)}
+
     def _missing_coordinates(self, model):
         """How many atoms of `model` the file gives no coordinate for, and where the first
         is; (0, None) for formats that cannot leave one out."""
@@ -273,11 +354,15 @@ class Reader:
             It expands to more than `max_atoms`, or has more than `max_copies` copies (found
             before its copies are made).
         """
+        return self._parts(self._known(assembly_id), asym, max_atoms, max_copies)
+
+    def _known(self, assembly_id):
+        """`assembly_id` as a string, refused where the file defines no such assembly."""
         assembly_id = str(assembly_id)
         if assembly_id not in self.list_assemblies():
             available = ", ".join(self.list_assemblies()) or "none"
             raise InputError(f"{self.path}: no assembly '{assembly_id}' (available: {available})")
-        return self._parts(assembly_id, asym, max_atoms, max_copies)
+        return assembly_id
 
     # The format-specific part: one small method each.
 
@@ -390,6 +475,12 @@ def chain_entities(asym, molecules):
 def _id_order(entity_id):
     """Ids sort as numbers where they are, before those that are not."""
     return (0, int(entity_id), "") if entity_id.isdigit() else (1, 0, entity_id)
+
+
+def first_five(names):
+    """``a, b, c, d, e and 7 more``: the first five of `names` and how many others, for a
+    message that names what is wrong without listing thousands."""
+    return ", ".join(names[:5]) + (f" and {len(names) - 5:,} more" if len(names) > 5 else "")
 
 
 def one_line(error):

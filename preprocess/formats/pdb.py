@@ -8,7 +8,7 @@ from functools import cached_property
 import numpy as np
 
 from ..errors import InputError
-from ._common import Part, Reader, chain_entities, check_assembly_size
+from ._common import Part, Reader, chain_entities, check_assembly_size, first_five
 
 __all__ = ["PDBReader"]
 
@@ -44,13 +44,21 @@ class PDBReader(Reader):
     def list_assemblies(self):
         return {assembly_id: "" for assembly_id in self._remark_350}
 
+    def _chain_reading(self, assembly_id, asym):
+        return "REMARK 350 chain ids"
+
     def _parts(self, assembly_id, asym, max_atoms, max_copies):
         # BIOMT rows are written out one by one, so their matrices are no larger than the
         # file: the size is checked once they are read, before any atom is copied
-        parts = [
-            Part(np.isin(asym.chain_id, chains), rotation, translation, names)
-            for chains, rotation, translation, names in self._remark_350[assembly_id]
-        ]
+        groups = self._remark_350[assembly_id]
+        for chains, *_ in groups:
+            # a chain without atoms would make the assembly silently smaller
+            missing = sorted(set(chains) - set(asym.chain_id.tolist()))
+            if missing:
+                raise InputError(f"{self.path}: assembly '{assembly_id}': REMARK 350 lists "
+                                 f"chains that match no atom ({first_five(missing)})")
+        parts = [Part(np.isin(asym.chain_id, chains), rotation, translation, names)
+                 for chains, rotation, translation, names in groups]
         check_assembly_size(self.path, assembly_id, sum(p.atoms for p in parts),
                             sum(len(p.operator_names) for p in parts), max_atoms, max_copies)
         return parts

@@ -2,6 +2,10 @@
 PDBx files, as text (mmCIF: ``.cif``, ``.mmcif``) or binary (BinaryCIF: ``.bcif``): both
 hold the same categories, so they share one reader and differ only in how they are parsed.
 Assemblies come from ``pdbx_struct_assembly_gen`` and ``pdbx_struct_oper_list``.
+
+Mesoscale models (PetWorld's, from cellPACK) hold one ingredient per model and bind each
+``pdbx_struct_assembly_gen`` row to a model with the non-standard column ``PDB_model_num``:
+such an assembly is an ensemble, whose rows copy the chains of their own models.
 """
 
 import itertools
@@ -10,10 +14,16 @@ import math
 import numpy as np
 
 from ..errors import InputError
-from ._common import Part, Reader, check_assembly_size, one_line
+from ._common import Part, Reader, check_assembly_size, first_five, one_line
 
 __all__ = ["PDBxReader", "CIFReader", "BinaryCIFReader", "entity_category",
-           "entity_description"]
+           "entity_description", "MODEL_COLUMN", "CHAIN_FIELDS"]
+
+#: The column of ``pdbx_struct_assembly_gen`` that binds a row to a model (PetWorld's).
+MODEL_COLUMN = "PDB_model_num"
+#: What a row's ``asym_id_list`` may name, in the order they are tried: the standard meaning
+#: (``label_asym_id``), then the author's chain ids, which PetWorld's lists hold.
+CHAIN_FIELDS = ("label_asym_id", "auth_asym_id")
 
 
 class PDBxReader(Reader):
@@ -27,7 +37,7 @@ class PDBxReader(Reader):
     def _structure(self, model, altloc):
         import biotite.structure.io.pdbx as pdbx
         atom_site = self.file.block["atom_site"]
-        fields = ["label_asym_id"]
+        fields = list(CHAIN_FIELDS)
         if altloc == "occupancy" and "occupancy" in atom_site:
             fields.append("occupancy")
         # for colours: entity (molecule) and B-factor, where every atom gives one
@@ -78,6 +88,31 @@ class PDBxReader(Reader):
         if "pdbx_struct_assembly_gen" not in block or "pdbx_struct_oper_list" not in block:
             return {}
         return pdbx.list_assemblies(self.file)
+
+    def assembly_models(self, assembly_id):
+        models = {model for model, _, _, _ in _assembly_rows(self.path, self.file.block,
+                                                               assembly_id)}
+        return None if models == {None} else sorted(models)
+
+    def assembly_reading(self, assembly_id, asym):
+        models = self.assembly_models(assembly_id)
+        return {**super().assembly_reading(assembly_id, asym),
+                "models": None if models is None else MODEL_COLUMN}
+
+    def _chain_reading(self, assembly_id, asym):
+        rows = list(_assembly_rows(self.path, self.file.block, assembly_id))
+        return _chain_field(self.path, assembly_id, rows, asym)
+
+    def ingredient_names(self):
+        names = super().ingredient_names()
+        block = self.file.block
+        if "pdbx_model" in block and "name" in block["pdbx_model"]:
+            given = block["pdbx_model"]["name"].as_array(str).tolist()
+            # rows in model order; names only where each model has its own
+            if len(given) == len(names) and len(set(given)) == len(given) and all(
+                    name not in ("", "?", ".") for name in given):
+                return dict(zip(names, given))
+        return names
 
     def _parts(self, assembly_id, asym, max_atoms, max_copies):
         return _pdbx_parts(self.path, self.file.block, assembly_id, asym, max_atoms, max_copies)
@@ -152,55 +187,102 @@ def _decoded(file):
 def _pdbx_parts(path, block, assembly_id, asym, max_atoms, max_copies=None):
     """
     One :class:`Part` per ``pdbx_struct_assembly_gen`` row of assembly `assembly_id`, in the
-    file's order; its atoms are those whose ``label_asym_id`` the row lists. The assembly's
+    file's order; its atoms are those of its model (the row's ``PDB_model_num``, where it
+    names one) whose chain its ``asym_id_list`` names (:func:`_chain_field`). The assembly's
     size is checked against `max_atoms` and `max_copies` before any operator product is formed.
     """
     operators = _pdbx_operators(path, block)
-    rows = []
-    for expression, asym_ids in _assembly_rows(path, block, assembly_id):
+    rows = list(_assembly_rows(path, block, assembly_id))
+    field = _chain_field(path, assembly_id, rows, asym)
+    selected = []
+    for model, expression, asym_ids, _ in rows:
         steps = _operator_expression(path, expression, len(operators))
         missing = sorted({op for step in steps for op in step} - operators.keys())
         if missing:
-            shown = ", ".join(missing[:5]) + (f" and {len(missing) - 5:,} more"
-                                              if len(missing) > 5 else "")
             raise InputError(f"{path}: assembly '{assembly_id}' uses {len(missing):,} "
-                             f"undefined operators ({shown})")
-        mask = np.isin(asym.label_asym_id, [a.strip() for a in asym_ids.split(",")])
-        rows.append((steps, mask))
-    copies = [math.prod(len(step) for step in steps) for steps, _ in rows]
+                             f"undefined operators ({first_five(missing)})")
+        mask = _in_model(asym, model) & np.isin(getattr(asym, field), asym_ids)
+        selected.append((steps, mask, model))
+    copies = [math.prod(len(step) for step in steps) for steps, _, _ in selected]
     check_assembly_size(path, assembly_id,
-                        sum(n * int(mask.sum()) for n, (_, mask) in zip(copies, rows)),
+                        sum(n * int(mask.sum()) for n, (_, mask, _) in zip(copies, selected)),
                         sum(copies), max_atoms, max_copies)
     parts = []
-    for steps, mask in rows:
+    for steps, mask, model in selected:
         products = list(itertools.product(*steps))
         matrices = np.array([_compose(operators, product) for product in products])
-        parts.append(Part(
-            mask, matrices[:, :3, :3], matrices[:, :3, 3], tuple("x".join(p) for p in products)
-        ))
+        parts.append(Part(mask, matrices[:, :3, :3], matrices[:, :3, 3],
+                          tuple("x".join(p) for p in products), model))
     return parts
 
 
+def _in_model(asym, model):
+    """Which atoms of `asym` belong to `model` (every atom for None: a standard row)."""
+    if model is None:
+        return np.ones(asym.array_length(), bool)
+    return asym.ensemble_model == model
+
+
+def _chain_field(path, assembly_id, rows, asym):
+    """
+    Which ``atom_site`` column the chain lists of `rows` name: the first of
+    :data:`CHAIN_FIELDS` in which every listed chain has atoms in its row's model. The file
+    decides, not its name: PetWorld's lists hold ``auth_asym_id``s, which its
+    ``label_asym_id``s do not all match.
+
+    Raises
+    ------
+    InputError
+        Neither column holds every listed chain: the row where the better of the two
+        (fewer chains without atoms) first fails is named, with those chains.
+    """
+    unmatched = {}  # field -> (row, model, chains without atoms) of each row that fails
+    for field in CHAIN_FIELDS:
+        values = getattr(asym, field)
+        unmatched[field] = [
+            (row, model, missing) for model, _, asym_ids, row in rows
+            if (missing := sorted(set(asym_ids) - set(values[_in_model(asym, model)])))]
+        if not unmatched[field]:
+            return field
+    failing = min(unmatched.values(), key=lambda fails: sum(len(m) for _, _, m in fails))
+    row, model, missing = failing[0]
+    where = "" if model is None else f" of model {model}"
+    raise InputError(f"{path}: assembly '{assembly_id}': pdbx_struct_assembly_gen row {row} "
+                     f"lists chains that match no atom{where} ({first_five(missing)})")
+
+
 def _assembly_rows(path, block, assembly_id):
-    """(oper_expression, asym_id_list) of each ``pdbx_struct_assembly_gen`` row of
-    `assembly_id`; a row without either is malformed."""
+    """
+    ``(model, oper_expression, asym ids, row)`` of each ``pdbx_struct_assembly_gen`` row of
+    `assembly_id`: the model its ``PDB_model_num`` names (None without the column), its
+    chain ids as a list and its place in the category (from 1). A row without operators or
+    chains, or whose model is not a number, is malformed.
+    """
     from biotite.file import DeserializationError
 
+    names = ["assembly_id", "oper_expression", "asym_id_list"]
     try:
         gen = block["pdbx_struct_assembly_gen"]
-        columns = [gen[name] for name in ("assembly_id", "oper_expression", "asym_id_list")]
+        names += [MODEL_COLUMN] if MODEL_COLUMN in gen else []
+        columns = [gen[name] for name in names]
         values = [column.as_array(str) for column in columns]
         given = [column.mask.array if column.mask is not None else None for column in columns]
     except (DeserializationError, KeyError, ValueError) as error:
         raise InputError(f"{path}: malformed pdbx_struct_assembly_gen "
                          f"({one_line(error)})") from None
-    for row, (row_id, expression, asym_ids) in enumerate(zip(*values)):
+    models = values[3] if len(values) > 3 else [None] * len(values[0])
+    for row, (row_id, expression, asym_ids, model) in enumerate(zip(*values[:3], models), 1):
         if row_id != assembly_id:
             continue
-        if any(mask is not None and mask[row] != 0 for mask in given[1:]):
+        if any(mask is not None and mask[row - 1] != 0 for mask in given[1:3]):
             raise InputError(f"{path}: assembly '{assembly_id}': a pdbx_struct_assembly_gen "
                              "row gives no operators or no chains ('?' or '.')")
-        yield expression, asym_ids
+        if model is not None:
+            if not model.strip().isdigit():  # '?' and '.' among them
+                raise InputError(f"{path}: assembly '{assembly_id}': pdbx_struct_assembly_gen "
+                                 f"row {row} names model '{model}', not a model number")
+            model = int(model)
+        yield model, expression, [a.strip() for a in asym_ids.split(",")], row
 
 
 def _pdbx_operators(path, block):

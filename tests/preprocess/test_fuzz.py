@@ -99,8 +99,12 @@ def test_damaged_lod_files_are_refused_or_read_as_intact(tmp_path):
 # --- structure files ---
 
 def _small_pdb(path):
-    """1f2n.pdb's header (with REMARK 350) and its first 300 atoms."""
-    lines = data_file("1f2n.pdb").read_text().splitlines(keepends=True)
+    """1f2n.pdb's header (with REMARK 350, applied to chain A alone: a listed chain without
+    atoms is refused) and its first 300 atoms, all of chain A."""
+    text = data_file("1f2n.pdb").read_text()
+    assert "APPLY THE FOLLOWING TO CHAINS: A, B, C      " in text
+    lines = text.replace("APPLY THE FOLLOWING TO CHAINS: A, B, C      ",
+                         "APPLY THE FOLLOWING TO CHAINS: A            ").splitlines(keepends=True)
     header = [line for line in lines if not line.startswith(("ATOM", "HETATM", "TER",
                                                               "ANISOU", "CONECT", "MASTER",
                                                               "END"))]
@@ -110,15 +114,22 @@ def _small_pdb(path):
 
 
 def _small_pdbx(path, kind):
-    """1f2n's first 300 atoms and its assembly categories, as mmCIF or BinaryCIF."""
+    """1f2n's first 300 atoms (all of chain A) and its assembly categories, assembly 1
+    applied to chain A alone (a listed chain without atoms is refused), as mmCIF or
+    BinaryCIF."""
     import biotite.structure.io.pdbx as pdbx
 
     file_class = pdbx.CIFFile if kind == "cif" else pdbx.BinaryCIFFile
     source = file_class.read(data_file(f"1f2n.{kind}"))
     small = file_class()
     pdbx.set_structure(small, pdbx.get_structure(source, model=1)[:300])
-    for name in ("pdbx_struct_assembly", "pdbx_struct_assembly_gen", "pdbx_struct_oper_list"):
+    for name in ("pdbx_struct_assembly", "pdbx_struct_oper_list"):
         small.block[name] = source.block[name]
+    gen = source.block["pdbx_struct_assembly_gen"]
+    small.block["pdbx_struct_assembly_gen"] = type(gen)({
+        "assembly_id": gen["assembly_id"].as_array(str)[:1],
+        "oper_expression": gen["oper_expression"].as_array(str)[:1],
+        "asym_id_list": ["A"]})
     small.write(path)
     return path
 
