@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 BUILD := build
 
-.PHONY: demo test bench-preprocess bench-render bench-surface bench-effects bench-colour bench-levels bench-stability bench-scale extension gui-test clean
+.PHONY: demo test test-fast bench-preprocess bench-render bench-surface bench-effects bench-colour bench-levels bench-stability bench-scale extension gui-test clean
 
 $(STAMP): requirements.txt
 	rm -rf $(VENV)
@@ -25,8 +25,13 @@ endif
 	$(PY) -m molod_addon render $(BUILD)/demo.lod -o $(BUILD)/demo.png --width 1280 --height 720 --colour chain --stats $(BUILD)/demo.json
 	@echo "demo: the level-of-detail file is $(BUILD)/demo.lod, the picture $(abspath $(BUILD)/demo.png)"
 
+# The whole suite, with the 25 slowest tests listed at the end.
 test: $(STAMP)
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q --durations=25 tests
+
+# The logic without Blender (tests/core, tests/preprocess) less the slow tests: under a minute.
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow" --durations=10 tests/core tests/preprocess
 
 # Build times, peak memory, open cost and the clustering-method table; the build on Dask
 # (a 2-worker cluster) against 2 local processes for 1sva and 1M4X flattened: the client's

@@ -25,6 +25,19 @@ def data_file(name):
 ASSEMBLY_ROW_1F2N = "1 '(1-60)'           A,B,C,D,E,F,G,H,I \n"
 
 
+#: The marker of each folder's tests (pytest.ini describes them).
+LAYERS = ("preprocess", "core", "render", "blender")
+
+
+def pytest_collection_modifyitems(items):
+    """Mark each test with its layer, the folder it is in, so that ``-m core`` or
+    ``-m "not slow"`` picks tests by layer and speed."""
+    for item in items:
+        folder = Path(item.fspath).parent.name
+        if folder in LAYERS:
+            item.add_marker(folder)
+
+
 @pytest.fixture(scope="session")
 def lod_1f2n(tmp_path_factory):
     """1f2n assembly 1 (283,800 atoms: 60 instances of its 4,730) built once, with --jobs 2."""

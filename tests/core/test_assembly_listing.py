@@ -1,5 +1,6 @@
 """The import dialog's assembly list, read in a child process: what it says and when."""
 
+import pytest
 import sys
 
 from molod_addon.core.assembly_listing import AssemblyListing, assembly_line
@@ -7,6 +8,7 @@ from molod_addon.core.assembly_listing import AssemblyListing, assembly_line
 from conftest import ROOT, data_file
 
 
+@pytest.mark.slow
 def test_the_listing_arrives_later_and_describes_each_assembly():
     listing = AssemblyListing(data_file("1sva.cif.gz"), ROOT, python=sys.executable)
     assert listing.poll() == "running"  # parsing 1sva.cif.gz takes about 2 s
@@ -29,6 +31,7 @@ def test_an_assembly_too_large_to_build_is_listed_without_its_chains():
     assert assembly_line(entry) == "1, 216,000 copies, ? chains, 1,021,680,000 atoms"
 
 
+@pytest.mark.slow
 def test_a_file_that_cannot_be_read_is_one_line(tmp_path):
     broken = tmp_path / "broken.cif"
     broken.write_text("data_x\nloop_\n_atom_site.id\n")

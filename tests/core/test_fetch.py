@@ -97,6 +97,7 @@ def test_the_file_is_the_one_biotite_fetches():
     assert fetch_target("/cache/pdb", "1F2N").name == "1f2n.bcif"
 
 
+@pytest.mark.slow
 def test_a_download_shows_its_progress_and_lands_complete_under_its_name(server, tmp_path):
     job = FetchJob("1F2N", fetch_target(tmp_path, "1F2N"), server + "slow/")
     fractions, stages = [], set()
@@ -136,6 +137,7 @@ def test_a_refusal_or_a_broken_download_is_one_sentence_and_leaves_nothing(
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_an_unreachable_pdb_is_one_sentence_and_leaves_nothing(tmp_path):
     job = _fetched("1F2N", tmp_path, f"http://127.0.0.1:{_closed_port()}/")
     assert job.error == "cannot reach the PDB to fetch 1F2N: 127.0.0.1 refused the connection"
@@ -176,6 +178,7 @@ def test_a_cancelled_download_stops_and_leaves_nothing(server, tmp_path):
     assert 0 < job.received < job.total and list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_an_import_by_id_fetches_then_builds_and_then_reuses_both(server, tmp_path):
     source = fetch_target(tmp_path / "pdb", "1CD3")
     job = ImportJob(source, tmp_path, BuildParameters(), ROOT, __version__,
@@ -195,6 +198,7 @@ def test_an_import_by_id_fetches_then_builds_and_then_reuses_both(server, tmp_pa
     assert again.state == "done" and again.reused and again.output == job.output
 
 
+@pytest.mark.slow
 def test_a_failed_fetch_fails_the_import_with_its_sentence(server, tmp_path):
     source = fetch_target(tmp_path / "pdb", "9ZZZ")
     job = ImportJob(source, tmp_path, BuildParameters(), ROOT, __version__,

@@ -1,5 +1,6 @@
 """The frame plan and the frame statistics, without a GPU."""
 
+import pytest
 import numpy as np
 
 from molod_addon.core.dataset import Dataset
@@ -35,6 +36,7 @@ def _item(lod_1f2n, **settings):
     return DrawItem(dataset, model, **settings)
 
 
+@pytest.mark.slow
 def test_a_full_view_uploads_every_visible_page_once(lod_1f2n_flat):
     item = _item(lod_1f2n_flat, lod=LodSettings(mode="MANUAL", render_level=1.0))
     residency = Residency(item)

@@ -127,6 +127,7 @@ def _noisy_run(fps_of_level, target_fps, seconds, sigma, seed, spike_every=None)
     return levels, times
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(6))
 def test_noise_about_a_rate_above_the_target_never_coarsens(seed):
     """36 fps against a target of 30, frame times scattered by a factor 0.45-2.2 (5th-95th
@@ -137,6 +138,7 @@ def test_noise_about_a_rate_above_the_target_never_coarsens(seed):
     assert set(levels) == {0}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(6))
 def test_noise_about_a_rate_below_the_target_coarsens_once_and_holds(seed):
     """24 fps at level 0, 48 at level 1, target 30: one step, taken within the longest

@@ -1,5 +1,6 @@
 """The import job on its own (no bpy): a real ``preprocess build`` in a child process."""
 
+import pytest
 import os
 import time
 from pathlib import Path
@@ -35,6 +36,7 @@ def test_cache_name_follows_the_bytes_and_the_parameters(tmp_path):
     assert one not in others and len(others) == 6
 
 
+@pytest.mark.slow
 def test_a_build_reports_progress_and_moves_the_finished_file_into_place(tmp_path):
     output = tmp_path / "cache" / "1f2n.lod"
     # flattened: 64 pages to cluster, so that the progress has steps to show
@@ -53,6 +55,7 @@ def test_a_build_reports_progress_and_moves_the_finished_file_into_place(tmp_pat
     assert _leftovers(output.parent) == ["1f2n.lod"]  # no temporary folder left
 
 
+@pytest.mark.slow
 def test_a_broken_file_fails_with_one_line_naming_it_and_writes_nothing(tmp_path):
     broken = tmp_path / "broken.cif"
     broken.write_text("data_broken\nloop_\n_atom_site.id\n_atom_site.Cartn_x\n1\n")
@@ -63,6 +66,7 @@ def test_a_broken_file_fails_with_one_line_naming_it_and_writes_nothing(tmp_path
     assert _leftovers(output.parent) == []
 
 
+@pytest.mark.slow
 def test_an_unknown_assembly_names_the_available_ones(tmp_path):
     output = tmp_path / "1cd3.lod"
     job = BuildJob(data_file("1cd3.cif"), output, BuildParameters("99"), ROOT)
@@ -71,6 +75,7 @@ def test_an_unknown_assembly_names_the_available_ones(tmp_path):
     assert not output.exists()
 
 
+@pytest.mark.slow
 def test_cancel_stops_the_build_and_its_workers_and_leaves_nothing(tmp_path):
     output = tmp_path / "cache" / "1sva.lod"
     # flattened, so that the clustering lasts a minute (instanced, a few seconds)

@@ -41,6 +41,7 @@ def test_the_build_command_has_a_memory_limit_only_when_one_is_given():
     assert both == plain + ["--scheduler", "local", "--memory-limit", "4GB"]
 
 
+@pytest.mark.slow
 def test_a_build_within_a_limit_writes_the_in_memory_file(tmp_path):
     source = data_file("1f2n.cif")
     in_memory, out_of_core = tmp_path / "memory" / "1f2n.lod", tmp_path / "ooc" / "1f2n.lod"

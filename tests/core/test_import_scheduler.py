@@ -60,6 +60,7 @@ def test_the_build_command_has_a_scheduler_only_when_one_is_set():
     assert dask == plain + ["--scheduler", "tcp://h:1"]
 
 
+@pytest.mark.slow
 def test_a_build_on_a_local_cluster_reports_each_page_and_writes_the_local_file(tmp_path):
     source = data_file("9bhh.bcif.gz")  # 92,756 atoms in one model
     local, on_dask = tmp_path / "local" / "9bhh.lod", tmp_path / "dask" / "9bhh.lod"
@@ -79,6 +80,7 @@ def test_a_build_on_a_local_cluster_reports_each_page_and_writes_the_local_file(
     assert sorted(p.name for p in on_dask.parent.iterdir()) == ["9bhh.lod"]
 
 
+@pytest.mark.slow
 def test_a_build_whose_python_has_no_dask_fails_in_one_line_and_writes_nothing(tmp_path):
     python = python_without_dask(tmp_path / "python")
     output = tmp_path / "cache" / "1f2n.lod"

@@ -111,6 +111,7 @@ def test_two_sphere_axis_crossings_are_roots_of_the_density():
         == [True, False]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("distance", [2.0, 4.0])
 @pytest.mark.parametrize("sharpness", [0.5, 2.0])
 def test_two_spheres_reach_their_analytic_extent(distance, sharpness):
@@ -189,6 +190,7 @@ def _cluster():
     return rng.uniform(-7.5, 7.5, (300, 3)), rng.uniform(1.5, 1.9, 300)
 
 
+@pytest.mark.slow
 def test_every_hit_on_a_cluster_is_the_first_crossing():
     centres, radii = _cluster()
     sharpness, size = 2.0, 48

@@ -72,6 +72,7 @@ def altloc_files(tmp_path_factory):
     return {"mmCIF": _cif_with_altlocs(folder), "PDB": _pdb_with_altlocs(folder)}
 
 
+@pytest.mark.slow
 def test_build_says_what_it_left_out_and_info_shows_it(altloc_files, tmp_path):
     out = tmp_path / "f.lod"
     built = run("build", altloc_files["mmCIF"], "-o", out, "--jobs", "1")
@@ -116,6 +117,7 @@ def test_a_file_without_alternate_locations_stores_zeros_and_says_nothing(tmp_pa
     assert "alternate locations" not in level_table(metadata)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("format", ["mmCIF", "PDB"])
 def test_occupancy_takes_the_more_occupied_location(altloc_files, format):
     deposited = read_structure(data_file("1f2n.cif"))
@@ -151,6 +153,7 @@ def test_an_unknown_policy_is_refused(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_binarycif_coordinate_left_out_is_refused(tmp_path):
     import biotite.structure.io.pdbx as pdbx
 

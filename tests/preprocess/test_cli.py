@@ -10,6 +10,7 @@ from cli_run import expect_one_line_error, run
 from conftest import ASSEMBLY_ROW_1F2N, data_file
 
 
+@pytest.mark.slow
 def test_build_info_and_inspect_json(tmp_path):
     out = tmp_path / "f.lod"
     built = run("build", data_file("1f2n.bcif"), "--assembly", "1", "-o", out, "--jobs", "2")
@@ -35,12 +36,14 @@ def test_build_info_and_inspect_json(tmp_path):
     assert [a["id"] for a in described["assemblies"]] == ["1"]
 
 
+@pytest.mark.slow
 def test_default_output_name_lands_in_the_working_directory(tmp_path):
     built = run("build", data_file("1f2n.pdb"), "--max-atoms-per-page", "8000", cwd=tmp_path)
     assert built.returncode == 0, built.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["1f2n.lod"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, content, problem", [
     ("empty.cif", "", "file is empty"),
     ("notes.txt", "hello", "unknown format"),
@@ -69,6 +72,7 @@ def test_bad_structures_write_nothing(tmp_path, name, content, problem):
     assert sorted(p.name for p in tmp_path.iterdir()) == [name]
 
 
+@pytest.mark.slow
 def test_missing_file_unknown_assembly_and_page_size(tmp_path):
     expect_one_line_error(run("build", tmp_path / "absent.cif", "-o", tmp_path / "o.lod"),
                            "absent.cif", "no such file")
@@ -84,6 +88,7 @@ def test_missing_file_unknown_assembly_and_page_size(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_info_refuses_damaged_files(lod_1f2n, tmp_path):
     truncated = tmp_path / "truncated.lod"
     truncated.write_bytes(lod_1f2n.read_bytes()[:100_000])
@@ -103,6 +108,7 @@ def test_info_refuses_damaged_files(lod_1f2n, tmp_path):
 
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("row, problem", [
     ("1 '(60-1)' A,B,C,D,E,F,G,H,I \n", "operator range '60-1' runs backwards"),
     ("1 ? A,B,C,D,E,F,G,H,I \n", "a pdbx_struct_assembly_gen row gives no operators or no "
@@ -124,6 +130,7 @@ def test_malformed_assemblies_are_one_line_and_write_nothing(tmp_path, row, prob
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.cif"]
 
 
+@pytest.mark.slow
 def test_an_assembly_too_large_is_refused_before_it_is_made_and_inspect_counts_it(tmp_path):
     path = tmp_path / "cubed.cif"
     path.write_text(data_file("1f2n.cif").read_text().replace(
@@ -149,6 +156,7 @@ def test_an_assembly_too_large_is_refused_before_it_is_made_and_inspect_counts_i
     assert cubed["atoms"] == 1_021_680_000 and cubed["operators"] == 216_000
 
 
+@pytest.mark.slow
 def test_a_biomt_row_without_its_four_numbers_is_one_line(tmp_path):
     lines = data_file("1f2n.pdb").read_text().splitlines(keepends=True)
     row = next(i for i, line in enumerate(lines) if line.startswith("REMARK 350   BIOMT1"))
@@ -162,6 +170,7 @@ def test_a_biomt_row_without_its_four_numbers_is_one_line(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["short.pdb"]
 
 
+@pytest.mark.slow
 def test_an_operator_that_places_atoms_beyond_the_limit_is_one_line(tmp_path):
     lines = data_file("1f2n.pdb").read_text().splitlines(keepends=True)
     row = next(i for i, line in enumerate(lines) if line.startswith("REMARK 350   BIOMT1   2"))

@@ -38,6 +38,7 @@ def local_1f2n(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_a_local_cluster_builds_the_same_file_and_says_only_its_progress(local_1f2n, tmp_path):
     out = tmp_path / "dask.lod"
     built = run("build", data_file("1f2n.cif"), "--assembly", "1", "--flatten",
@@ -52,6 +53,7 @@ def test_a_local_cluster_builds_the_same_file_and_says_only_its_progress(local_1
     assert out.read_bytes() == local_1f2n.read_bytes()
 
 
+@pytest.mark.slow
 def test_1sva_through_dask_is_byte_identical(tmp_path):
     """1sva assembly 1 (958,980 atoms, 60 pages): both builds take some 2 min on 2 busy
     cores (55 s local, 70 s on Dask, which starts its workers)."""
@@ -62,6 +64,7 @@ def test_1sva_through_dask_is_byte_identical(tmp_path):
     assert dask.read_bytes() == local.read_bytes()
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_build_loses_no_page(local_1f2n, tmp_path):
     """Dask's scheduler runs the dead worker's tasks again (its nanny starts a new worker):
     the build completes, and the file is the local one."""
@@ -84,6 +87,7 @@ def test_a_worker_killed_mid_build_loses_no_page(local_1f2n, tmp_path):
     assert out.read_bytes() == local_1f2n.read_bytes()
 
 
+@pytest.mark.slow
 def test_a_scheduler_that_dies_mid_build_is_one_line_and_writes_nothing(tmp_path):
     """A cluster started as a user starts one (``dask scheduler``, ``dask worker``) loses its
     scheduler while pages are out: the build ends in one line instead of waiting for them."""
@@ -126,6 +130,7 @@ def test_a_scheduler_that_dies_mid_build_is_one_line_and_writes_nothing(tmp_path
                 process.wait()
 
 
+@pytest.mark.slow
 def test_an_unreachable_scheduler_is_one_line_and_writes_nothing(tmp_path):
     with socket.socket() as probe:  # a port nothing listens on: bound, then let go
         probe.bind(("127.0.0.1", 0))
@@ -140,6 +145,7 @@ def test_an_unreachable_scheduler_is_one_line_and_writes_nothing(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_scheduler_without_workers_is_one_line_before_anything_is_read(tmp_path,
                                                                         monkeypatch):
     from preprocess import distributed
@@ -160,6 +166,7 @@ def test_a_scheduler_without_workers_is_one_line_before_anything_is_read(tmp_pat
     assert stages == [] and list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("address", ["nonsense", "tcp://127.0.0.1", "ucx://127.0.0.1:8786"])
 def test_an_address_dask_cannot_use_is_one_line(tmp_path, address):
     result = run("build", data_file("1f2n.cif"), "--scheduler", address, "-o",

@@ -24,6 +24,7 @@ INGREDIENTS = [("E", 1, 16_875, 50), ("M", 2, 17_942, 100), ("M2", 3, 18_074, 10
 VIRION_ATOMS = 13_539_470
 
 
+@pytest.mark.slow
 def test_the_virion_is_every_ingredient_times_its_own_operators():
     summary = inspect_structure(data_file(VIRION), "1")
     assert summary["atoms"] == VIRION_ATOMS
@@ -59,6 +60,7 @@ def _operators(path):
     return operators, rows, block
 
 
+@pytest.mark.slow
 def test_each_ingredient_is_placed_by_its_own_operators():
     path = data_file(VIRION)
     instances, _ = read_instances(path, "1")
@@ -82,6 +84,7 @@ def test_each_ingredient_is_placed_by_its_own_operators():
     assert copy == 696
 
 
+@pytest.mark.slow
 def test_a_flattened_virion_holds_each_ingredients_copies():
     atoms = read_structure(data_file(VIRION), "1")
     assert len(atoms) == VIRION_ATOMS
@@ -94,6 +97,7 @@ def test_a_flattened_virion_holds_each_ingredients_copies():
     assert "S/A_251" in atoms.chain_names and "membrane_rho/A_620" in atoms.chain_names
 
 
+@pytest.mark.slow
 def test_the_instanced_virion_file_names_its_ingredients(tmp_path):
     out = tmp_path / "virion.lod"
     built = build_lod(data_file(VIRION), out, assembly="1", jobs=2)
@@ -114,6 +118,7 @@ def test_the_instanced_virion_file_names_its_ingredients(tmp_path):
     assert stored.shape == (85_354, 3)
 
 
+@pytest.mark.slow
 def test_inspect_says_how_the_rows_were_read():
     result = run("inspect", data_file(VIRION), "--assembly", "1")
     assert result.returncode == 0, result.stderr
@@ -136,6 +141,7 @@ def _damaged_virion(tmp_path, column, row, value):
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("column, row, value, problem", [
     ("PDB_model_num", 7, "9", "assembly '1' copies model 9, which the file lacks (it has 8)"),
     ("PDB_model_num", 2, "x", "pdbx_struct_assembly_gen row 3 names model 'x', not a model "
@@ -152,6 +158,7 @@ def test_an_ensemble_row_that_cannot_be_read_is_one_line(tmp_path, column, row, 
     assert not list(tmp_path.glob("*.lod"))
 
 
+@pytest.mark.slow
 def test_a_standard_row_naming_a_chain_without_atoms_is_one_line(tmp_path):
     path = tmp_path / "1f2n.cif"
     path.write_text(data_file("1f2n.cif").read_text().replace(

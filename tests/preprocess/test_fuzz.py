@@ -84,6 +84,7 @@ def lod_contents(path):
     return contents
 
 
+@pytest.mark.slow
 def test_damaged_lod_files_are_refused_or_read_as_intact(tmp_path):
     intact = tmp_path / "intact.lod"
     build_lod(data_file("1f2n.pdb"), intact, max_atoms_per_page=2000)
@@ -145,6 +146,7 @@ def structure_of(path):
     return atoms
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["pdb", "cif", "bcif"])
 def test_damaged_structure_files_are_refused_or_read(tmp_path, kind):
     intact = (_small_pdb(tmp_path / "small.pdb") if kind == "pdb"

@@ -47,6 +47,7 @@ def _sorted(position, chain, element, residue):
     return position[order], chain[order], element[order], residue[order]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["1f2n.cif", "1f2n.pdb"])
 def test_every_atom_of_the_flattened_assembly_is_in_the_instanced_file(tmp_path, name):
     built = build_lod(data_file(name), tmp_path / "instanced.lod", assembly="1", jobs=2)
@@ -74,6 +75,7 @@ def test_an_instanced_build_is_the_same_bytes_with_any_number_of_workers(tmp_pat
     assert (tmp_path / "one.lod").read_bytes() == (tmp_path / "two.lod").read_bytes()
 
 
+@pytest.mark.slow
 def test_the_bounds_are_those_of_the_flattened_atoms(tmp_path):
     instanced = build_lod(data_file("1f2n.cif"), tmp_path / "i.lod", assembly="1", jobs=2)
     flattened = build_lod(data_file("1f2n.cif"), tmp_path / "f.lod", assembly="1", jobs=2,
@@ -85,6 +87,7 @@ def test_the_bounds_are_those_of_the_flattened_atoms(tmp_path):
     assert (tmp_path / "i.lod").stat().st_size * 20 < (tmp_path / "f.lod").stat().st_size
 
 
+@pytest.mark.slow
 def test_info_says_what_the_instances_are(tmp_path):
     out = tmp_path / "i.lod"
     assert run("build", data_file("1f2n.cif"), "--assembly", "1", "-o", out,
@@ -100,6 +103,7 @@ def test_info_says_what_the_instances_are(tmp_path):
                                       "instances": 60}]
 
 
+@pytest.mark.slow
 def test_a_billion_atoms_of_copies_build_in_seconds(tmp_path):
     # 216,000 copies of 1f2n's unit: flattened, 1,021,680,000 atoms (refused above 10⁸)
     path = tmp_path / "cubed.cif"
@@ -114,6 +118,7 @@ def test_a_billion_atoms_of_copies_build_in_seconds(tmp_path):
         assert len(lod.instances) == 216_000
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("row, problem", [
     ("1 '(1-60)(1-60)(1-60)(1-60)' A,B,C,D,E,F,G,H,I \n",
      "assembly '1' has 12,960,000 copies, more than the limit of 1,000,000 instances"),
@@ -137,6 +142,7 @@ def _with_biomt(value_of):
     return "".join(lines)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("row, what", [
     (lambda n: ["2.0", n[1], n[2], n[3]], "scaled"),
     (lambda n: ["0.0", "0.0", "0.0", n[3]], "singular"),
@@ -165,6 +171,7 @@ def test_a_damaged_instance_table_is_refused_when_opened(tmp_path):
                           "corrupt instance table (checksum mismatch)")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("change, reason", [
     (lambda r: r["transform"].__setitem__((3, 0, 0), np.nan), "a transform is not finite"),
     (lambda r: r["transform"].__setitem__((3, slice(None), slice(0, 3)), 0.0),

@@ -26,6 +26,7 @@ def _atom_cluster(levels, level):
     return cluster
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", METHODS)
 def test_levels_nest_and_link_by_parent_and_heir(page, method):
     position, radius = page

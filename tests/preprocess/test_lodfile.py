@@ -12,6 +12,7 @@ from preprocess.structure import read_structure
 from conftest import data_file
 
 
+@pytest.mark.slow
 def test_round_trip_keeps_every_atom(lod_1f2n_flat):
     atoms = read_structure(data_file("1f2n.cif"), "1")
     lod = LodFile(lod_1f2n_flat)
@@ -50,6 +51,7 @@ def test_page_table_counts_and_bounds(lod_1f2n):
                 assert parent.max() < counts[page, level + 1]
 
 
+@pytest.mark.slow
 def test_output_does_not_depend_on_jobs(tmp_path):
     atoms = read_structure(data_file("1f2n.pdb"))
     source = {"name": "1f2n.pdb"}

@@ -16,6 +16,7 @@ def _check_partition(position, max_atoms):
     return order, starts, depth
 
 
+@pytest.mark.slow
 def test_real_capsid_pages_are_full_and_compact():
     atoms = read_structure(data_file("1sva.cif.gz"), "1")
     order, starts, depth = _check_partition(atoms.position, MAX_ATOMS_PER_PAGE)

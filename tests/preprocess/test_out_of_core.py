@@ -62,6 +62,7 @@ def nodes_of(monkeypatch):
     return limited
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, pages", [("1f2n.cif", 64), ("1sva.cif.gz", 1024)])
 def test_a_file_read_in_chunks_and_divided_through_files_is_byte_identical(
         name, pages, tmp_path, small_blocks, divided_sizes, nodes_of):
@@ -79,6 +80,7 @@ def test_a_file_read_in_chunks_and_divided_through_files_is_byte_identical(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["memory.lod", "ooc.lod"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("policy", ["first", "occupancy", "all"])
 def test_alternate_locations_across_blocks_are_resolved_as_biotite_does(
         policy, tmp_path, small_blocks, nodes_of):
@@ -94,6 +96,7 @@ def test_alternate_locations_across_blocks_are_resolved_as_biotite_does(
     assert out_of_core.read_bytes() == in_memory.read_bytes()
 
 
+@pytest.mark.slow
 def test_the_command_line_builds_the_same_file_within_a_limit(tmp_path):
     in_memory, out_of_core = tmp_path / "memory.lod", tmp_path / "ooc.lod"
     assert run("build", data_file("1f2n.cif"), "-o", in_memory, "--jobs", "1").returncode == 0
@@ -122,6 +125,7 @@ def _two_models(folder, b_factor=None):
     return path
 
 
+@pytest.mark.slow
 def test_a_second_model_is_read_as_biotite_numbers_models(tmp_path, small_blocks):
     """Model 2 is the second in the file; model 3 is not there."""
     path = _two_models(tmp_path)
@@ -133,6 +137,7 @@ def test_a_second_model_is_read_as_biotite_numbers_models(tmp_path, small_blocks
         list(CIFChunks(path, model=3).chunks())
 
 
+@pytest.mark.slow
 def test_b_factors_missing_in_another_model_leave_them_out_as_in_memory(
         tmp_path, small_blocks, nodes_of):
     """Model 2's last 100 rows without B-factors ('?'): model 1 is stored without them
@@ -146,6 +151,7 @@ def test_b_factors_missing_in_another_model_leave_them_out_as_in_memory(
     assert "b_factor" not in LodFile(out_of_core).metadata
 
 
+@pytest.mark.slow
 def test_a_crowd_in_chunks_is_the_crowd_in_memory(tmp_path, divided_sizes):
     """A crowd of 3 small capsids, each a chunk with chain names of its own."""
     in_memory, out_of_core = tmp_path / "memory.lod", tmp_path / "ooc.lod"
@@ -157,6 +163,7 @@ def test_a_crowd_in_chunks_is_the_crowd_in_memory(tmp_path, divided_sizes):
     assert max(divided_sizes) <= 2000
 
 
+@pytest.mark.slow
 def test_coincident_atoms_beyond_a_node_are_cut_into_runs_as_in_memory(tmp_path):
     """5,000 atoms at one place among 2,000 others: the node of the 5,000 is larger than
     the 1,000 divided in memory and is cut into equal runs of pages from its file."""
@@ -172,6 +179,7 @@ def test_coincident_atoms_beyond_a_node_are_cut_into_runs_as_in_memory(tmp_path)
     assert out_of_core.read_bytes() == in_memory.read_bytes()
 
 
+@pytest.mark.slow
 def test_a_cluster_on_dask_builds_the_same_file_out_of_core(tmp_path):
     in_memory, out_of_core = tmp_path / "memory.lod", tmp_path / "ooc.lod"
     build_lod_from_atoms(crowd_atoms(1, residues_per_chain=12), in_memory, SOURCE,
@@ -190,6 +198,7 @@ def _peak_traced_bytes(build):
         tracemalloc.stop()
 
 
+@pytest.mark.slow
 def test_peak_memory_follows_the_setting_not_the_atoms(tmp_path):
     """numpy's allocations (tracemalloc) while building crowds of 4 and 12 small capsids
     (54,000 and 162,000 atoms) in one process: in memory, the peak grows with the atoms;
@@ -242,6 +251,7 @@ def test_memory_sizes_are_read_as_users_write_them():
         in_core_atoms_for(10**9, 8)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("arguments, problem", [
     (["--memory-limit", "4XB"], "--memory-limit 4XB: not a memory size"),
     (["--memory-limit", "300MB"], "too small for a build with --jobs 2"),
@@ -254,6 +264,7 @@ def test_bad_settings_are_one_line_and_write_nothing(arguments, problem, tmp_pat
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, format", [("1f2n.pdb", "PDB"), ("1f2n.bcif", "BinaryCIF")])
 def test_formats_without_a_chunked_reader_are_refused(name, format, tmp_path):
     result = run("build", data_file(name), "-o", tmp_path / "out.lod", "--memory-limit", "4GB")
@@ -262,6 +273,7 @@ def test_formats_without_a_chunked_reader_are_refused(name, format, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_rows_that_are_not_one_per_line_are_one_line(tmp_path):
     lines = data_file("1f2n.cif").read_text().splitlines()
     row = next(i for i, line in enumerate(lines) if line.startswith("ATOM"))

@@ -87,6 +87,7 @@ def test_last_level_covers_everything(page, rule):
     assert below.max() <= top.radius[0] + 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rule", RADIUS_RULES)
 def test_recorded_error_bounds_the_hausdorff_distance_for_every_rule(page, rule):
     position, radius = page
@@ -124,6 +125,7 @@ def test_unknown_rule_is_refused():
         page_levels(np.zeros((2, 3)), np.ones(2), radius_rule="mean")
 
 
+@pytest.mark.slow
 def test_cli_option_is_recorded_shown_and_checked(tmp_path):
     out = tmp_path / "area.lod"
     built = run("build", data_file("1f2n.pdb"), "-o", out, "--radius-rule", "area",

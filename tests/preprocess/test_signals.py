@@ -2,6 +2,7 @@
 written, no worker left), a killed build's workers end with it and say nothing, and the
 temporary files of builds that could not clean up are removed by the next one."""
 
+import pytest
 import os
 import signal
 import subprocess
@@ -40,6 +41,7 @@ def _gone_within(folder, seconds):
     return _processes_writing(folder)
 
 
+@pytest.mark.slow
 def test_sigterm_stops_a_build_in_one_line_leaving_nothing(tmp_path):
     build = _start_build(tmp_path)
     build.send_signal(signal.SIGTERM)
@@ -51,6 +53,7 @@ def test_sigterm_stops_a_build_in_one_line_leaving_nothing(tmp_path):
     assert _gone_within(tmp_path, 5) == []
 
 
+@pytest.mark.slow
 def test_the_workers_of_a_killed_build_end_with_it_without_a_word(tmp_path):
     build = _start_build(tmp_path)
     build.kill()  # SIGKILL: the build cannot clean up

@@ -20,11 +20,13 @@ ASSEMBLY_ATOMS = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, assembly, atoms", ASSEMBLY_ATOMS, ids=lambda v: str(v))
 def test_assembly_atom_counts(name, assembly, atoms):
     assert len(read_structure(data_file(name), assembly)) == atoms
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["1M4X.cif", "1M4X.pdb"])
 def test_operator_products_expand_16m_atoms(name):
     atoms = read_structure(data_file(name), "1")
@@ -33,6 +35,7 @@ def test_operator_products_expand_16m_atoms(name):
     assert atoms.position.dtype == np.float32
 
 
+@pytest.mark.slow
 def test_1m4x_formats_agree():
     """The 1,680 copies of each chain sit at the same places whether built from mmCIF operator
     products or from PDB BIOMT records (which list them in another order)."""
@@ -49,6 +52,7 @@ def test_1m4x_formats_agree():
     assert distance.min(axis=1).max() < 0.01  # Å
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("entry", ["1cd3", "1f2n"])
 @pytest.mark.parametrize("assembly", [None, "1"])
 def test_three_formats_give_identical_atoms(entry, assembly):
@@ -65,6 +69,7 @@ def test_three_formats_give_identical_atoms(entry, assembly):
             [cif.chain_names[c] for c in cif.chain[::97]]
 
 
+@pytest.mark.slow
 def test_assembly_matches_biotite_get_assembly():
     ours = read_structure(data_file("1f2n.cif"), "1")
     reference = pdbx.get_assembly(pdbx.CIFFile.read(data_file("1f2n.cif")), "1", model=1)

@@ -94,6 +94,7 @@ def test_an_assembly_id_from_the_file_stays_in_the_cache_folder(tmp_path):
     assert path != cache_path(cache, source, BuildParameters("2_x"), __version__)
 
 
+@pytest.mark.slow
 def test_an_assembly_id_from_the_file_stays_in_the_working_directory(tmp_path):
     source = _escaping_structure(tmp_path)
     work = tmp_path / "a" / "b" / "c" / "work"
