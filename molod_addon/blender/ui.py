@@ -11,6 +11,7 @@ from . import colour_panel, operators, viewport
 from . import scene as molod_scene
 from ..core.errors import LodFormatError
 from ..core.framing import view_distances
+from ..core.settings import belonging_to, shown
 
 __all__ = ["CLASSES", "menu_import", "menu_cameras"]
 
@@ -57,6 +58,19 @@ def _choice(layout, data, name):
     row.prop(data, name, text="")
 
 
+def _draw_settings_of(layout, data, name):
+    """The settings of `data` that belong to its setting `name` (a mode's, a style's or an
+    effect's: :func:`core.settings.belonging_to`) and that panels show for the choices it
+    has made (:func:`core.settings.shown`)."""
+    for setting in belonging_to(name):
+        if not shown(setting, data):
+            continue
+        if setting.kind == "ENUM":
+            _choice(layout, data, setting.name)
+        else:
+            layout.prop(data, setting.name, slider=setting.slider)
+
+
 class _DataSetSubpanel:
     """A subpanel of the molod tab about the active data set, shown only when there is one."""
 
@@ -89,23 +103,14 @@ class MOLOD_PT_level_of_detail(_DataSetSubpanel, bpy.types.Panel):
         settings = context.active_object.molod
         _choice(layout, settings, "lod_mode")
         layout.prop(settings, "basic_level")
-        mode = settings.lod_mode
-        if mode == "AUTO":
-            layout.prop(settings, "error_pixels")
-        elif mode == "MANUAL":
-            layout.prop(settings, "render_level", slider=True)
-        elif mode == "DISTANCE":
-            layout.prop(settings, "distance_threshold")
-            layout.prop(settings, "distance_tolerance")
+        _draw_settings_of(layout, settings, "lod_mode")
+        if settings.lod_mode == "DISTANCE":
             _draw_view_distance(layout, context)
-        else:
-            layout.prop(settings, "target_fps")
+        elif settings.lod_mode == "FRAMERATE":
             _draw_framerate(layout, context.active_object.name)
         layout.prop(settings, "gpu_budget_mb")
         _choice(layout, settings, "style")  # the colour scheme: the Colour panel
-        if settings.style == "SURFACE":
-            layout.prop(settings, "sharpness")
-            layout.prop(settings, "mesh_spacing")
+        _draw_settings_of(layout, settings, "style")
         layout.prop(settings, "frustum_culling")
         layout.prop(settings, "occlusion_culling")
         _choice(layout, settings, "debug_overlay")
@@ -183,14 +188,11 @@ class MOLOD_PT_statistics(_DataSetSubpanel, bpy.types.Panel):
 
 def _draw_shading(layout, settings):
     """Ambient occlusion and edges (scene settings), in the sidebar and render settings."""
-    for toggle, names in (("ambient_occlusion", ("ao_radius", "ao_intensity")),
-                          ("edges", ("edge_depth_jump", "outline_width", "outline_strength",
-                                     "halo_width", "halo_strength"))):
+    for toggle in ("ambient_occlusion", "edges"):
         layout.prop(settings, toggle)
         column = layout.column()
         column.active = getattr(settings, toggle)
-        for name in names:
-            column.prop(settings, name)
+        _draw_settings_of(column, settings, toggle)
 
 
 class MOLOD_PT_effects(bpy.types.Panel):
@@ -213,10 +215,7 @@ class MOLOD_PT_effects(bpy.types.Panel):
             layout.prop(settings, "viewport_dof")
             column = layout.column()
             column.active = settings.viewport_dof
-            _choice(column, settings, "viewport_dof_focus")
-            if settings.viewport_dof_focus == "DISTANCE":
-                column.prop(settings, "viewport_dof_distance")
-            column.prop(settings, "viewport_dof_fstop")
+            _draw_settings_of(column, settings, "viewport_dof")
         layout.prop(settings, "dof_max_coc")
 
 
