@@ -21,10 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .core.dof import MAX_COC_LIMIT
-from .core.effects import EDGE_MAX_WIDTH
 from .core.placement import MAX_GRID
-from .core.surface import DEFAULT_SHARPNESS
+from .core.settings import FSTOP_RANGE, SETTINGS
 from .core.units import BLENDER_UNITS_PER_ANGSTROM as WORLD_SCALE
 _VIEW_DIRECTION = np.array([0.45, -0.75, 0.48])  # from the data set towards the camera
 
@@ -36,6 +34,37 @@ class _Parser(argparse.ArgumentParser):
 
 
 def main(argv=None):
+    args = parse_arguments(argv)
+    with _without_noise():
+        return _render(args)
+
+
+#: The render settings the command line takes (:data:`core.settings.SETTINGS` with a flag).
+_FLAGGED = tuple(setting for setting in SETTINGS if setting.flag)
+#: Settings whose flag may be left out, and what is drawn then (every other flag defaults
+#: to its setting's default).
+_LEFT_OUT = {"distance_threshold": "the distance to the data set's centre",
+             "distance_tolerance": "a quarter of the data set's radius",
+             "ao_radius": "no ambient occlusion; giving it turns ambient occlusion on"}
+#: What the command line adds to a setting's help.
+_NOTES = {"target_fps": "it adapts over frames, so use it with --repeat"}
+
+
+def parse_arguments(argv=None):
+    """
+    The checked arguments of ``python -m molod_addon`` (`argv`, or the process'); a bad one
+    exits with status 2 and one line on stderr naming it and its range.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+
+    Returns
+    -------
+    argparse.Namespace
+        A render setting's value is under the setting's name (``args.error_pixels``); a
+        choice is in lower case.
+    """
     parser = _Parser(prog="python -m molod_addon")
     commands = parser.add_subparsers(required=True, metavar="COMMAND", parser_class=_Parser)
     render = commands.add_parser("render", help="render a .lod file with the MOLOD engine")
@@ -45,78 +74,69 @@ def main(argv=None):
     render.add_argument("--height", type=int, default=1080)
     render.add_argument("--lod", default="auto",
                         help="auto, distance, framerate, or a level such as 2 or 2.5")
-    render.add_argument("--error-pixels", type=float, default=1.0, help="auto: pixel budget")
-    render.add_argument("--distance-threshold", type=float, help="distance: Å (default: "
-                        "the distance to the data set's centre)")
-    render.add_argument("--distance-tolerance", type=float, help="distance: Å (default: a "
-                        "quarter of the data set's radius)")
-    # None leaves the add-on's own default (its Target FPS property) in place
-    render.add_argument("--target-fps", type=float, help="framerate: frames per second below "
-                        "which detail drops a level (default: the add-on's, 30); it adapts over "
-                        "frames, so use it with --repeat")
     render.add_argument("--view", choices=("full", "close"), default="full")
     render.add_argument("--orthographic", action="store_true")
     render.add_argument("--camera-from", type=Path, help="JSON with view, projection, size")
     render.add_argument("--grid", type=int, default=1, metavar="N",
                         help="draw N×N×N copies of the data set, spaced by its size (an Empty "
                              f"each, sharing the GPU pages; 1..{MAX_GRID})")
-    render.add_argument("--colour", choices=("element", "chain", "residue", "entity", "bfactor"),
-                        default="element", help="colour scheme (residue, entity and bfactor "
-                        "need a .lod built with them; default element)")
-    render.add_argument("--coarse-colour", choices=("mean", "majority"), default="mean",
-                        help="a coarse point's colour: the mean of its atoms' colours, or "
-                             "the one most of them have (default mean)")
-    render.add_argument("--style", choices=("spheres", "surface"), default="spheres",
-                        help="van der Waals spheres, or the Gaussian surface")
-    render.add_argument("--sharpness", type=float, default=DEFAULT_SHARPNESS,
-                        help="surface: sharpness of the Gaussians, 0.5..16 (default "
-                             f"{DEFAULT_SHARPNESS:g}, the closest to the solvent-excluded "
-                             "surface)")
-    render.add_argument("--gpu-budget-mb", type=float, default=2048.0)
-    render.add_argument("--overlay", choices=("NONE", "AGE", "LEVEL"), default="NONE")
     render.add_argument("--transparent", action="store_true", help="transparent film")
-    render.add_argument("--supersampling", type=int, default=1, choices=(1, 2, 3, 4),
-                        help="samples per pixel edge, averaged (antialiasing; default 1)")
     render.add_argument("--dof-focus", type=float, metavar="D",
                         help="depth of field: the focus distance along the view axis, Å "
                              "(with --dof-fstop; the camera's lens: 50 mm, 36 mm sensor)")
     render.add_argument("--dof-fstop", type=float, metavar="F",
-                        help="depth of field: the f-stop (with --dof-focus)")
-    render.add_argument("--dof-max-coc", type=float, default=16.0, metavar="PX",
-                        help="depth of field: the largest blur drawn, pixels (default 16)")
-    render.add_argument("--ao-radius", type=float, metavar="R",
-                        help="ambient occlusion: how far geometry casts shade, Å (turns it on)")
-    render.add_argument("--ao-intensity", type=float, default=1.0, metavar="I",
-                        help="ambient occlusion: how dark, 0..4 (default 1)")
-    render.add_argument("--edges", action="store_true",
-                        help="outlines where depth jumps and halos behind silhouettes")
-    render.add_argument("--edge-depth-jump", type=float, default=2.0, metavar="D",
-                        help="edges: the smallest depth step outlined, Å; full width from "
-                             "4 D (default 2)")
-    for name, default, high in (("outline-width", 2.0, EDGE_MAX_WIDTH),
-                                ("outline-strength", 0.8, 1),
-                                ("halo-width", 4.0, EDGE_MAX_WIDTH),
-                                ("halo-strength", 0.4, 1)):
-        unit = "pixels" if name.endswith("width") else "darkening"
-        render.add_argument(f"--{name}", type=float, default=default, metavar="X",
-                            help=f"edges: {unit}, 0..{high:g} (default {default:g})")
+                        help="depth of field: the camera's f-stop (with --dof-focus; "
+                             f"{FSTOP_RANGE[0]:g}..{FSTOP_RANGE[1]:g})")
+    for setting in _FLAGGED:
+        _add_setting(render, setting)
     render.add_argument("--stats", type=Path, help="JSON of what the frame did")
     render.add_argument("--depth-out", type=Path, help="the Z pass in Å, as a .npy array")
     render.add_argument("--repeat", type=int, default=1,
                         help="render N times (a static camera: later frames upload nothing); "
                              "the image and stats are those of the last")
-    render.add_argument("--no-cull", action="store_true",
-                        help="draw pages outside the view too (for comparisons)")
-    render.add_argument("--no-occlusion", action="store_true",
-                        help="draw hidden blocks of points too (for comparisons)")
     args = parser.parse_args(argv)
     try:
         _check_arguments(args)
         args.camera = _read_camera(args.camera_from, args) if args.camera_from else None
     except _Failed as error:
         parser.error(str(error))
-    with _without_noise():
-        return _render(args)
+    return args
+
+
+def _add_setting(parser, setting):
+    """The argument of a render setting: its flag, with the setting's default (or none, where
+    :data:`_LEFT_OUT` says what leaving it out means) and its description as help."""
+    if setting.kind == "BOOL":
+        parser.add_argument(setting.flag, dest=setting.name, default=setting.default,
+                            action="store_false" if setting.default else "store_true",
+                            help=_escaped(f"{setting.label} {'off' if setting.default else 'on'}."
+                                          f" {setting.description}"))
+        return
+    if setting.kind == "ENUM":
+        # the choices in lower case, as a user types them
+        options = dict(type=str.lower, default=setting.default.lower(),
+                       choices=[identifier.lower() for identifier, _, _ in setting.items])
+        more = [f"default {setting.default.lower()}"]
+    else:
+        unit = f" {setting.unit}" if setting.unit else ""
+        options = dict(type=float if setting.kind == "FLOAT" else int,
+                       default=None if setting.name in _LEFT_OUT else setting.default,
+                       metavar=_METAVAR_OF_UNIT.get(setting.unit) or
+                       ("X" if setting.kind == "FLOAT" else "N"))
+        more = [f"{setting.minimum:g}..{setting.maximum:g}{unit}",
+                f"default: {_LEFT_OUT[setting.name]}" if setting.name in _LEFT_OUT
+                else f"default {setting.default:g}"]
+    more += [_NOTES[setting.name]] if setting.name in _NOTES else []
+    parser.add_argument(setting.flag, dest=setting.name, **options,
+                        help=_escaped(f"{setting.description} ({'; '.join(more)})"))
+
+
+_METAVAR_OF_UNIT = {"Å": "Å", "px": "PX", "MB": "MB", "fps": "FPS"}
+
+
+def _escaped(help_text):
+    """`help_text` as argparse takes it (which formats ``%``)."""
+    return help_text.replace("%", "%%")
 
 
 #: Lines Blender's C code prints during a background render that tell a user nothing: Mesa's
@@ -180,18 +200,16 @@ class _Failed(Exception):
 
 def _check_arguments(args):
     """Every numeric argument within its range, before anything is opened or written."""
+    for setting in _FLAGGED:
+        value = getattr(args, setting.name)
+        if setting.kind in ("FLOAT", "INT") and value is not None:
+            _within(setting.flag, value, setting.minimum, setting.maximum)
     low, high = _IMAGE_SIDE
     for name in ("width", "height"):
         value = getattr(args, name)
         if not low <= value * args.supersampling <= high:
             raise _Failed(f"--{name} times --supersampling must be within {low}..{high} pixels "
                           f"(got {value} × {args.supersampling})")
-    _within("--sharpness", args.sharpness, 0.5, 16)
-    _within("--error-pixels", args.error_pixels, 0.01, 1000)
-    _within("--gpu-budget-mb", args.gpu_budget_mb, 1, 1e6)
-    for name in ("distance_threshold", "distance_tolerance"):
-        if getattr(args, name) is not None:
-            _within(f"--{name.replace('_', '-')}", getattr(args, name), 0, 1e9)
     if (args.dof_focus is None) != (args.dof_fstop is None):
         raise _Failed("--dof-focus and --dof-fstop go together")
     if args.dof_focus is not None:
@@ -201,22 +219,11 @@ def _check_arguments(args):
         if not focal_length < args.dof_focus <= 1e9:
             raise _Failed(f"--dof-focus must lie beyond the lens' focal length, "
                           f"{focal_length:g} Å (got {args.dof_focus:g})")
-        _within("--dof-fstop", args.dof_fstop, 0.1, 1e4)
-    _within("--dof-max-coc", args.dof_max_coc, 1, MAX_COC_LIMIT)
-    if args.ao_radius is not None:
-        _within("--ao-radius", args.ao_radius, 0.1, 1e4)
-    _within("--ao-intensity", args.ao_intensity, 0, 4)
-    _within("--edge-depth-jump", args.edge_depth_jump, 0.01, 1e4)
-    for name in ("outline_width", "halo_width"):
-        _within(f"--{name.replace('_', '-')}", getattr(args, name), 0, EDGE_MAX_WIDTH)
-    for name in ("outline_strength", "halo_strength"):
-        _within(f"--{name.replace('_', '-')}", getattr(args, name), 0, 1)
+        _within("--dof-fstop", args.dof_fstop, *FSTOP_RANGE)
     if args.repeat < 1:
         raise _Failed(f"--repeat must be at least 1 (got {args.repeat})")
     if not 1 <= args.grid <= MAX_GRID:
         raise _Failed(f"--grid must be within 1..{MAX_GRID} (got {args.grid})")
-    if args.target_fps is not None:
-        _within("--target-fps", args.target_fps, 1, 240)  # the property's range
     if args.lod not in ("auto", "distance", "framerate"):
         try:
             level = float(args.lod)
@@ -282,7 +289,7 @@ def _render(args):
         scene = bpy.context.scene
         size = _place_camera(args, scene, dataset)
         _set_depth_of_field(args, scene)
-        _set_effects(args, scene)
+        _set_scene(args, scene)
         _add_dataset(args, scene, dataset)
         _set_output(args, scene, size, partial)
         stats = _render_frames(args, size)
@@ -332,7 +339,6 @@ def _place_camera(args, scene, dataset):
 def _set_depth_of_field(args, scene):
     """The camera's depth of field from ``--dof-*``, as a Blender user sets it."""
     camera = scene.camera.data
-    scene.molod.dof_max_coc = args.dof_max_coc
     if args.dof_focus is None:
         return
     camera.dof.use_dof = True
@@ -340,17 +346,20 @@ def _set_depth_of_field(args, scene):
     camera.dof.aperture_fstop = args.dof_fstop
 
 
-def _set_effects(args, scene):
-    """Ambient occlusion and edges from ``--ao-*`` and ``--edges``, in the scene's settings."""
-    settings = scene.molod
-    settings.ambient_occlusion = args.ao_radius is not None
-    if args.ao_radius is not None:
-        settings.ao_radius = args.ao_radius
-    settings.ao_intensity = args.ao_intensity
-    settings.edges = args.edges
-    for name in ("edge_depth_jump", "outline_width", "outline_strength", "halo_width",
-                 "halo_strength"):
-        setattr(settings, name, getattr(args, name))
+def _set_scene(args, scene):
+    """The command line's settings of the scene (supersampling, the largest blur, ambient
+    occlusion, which ``--ao-radius`` turns on, and edges)."""
+    scene.molod.ambient_occlusion = args.ao_radius is not None
+    _copy_settings(args, scene.molod, "SCENE")
+
+
+def _copy_settings(args, settings, holder):
+    """Each of `holder`'s render settings that the command line gave, into `settings` (its
+    property group); a choice in Blender's upper case."""
+    for setting in _FLAGGED:
+        value = getattr(args, setting.name)
+        if setting.holder == holder and value is not None:
+            setattr(settings, setting.name, value.upper() if setting.kind == "ENUM" else value)
 
 
 def _add_dataset(args, scene, dataset):
@@ -372,26 +381,13 @@ def _set_dataset(args, scene, dataset, holder):
     """The command line's settings of the data set's Empty."""
     settings = holder.molod
     settings.lod_path = str(args.file.resolve())
-    missing = dataset.missing_for(args.colour.upper())
+    missing = dataset.missing_for(args.colour_scheme.upper())
     if missing:
-        raise _Failed(f"--colour {args.colour}: {dataset.path}: {missing[0].lower()}"
+        raise _Failed(f"--colour {args.colour_scheme}: {dataset.path}: {missing[0].lower()}"
                       f"{missing[1:]}")
-    settings.colour_scheme = args.colour.upper()
-    settings.coarse_colour = args.coarse_colour.upper()
-    settings.style = args.style.upper()
-    settings.sharpness = args.sharpness
-    settings.gpu_budget_mb = args.gpu_budget_mb
-    settings.debug_overlay = args.overlay
-    settings.error_pixels = args.error_pixels
-    settings.frustum_culling = not args.no_cull
-    settings.occlusion_culling = not args.no_occlusion
+    # the mode and its level first: a distance given overrides the one the mode chooses
     _set_lod(settings, args.lod, dataset, scene)
-    if args.target_fps is not None:
-        settings.target_fps = args.target_fps
-    if args.distance_threshold is not None:
-        settings.distance_threshold = args.distance_threshold
-    if args.distance_tolerance is not None:
-        settings.distance_tolerance = args.distance_tolerance
+    _copy_settings(args, settings, "DATA_SET")
 
 
 def _set_output(args, scene, size, path):
@@ -400,7 +396,6 @@ def _set_output(args, scene, size, path):
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
     scene.render.film_transparent = args.transparent
-    scene.molod.supersampling = args.supersampling
     scene.render.image_settings.file_format = "PNG"
     scene.render.image_settings.color_mode = "RGBA"
     scene.view_settings.view_transform = "Standard"  # colours as drawn, no tone mapping
