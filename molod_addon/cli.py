@@ -24,6 +24,7 @@ import numpy as np
 from .core.dof import MAX_COC_LIMIT
 from .core.effects import EDGE_MAX_WIDTH
 from .core.placement import MAX_GRID
+from .core.styles import DEFAULT_STYLE, STYLES
 from .core.surface import DEFAULT_SHARPNESS
 from .core.units import BLENDER_UNITS_PER_ANGSTROM as WORLD_SCALE
 _VIEW_DIRECTION = np.array([0.45, -0.75, 0.48])  # from the data set towards the camera
@@ -66,7 +67,8 @@ def main(argv=None):
     render.add_argument("--coarse-colour", choices=("mean", "majority"), default="mean",
                         help="a coarse point's colour: the mean of its atoms' colours, or "
                              "the one most of them have (default mean)")
-    render.add_argument("--style", choices=("spheres", "surface"), default="spheres",
+    render.add_argument("--style", choices=[style.lower() for style in STYLES],
+                        default=DEFAULT_STYLE.lower(),
                         help="van der Waals spheres, or the Gaussian surface")
     render.add_argument("--sharpness", type=float, default=DEFAULT_SHARPNESS,
                         help="surface: sharpness of the Gaussians, 0.5..16 (default "

@@ -19,12 +19,11 @@ import numpy as np
 
 from . import preferences
 from . import scene as molod_scene
-from .realize_objects import instanced_object, points_object, surface_object
+from .styles import BLENDER_STYLES
 from ..core import fetch, framing, import_job, placement
 from ..core._preprocess import PREPROCESS_VERSION, structure_stem
 from ..core.assembly_listing import DEPOSITED_MODEL, AssemblyListing, assembly_line
 from ..core.errors import InputError, LodFormatError
-from ..core.realize import realized_points, realized_prototypes, realized_surface
 from ..core.units import BLENDER_UNITS_PER_ANGSTROM
 
 __all__ = ["add_dataset_object", "blend_relative", "cancel_imports", "cancel_listings",
@@ -440,30 +439,12 @@ class MOLOD_OT_realize(bpy.types.Operator):
         offset = np.array(source.molod.origin_offset, np.float32)
         name = f"{source.name} (realized)"
         started = time.perf_counter()
-        # an instanced file's points as Blender instances; its surface stays one mesh of every
-        # copy (one copy's surface lacks its neighbours' field where they touch)
-        as_instances = item.dataset.instanced and item.style != "SURFACE"
         try:
-            if item.style == "SURFACE":
-                surface = realized_surface(item, views, size[1], source.molod.mesh_spacing)
-            elif as_instances:
-                prototypes = realized_prototypes(item, views, size[1])
-            else:
-                position, radius, colour = realized_points(item, views, size[1])
+            target, what = BLENDER_STYLES[item.style].realize(context, item, views, size[1],
+                                                              name, offset, source.molod)
         except LodFormatError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        if as_instances:
-            target = instanced_object(context, name, prototypes, offset)
-            what = _instanced_said(prototypes)
-        elif item.style == "SURFACE":
-            target = surface_object(context, name, surface.vertices + offset, surface.quads,
-                                    surface.colour)
-            what = (f"a surface of {len(surface.quads):,} faces from {surface.points:,} points "
-                    f"on a {surface.spacing:.2g} Å grid")
-        else:
-            target = points_object(context, name, position + offset, radius, colour)
-            what = f"{len(position):,} points"
         # a child at the data set's origin: it follows the data set as it moves
         target.parent = source
         target.matrix_parent_inverse.identity()
@@ -607,18 +588,6 @@ def _item_and_views(context, source, frames, size):
         if (scene.frame_current, scene.frame_subframe) != current:
             scene.frame_set(current[0], subframe=current[1])
     return item, views
-
-
-def _instanced_said(prototypes):
-    """The report's words for `prototypes`: the points placed, the points Blender holds and
-    the copies (the pages, one a copy of each stored page) that place them."""
-    placed = sum(p.placed_points for p in prototypes)
-    held = sum(len(p.position) for p in prototypes)
-    copies = sum(len(p.pages) for p in prototypes)
-    if len(prototypes) == 1:
-        return f"{placed:,} points ({held:,} points × {copies:,} copies, instanced)"
-    return (f"{placed:,} points ({held:,} points of {len(prototypes)} prototypes placed "
-            f"{copies:,} times, instanced)")
 
 
 CLASSES = (MOLOD_OT_import_structure, MOLOD_OT_open_lod, MOLOD_OT_realize,

@@ -6,6 +6,7 @@ from ..core.colouring import DEFAULT_COARSE
 from ..core.dof import MAX_COC_LIMIT
 from ..core.effects import EDGE_MAX_WIDTH
 from ..core.lod import LodSettings
+from ..core.styles import DEFAULT_STYLE, STYLES
 from ..core.surface import DEFAULT_SHARPNESS
 
 __all__ = ["MolodChainGroup", "MolodDatasetSettings", "MolodSceneSettings", "CLASSES"]
@@ -133,10 +134,8 @@ class MolodDatasetSettings(bpy.types.PropertyGroup):
     chain_groups: bpy.props.CollectionProperty(type=MolodChainGroup)
     chain_group_index: bpy.props.IntProperty(name="Active chain", default=0)
     style: bpy.props.EnumProperty(
-        name="Style", default="SPHERES", update=_redraw_3d_views,
-        items=[("SPHERES", "Spheres", "Each atom (or cluster) as its van der Waals sphere"),
-               ("SURFACE", "Surface", "The Gaussian molecular surface of the atoms drawn: "
-                                      "smooth, with colours blending at interfaces")])
+        name="Style", default=DEFAULT_STYLE, update=_redraw_3d_views,
+        items=[(style.name, style.label, style.description) for style in STYLES.values()])
     sharpness: bpy.props.FloatProperty(
         name="Sharpness", min=0.5, max=16.0, default=DEFAULT_SHARPNESS,
         update=_redraw_3d_views,

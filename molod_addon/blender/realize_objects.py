@@ -3,8 +3,8 @@ The Blender objects Realize makes (:class:`~.operators.MOLOD_OT_realize`), from 
 arrays of :mod:`..core.realize`: points drawn by Geometry Nodes with their radius and colour,
 instances of prototypes' points at their copies, a smooth mesh; and the node groups and the
 material they share, made once per .blend. Coordinates are in Å, the realized object's
-parent (the data set's Empty) scales them to Blender units. Realize picks what it makes of a
-data set.
+parent (the data set's Empty) scales them to Blender units. Nothing here knows the render
+styles: each style's Realize (:mod:`.styles`) picks what it makes.
 """
 
 import bpy

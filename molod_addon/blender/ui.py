@@ -9,6 +9,7 @@ import numpy as np
 
 from . import colour_panel, operators, viewport
 from . import scene as molod_scene
+from .styles import BLENDER_STYLES
 from ..core.errors import LodFormatError
 from ..core.framing import view_distances
 
@@ -103,9 +104,8 @@ class MOLOD_PT_level_of_detail(_DataSetSubpanel, bpy.types.Panel):
             _draw_framerate(layout, context.active_object.name)
         layout.prop(settings, "gpu_budget_mb")
         _choice(layout, settings, "style")  # the colour scheme: the Colour panel
-        if settings.style == "SURFACE":
-            layout.prop(settings, "sharpness")
-            layout.prop(settings, "mesh_spacing")
+        for name in BLENDER_STYLES[settings.style].settings:
+            layout.prop(settings, name)
         layout.prop(settings, "frustum_culling")
         layout.prop(settings, "occlusion_culling")
         _choice(layout, settings, "debug_overlay")
@@ -172,12 +172,8 @@ class MOLOD_PT_statistics(_DataSetSubpanel, bpy.types.Panel):
         if stats["pages_overflow"]:
             column.label(text=f"{stats['pages_overflow']} pages over the GPU budget drawn "
                               "coarsely", icon="INFO")
-        if context.active_object.molod.style == "SURFACE":
-            column.label(text=f"Surface: {stats['surface_entries']:,} list entries, "
-                              f"longest list {stats['surface_max_list']}")
-            if stats["surface_overflow"]:
-                column.label(text=f"{stats['surface_overflow']:,} entries over the GPU "
-                                  "budget left out", icon="INFO")
+        for text, icon in BLENDER_STYLES[context.active_object.molod.style].statistics(stats):
+            column.label(text=text, icon=icon)
         column.label(text=f"Frame: {stats['frame_ms']:.1f} ms")
 
 

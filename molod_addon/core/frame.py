@@ -20,18 +20,15 @@ from .colouring import DEFAULT_COARSE, ChainStyle, Colouring
 from .lod import FrameRateLevel, LodSettings
 from .occlusion import block_boxes
 from .page_cache import CachePlan, PageCache
-from . import surface
 from .frustum import box_view_depth
 from .selection import PageSelection, select_pages
-from .surface import DEFAULT_SHARPNESS, SURFACE_ERROR_SCALE
+from .styles import DEFAULT_STYLE, STYLES
+from .surface import DEFAULT_SHARPNESS
 
 __all__ = ["DrawItem", "Residency", "ItemPlan", "plan_item", "PageArrays", "page_arrays",
            "page_origins", "origin_in_view", "draw_records", "RECORD_TEXELS", "nearest_depth",
-           "page_colours", "overview_arrays", "FrameStats", "FRAME_KEYS", "BYTES_PER_POINT",
-           "STYLES"]
+           "page_colours", "overview_arrays", "FrameStats", "FRAME_KEYS", "BYTES_PER_POINT"]
 
-#: Render styles of an item.
-STYLES = ("SPHERES", "SURFACE")
 #: GPU bytes per point: 16 for the packed point and 4 for its colour.
 BYTES_PER_POINT = 20
 
@@ -65,9 +62,9 @@ class DrawItem:
         image stays the same.
     name : str
         What the caller calls it (the Blender object's name), for its statistics.
-    style : {"SPHERES", "SURFACE"}
-        Van der Waals spheres, or the Gaussian surface of the points drawn
-        (:mod:`.surface`).
+    style : str
+        The id of its render style (a key of :data:`.styles.STYLES`): van der Waals
+        spheres, or the Gaussian surface of the points drawn (:mod:`.surface`).
     sharpness : float
         SURFACE: the Gaussian's sharpness s (> 0; larger is closer to the spheres).
     """
@@ -83,7 +80,7 @@ class DrawItem:
     cull: bool = True
     occlusion: bool = True
     name: str = ""
-    style: str = "SPHERES"
+    style: str = DEFAULT_STYLE
     sharpness: float = DEFAULT_SHARPNESS
 
     def __post_init__(self):
@@ -94,9 +91,9 @@ class DrawItem:
 
     @property
     def error_scale(self):
-        """How many times Auto counts a level's recorded error (see
-        :data:`.surface.SURFACE_ERROR_SCALE`)."""
-        return SURFACE_ERROR_SCALE if self.style == "SURFACE" else 1.0
+        """How many times Auto counts a level's recorded error: its style's
+        (:attr:`.styles.Style.error_scale`)."""
+        return STYLES[self.style].error_scale
 
     @property
     def colouring(self):
@@ -286,9 +283,10 @@ def plan_item(item, residency, view, projection, output_height, frame_seconds=No
 def nearest_depth(plan):
     """
     The nearest view depth (view units) that anything `plan` draws may reach: the nearest
-    corner of its visible pages' boxes (of every level), grown for the surface by the
-    spheres of influence of the largest sphere a box can hold (half its smallest side). inf
-    when it draws nothing; 0 or less where a box reaches the camera plane.
+    corner of its visible pages' boxes (of every level), grown by the reach of its style
+    around the largest sphere a box can hold (half its smallest side; the surface's spheres
+    of influence, :attr:`.styles.Style.reach_in_radii`). inf when it draws nothing; 0 or
+    less where a box reaches the camera plane.
     """
     dataset, pages = plan.item.dataset, plan.selection.pages
     if not len(pages):
@@ -296,9 +294,9 @@ def nearest_depth(plan):
     # the boxes where the pages are placed (a copy's encloses it: never farther than it)
     low = dataset.box_min[pages].astype(np.float64)
     high = dataset.box_max[pages].astype(np.float64)
-    if plan.item.style == "SURFACE":
-        scale = surface.influence_radius(1.0, plan.item.sharpness, n=surface.INFLUENCE_N)
-        margin = (scale - 1) * (high - low).min(axis=1, keepdims=True) / 2
+    reach = STYLES[plan.item.style].reach_in_radii(plan.item)
+    if reach != 1.0:
+        margin = (reach - 1) * (high - low).min(axis=1, keepdims=True) / 2
         low, high = low - margin, high + margin
     near, _ = box_view_depth(low, high, plan.model_view)
     return float(near.min())

@@ -1,5 +1,7 @@
 """
-The impostor pass: every item's points as ray-traced spheres into colour, normal and depth.
+The impostor pass: the points of every item whose style draws spheres
+(:attr:`~...core.styles.Style.draws_spheres`: the SPHERES style's look, and what the surface
+needs beneath it) as ray-traced spheres into colour, normal and depth.
 
 Pages without a slot are drawn from the overview (one sphere each). With occlusion culling
 the blocks of the resident pages are drawn front to back in depth bands: after each band the
@@ -12,6 +14,7 @@ import numpy as np
 from ...core.frame import draw_records
 from ...core.occlusion import (BLOCK_POINTS, DEPTH_TEXEL, MAX_BANDS, DepthPyramid,
                                beyond_far_plane, box_windows, depth_layers, outside_screen)
+from ...core.styles import STYLES
 from .. import shaders
 from ..pages import float_texture
 from ..uniforms import FRAME_DATA
@@ -24,6 +27,7 @@ MAX_INSTANCES = 1 << 30
 
 
 class ImpostorPass:
+    style = "SPHERES"
     reads = ()
     writes = ("colour", "normal", "depth")
 
@@ -38,7 +42,8 @@ class ImpostorPass:
         with frame.targets.gbuffer.bind():
             self._begin(frame)
             for drawn in frame.items:
-                self._draw_item(frame, drawn)
+                if STYLES[drawn.plan.item.style].draws_spheres:
+                    self._draw_item(frame, drawn)
             gpu.state.depth_test_set("NONE")
             gpu.state.depth_mask_set(False)
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from ...core import surface as model
 from ...core.occlusion import beyond_far_plane, box_windows, outside_screen
+from ...core.styles import STYLES
 from .. import shaders
 from ..uniforms import FRAME_DATA
 from .impostor import PageDraw, block_boxes_of, block_list, reduce_depth
@@ -42,6 +43,7 @@ STEP = 0.25
 
 
 class SurfacePass:
+    style = "SURFACE"
     reads = ("depth",)
     writes = ("colour", "normal", "depth")
 
@@ -53,7 +55,7 @@ class SurfacePass:
         self._draws = []  # this frame's PageDraws: their textures outlive the draws
 
     def run(self, frame):
-        items = [drawn for drawn in frame.items if drawn.plan.item.style == "SURFACE"]
+        items = [drawn for drawn in frame.items if drawn.plan.item.style == self.style]
         if not items:
             return
         limit = capacity_limit([drawn.plan.item.gpu_budget_mb for drawn in items])
@@ -113,7 +115,8 @@ class SurfacePass:
         plan, sharpness = drawn.plan, drawn.plan.item.sharpness
         draw = PageDraw(program, frame, drawn, self._no_blocks)
         self._draws.append(draw)  # its textures must outlive the lists' draws
-        scale = float(model.influence_radius(1.0, sharpness, n=model.INFLUENCE_N))
+        # a point's influence sphere in its radii, as the frame's nearest depth counts it
+        scale = STYLES[self.style].reach_in_radii(plan.item)
         program.uniform_float("uInfluenceScale", scale)
         program.uniform_float("uSharpness", float(sharpness))
         if len(plan.overflow):
