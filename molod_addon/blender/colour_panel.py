@@ -2,15 +2,17 @@
 The colour of a data set in the sidebar (the body of :class:`.ui.MOLOD_PT_colour`): what a
 coarse point's colour means, and its chains (grouped by the deposited chain id) to show,
 hide and recolour; the chain groups kept in step with the object's ``.lod``, and the
-:class:`~..core.colouring.ChainStyle` the renderer draws them with.
+:class:`~..core.colouring.ChainStyle` the renderer draws them with (:func:`.scene.chain_style`,
+made with the scene's draw items: the scene imports nothing of this module).
 """
 
 import bpy
 import numpy as np
 
 from . import scene as molod_scene
+from .scene import chain_style  # (exported with the groups it reads)
 from ..core import palette
-from ..core.colouring import ChainStyle, coarse_meaning
+from ..core.colouring import coarse_meaning
 from ..core.errors import LodFormatError
 
 __all__ = ["CLASSES", "sync_chain_groups", "chain_style", "colour_lines", "draw_colour"]
@@ -50,13 +52,6 @@ def sync_chain_groups(settings):
         entry.show, entry.use_colour = show, use_colour
         entry["colour"] = colour  # as an ID property: no update, which would redraw
     settings.chain_group_index = min(settings.chain_group_index, max(len(groups) - 1, 0))
-
-
-def chain_style(settings):
-    """The :class:`~..core.colouring.ChainStyle` of a data set object's chain groups."""
-    groups = settings.chain_groups
-    return ChainStyle.of([g.name for g in groups if not g.show],
-                         {g.name: tuple(g.colour) for g in groups if g.use_colour})
 
 
 def colour_lines(settings, dataset):

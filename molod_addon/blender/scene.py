@@ -1,7 +1,7 @@
 """
 Blender scenes as the renderer sees them: the one cache of data sets opened this session,
-the renderers of the 3D views and of the render engine, and the draw items and camera
-matrices of a scene.
+the renderers of the 3D views and of the render engine, and the draw items (with their chain
+groups' :class:`~..core.colouring.ChainStyle`) and camera matrices of a scene.
 """
 
 import json
@@ -10,6 +10,7 @@ import os
 import bpy
 import numpy as np
 
+from ..core.colouring import ChainStyle
 from ..core.dataset import Dataset
 from ..core.dof import DepthOfField
 from ..core.effects import AmbientOcclusion, Edges
@@ -20,9 +21,9 @@ from ..core.units import BLENDER_UNITS_PER_ANGSTROM
 from ..render import shaders
 from ..render.renderer import Renderer
 
-__all__ = ["open_dataset", "dataset_box", "place_lattice", "renderer", "scene_items", "camera_matrices",
-           "camera_depth_of_field", "view_depth_of_field", "screen_effects", "world_colour",
-           "release", "release_renderer", "CAMERA_OVERRIDE"]
+__all__ = ["open_dataset", "dataset_box", "place_lattice", "renderer", "scene_items",
+           "chain_style", "camera_matrices", "camera_depth_of_field", "view_depth_of_field",
+           "screen_effects", "world_colour", "release", "release_renderer", "CAMERA_OVERRIDE"]
 
 #: Scenes may carry an exact camera as JSON {"view": 4x4, "projection": 4x4} (row-major) in
 #: this custom property, so that two renders can be compared pixel for pixel.
@@ -142,8 +143,6 @@ def scene_items(depsgraph, report, visible=None):
         ``visible(object)`` -> bool, a further filter on the original objects (a 3D view's
         local view and collection visibility).
     """
-    from .colour_panel import chain_style  # (it imports this module)
-
     items = []
     for instance in depsgraph.object_instances:
         # settings from the original object: the evaluated copy does not see settings that
@@ -169,6 +168,14 @@ def scene_items(depsgraph, report, visible=None):
             cull=settings.frustum_culling, occlusion=settings.occlusion_culling,
             name=original.name, style=settings.style, sharpness=settings.sharpness))
     return items
+
+
+def chain_style(settings):
+    """The :class:`~..core.colouring.ChainStyle` of a data set object's chain groups
+    (`settings`, its ``molod``; listed by :func:`.colour_panel.sync_chain_groups`)."""
+    groups = settings.chain_groups
+    return ChainStyle.of([g.name for g in groups if not g.show],
+                         {g.name: tuple(g.colour) for g in groups if g.use_colour})
 
 
 def camera_matrices(depsgraph, width, height):
