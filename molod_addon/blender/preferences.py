@@ -6,7 +6,8 @@ Empty (the default) builds in local processes, as ``preprocess build`` does with
 ``--scheduler``; ``local`` starts a ``LocalCluster`` on this machine for each build; and
 ``tcp://HOST:PORT`` sends the pages to a running ``dask scheduler``. The file built is the
 same byte for byte. The setting is checked as it is shown and again by each import
-(:func:`~..core.import_job.scheduler_argument`), each time as one line.
+(:func:`~..core.import_job.scheduler_argument`), each time as one line that says where the
+setting is (:data:`PLACE`).
 
 The memory limit (empty: in memory) builds the deposited model of an mmCIF file out of core
 (``build --memory-limit``), into the same file; other imports build in memory
@@ -19,14 +20,16 @@ registered (``python -m molod_addon``, scripts), imports build in local processe
 import bpy
 
 from ..core import import_job
-from ..core.errors import InputError
+from ..core.errors import InputError, SettingError
 
-__all__ = ["ADDON_NAME", "MolodPreferences", "build_scheduler", "build_memory_limit",
+__all__ = ["ADDON_NAME", "PLACE", "MolodPreferences", "build_scheduler", "build_memory_limit",
            "CLASSES"]
 
 #: The module Blender knows the add-on by: the extension's package
 #: (``bl_ext.REPOSITORY.molod``) or, from a checkout, ``molod_addon``.
 ADDON_NAME = __package__.removesuffix(".blender").removesuffix(".molod_addon")
+#: Where a user finds these settings, as a message about one says after its name.
+PLACE = "Preferences > Add-ons > molod"
 
 _MEANING = {None: "Builds in local processes on this machine (no Dask)",
             "local": "Each build starts a Dask LocalCluster on this machine"}
@@ -57,15 +60,15 @@ class MolodPreferences(bpy.types.AddonPreferences):
             layout.label(text=_MEANING.get(scheduler,
                                            f"Builds send their pages to {scheduler}"),
                          icon="INFO")
-        except InputError as error:
-            layout.label(text=str(error), icon="ERROR")
+        except SettingError as error:
+            layout.label(text=error.located(PLACE), icon="ERROR")
         layout.prop(self, "memory_limit")
         try:
             limited = import_job.memory_limit_setting(self.memory_limit)
             layout.label(text="Builds in memory" if limited is None else
                          f"mmCIF models build out of core within {limited}", icon="INFO")
-        except InputError as error:
-            layout.label(text=str(error), icon="ERROR")
+        except SettingError as error:
+            layout.label(text=error.located(PLACE), icon="ERROR")
 
 
 def build_scheduler(context):
@@ -76,12 +79,16 @@ def build_scheduler(context):
     Raises
     ------
     InputError
-        The setting is malformed or dask cannot be imported (one line naming the setting).
+        The setting is malformed or dask cannot be imported (one line naming the setting
+        and where it is).
     """
     addon = context.preferences.addons.get(ADDON_NAME)
     if addon is None:  # registered, not enabled: there are no preferences
         return None
-    return import_job.scheduler_argument(addon.preferences.dask_scheduler)
+    try:
+        return import_job.scheduler_argument(addon.preferences.dask_scheduler)
+    except SettingError as error:
+        raise InputError(error.located(PLACE)) from None
 
 
 def build_memory_limit(context, source, parameters):
@@ -92,12 +99,16 @@ def build_memory_limit(context, source, parameters):
     Raises
     ------
     InputError
-        The setting is not a memory size (one line naming the setting).
+        The setting is not a memory size (one line naming the setting and where it is).
     """
     addon = context.preferences.addons.get(ADDON_NAME)
     if addon is None:  # registered, not enabled: there are no preferences
         return None
-    return import_job.memory_limit_argument(addon.preferences.memory_limit, source, parameters)
+    try:
+        return import_job.memory_limit_argument(addon.preferences.memory_limit, source,
+                                                parameters)
+    except SettingError as error:
+        raise InputError(error.located(PLACE)) from None
 
 
 CLASSES = (MolodPreferences,)

@@ -10,7 +10,8 @@ PDB entry (:mod:`.fetch`) before the build, as its first stage. No ``bpy``.
 
 The build may cluster its pages on Dask (``build --scheduler``; the add-on's
 :data:`SCHEDULER_SETTING`): :func:`scheduler_argument` checks the setting and that dask can
-be imported before a build starts, so that a bad setting is one line and no child process.
+be imported before a build starts, so that a bad setting is one line and no child process
+(a :class:`~.errors.SettingError`: the Blender layer adds where the setting is).
 The file is the same either way, so the scheduler is no part of the cache name. So is the
 add-on's :data:`MEMORY_LIMIT_SETTING` (``build --memory-limit``, :func:`memory_limit_argument`):
 the deposited model of an mmCIF file is built out of core into the same file.
@@ -32,6 +33,7 @@ from pathlib import Path
 
 from ._preprocess import (InputError, file_name_part, format_from_name, parse_memory_limit,
                           structure_stem)
+from .errors import SettingError
 
 __all__ = ["BuildParameters", "cache_path", "child_environment", "BuildJob", "ImportJob",
            "STAGES", "SCHEDULER_SETTING", "MEMORY_LIMIT_SETTING", "DASK_MODULES",
@@ -47,10 +49,10 @@ CANCEL_SECONDS = 5
 _PROGRESS_LINE = re.compile(r"^(?P<stage>[a-z ]+): (?P<done>\d+)/(?P<total>\d+)$")
 _ERROR_PREFIX = "molod: error: "
 
-#: The add-on's Dask scheduler setting, as messages name it.
-SCHEDULER_SETTING = "Dask scheduler (Preferences > Add-ons > molod)"
-#: The add-on's memory limit setting, as messages name it.
-MEMORY_LIMIT_SETTING = "Memory limit (Preferences > Add-ons > molod)"
+#: The add-on's Dask scheduler setting, as messages name it (:attr:`.SettingError.setting`).
+SCHEDULER_SETTING = "Dask scheduler"
+#: The add-on's memory limit setting, as messages name it (:attr:`.SettingError.setting`).
+MEMORY_LIMIT_SETTING = "Memory limit"
 #: What ``build --scheduler`` imports (``preprocess/distributed.py``); the extension zips
 #: bundle both with their dependencies (``tools/build_extension.py``).
 DASK_MODULES = ("dask", "distributed")
@@ -81,7 +83,7 @@ def scheduler_argument(setting, path=None):
 
     Raises
     ------
-    InputError
+    SettingError
         One line naming :data:`SCHEDULER_SETTING`: the setting is none of the three, or
         dask cannot be imported (:func:`dask_missing`).
     """
@@ -91,12 +93,13 @@ def scheduler_argument(setting, path=None):
     if text != "local":
         match = _ADDRESS.fullmatch(text)
         if match is None or not 1 <= int(match["port"]) <= 65535:
-            raise InputError(f"{SCHEDULER_SETTING}: '{text}' is neither 'local' nor a dask "
-                             "scheduler address tcp://HOST:PORT (port 1-65535); leave it "
-                             "empty to build without Dask")
+            raise SettingError(SCHEDULER_SETTING,
+                               f"{SCHEDULER_SETTING}: '{text}' is neither 'local' nor a dask "
+                               "scheduler address tcp://HOST:PORT (port 1-65535); leave it "
+                               "empty to build without Dask")
     missing = dask_missing(path)
     if missing is not None:
-        raise InputError(missing)
+        raise SettingError(SCHEDULER_SETTING, missing)
     return text
 
 
@@ -122,7 +125,7 @@ def memory_limit_argument(setting, source, parameters):
 
     Raises
     ------
-    InputError
+    SettingError
         As :func:`memory_limit_setting`.
     """
     text = memory_limit_setting(setting)
@@ -137,7 +140,7 @@ def memory_limit_setting(setting):
 
     Raises
     ------
-    InputError
+    SettingError
         One line naming :data:`MEMORY_LIMIT_SETTING`: the setting is not a memory size.
     """
     text = setting.strip()
@@ -146,8 +149,10 @@ def memory_limit_setting(setting):
     try:
         parse_memory_limit(text)
     except InputError:
-        raise InputError(f"{MEMORY_LIMIT_SETTING}: '{text}' is not a memory size (for example "
-                         "4GB or 512MiB); leave it empty to build in memory") from None
+        raise SettingError(MEMORY_LIMIT_SETTING,
+                           f"{MEMORY_LIMIT_SETTING}: '{text}' is not a memory size (for "
+                           "example 4GB or 512MiB); leave it empty to build in "
+                           "memory") from None
     return text
 
 
