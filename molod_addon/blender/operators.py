@@ -21,7 +21,7 @@ from . import preferences
 from . import scene as molod_scene
 from .styles import BLENDER_STYLES
 from ..core import fetch, framing, import_job, placement
-from ..core._preprocess import PREPROCESS_VERSION, structure_stem
+from ..core._preprocess import FORMATS, PREPROCESS_VERSION, structure_stem
 from ..core.assembly_listing import DEPOSITED_MODEL, AssemblyListing, assembly_line
 from ..core.errors import InputError, LodFormatError
 from ..core.units import BLENDER_UNITS_PER_ANGSTROM
@@ -46,6 +46,9 @@ _ALTLOCS = [("first", "First", "The first alternate location of each residue; th
             ("occupancy", "Highest occupancy",
              "The alternate location of highest occupancy in each residue"),
             ("all", "All", "Every alternate location, each as an atom of its own")]
+#: The import dialog's file filter: every ending of a structure format, and any .gz (each
+#: format is also read gzipped; the filter cannot say which ending comes before it).
+_STRUCTURE_GLOB = ";".join(f"*{ending}" for ending in FORMATS) + ";*.gz"
 
 
 def add_dataset_object(context, path, name=None):
@@ -192,8 +195,7 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
     bl_options = {"UNDO"}
 
     filepath: bpy.props.StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"})
-    filter_glob: bpy.props.StringProperty(
-        default="*.pdb;*.ent;*.cif;*.mmcif;*.bcif;*.gz", options={"HIDDEN"})
+    filter_glob: bpy.props.StringProperty(default=_STRUCTURE_GLOB, options={"HIDDEN"})
     pdb_id: bpy.props.StringProperty(
         name="PDB ID", options={"SKIP_SAVE"},
         description="Fetch this entry from the RCSB PDB instead of opening a file "

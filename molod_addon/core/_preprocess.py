@@ -12,7 +12,7 @@ and the add-on does it in child processes (:mod:`.import_job`, :mod:`.assembly_l
 if __package__.count(".") >= 2:  # molod_addon.core inside a package
     from ... import preprocess as _package
     from ...preprocess.errors import InputError, LodFormatError
-    from ...preprocess.formats import format_from_name
+    from ...preprocess.formats import FORMATS, format_from_name
     from ...preprocess.instancing import as_matrices, rotation_deviation, transformed_boxes
     from ...preprocess.lodcheck import ROTATION_TOLERANCE
     from ...preprocess.lodfile import LodFile
@@ -22,7 +22,7 @@ if __package__.count(".") >= 2:  # molod_addon.core inside a package
 else:
     import preprocess as _package
     from preprocess.errors import InputError, LodFormatError
-    from preprocess.formats import format_from_name
+    from preprocess.formats import FORMATS, format_from_name
     from preprocess.instancing import as_matrices, rotation_deviation, transformed_boxes
     from preprocess.lodcheck import ROTATION_TOLERANCE
     from preprocess.lodfile import LodFile
@@ -33,7 +33,7 @@ else:
 #: Version of the preprocessing code (part of the import cache's key).
 PREPROCESS_VERSION = _package.__version__
 
-__all__ = ["InputError", "LodFile", "LodFormatError", "RADIUS_MAX", "RADIUS_MIN",
+__all__ = ["FORMATS", "InputError", "LodFile", "LodFormatError", "RADIUS_MAX", "RADIUS_MIN",
            "ROTATION_TOLERANCE", "as_matrices", "rotation_deviation", "transformed_boxes",
            "file_name_part", "format_from_name", "parse_memory_limit", "structure_stem",
            "unpack_points", "PREPROCESS_VERSION"]
