@@ -21,6 +21,7 @@ from typing import Optional
 from .colouring import DEFAULT_COARSE
 from .dof import MAX_COC_LIMIT
 from .effects import EDGE_MAX_WIDTH
+from .styles import DEFAULT_STYLE, STYLES
 from .surface import DEFAULT_SHARPNESS
 
 __all__ = ["Setting", "SETTINGS", "HOLDERS", "KINDS", "UNITS", "FSTOP_RANGE", "setting",
@@ -180,10 +181,8 @@ SETTINGS = (
                                 "looks (by element the pink of red, blue and grey atoms)")),
         flag="--coarse-colour"),
     _data_set(
-        "style", "ENUM", "SPHERES", "Style", "How the atoms are drawn",
-        items=(("SPHERES", "Spheres", "Each atom (or cluster) as its van der Waals sphere"),
-               ("SURFACE", "Surface", "The Gaussian molecular surface of the atoms drawn: "
-                                      "smooth, with colours blending at interfaces")),
+        "style", "ENUM", DEFAULT_STYLE, "Style", "How the atoms are drawn",
+        items=tuple((style.name, style.label, style.description) for style in STYLES.values()),
         flag="--style"),
     _data_set(
         "sharpness", "FLOAT", DEFAULT_SHARPNESS, "Sharpness",

@@ -10,7 +10,8 @@ import pytest
 
 from molod_addon.core import settings as settings_module
 from molod_addon.core.colouring import COARSE_RULES, SCHEMES
-from molod_addon.core.frame import STYLES, DrawItem
+from molod_addon.core.frame import DrawItem
+from molod_addon.core.styles import STYLES
 from molod_addon.core.lod import MODES, LodSettings
 from molod_addon.core.settings import (HOLDERS, KINDS, SETTINGS, UNITS, belonging_to, held_by,
                                        setting, shown)
