@@ -32,7 +32,7 @@ from .structure import MAX_ASSEMBLY_ATOMS, Atoms, read_instances, read_structure
 __all__ = ["DEFAULT_METHOD", "DEFAULT_RADIUS_RULE", "build_lod", "build_lod_from_atoms",
            "build_instanced_lod"]
 
-#: Linkage used unless asked otherwise; chosen from `make bench-preprocess` (see README).
+#: Linkage used unless asked otherwise; chosen from `make bench-preprocess` (docs/benchmarks.md).
 DEFAULT_METHOD = "centroid"
 N_LEVELS = len(CUTOFFS) + 2
 

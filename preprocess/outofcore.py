@@ -51,7 +51,7 @@ __all__ = ["IN_CORE_BYTES_PER_ATOM", "BASE_BYTES", "WORKER_BYTES", "in_core_atom
 
 #: Bytes per atom of dividing a node of the octree in memory: its records, the records in
 #: page order, :func:`.octree.build_pages`' float64 copy of the positions, order and octants
-#: (measured peak: see the README's "Out-of-core build").
+#: (measured peak: docs/benchmarks.md, "Out-of-core build").
 IN_CORE_BYTES_PER_ATOM = 160
 #: What a build holds whatever its size: Python, numpy and fastcluster, the page table.
 BASE_BYTES = 200 * 10**6

@@ -26,7 +26,7 @@ SCHEME_NEEDS = {"RESIDUE": ("residue_name", "residue names"),
 #: mean colour (in linear light). B-factors are always averaged, then coloured.
 COARSE_RULES = ("MAJORITY", "MEAN")
 #: The default rule: the mean. ``make bench-colour`` measured both against level 0 on 1sva
-#: assembly 1 (README, Benchmarks): level 0's red, blue and grey atoms themselves average to
+#: assembly 1 (docs/benchmarks.md): level 0's red, blue and grey atoms themselves average to
 #: pink on screen, and the mean stays closer to that colour at every level and for every
 #: scheme measured (element, chain, residue), while the majority turns the capsid grey by
 #: element (the carbon most clusters are made of) and green by residue at level 4 (leucine,

@@ -8,7 +8,7 @@ from molod_addon.core.frame import (BYTES_PER_POINT, DrawItem, FrameStats, Resid
                                     page_arrays, plan_item)
 from molod_addon.core.lod import LodSettings
 
-# the keys `python -m molod_addon render --stats` documents (README), in this order
+# the keys `python -m molod_addon render --stats` documents (docs/command-line.md), in this order
 STATS_KEYS = ["points_total", "points_drawn", "points_drawn_per_level", "points_selected",
               "points_occluded", "occlusion_passes", "draw_calls", "pages_total", "pages_visible",
               "pages_resident", "pages_uploaded", "pages_overflow", "pages_recoloured",
@@ -108,7 +108,7 @@ def test_a_draw_item_refuses_a_style_or_sharpness_it_cannot_draw(lod_1f2n):
 
 
 def test_auto_counts_a_levels_error_two_and_a_half_times_for_the_surface(lod_1f2n):
-    """The coarse surface fills pockets deeper than a level's recorded error (README, Gaussian
+    """The coarse surface fills pockets deeper than a level's recorded error (docs/user-guide.md, Gaussian
     surface): Auto draws the surface as it would draw spheres at 1 / 2.5 of the pixel
     budget."""
     view, projection = _camera(3000)
