@@ -522,7 +522,7 @@ def measure_build(command, cluster=None):
                  f"{lines[-1][1] if lines else 'no output'}")
     worker_rss = sorted((kept[0] for (role, _), kept in peak.items() if role == "worker"),
                         reverse=True)
-    # forked workers: their CPU time at the last poll (they start with the pool)
+    # forked workers: their CPU time at the last poll (they start when clustering does)
     worker_cpu = sum(kept[2] for (role, _), kept in peak.items() if role == "worker")
     if cluster:  # each Dask worker's exact peak and CPU time, from the kernel
         usage = cluster["client"].run(resource.getrusage, resource.RUSAGE_SELF)

@@ -7,10 +7,6 @@ collected in page order, so the file does not depend on the number of workers.
 """
 
 import hashlib
-import multiprocessing
-import os
-import signal
-import sys
 import zlib
 from contextlib import closing
 from pathlib import Path
@@ -28,6 +24,7 @@ from .lodfile import (ATOM_FIELDS, INSTANCE_DTYPE, OPTIONAL_ATOM_FIELDS, VERSION
 from .octree import MAX_ATOMS_PER_PAGE, build_pages
 from .pointcode import RADIUS_MAX, RADIUS_MIN, pack_points, unpack_points
 from .structure import MAX_ASSEMBLY_ATOMS, Atoms, read_instances, read_structure
+from .workers import supervised_pages
 
 __all__ = ["DEFAULT_METHOD", "DEFAULT_RADIUS_RULE", "build_lod", "build_lod_from_atoms",
            "build_instanced_lod"]
@@ -160,7 +157,8 @@ def build_lod_from_atoms(atoms, output, source, assembly=None, model=1,
     report("dividing into pages", 0, 1)
     order, page_starts, page_depth = build_pages(atoms.position, max_atoms_per_page)
     atoms = atoms.take(order)
-    pages = _cluster_pages(atoms, page_starts, method, radius_rule, jobs, report, scheduler)
+    pages = _cluster_pages(atoms, page_starts, method, radius_rule, jobs, report, scheduler,
+                           output)
     report("writing", 0, 1)
     fields = _atom_fields(atoms)
     table = _page_table([_page_summary(page) for page in pages], page_depth,
@@ -199,7 +197,8 @@ def build_instanced_lod(instances, output, source, assembly=None, model=1,
         depths.extend(page_depth.tolist())
     atoms = _concatenated(paged)
     page_starts, page_depth = np.array(starts, np.int64), np.array(depths, np.uint8)
-    pages = _cluster_pages(atoms, page_starts, method, radius_rule, jobs, report, scheduler)
+    pages = _cluster_pages(atoms, page_starts, method, radius_rule, jobs, report, scheduler,
+                           output)
     report("writing", 0, 1)
     fields = _atom_fields(atoms)
     table = _page_table([_page_summary(page) for page in pages], page_depth,
@@ -387,26 +386,28 @@ class PagesInMemory:
 _WORK = {}
 
 
-def _cluster_pages(atoms, page_starts, method, radius_rule, jobs, report, scheduler=None):
+def _cluster_pages(atoms, page_starts, method, radius_rule, jobs, report, scheduler, output):
     """The :func:`_pack_page` result of every page, in page order (see
     :func:`clustered_pages`)."""
     results = [None] * (len(page_starts) - 1)
     pages = PagesInMemory(atoms.position, atoms.radius, page_starts)
     with closing(clustered_pages(pages, page_starts, method, radius_rule, jobs, report,
-                                 scheduler)) as clustered:
+                                 scheduler, output)) as clustered:
         for index, result in clustered:
             results[index] = result
     return results
 
 
-def clustered_pages(pages, page_starts, method, radius_rule, jobs, report, scheduler=None):
+def clustered_pages(pages, page_starts, method, radius_rule, jobs, report, scheduler, output):
     """
-    Cluster every page, in `jobs` local processes or, when `scheduler` is given, on Dask
-    (:mod:`.distributed`), and yield ``(index, packed levels)`` (:func:`_pack_page`) as each
-    page is done, in no particular order.
+    Cluster every page, in `jobs` local processes (:func:`.workers.supervised_pages`) or,
+    when `scheduler` is given, on Dask (:mod:`.distributed`), and yield
+    ``(index, packed levels)`` (:func:`_pack_page`) as each page is done, in no particular
+    order.
 
     `pages` gives a page's atoms (:class:`PagesInMemory` or :class:`.outofcore.PagedAtoms`);
-    `page_starts` (int, (pages + 1,)) are their offsets, which order the work.
+    `page_starts` (int, (pages + 1,)) are their offsets, which order the work; `output` is
+    the file being built, as an error names it.
     """
     n_pages = len(page_starts) - 1
     # Largest pages first keeps both workers busy to the end; results are put back in order.
@@ -420,41 +421,21 @@ def clustered_pages(pages, page_starts, method, radius_rule, jobs, report, sched
         return
     _WORK.update(pages=pages, method=method, radius_rule=radius_rule)
     try:
-        if jobs == 1 or n_pages == 1:
-            for done, (index, result) in enumerate(map(_page_result, schedule), 1):
+        clustered = (((index, _page_result(index)) for index in schedule)
+                     if jobs == 1 or n_pages == 1 else
+                     supervised_pages(_page_result, schedule.tolist(), jobs, output))
+        with closing(clustered):
+            for done, (index, result) in enumerate(clustered, 1):
                 report("clustering pages", done, n_pages)
                 yield index, result
-        else:
-            with multiprocessing.get_context("fork").Pool(min(jobs, n_pages),
-                                                          initializer=_quiet_worker) as pool:
-                for done, (index, result) in enumerate(
-                        pool.imap_unordered(_page_result, schedule), 1):
-                    report("clustering pages", done, n_pages)
-                    yield index, result
     finally:
         _WORK.clear()
 
 
-def _quiet_worker():
-    """A clustering worker ends without a word when the build does: Ctrl-C is the parent's
-    to handle (it stops the pool), SIGTERM (how the pool stops its workers) ends it at once,
-    and on Linux it gets SIGTERM when the parent dies, so it never outlives a killed build to
-    fail writing its result."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        PR_SET_PDEATHSIG = 1
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-        if os.getppid() == 1:  # the parent died before the request took hold
-            os._exit(0)
-
-
 def _page_result(index):
-    """``(index, levels of page index packed as they are stored)``, from :data:`_WORK`."""
+    """The levels of page `index` packed as they are stored, from :data:`_WORK`."""
     position, radius = _WORK["pages"].page_atoms(index)
-    return index, _pack_page(position, radius, _WORK["method"], _WORK["radius_rule"])
+    return _pack_page(position, radius, _WORK["method"], _WORK["radius_rule"])
 
 
 def _pack_page(page_position, page_radius, method, radius_rule):

@@ -10,6 +10,7 @@ import json
 import os
 import signal
 import sys
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -36,10 +37,36 @@ def _terminate(signum, frame):
     raise _Terminated
 
 
+#: Seconds after which a signal whose exception was lost is sent again (:func:`_send_again`).
+SEND_AGAIN_SECONDS = 0.01
+
+
+def _send_again(unraisable):
+    """
+    ``sys.unraisablehook``: an exception raised where it cannot propagate (in a finalizer, a
+    ``__del__``) is reported and ignored, so a SIGTERM or Ctrl-C whose handler happened to
+    run there would be lost, and the build would go on to its end (seen: a dead worker's
+    process object collected as the signal came). The signal is sent again to the main
+    thread, from a thread a moment later, when the main thread has left the finalizer and
+    the exception stops the build as it should; any other unraisable exception is reported
+    as Python reports it.
+    """
+    signum = {_Terminated: signal.SIGTERM,
+              KeyboardInterrupt: signal.SIGINT}.get(unraisable.exc_type)
+    if signum is None:
+        sys.__unraisablehook__(unraisable)
+        return
+    again = threading.Timer(SEND_AGAIN_SECONDS, signal.pthread_kill,
+                            (threading.main_thread().ident, signum))
+    again.daemon = True
+    again.start()
+
+
 def main(argv=None):
     parser = _parser()
     warnings.showwarning = _show_warning
     signal.signal(signal.SIGTERM, _terminate)
+    sys.unraisablehook = _send_again
     try:
         args = parser.parse_args(argv)
         return args.run(args)

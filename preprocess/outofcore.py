@@ -182,7 +182,7 @@ def build_lod_out_of_core(chunks, output, source, in_core_atoms, assembly=None, 
                     paging)
         page_starts = np.array(paging.starts + [spilled.count], np.int64)
         summaries, spill_rows = _cluster(folder, page_starts, method, radius_rule, jobs,
-                                         report, scheduler)
+                                         report, scheduler, output)
         report("writing", 0, 1)
         table = _page_table(summaries, np.array(paging.depths, np.uint8),
                             np.array(paging.atom_crcs, np.uint32))
@@ -370,10 +370,11 @@ def _divide(spilled, max_atoms_per_page, in_core_atoms, paging):
         path.unlink()
 
 
-def _cluster(folder, page_starts, method, radius_rule, jobs, report, scheduler):
+def _cluster(folder, page_starts, method, radius_rule, jobs, report, scheduler, output):
     """
     Stage 3: cluster every page from the paged files, appending each page's points and
-    representative atoms to ``level-L.points`` and ``level-L.atom`` as it comes back.
+    representative atoms to ``level-L.points`` and ``level-L.atom`` as it comes back
+    (`output`: the ``.lod``, as an error names it).
 
     Returns
     -------
@@ -393,7 +394,7 @@ def _cluster(folder, page_starts, method, radius_rule, jobs, report, scheduler):
                  for level in range(N_LEVELS)]
         clustered = stack.enter_context(closing(clustered_pages(
             PagedAtoms(folder, page_starts), page_starts, method, radius_rule, jobs, report,
-            scheduler)))
+            scheduler, output)))
         for index, page in clustered:
             summaries[index] = _page_summary(page)
             spill_rows[index] = rows

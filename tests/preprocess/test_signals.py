@@ -15,11 +15,11 @@ from conftest import ROOT, data_file
 
 
 def _start_build(folder):
-    """`preprocess build` of 1sva assembly 1 (about 12 s here) with two workers, returned once
-    it is clustering pages."""
+    """`preprocess build` of 1sva assembly 1 flattened (60 pages, about 8 s here) with two
+    workers, returned once it is clustering pages."""
     build = subprocess.Popen(
         [sys.executable, "-m", "preprocess", "build", data_file("1sva.cif.gz"), "--assembly",
-         "1", "-o", folder / "out.lod", "--jobs", "2"],
+         "1", "--flatten", "-o", folder / "out.lod", "--jobs", "2"],
         cwd=ROOT, stderr=subprocess.PIPE, text=True)
     for line in build.stderr:
         if "clustering pages" in line:
@@ -70,3 +70,32 @@ def test_the_next_build_removes_temporary_files_of_builds_that_are_gone(tmp_path
     build_lod_from_atoms(atoms, tmp_path / "out.lod", {"name": "1f2n.pdb"},
                          max_atoms_per_page=8000, jobs=1)
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["out.lod", live.name])
+
+
+def test_a_signal_whose_exception_a_finalizer_swallowed_still_ends_the_build():
+    """Python ignores (reports) an exception raised in a finalizer: a SIGTERM or Ctrl-C whose
+    handler runs there (a dead worker's process object collected just then) would be lost,
+    and the build would go on to its end. It is sent again, and ends the command."""
+    script = """if True:
+        import signal, sys, time
+        from preprocess import cli
+
+        class Collected:
+            def __del__(self):
+                signal.raise_signal(int(sys.argv[1]))  # its handler runs in here
+
+        sys.unraisablehook = cli._send_again
+        signal.signal(signal.SIGTERM, cli._terminate)
+        try:
+            Collected()
+            time.sleep(30)  # the build, going on
+        except (cli._Terminated, KeyboardInterrupt) as stopped:
+            print(type(stopped).__name__)
+    """
+    for signum, raised in ((signal.SIGTERM, "_Terminated"), (signal.SIGINT, "KeyboardInterrupt")):
+        started = time.monotonic()
+        ended = subprocess.run([sys.executable, "-c", script, str(int(signum))], cwd=ROOT,
+                               capture_output=True, text=True, timeout=60)
+        assert ended.stdout == f"{raised}\n", ended.stderr
+        assert ended.stderr == ""
+        assert time.monotonic() - started < 10
