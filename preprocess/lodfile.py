@@ -34,11 +34,8 @@ it reads; :mod:`.lodcheck` has the checks of structure and index ranges that CRC
 make.
 """
 
-import glob
 import json
 import os
-import secrets
-import shutil
 import stat
 import struct
 import zlib
@@ -52,8 +49,7 @@ from .lodcheck import (FileDefect, check_atom_fields, check_instances, check_met
 
 __all__ = ["MAGIC", "VERSION_FLAT", "VERSION_INSTANCED", "ATOM_FIELDS",
            "OPTIONAL_ATOM_FIELDS", "OPTIONAL_TABLES", "INSTANCE_DTYPE", "page_dtype",
-           "optional_fields", "instance_table_crc", "remove_stale_temporaries",
-           "temporary_name", "LodWriter", "LodFile"]
+           "optional_fields", "instance_table_crc", "LodWriter", "LodFile"]
 
 MAGIC = b"MOLODLOD"
 #: Files of atoms as placed, and instanced files; molod reads both.
@@ -64,9 +60,6 @@ INSTANCE_DTYPE = np.dtype([("prototype", "<u4"), ("transform", "<f8", (3, 4))])
 _HEADER = struct.Struct("<8sIIQQQI")  # magic, version, header size, file size, meta off/size/crc
 _HEADER_SIZE = 64
 _ALIGN = 64
-# flags of the temporary file: a new file, failing where any file or link is at its name
-_CREATE_NEW = (os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0)
-               | getattr(os, "O_BINARY", 0))
 
 #: Per-atom sections and their dtypes.
 ATOM_FIELDS = {"element": np.dtype("u1"), "chain": np.dtype("<u4"), "residue": np.dtype("<i4")}
@@ -127,40 +120,12 @@ def optional_fields(metadata):
     return [name for name, table in OPTIONAL_TABLES.items() if table in metadata]
 
 
-def remove_stale_temporaries(path, suffix=".partial"):
-    """Remove the temporaries (files, or folders such as an out-of-core build's spill) that
-    earlier builds of `path` left beside it, named ``.NAME.PID.TOKEN<suffix>``, when they
-    could not clean up (killed with SIGKILL, the machine stopped): those whose process is
-    gone."""
-    for stale in path.parent.glob(f".{glob.escape(path.name)}.*{suffix}"):
-        pid = stale.name[len(path.name) + 2:].split(".", 1)[0]
-        if pid.isdigit() and not _process_alive(int(pid)):
-            if stale.is_dir() and not stale.is_symlink():
-                shutil.rmtree(stale, ignore_errors=True)
-            else:
-                stale.unlink(missing_ok=True)
-
-
-def temporary_name(path, suffix=".partial"):
-    """An unpredictable name beside `path` for a temporary of this process,
-    ``.NAME.PID.TOKEN<suffix>`` (what :func:`remove_stale_temporaries` recognises)."""
-    return path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(8)}{suffix}")
-
-
-def _process_alive(pid):
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # someone else's
-        return True
-    return True
-
-
 class LodWriter:
     """
-    Write a ``.lod`` file atomically: to a temporary name beside `path`, renamed on success and
-    removed on any failure, so an interrupted build never leaves a ``.lod`` behind.
+    Write a ``.lod`` file atomically: to a temporary beside `path`, held by this build
+    (:class:`.temporaries.Held`) and renamed on success, removed on any failure, so an
+    interrupted build never leaves a ``.lod`` behind (and one killed outright leaves a
+    temporary that the next build removes).
 
     Use as a context manager; call :meth:`write_section` for each section in order, then
     :meth:`finish` with the metadata.
@@ -168,27 +133,26 @@ class LodWriter:
 
     def __init__(self, path):
         self.path = Path(path)
-        # unpredictable, and created only where nothing is (not even a link): a link planted
-        # at the name cannot make the build write through it
-        self._temporary = temporary_name(self.path)
+        self._temporary = None
         self._sections = {}
         self._file = None
 
     def __enter__(self):
-        remove_stale_temporaries(self.path)
+        # imported here: writing needs fcntl (POSIX), reading a .lod does not
+        from .temporaries import Held, remove_stale_temporaries
+
         try:
-            descriptor = os.open(self._temporary, _CREATE_NEW, 0o666)
+            remove_stale_temporaries(self.path)
+            # unpredictable, and created only where nothing is (not even a link): a link
+            # planted at the name cannot make the build write through it
+            self._temporary = Held(self.path)
         except OSError as error:
             raise LodFormatError(f"{self.path}: cannot write ({error.strerror})") from None
         try:  # an interrupt before the with-block owns the file must not leave it behind
-            self._file = os.fdopen(descriptor, "wb")
+            self._file = os.fdopen(self._temporary.descriptor, "wb", closefd=False)
             self._file.write(bytes(_HEADER_SIZE))
         except BaseException:
-            if self._file is None:
-                os.close(descriptor)
-            else:
-                self._file.close()
-            self._temporary.unlink(missing_ok=True)
+            self._close()
             raise
         return self
 
@@ -227,17 +191,25 @@ class LodWriter:
                                       len(blob), zlib.crc32(blob)))
         self._file.flush()
         os.fsync(self._file.fileno())
+        # renamed while still held, so no other build's cleanup can take it in between
+        os.replace(self._temporary.path, self.path)
         self._file.close()
-        os.replace(self._temporary, self.path)
+        self._temporary.release()
 
     def __exit__(self, kind, value, traceback):
-        if not self._file.closed:
-            self._file.close()
-        if self._temporary.exists():
-            self._temporary.unlink()
+        self._close()
         if isinstance(value, OSError):
             raise LodFormatError(f"{self.path}: cannot write ({value.strerror or value})") from None
         return False
+
+    def _close(self):
+        """Close the file and remove the temporary (nothing once :meth:`finish` renamed
+        it)."""
+        try:
+            if self._file is not None and not self._file.closed:
+                self._file.close()
+        finally:
+            self._temporary.remove()
 
     def _pad(self):
         self._file.write(bytes(-self._file.tell() % _ALIGN))

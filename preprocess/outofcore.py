@@ -4,8 +4,9 @@ go to files, the octree divides them through files, the pages are clustered from
 the ``.lod`` is written from them, so that the build's memory is bounded by a setting, not
 by the number of atoms.
 
-The stages, all in a spill folder beside the output (``.NAME.PID.TOKEN.spill``, removed at
-the end whatever ends the build, and by a later build where a killed one left it):
+The stages, all in a spill folder beside the output (``.NAME.PID.TOKEN.spill``, held by the
+build while it runs and removed at the end whatever ends it, and by a later build where a
+killed one left it: :mod:`.temporaries`):
 
 1. Reading: each chunk (an :class:`.structure.Atoms` with tables of its own) is appended
    to one file of atom records (:func:`record_dtype`); its element, chain, residue-name and
@@ -30,7 +31,6 @@ same atoms (tested).
 """
 
 import os
-import shutil
 from contextlib import ExitStack, closing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,9 +42,9 @@ from .build import (N_LEVELS, _bounds, _check_parameters, _check_positions, _che
                     entity_table)
 from .errors import InputError
 from .levels import DEFAULT_RADIUS_RULE
-from .lodfile import (ATOM_FIELDS, OPTIONAL_ATOM_FIELDS, LodWriter, atom_fields_crc,
-                      remove_stale_temporaries, temporary_name)
+from .lodfile import ATOM_FIELDS, OPTIONAL_ATOM_FIELDS, LodWriter, atom_fields_crc
 from .octree import MAX_ATOMS_PER_PAGE, build_pages
+from .temporaries import Held, remove_stale_temporaries
 
 __all__ = ["IN_CORE_BYTES_PER_ATOM", "BASE_BYTES", "WORKER_BYTES", "in_core_atoms_for",
            "record_dtype", "PagedAtoms", "build_lod_out_of_core"]
@@ -161,12 +161,12 @@ def build_lod_out_of_core(chunks, output, source, in_core_atoms, assembly=None, 
     _check_scheduler(scheduler)
     report = progress or (lambda stage, done, total: None)
     output = Path(output)
-    remove_stale_temporaries(output, ".spill")
-    folder = temporary_name(output, ".spill")
     try:
-        folder.mkdir(mode=0o700)
+        remove_stale_temporaries(output)
+        spill = Held(output, folder=True)  # no other build's cleanup takes it while held
     except OSError as error:
         raise InputError(f"{output}: cannot write ({error.strerror})") from None
+    folder = spill.path
     try:
         spilled = _spill(chunks, folder, source.get("name") or output)
         if spilled.count == 0:
@@ -196,7 +196,7 @@ def build_lod_out_of_core(chunks, output, source, in_core_atoms, assembly=None, 
         raise InputError(f"{output}: out-of-core build stopped: {error.strerror or error}"
                          f" ({error.filename or folder})") from None
     finally:
-        shutil.rmtree(folder, ignore_errors=True)
+        spill.remove()
     report("done", 1, 1)
     return metadata
 

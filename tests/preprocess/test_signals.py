@@ -1,6 +1,7 @@
 """A build that is stopped from outside: SIGTERM cleans up as Ctrl-C does (one line, nothing
 written, no worker left), a killed build's workers end with it and say nothing, and the
-temporary files of builds that could not clean up are removed by the next one."""
+temporaries of builds that could not clean up are removed by the next one, which never
+touches those of a build still running."""
 
 import os
 import signal
@@ -8,8 +9,8 @@ import subprocess
 import sys
 import time
 
-from preprocess.build import build_lod_from_atoms
-from preprocess.structure import read_structure
+from preprocess.build import build_lod
+from preprocess.lodfile import LodFile
 
 from conftest import ROOT, data_file
 
@@ -59,17 +60,112 @@ def test_the_workers_of_a_killed_build_end_with_it_without_a_word(tmp_path):
     assert "Traceback" not in build.stderr.read()
 
 
-def test_the_next_build_removes_temporary_files_of_builds_that_are_gone(tmp_path):
+def _held(path):
+    """A process that holds `path` as a running build holds its temporaries (an exclusive
+    flock), until it is killed."""
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import fcntl, os, sys, time\n"
+         "fcntl.flock(os.open(sys.argv[1], os.O_RDONLY), fcntl.LOCK_EX)\n"
+         "print('held', flush=True)\ntime.sleep(600)", path],
+        stdout=subprocess.PIPE, text=True)
+    assert holder.stdout.readline() == "held\n"
+    return holder
+
+
+def _build_1f2n(output, **options):
+    build_lod(data_file("1f2n.cif"), output, max_atoms_per_page=8000, jobs=1, **options)
+
+
+def test_the_next_build_removes_what_no_build_holds_and_keeps_what_one_holds(tmp_path):
+    """Whether a temporary's build runs is its lock, not the process id in its name: an
+    in-memory build removes the .partial file and the .spill folder that no build holds
+    (even one named by a running process), and keeps a held one (even one named by a process
+    that is gone), until its holder dies."""
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()  # a process id that no longer runs
-    stale = tmp_path / f".out.lod.{dead.pid}.0123456789abcdef.partial"
-    stale.write_bytes(b"\0" * 1000)
-    live = tmp_path / f".out.lod.{os.getpid()}.fedcba9876543210.partial"  # a build running
+    stale_file = tmp_path / f".out.lod.{os.getpid()}.0123456789abcdef.partial"
+    stale_file.write_bytes(b"\0" * 1000)
+    stale_spill = tmp_path / f".out.lod.{dead.pid}.0123456789abcdef.spill"
+    stale_spill.mkdir()
+    (stale_spill / "atoms").write_bytes(b"\0" * 1000)
+    live = tmp_path / f".out.lod.{dead.pid}.fedcba9876543210.partial"
     live.write_bytes(b"\0" * 1000)
-    atoms = read_structure(data_file("1f2n.pdb"))
-    build_lod_from_atoms(atoms, tmp_path / "out.lod", {"name": "1f2n.pdb"},
-                         max_atoms_per_page=8000, jobs=1)
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["out.lod", live.name])
+    holder = _held(live)
+    try:
+        _build_1f2n(tmp_path / "out.lod")
+        assert _left_in(tmp_path) == sorted(["out.lod", live.name])
+    finally:
+        holder.kill()
+        holder.wait()
+    _build_1f2n(tmp_path / "out.lod", memory_limit=600 * 10**6)
+    assert _left_in(tmp_path) == ["out.lod"]
+
+
+def test_cleaning_up_for_model_lod_spares_a_live_build_of_a_longer_name(tmp_path):
+    """Builds of model.lod, in memory and out of core, while an out-of-core build of
+    model.lod.N.lod runs (N no process id: above 2^22): that build's spill folder is not
+    theirs to remove, and it finishes."""
+    other = tmp_path / f"model.lod.{2**22 + 17}.lod"
+    build = subprocess.Popen(
+        [sys.executable, "-m", "preprocess", "crowd", "--capsids", "1", "--jobs", "1",
+         "--memory-limit", "600MB", "-o", other], cwd=ROOT, stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE, text=True)
+    try:
+        for line in build.stderr:
+            if line.startswith("dividing into pages"):  # its spill folder made and held
+                break
+        build.send_signal(signal.SIGSTOP)  # a stopped build still holds what it made
+        spills = list(tmp_path.glob(f".{other.name}.{build.pid}.*.spill"))
+        assert len(spills) == 1
+        _build_1f2n(tmp_path / "model.lod", memory_limit=600 * 10**6)
+        _build_1f2n(tmp_path / "model.lod")
+        assert spills[0].is_dir() and (spills[0] / "atoms").is_file()
+    finally:
+        build.send_signal(signal.SIGCONT)
+        rest = build.stderr.read()
+        code = build.wait(300)
+    assert code == 0, rest
+    assert _left_in(tmp_path) == sorted(["model.lod", other.name])
+    assert LodFile(other).metadata["atoms"] == 943_680
+
+
+def test_a_killed_out_of_core_build_leaves_a_spill_that_an_in_memory_build_removes(tmp_path):
+    build = subprocess.Popen(
+        [sys.executable, "-m", "preprocess", "crowd", "--capsids", "1", "--jobs", "2",
+         "--memory-limit", "600MB", "-o", tmp_path / "out.lod"], cwd=ROOT,
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    for line in build.stderr:
+        if line.startswith("clustering pages"):
+            break
+    build.kill()  # SIGKILL: the build cannot clean up
+    assert build.wait(30) == -signal.SIGKILL
+    assert _gone_within(tmp_path, 5) == []
+    assert [path.suffix for path in tmp_path.iterdir()] == [".spill"]
+    _build_1f2n(tmp_path / "out.lod")
+    assert _left_in(tmp_path) == ["out.lod"]
+
+
+def _left_in(folder):
+    return sorted(path.name for path in folder.iterdir())
+
+
+def test_a_forked_child_does_not_keep_its_builds_temporaries_held(tmp_path):
+    """A flock belongs to the open file description, which a fork shares: a forked worker
+    that outlived its build would keep the build's spill folder "held", for ever stale."""
+    import multiprocessing
+
+    from preprocess.temporaries import Held, remove_stale_temporaries
+
+    spill = Held(tmp_path / "out.lod", folder=True)
+    child = multiprocessing.get_context("fork").Process(target=time.sleep, args=(60,))
+    child.start()
+    try:
+        spill.release()  # as the build's death would: the child alone has it open, if any
+        remove_stale_temporaries(tmp_path / "out.lod")
+        assert _left_in(tmp_path) == []
+    finally:
+        child.kill()
+        child.join()
 
 
 def test_a_signal_whose_exception_a_finalizer_swallowed_still_ends_the_build():

@@ -47,9 +47,9 @@ def test_links_at_the_old_temporary_name_are_not_written_through(tmp_path, atoms
 def test_a_link_at_the_temporary_name_itself_fails_the_build_and_writes_nothing(
         tmp_path, atoms, monkeypatch):
     # an attacker who could guess the name: the file is created only where nothing is
-    import preprocess.lodfile
+    import preprocess.temporaries
 
-    monkeypatch.setattr(preprocess.lodfile.secrets, "token_hex", lambda n: "0" * 2 * n)
+    monkeypatch.setattr(preprocess.temporaries.secrets, "token_hex", lambda n: "0" * 2 * n)
     victim = _victim(tmp_path)
     link = tmp_path / f".out.lod.{os.getpid()}.{'0' * 16}.partial"
     link.symlink_to(victim)
@@ -63,9 +63,9 @@ def test_a_link_at_the_temporary_name_itself_fails_the_build_and_writes_nothing(
 
 
 def test_temporary_names_differ_between_builds_of_one_process(tmp_path, atoms):
-    from preprocess.lodfile import LodWriter
+    from preprocess.temporaries import temporary_name
 
-    names = {LodWriter(tmp_path / "out.lod")._temporary.name for _ in range(3)}
+    names = {temporary_name(tmp_path / "out.lod", ".partial").name for _ in range(3)}
     assert len(names) == 3
 
 
