@@ -165,9 +165,9 @@ def _build(args):
         raise InputError(f"{output}: the output would overwrite the input")
     started = time.perf_counter()
     metadata = build_lod(
-        args.input, output, assembly=args.assembly, model=args.model,
+        args.input, output, _Progress(), assembly=args.assembly, model=args.model,
         max_atoms_per_page=args.max_atoms_per_page, method=args.method or DEFAULT_METHOD,
-        jobs=args.jobs, progress=_Progress(), max_atoms=args.max_atoms, altloc=args.altloc,
+        jobs=args.jobs, max_atoms=args.max_atoms, altloc=args.altloc,
         radius_rule=args.radius_rule or DEFAULT_RADIUS_RULE, scheduler=args.scheduler,
         flatten=args.flatten, memory_limit=_memory_limit(args),
     )
@@ -182,9 +182,8 @@ def _memory_limit(args):
 
 
 def _crowd(args):
-    from .build import build_lod_from_atoms
-    from .outofcore import build_lod_out_of_core, in_core_atoms_for
-    from .synthetic import crowd_atoms, crowd_description, synthetic_crowd
+    from .build import build_lod_from_chunks
+    from .synthetic import crowd_description, synthetic_crowd
 
     if args.capsids < 1:
         raise InputError(f"--capsids must be at least 1 (got {args.capsids})")
@@ -192,21 +191,15 @@ def _crowd(args):
     print(f"molod crowd: {description}", file=sys.stderr)
     source = {"name": "synthetic crowd", "path": None, "sha256": None,
               "description": description}
-    started, progress, limit = time.perf_counter(), _Progress(), _memory_limit(args)
-    if limit is None:
-        progress("reading", 0, 1)
-        metadata = build_lod_from_atoms(crowd_atoms(args.capsids), args.output, source,
-                                        jobs=args.jobs, progress=progress,
-                                        scheduler=args.scheduler)
-    else:
-        def capsids():
-            for done, capsid in enumerate(synthetic_crowd(args.capsids)):
-                progress("reading", done, args.capsids)
-                yield capsid
+    started, progress = time.perf_counter(), _Progress()
 
-        metadata = build_lod_out_of_core(capsids(), args.output, source,
-                                         in_core_atoms_for(limit, args.jobs), jobs=args.jobs,
-                                         progress=progress, scheduler=args.scheduler)
+    def capsids():
+        for done, capsid in enumerate(synthetic_crowd(args.capsids)):
+            progress("reading", done, args.capsids)
+            yield capsid
+
+    metadata = build_lod_from_chunks(capsids(), args.output, source, progress, jobs=args.jobs,
+                                     scheduler=args.scheduler, memory_limit=_memory_limit(args))
     return _built(args.output, metadata, started)
 
 
@@ -219,8 +212,8 @@ def _demo(args):
     atoms = synthetic_capsid()
     source = {"name": "synthetic capsid", "path": None, "sha256": None,
               "description": DESCRIPTION}
-    metadata = build_lod_from_atoms(atoms, args.output, source, method=DEFAULT_METHOD,
-                                    jobs=args.jobs, progress=_Progress())
+    metadata = build_lod_from_atoms(atoms, args.output, source, _Progress(),
+                                    method=DEFAULT_METHOD, jobs=args.jobs)
     return _built(args.output, metadata, started)
 
 

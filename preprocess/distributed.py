@@ -3,7 +3,7 @@ Clustering a build's pages on a ``dask.distributed`` cluster (``build --schedule
 
 Pages are independent, so clustering them is a bag of tasks: each task gets one page's atoms
 (positions and radii as numpy arrays, the method and the radius rule) and returns the page's
-levels packed as they are stored (:func:`.build._pack_page`, the function the local workers
+levels packed as they are stored (:func:`.lodparts.pack_page`, the function the local workers
 run), so the client writes the same file as a local build, byte for byte. Workers need the
 same numpy and fastcluster as the client and this package importable (``preprocess``, pure
 Python), and so does the scheduler, which unpickles the tasks (numpy and ``preprocess``);
@@ -35,8 +35,8 @@ import uuid
 from concurrent.futures import CancelledError
 from contextlib import ExitStack
 
-from .build import _pack_page
 from .errors import InputError
+from .lodparts import pack_page
 
 try:
     from distributed import Client, KilledWorker, LocalCluster, as_completed
@@ -72,7 +72,7 @@ def cluster_pages_on_dask(pages, schedule, method, radius_rule, scheduler, jobs,
     ----------
     pages : object
         Gives page `i`'s atoms as ``pages.page_atoms(i)``: positions (float32, (k, 3), Å)
-        and radii (float32, (k,), Å) (:class:`.build.PagesInMemory`,
+        and radii (float32, (k,), Å) (:class:`.inmemory.PagesInMemory`,
         :class:`.outofcore.PagedAtoms`).
     schedule : ndarray, dtype=int, shape=(pages,)
         Page indices in the order to run them (largest first, so that no worker is left
@@ -90,7 +90,7 @@ def cluster_pages_on_dask(pages, schedule, method, radius_rule, scheduler, jobs,
     ------
     index : int
     levels : dict
-        :func:`.build._pack_page` of page `index`.
+        :func:`.lodparts.pack_page` of page `index`.
 
     Raises
     ------
@@ -118,7 +118,7 @@ def cluster_pages_on_dask(pages, schedule, method, radius_rule, scheduler, jobs,
             workers = len(client.scheduler_info()["workers"])
             for index in itertools.islice(waiting, max(PAGES_PER_WORKER * max(workers, 1)
                                                        - len(page_of), 0)):
-                future = client.submit(_pack_page, *pages.page_atoms(index), method,
+                future = client.submit(pack_page, *pages.page_atoms(index), method,
                                        radius_rule, key=f"molod-page-{index}-{build}",
                                        pure=False)
                 page_of[future.key] = index

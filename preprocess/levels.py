@@ -40,9 +40,9 @@ CUTOFFS = tuple(float(2**level) for level in range(1, 7))
 FINEST_BLOCK_ATOMS = 4096
 #: How a cluster's radius follows from its atoms (see the module docstring).
 RADIUS_RULES = ("volume", "eq3.2", "area")
-#: The rule a build uses unless asked otherwise; chosen from `make bench-levels` (docs/benchmarks.md):
-#: on 1sva it has the best SSIM, silhouette and volume IoU against the converged reference
-#: and the atoms at levels 1-4 (molod preprocess < 0.3 used eq3.2).
+#: The rule a build uses unless asked otherwise; chosen from `make bench-levels`
+#: (docs/benchmarks.md): on 1sva it has the best SSIM, silhouette and volume IoU against the
+#: converged reference and the atoms at levels 1-4 (molod preprocess < 0.3 used eq3.2).
 DEFAULT_RADIUS_RULE = "volume"
 
 

@@ -26,7 +26,7 @@ killed one left it: :mod:`.temporaries`):
 Nothing is memory-mapped: the spill files are read with ``pread`` into memory that is freed
 after each part, so what the build holds is what it computes with.
 
-The file is the same, byte for byte, as :func:`.build.build_lod_from_atoms` makes from the
+The file is the same, byte for byte, as :func:`.inmemory.build_from_atoms` makes from the
 same atoms (tested).
 """
 
@@ -37,17 +37,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .build import (N_LEVELS, _bounds, _check_parameters, _check_positions, _check_scheduler,
-                    _metadata, _page_summary, _page_table, b_factor_table, clustered_pages,
-                    entity_table)
+from .clustering import check_scheduler, clustered_pages
 from .errors import InputError
-from .levels import DEFAULT_RADIUS_RULE
 from .lodfile import ATOM_FIELDS, OPTIONAL_ATOM_FIELDS, LodWriter, atom_fields_crc
-from .octree import MAX_ATOMS_PER_PAGE, build_pages
+from .lodparts import (N_LEVELS, b_factor_table, check_positions, entity_table,
+                       file_metadata, page_summary, page_table)
+from .octree import build_pages
 from .temporaries import Held, remove_stale_temporaries
 
 __all__ = ["IN_CORE_BYTES_PER_ATOM", "BASE_BYTES", "WORKER_BYTES", "in_core_atoms_for",
-           "record_dtype", "PagedAtoms", "build_lod_out_of_core"]
+           "record_dtype", "PagedAtoms", "build_from_chunks"]
 
 #: Bytes per atom of dividing a node of the octree in memory: its records, the records in
 #: page order, :func:`.octree.build_pages`' float64 copy of the positions, order and octants
@@ -98,7 +97,7 @@ def record_dtype():
 class PagedAtoms:
     """
     The atoms of an out-of-core build's pages, in the spill folder: what the clustering reads
-    a page from (as :class:`.build.PagesInMemory` holds them in memory).
+    a page from (as :class:`.inmemory.PagesInMemory` holds them in memory).
 
     Each call opens the files, so that a forked worker reads through descriptors of its own.
     """
@@ -126,10 +125,8 @@ class _Spilled:
     present: dict = field(default_factory=lambda: dict.fromkeys(OPTIONAL_ATOM_FIELDS, True))
 
 
-def build_lod_out_of_core(chunks, output, source, in_core_atoms, assembly=None, model=1,
-                          max_atoms_per_page=MAX_ATOMS_PER_PAGE, method="centroid", jobs=1,
-                          progress=None, altloc=None, assembly_name="",
-                          radius_rule=DEFAULT_RADIUS_RULE, scheduler=None, table_order=None):
+def build_from_chunks(chunks, output, source, in_core_atoms, options, progress=None, read=None,
+                      table_order=None):
     """
     Build a ``.lod`` file from atoms that come in chunks, holding at most about
     `in_core_atoms` atoms in memory at a time (:func:`in_core_atoms_for` of a limit).
@@ -143,22 +140,24 @@ def build_lod_out_of_core(chunks, output, source, in_core_atoms, assembly=None, 
     in_core_atoms : int
         The most atoms of a node of the octree divided in memory; larger nodes are split
         through files.
-    altloc : dict or callable, optional
-        The ``altloc`` metadata, or a function that gives it once the chunks are read (a
-        reader counts the alternate locations as it reads).
+    options : BuildOptions
+    progress : callable, optional
+        Called as ``progress(stage, done, total)`` while the build runs.
+    read : callable, optional
+        Gives the :class:`.structure.ReadReport` of the chunks once they are read (a reader
+        counts the alternate locations as it reads); None for atoms not read from a file.
     table_order : dict, optional
         Table name (``element_symbols``, ``chain_names``, ``residue_names``, ``entities``)
         -> sort key of its entries; tables not named keep the order in which the chunks
         brought their entries.
-    Others : as for :func:`.build.build_lod_from_atoms`.
+    Others : as for :func:`.inmemory.build_from_atoms`.
 
     Returns
     -------
     dict
         The metadata written to the file.
     """
-    _check_parameters(max_atoms_per_page, method, jobs, radius_rule)
-    _check_scheduler(scheduler)
+    check_scheduler(options.scheduler)
     report = progress or (lambda stage, done, total: None)
     output = Path(output)
     try:
@@ -171,26 +170,23 @@ def build_lod_out_of_core(chunks, output, source, in_core_atoms, assembly=None, 
         spilled = _spill(chunks, folder, source.get("name") or output)
         if spilled.count == 0:
             raise InputError(f"{source.get('name') or output}: contains no atoms")
-        altloc = altloc() if callable(altloc) else altloc
         tables, codes = _final_tables(spilled, table_order or {})
         fields = [*ATOM_FIELDS, *(name for name in OPTIONAL_ATOM_FIELDS
                                   if spilled.present[name])]
         report("dividing into pages", 0, spilled.count)
         paging = _Paging(folder, fields, codes, report, spilled.count)
         with closing(paging):
-            _divide(spilled, max_atoms_per_page, max(in_core_atoms, max_atoms_per_page),
-                    paging)
+            _divide(spilled, options.max_atoms_per_page,
+                    max(in_core_atoms, options.max_atoms_per_page), paging)
         page_starts = np.array(paging.starts + [spilled.count], np.int64)
-        summaries, spill_rows = _cluster(folder, page_starts, method, radius_rule, jobs,
-                                         report, scheduler, output)
+        summaries, spill_rows = _cluster(folder, page_starts, options, report, output)
         report("writing", 0, 1)
-        table = _page_table(summaries, np.array(paging.depths, np.uint8),
+        table = page_table(summaries, np.array(paging.depths, np.uint8),
                             np.array(paging.atom_crcs, np.uint32))
         if "b_factor" in fields:
             tables["b_factor"] = _b_factor_table(folder / "paged.b_factor", spilled.count)
-        metadata = _metadata(spilled.count, tables, table, source, assembly, assembly_name,
-                             model, max_atoms_per_page, method, altloc, radius_rule)
-        metadata["bounds"] = _bounds(table["level_box_min"][:, 0], table["level_box_max"][:, 0])
+        metadata = file_metadata(spilled.count, tables, table, source, options,
+                                 None if read is None else read())
         _write(output, folder, table, spill_rows, fields, spilled.count, metadata)
     except OSError as error:  # a full disk, a file that cannot be read: one line
         raise InputError(f"{output}: out-of-core build stopped: {error.strerror or error}"
@@ -203,14 +199,14 @@ def build_lod_out_of_core(chunks, output, source, in_core_atoms, assembly=None, 
 
 def _spill(chunks, folder, name):
     """Stage 1: append every chunk's atoms to ``folder/atoms`` as records, with codes of
-    shared tables; each chunk's positions are checked (:func:`.build._check_positions`),
+    shared tables; each chunk's positions are checked (:func:`.lodparts.check_positions`),
     atoms named by their place in the whole."""
     spilled = _Spilled(folder / "atoms")
     dtype = record_dtype()
     with open(spilled.path, "wb") as file:
         for chunk in chunks:
             position = np.asarray(chunk.position, np.float32)
-            _check_positions(position, name, spilled.count)
+            check_positions(position, name, spilled.count)
             records = np.zeros(len(chunk), dtype)
             records["position"] = position
             records["radius"] = chunk.radius
@@ -370,7 +366,7 @@ def _divide(spilled, max_atoms_per_page, in_core_atoms, paging):
         path.unlink()
 
 
-def _cluster(folder, page_starts, method, radius_rule, jobs, report, scheduler, output):
+def _cluster(folder, page_starts, options, report, output):
     """
     Stage 3: cluster every page from the paged files, appending each page's points and
     representative atoms to ``level-L.points`` and ``level-L.atom`` as it comes back
@@ -379,7 +375,7 @@ def _cluster(folder, page_starts, method, radius_rule, jobs, report, scheduler, 
     Returns
     -------
     summaries : list of dict
-        :func:`.build._page_summary` of each page, in page order.
+        :func:`.lodparts.page_summary` of each page, in page order.
     spill_rows : ndarray, dtype=int64, shape=(pages, levels)
         The first row of each page's points in each level's files.
     """
@@ -393,10 +389,9 @@ def _cluster(folder, page_starts, method, radius_rule, jobs, report, scheduler, 
         atoms = [stack.enter_context(open(folder / f"level-{level}.atom", "wb"))
                  for level in range(N_LEVELS)]
         clustered = stack.enter_context(closing(clustered_pages(
-            PagedAtoms(folder, page_starts), page_starts, method, radius_rule, jobs, report,
-            scheduler, output)))
+            PagedAtoms(folder, page_starts), page_starts, options, report, output)))
         for index, page in clustered:
-            summaries[index] = _page_summary(page)
+            summaries[index] = page_summary(page)
             spill_rows[index] = rows
             for level in range(N_LEVELS):
                 points[level].write(memoryview(page["points"][level]).cast("B"))
@@ -407,7 +402,7 @@ def _cluster(folder, page_starts, method, radius_rule, jobs, report, scheduler, 
 
 def _write(output, folder, table, spill_rows, fields, n_atoms, metadata):
     """Stage 4: the ``.lod`` from the spill files, section by section in the order of
-    :func:`.build._write`, a page (or a chunk of atoms) at a time."""
+    :func:`.inmemory._write`, a page (or a chunk of atoms) at a time."""
     counts = table["count"].astype(np.int64)
     with LodWriter(output) as writer:
         writer.write_section("pages", table)

@@ -22,7 +22,7 @@ from .lodcheck import MAX_INSTANCES, ROTATION_TOLERANCE
 from .formats import (ALTLOC_POLICIES, FORMATS, MAX_ASSEMBLY_ATOMS, MAX_COORDINATE,
                       AltLocations, AssemblyTooLarge, Part, open_structure)
 
-__all__ = ["Atoms", "Instances", "ReadReport", "read_structure", "read_instances",
+__all__ = ["Atoms", "Instances", "ReadReport", "read_structure", "read_instances", "joined_atoms",
            "inspect_structure", "list_assemblies", "FORMATS", "MAX_ASSEMBLY_ATOMS",
            "MAX_INSTANCES", "AssemblyTooLarge", "AltLocations", "ALTLOC_POLICIES"]
 
@@ -92,6 +92,50 @@ class Atoms:
             taken(self.residue_name), self.residue_names, taken(self.entity), self.entities,
             taken(self.b_factor),
         )
+
+
+def joined_atoms(chunks):
+    """
+    One :class:`Atoms` of chunks that each have tables of their own (element symbols, chain
+    names, residue names, entities): a name two chunks share is one entry, each table in the
+    order its names first come, as the out-of-core build joins them; an optional field that
+    some chunk lacks is left out.
+
+    Parameters
+    ----------
+    chunks : iterable of Atoms
+
+    Returns
+    -------
+    Atoms
+    """
+    chunks = list(chunks)
+    if len(chunks) == 1:
+        return chunks[0]
+
+    def joined(codes_name, table_name):
+        present = [getattr(chunk, codes_name) is not None for chunk in chunks]
+        if not all(present):
+            return None, None
+        names, codes = {}, []
+        dtype = getattr(chunks[0], codes_name).dtype
+        for chunk in chunks:
+            table = getattr(chunk, table_name)
+            code_of = np.array([names.setdefault(name, len(names)) for name in table], dtype)
+            codes.append(code_of[getattr(chunk, codes_name)])
+        return np.concatenate(codes), tuple(names)
+
+    def stacked(name):
+        values = [getattr(chunk, name) for chunk in chunks]
+        return None if any(value is None for value in values) else np.concatenate(values)
+
+    element, element_symbols = joined("element", "element_symbols")
+    chain, chain_names = joined("chain", "chain_names")
+    residue_name, residue_names = joined("residue_name", "residue_names")
+    entity, entities = joined("entity", "entities")
+    return Atoms(stacked("position"), stacked("radius"), element, chain, stacked("residue"),
+                 element_symbols, chain_names, residue_name, residue_names, entity, entities,
+                 stacked("b_factor"))
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from .elements import vdw_radii
 from .structure import Atoms
 
 __all__ = ["DESCRIPTION", "CROWD_SPACING", "icosahedral_rotations", "synthetic_capsid",
-           "crowd_description", "synthetic_crowd", "crowd_atoms"]
+           "crowd_description", "synthetic_crowd"]
 
 DESCRIPTION = ("synthetic icosahedral capsid: 60 copies of a 3-chain asymmetric unit on a "
                "200 Å sphere (deterministic, seed 2020)")
@@ -163,21 +163,6 @@ def synthetic_crowd(capsids, residues_per_chain=700, seed=2020, jitter=0.5):
                     element=unit.element, chain=unit.chain, residue=unit.residue,
                     element_symbols=unit.element_symbols,
                     chain_names=tuple(f"{name}.{k + 1}" for name in unit.chain_names))
-
-
-def crowd_atoms(capsids, **options):
-    """The whole crowd of :func:`synthetic_crowd` (same `options`) as one Atoms, its chain
-    table the capsids' chains one capsid after another."""
-    chunks = list(synthetic_crowd(capsids, **options))
-    chain_offsets = np.cumsum([0] + [len(c.chain_names) for c in chunks[:-1]])
-    return Atoms(
-        position=np.concatenate([c.position for c in chunks]),
-        radius=np.concatenate([c.radius for c in chunks]),
-        element=np.concatenate([c.element for c in chunks]),
-        chain=np.concatenate([c.chain + np.uint32(o) for c, o in zip(chunks, chain_offsets)]),
-        residue=np.concatenate([c.residue for c in chunks]),
-        element_symbols=chunks[0].element_symbols,
-        chain_names=tuple(name for c in chunks for name in c.chain_names))
 
 
 def _confined_walk(rng, start, steps, semi_axes):

@@ -2,7 +2,7 @@
 The local clustering workers: forked processes that the build supervises (``--jobs N``
 without ``--scheduler``).
 
-Each worker is forked from the build after the inputs are set (:data:`.build._WORK`), so it
+Each worker is forked from the build after the inputs are set (:data:`.clustering._WORK`), so it
 shares them and reads each page's atoms itself (an out-of-core build's through ``pread``).
 It has a pipe of its own, through which it gets one page index at a time and sends back that
 page's result, so the build knows which page each worker holds and results come back one at

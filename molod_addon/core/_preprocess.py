@@ -11,8 +11,9 @@ and the add-on does it in child processes (:mod:`.import_job`, :mod:`.assembly_l
 
 if __package__.count(".") >= 2:  # molod_addon.core inside a package
     from ... import preprocess as _package
+    from ...preprocess.build import out_of_core_refusal
     from ...preprocess.errors import InputError, LodFormatError
-    from ...preprocess.formats import FORMATS, format_from_name
+    from ...preprocess.formats import FORMATS
     from ...preprocess.instancing import as_matrices, rotation_deviation, transformed_boxes
     from ...preprocess.lodcheck import ROTATION_TOLERANCE
     from ...preprocess.lodfile import LodFile
@@ -21,8 +22,9 @@ if __package__.count(".") >= 2:  # molod_addon.core inside a package
     from ...preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, unpack_points
 else:
     import preprocess as _package
+    from preprocess.build import out_of_core_refusal
     from preprocess.errors import InputError, LodFormatError
-    from preprocess.formats import FORMATS, format_from_name
+    from preprocess.formats import FORMATS
     from preprocess.instancing import as_matrices, rotation_deviation, transformed_boxes
     from preprocess.lodcheck import ROTATION_TOLERANCE
     from preprocess.lodfile import LodFile
@@ -35,6 +37,6 @@ PREPROCESS_VERSION = _package.__version__
 
 __all__ = ["FORMATS", "InputError", "LodFile", "LodFormatError", "RADIUS_MAX", "RADIUS_MIN",
            "ROTATION_TOLERANCE", "as_matrices", "rotation_deviation", "transformed_boxes",
-           "file_name_part", "format_from_name", "parse_memory_limit", "structure_stem",
-           "unpack_points", "PREPROCESS_VERSION"]
+           "file_name_part", "out_of_core_refusal", "parse_memory_limit",
+           "structure_stem", "unpack_points", "PREPROCESS_VERSION"]
 

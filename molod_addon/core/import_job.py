@@ -31,7 +31,7 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from ._preprocess import (InputError, file_name_part, format_from_name, parse_memory_limit,
+from ._preprocess import (InputError, file_name_part, out_of_core_refusal, parse_memory_limit,
                           structure_stem)
 from .errors import SettingError
 
@@ -107,9 +107,9 @@ def memory_limit_argument(setting, source, parameters):
     """
     The ``--memory-limit`` of a build from the add-on's memory limit setting.
 
-    Only the deposited model of an mmCIF file is built out of core (``preprocess build``
-    reads no other format in chunks, and an assembly is stored as instances, which need
-    little memory); other imports build in memory whatever the setting.
+    It applies where the preprocessing can build out of core, as it decides
+    (``preprocess.build.out_of_core_refusal``: the deposited model of an mmCIF file); other
+    imports build in memory whatever the setting.
 
     Parameters
     ----------
@@ -129,7 +129,7 @@ def memory_limit_argument(setting, source, parameters):
         As :func:`memory_limit_setting`.
     """
     text = memory_limit_setting(setting)
-    if text is None or parameters.assembly or format_from_name(source) != "mmCIF":
+    if text is None or out_of_core_refusal(source, parameters.assembly or None) is not None:
         return None
     return text
 

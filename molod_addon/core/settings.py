@@ -90,7 +90,7 @@ class Setting:
     slider: bool = False
 
 
-#: The finest and coarsest level of a .lod: 8 levels (``preprocess.build.N_LEVELS``).
+#: The finest and coarsest level of a .lod: 8 levels (``preprocess.lodparts.N_LEVELS``).
 _LEVELS = (0, 7)
 #: The largest distance and size the command line takes, Å, and the largest GPU budget, MB:
 #: finite, and far beyond any scene.

@@ -47,7 +47,7 @@ class CIFChunks:
     Iterate :meth:`chunks` once; then :attr:`altlocs` says what the alternate-location
     policy did, and :attr:`table_order` orders the tables of the chunks as
     :func:`~preprocess.structure.read_structure` orders them
-    (:func:`.outofcore.build_lod_out_of_core`'s `table_order`).
+    (:func:`.outofcore.build_from_chunks`'s `table_order`).
 
     Raises
     ------

@@ -8,6 +8,7 @@ import ast
 import pytest
 
 from conftest import ROOT
+from imports import circle, import_graph, module_sources
 
 ADDON = ROOT / "molod_addon"
 # what each layer may not import, of Blender's modules
@@ -80,70 +81,8 @@ def test_the_check_finds_imports_that_run_upwards():
         "line 1: molod_addon.blender.scene (render/ may not import blender/)"]
 
 
-def _module_name(path):
-    """The absolute name of the module at `path` (a package: its folder's)."""
-    parts = list(path.relative_to(ROOT).with_suffix("").parts)
-    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
-
-
-def _imported_modules(source, package, modules):
-    """
-    The modules of `modules` (absolute names) that `source`, a module of `package` (a list of
-    names), imports by name: for ``from X import a`` the module X.a where there is one, else
-    X. The packages above a module, which Python runs first, do not count: a package's
-    ``__init__`` imports its modules only inside ``register()``.
-    """
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            yield from (alias.name for alias in node.names if alias.name in modules)
-        elif isinstance(node, ast.ImportFrom):
-            base = package[: len(package) - node.level + 1] if node.level else []
-            module = ".".join(base + ([node.module] if node.module else []))
-            for alias in node.names:
-                named = f"{module}.{alias.name}"
-                if named in modules:
-                    yield named
-                elif module in modules:
-                    yield module
-
-
-def _circle(imports):
-    """One circle of `imports` (module -> the modules it imports) as [a, b, ..., a], or
-    None when there is none."""
-    state = {}  # module -> "open" while on the path, "done" after
-
-    def visit(module, path):
-        state[module] = "open"
-        for target in sorted(imports[module]):
-            if state.get(target) == "open":
-                return path[path.index(target):] + [module, target]
-            if target not in state:
-                found = visit(target, path + [module])
-                if found:
-                    return found
-        state[module] = "done"
-        return None
-
-    for module in sorted(imports):
-        if module not in state:
-            found = visit(module, [])
-            if found:
-                return found
-    return None
-
-
-def _import_graph(sources):
-    """module -> the modules it imports, of `sources` (module name -> (source, package))."""
-    return {name: set(_imported_modules(source, package, sources)) - {name}
-            for name, (source, package) in sources.items()}
-
-
 def test_no_modules_import_each_other_in_a_circle():
-    sources = {}
-    for path in MODULES:
-        folder = path.relative_to(ROOT).parent.parts
-        sources[_module_name(path)] = (path.read_text(), list(folder))
-    assert _circle(_import_graph(sources)) is None
+    assert circle(import_graph(module_sources(MODULES))) is None
 
 
 def test_the_check_finds_a_circle_of_imports():
@@ -156,8 +95,8 @@ def test_the_check_finds_a_circle_of_imports():
         "molod_addon.blender.scene": ("def items():\n    from .colour_panel import f\n",
                                       package),
         "molod_addon.blender.colour_panel": ("from . import scene as molod_scene\n", package)}
-    assert _circle(_import_graph(sources)) == [
+    assert circle(import_graph(sources)) == [
         "molod_addon.blender.colour_panel", "molod_addon.blender.scene",
         "molod_addon.blender.colour_panel"]
     sources["molod_addon.blender.scene"] = ("import numpy\n", package)
-    assert _circle(_import_graph(sources)) is None
+    assert circle(import_graph(sources)) is None

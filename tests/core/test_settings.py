@@ -15,7 +15,7 @@ from molod_addon.core.styles import STYLES
 from molod_addon.core.lod import MODES, LodSettings
 from molod_addon.core.settings import (HOLDERS, KINDS, SETTINGS, UNITS, belonging_to, held_by,
                                        setting, shown)
-from preprocess.build import N_LEVELS
+from preprocess.lodparts import N_LEVELS
 
 NUMBERS = [s for s in SETTINGS if s.kind in ("FLOAT", "INT")]
 #: Settings that are lengths (in Å, or on screen in pixels), by what their names say.

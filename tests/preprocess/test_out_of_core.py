@@ -17,14 +17,15 @@ import pytest
 
 import preprocess.formats.cif_chunks as cif_chunks
 import preprocess.outofcore as outofcore
-from preprocess.build import build_lod, build_lod_from_atoms
+from preprocess.build import (BuildOptions, build_lod, build_lod_from_atoms,
+                              build_lod_from_chunks)
 from preprocess.errors import InputError
 from preprocess.formats.cif_chunks import CIFChunks
 from preprocess.lodfile import LodFile
 from preprocess.memory import parse_memory_limit
-from preprocess.outofcore import _b_factor_table, build_lod_out_of_core, in_core_atoms_for
+from preprocess.outofcore import _b_factor_table, build_from_chunks, in_core_atoms_for
 from preprocess.structure import Atoms, read_structure
-from preprocess.synthetic import crowd_atoms, synthetic_crowd
+from preprocess.synthetic import synthetic_crowd
 
 from cli_run import expect_one_line_error, run
 from conftest import data_file
@@ -155,10 +156,10 @@ def test_b_factors_missing_in_another_model_leave_them_out_as_in_memory(
 def test_a_crowd_in_chunks_is_the_crowd_in_memory(tmp_path, divided_sizes):
     """A crowd of 3 small capsids, each a chunk with chain names of its own."""
     in_memory, out_of_core = tmp_path / "memory.lod", tmp_path / "ooc.lod"
-    build_lod_from_atoms(crowd_atoms(3, residues_per_chain=12), in_memory, SOURCE,
-                         max_atoms_per_page=512, jobs=2)
-    build_lod_out_of_core(synthetic_crowd(3, residues_per_chain=12), out_of_core, SOURCE,
-                          2000, max_atoms_per_page=512, jobs=2)
+    build_lod_from_chunks(synthetic_crowd(3, residues_per_chain=12), in_memory, SOURCE,
+                          max_atoms_per_page=512, jobs=2)
+    build_from_chunks(synthetic_crowd(3, residues_per_chain=12), out_of_core, SOURCE, 2000,
+                      BuildOptions(max_atoms_per_page=512, jobs=2))
     assert out_of_core.read_bytes() == in_memory.read_bytes()
     assert max(divided_sizes) <= 2000
 
@@ -175,17 +176,18 @@ def test_coincident_atoms_beyond_a_node_are_cut_into_runs_as_in_memory(tmp_path)
     in_memory, out_of_core = tmp_path / "memory.lod", tmp_path / "ooc.lod"
     build_lod_from_atoms(atoms, in_memory, SOURCE, max_atoms_per_page=300, jobs=1)
     chunks = (atoms.take(slice(start, start + 900)) for start in range(0, 7000, 900))
-    build_lod_out_of_core(chunks, out_of_core, SOURCE, 1000, max_atoms_per_page=300, jobs=1)
+    build_from_chunks(chunks, out_of_core, SOURCE, 1000,
+                      BuildOptions(max_atoms_per_page=300, jobs=1))
     assert out_of_core.read_bytes() == in_memory.read_bytes()
 
 
 @pytest.mark.slow
 def test_a_cluster_on_dask_builds_the_same_file_out_of_core(tmp_path):
     in_memory, out_of_core = tmp_path / "memory.lod", tmp_path / "ooc.lod"
-    build_lod_from_atoms(crowd_atoms(1, residues_per_chain=12), in_memory, SOURCE,
-                         max_atoms_per_page=512, jobs=2)
-    build_lod_out_of_core(synthetic_crowd(1, residues_per_chain=12), out_of_core, SOURCE,
-                          1500, max_atoms_per_page=512, jobs=2, scheduler="local")
+    build_lod_from_chunks(synthetic_crowd(1, residues_per_chain=12), in_memory, SOURCE,
+                          max_atoms_per_page=512, jobs=2)
+    build_from_chunks(synthetic_crowd(1, residues_per_chain=12), out_of_core, SOURCE, 1500,
+                      BuildOptions(max_atoms_per_page=512, jobs=2, scheduler="local"))
     assert out_of_core.read_bytes() == in_memory.read_bytes()
 
 
@@ -205,14 +207,14 @@ def test_peak_memory_follows_the_setting_not_the_atoms(tmp_path):
     out of core, with nodes of at most 6,000 atoms divided in memory, it stays within
     what such a node and one capsid take, whatever the crowd."""
     def in_memory(capsids):
-        return _peak_traced_bytes(lambda: build_lod_from_atoms(
-            crowd_atoms(capsids, residues_per_chain=10), tmp_path / f"m{capsids}.lod", SOURCE,
-            max_atoms_per_page=2048, jobs=1))
+        return _peak_traced_bytes(lambda: build_lod_from_chunks(
+            synthetic_crowd(capsids, residues_per_chain=10), tmp_path / f"m{capsids}.lod",
+            SOURCE, max_atoms_per_page=2048, jobs=1))
 
     def out_of_core(capsids):
-        return _peak_traced_bytes(lambda: build_lod_out_of_core(
+        return _peak_traced_bytes(lambda: build_from_chunks(
             synthetic_crowd(capsids, residues_per_chain=10), tmp_path / f"o{capsids}.lod",
-            SOURCE, 6000, max_atoms_per_page=2048, jobs=1))
+            SOURCE, 6000, BuildOptions(max_atoms_per_page=2048, jobs=1)))
 
     small, large = out_of_core(4), out_of_core(12)
     capsid = len(next(synthetic_crowd(1, residues_per_chain=10)))
@@ -310,7 +312,7 @@ def test_a_build_that_fails_midway_leaves_nothing_and_stale_spills_go(failure, m
         raise failure
 
     with pytest.raises(InputError) as raised:
-        build_lod_out_of_core(failing(), output, SOURCE, 2000, jobs=1)
+        build_from_chunks(failing(), output, SOURCE, 2000, BuildOptions(jobs=1))
     assert str(raised.value).endswith(message) and "\n" not in str(raised.value)
     assert list(tmp_path.iterdir()) == []
 
