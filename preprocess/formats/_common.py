@@ -192,6 +192,8 @@ class Reader:
                              f"{', '.join(ALTLOC_POLICIES)})")
         try:
             count = self.model_count()
+        except InputError:
+            raise
         except Exception as error:
             raise InputError(f"{self.path}: not a structure ({one_line(error)})") from None
         if count == 0:

@@ -25,7 +25,9 @@ import numpy as np
 from ..elements import canonical_symbols, vdw_radii
 from ..errors import InputError
 from ._common import ALTLOC_POLICIES, MAX_COORDINATE, AltLocations, one_line
-from .pdbx import entity_category, entity_description
+from .datanames import AmbiguousNames, DataNames
+from .pdbx import (entity_category, entity_description, fully_decoded,
+                   missing_atom_site_column)
 
 __all__ = ["ROWS_PER_CHUNK", "CIFChunks"]
 
@@ -81,6 +83,8 @@ class CIFChunks:
         text) and the file's other lines."""
         header, columns = [], []
         rows_start = rows_end = None
+        # the names the in-memory reader checks, checked the same way (rows are skipped)
+        names = DataNames()
         with self._open() as file:
             offset = 0
             for line in file:
@@ -89,10 +93,15 @@ class CIFChunks:
                     rows_end = _end_of_rows(file, rows_start)
                     file.seek(rows_end)
                     offset = rows_end
+                    names.values()
                     if header and header[-1].strip() == b"loop_":
                         header.pop()
                     continue
                 offset += len(line)
+                try:
+                    names.feed(line.decode("utf-8", "replace"))
+                except AmbiguousNames as error:
+                    raise InputError(f"{self.path}: cannot be read as mmCIF: {error}") from None
                 if rows_start is None and line.startswith(b"_atom_site."):
                     if not header or header[-1].strip() != b"loop_":
                         raise InputError(f"{self.path}: atom_site is not a loop; build it "
@@ -104,9 +113,9 @@ class CIFChunks:
             raise InputError(f"{self.path}: not a structure (no atom_site)")
         if rows_start is None or rows_end <= rows_start:
             raise InputError(f"{self.path}: contains no atoms")
-        for needed in ("Cartn_x", "Cartn_y", "Cartn_z", "type_symbol"):
-            if needed not in columns:
-                raise InputError(f"{self.path}: atom_site has no {needed}")
+        missing = missing_atom_site_column(columns)
+        if missing is not None:
+            raise InputError(f"{self.path}: atom_site has no {missing}")
         return columns, rows_start, rows_end, b"".join(header)
 
     def _entity_descriptions(self, header):
@@ -114,8 +123,10 @@ class CIFChunks:
         import biotite.structure.io.pdbx as pdbx
 
         try:
-            return entity_category(
-                pdbx.CIFFile.read(io.StringIO(header.decode("utf-8", "replace"))).block)
+            # decoded whole, as the in-memory reader decodes it: a damaged category is
+            # refused here too
+            return entity_category(fully_decoded(
+                pdbx.CIFFile.read(io.StringIO(header.decode("utf-8", "replace")))).block)
         except Exception as error:  # biotite raises many types for malformed input
             raise InputError(f"{self.path}: cannot be read as mmCIF: {one_line(error)}") from None
 
@@ -217,7 +228,7 @@ class CIFChunks:
         rows = block.count(b"\n") + (not block.endswith(b"\n"))
         if table.tokens != rows * len(self.columns):  # blank lines, or values with spaces
             rows = sum(1 for line in block.splitlines() if line.strip())
-        if table.tokens != rows * len(self.columns):
+        if table.tokens != rows * len(self.columns) or not table.quotes_closed():
             raise InputError(
                 f"{self.path}: atom_site rows near row {first_row + 1:,} are not one per line "
                 "of values without spaces; build it without --memory-limit")
@@ -354,6 +365,14 @@ class _Rows:
                 self.data, self.starts[index::len(self.columns)],
                 self.ends[index::len(self.columns)]))
         return self._arrays[name]
+
+    def quotes_closed(self):
+        """Whether every token that opens a quote closes it (a value without spaces): one
+        that does not is part of a quoted value with spaces, or a damaged one."""
+        first = self.data[self.starts]
+        opens = (first == ord("'")) | (first == ord('"'))
+        closes = (self.ends - self.starts >= 2) & (self.data[self.ends - 1] == first)
+        return bool((closes | ~opens).all())
 
     def offset(self, row):
         """Where row `row` begins in the bytes (its first token)."""

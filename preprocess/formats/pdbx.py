@@ -15,15 +15,24 @@ import numpy as np
 
 from ..errors import InputError
 from ._common import Part, Reader, check_assembly_size, first_five, one_line
+from .datanames import DataNames, check_binary_names
 
 __all__ = ["PDBxReader", "CIFReader", "BinaryCIFReader", "entity_category",
-           "entity_description", "MODEL_COLUMN", "CHAIN_FIELDS"]
+           "entity_description", "fully_decoded", "missing_atom_site_column", "MODEL_COLUMN", "CHAIN_FIELDS",
+           "ATOM_SITE_COLUMNS", "ATOM_SITE_EITHER"]
 
 #: The column of ``pdbx_struct_assembly_gen`` that binds a row to a model (PetWorld's).
 MODEL_COLUMN = "PDB_model_num"
 #: What a row's ``asym_id_list`` may name, in the order they are tried: the standard meaning
 #: (``label_asym_id``), then the author's chain ids, which PetWorld's lists hold.
 CHAIN_FIELDS = ("label_asym_id", "auth_asym_id")
+#: The ``atom_site`` columns an atom needs, in either reader (biotite's and the chunked one),
+#: so that both read a file or both refuse it: these, and of each pair in
+#: :data:`ATOM_SITE_EITHER` the author's or the label.
+ATOM_SITE_COLUMNS = ("group_PDB", "type_symbol", "Cartn_x", "Cartn_y", "Cartn_z",
+                     "pdbx_PDB_model_num", "pdbx_PDB_ins_code")
+ATOM_SITE_EITHER = (("auth_asym_id", "label_asym_id"), ("auth_comp_id", "label_comp_id"),
+                    ("auth_atom_id", "label_atom_id"), ("auth_seq_id", "label_seq_id"))
 
 
 class PDBxReader(Reader):
@@ -32,12 +41,18 @@ class PDBxReader(Reader):
 
     def model_count(self):
         import biotite.structure.io.pdbx as pdbx
+
+        if "atom_site" in self.file.block:
+            missing = missing_atom_site_column(self.file.block["atom_site"])
+            if missing is not None:
+                raise InputError(f"{self.path}: atom_site has no {missing}")
         return pdbx.get_model_count(self.file)
 
     def _structure(self, model, altloc):
         import biotite.structure.io.pdbx as pdbx
         atom_site = self.file.block["atom_site"]
-        fields = list(CHAIN_FIELDS)
+        # the chains assembly rows may name, where the file has them
+        fields = [name for name in CHAIN_FIELDS if name in atom_site]
         if altloc == "occupancy" and "occupancy" in atom_site:
             fields.append("occupancy")
         # for colours: entity (molecule) and B-factor, where every atom gives one
@@ -145,7 +160,12 @@ class CIFReader(PDBxReader):
     @staticmethod
     def _parse(stream):
         import biotite.structure.io.pdbx as pdbx
-        return _decoded(pdbx.CIFFile.read(stream))
+
+        text = stream.read()
+        names = DataNames()
+        for line in text.splitlines():
+            names.feed(line)
+        return fully_decoded(pdbx.CIFFile.deserialize(text))
 
 
 class BinaryCIFReader(PDBxReader):
@@ -157,7 +177,23 @@ class BinaryCIFReader(PDBxReader):
     @staticmethod
     def _parse(stream):
         import biotite.structure.io.pdbx as pdbx
-        return _decoded(pdbx.BinaryCIFFile.read(stream))
+        import msgpack
+
+        content = msgpack.unpackb(stream.read(), use_list=True, raw=False)
+        check_binary_names(content)
+        return fully_decoded(pdbx.BinaryCIFFile.deserialize(content))
+
+
+def missing_atom_site_column(columns):
+    """The first ``atom_site`` column (or pair, ``auth_seq_id or label_seq_id``) that an atom
+    needs and `columns` (names, or a category) lack; None where none is missing."""
+    for name in ATOM_SITE_COLUMNS:
+        if name not in columns:
+            return name
+    for pair in ATOM_SITE_EITHER:
+        if not any(name in columns for name in pair):
+            return " or ".join(pair)
+    return None
 
 
 def _complete(category, column):
@@ -168,7 +204,7 @@ def _complete(category, column):
     return mask is None or not np.asarray(mask.array).any()
 
 
-def _decoded(file):
+def fully_decoded(file):
     """`file` with every category and column decoded. biotite decodes them when first used,
     so a damaged one would raise in whichever step touches it first; decoded here, it is
     reported as a file that cannot be read."""
@@ -237,7 +273,7 @@ def _chain_field(path, assembly_id, rows, asym):
         (fewer chains without atoms) first fails is named, with those chains.
     """
     unmatched = {}  # field -> (row, model, chains without atoms) of each row that fails
-    for field in CHAIN_FIELDS:
+    for field in (f for f in CHAIN_FIELDS if f in asym.get_annotation_categories()):
         values = getattr(asym, field)
         unmatched[field] = [
             (row, model, missing) for model, _, asym_ids, row in rows
