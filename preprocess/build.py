@@ -18,6 +18,7 @@ from .formats import format_from_name, structure_format
 from .formats.cif_chunks import CIFChunks
 from .inmemory import build_from_atoms, build_instanced
 from .levels import DEFAULT_RADIUS_RULE
+from .lodfile import checked_output
 from .lodparts import DEFAULT_METHOD, BuildOptions, described_file
 from .structure import ReadReport, joined_atoms, read_instances, read_structure
 
@@ -49,7 +50,7 @@ def build_lod(source, output, progress=None, **options):
         The metadata written to the file.
     """
     options = BuildOptions(**options)
-    source = Path(source)
+    source, output = Path(source), checked_output(output)
     if options.memory_limit is not None:
         structure_format(source)  # a missing or unknown file says so first
         refusal = out_of_core_refusal(source, options.assembly)
@@ -130,6 +131,7 @@ def build_lod_from_chunks(chunks, output, source, progress=None, **options):
     Parameters as for :func:`build_lod_from_atoms`.
     """
     options = BuildOptions(**options)
+    output = checked_output(output)
     if options.memory_limit is None:
         check_scheduler(options.scheduler)
         return build_from_atoms(joined_atoms(chunks), output, source, options, progress)

@@ -43,13 +43,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import LodFormatError
+from .errors import InputError, LodFormatError
 from .lodcheck import (FileDefect, check_atom_fields, check_instances, check_metadata,
                        check_page_level, check_page_table, check_sections)
 
 __all__ = ["MAGIC", "VERSION_FLAT", "VERSION_INSTANCED", "ATOM_FIELDS",
            "OPTIONAL_ATOM_FIELDS", "OPTIONAL_TABLES", "INSTANCE_DTYPE", "page_dtype",
-           "optional_fields", "instance_table_crc", "LodWriter", "LodFile"]
+           "optional_fields", "instance_table_crc", "checked_output", "LodWriter", "LodFile"]
 
 MAGIC = b"MOLODLOD"
 #: Files of atoms as placed, and instanced files; molod reads both.
@@ -120,6 +120,33 @@ def optional_fields(metadata):
     return [name for name, table in OPTIONAL_TABLES.items() if table in metadata]
 
 
+def checked_output(path):
+    """
+    The file a ``.lod`` of `path` is written to, checked before any work
+    (:func:`.temporaries.writable_output`: a regular file or none, or this user's link to
+    one, in a folder that takes a new file).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    InputError
+        One line naming `path`: what is there is not a file, or its folder cannot be
+        written.
+    """
+    # imported here: writing needs fcntl (POSIX), reading a .lod does not
+    from .temporaries import writable_output
+
+    try:
+        return writable_output(path)
+    except ValueError as error:
+        raise InputError(f"{path}: {error}") from None
+    except OSError as error:
+        raise InputError(f"{path}: cannot write ({error.strerror or error})") from None
+
+
 class LodWriter:
     """
     Write a ``.lod`` file atomically: to a temporary beside `path`, held by this build
@@ -141,6 +168,7 @@ class LodWriter:
         # imported here: writing needs fcntl (POSIX), reading a .lod does not
         from .temporaries import Held, remove_stale_temporaries
 
+        self.path = checked_output(self.path)  # again: what is there may have changed
         try:
             remove_stale_temporaries(self.path)
             # unpredictable, and created only where nothing is (not even a link): a link

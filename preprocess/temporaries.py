@@ -29,8 +29,9 @@ import re
 import secrets
 import shutil
 import stat
+from pathlib import Path
 
-__all__ = ["SUFFIXES", "temporary_name", "Held", "remove_stale_temporaries"]
+__all__ = ["SUFFIXES", "temporary_name", "Held", "remove_stale_temporaries", "writable_output"]
 
 #: The temporaries' kinds: a ``.lod`` being written, an out-of-core build's spill folder.
 SUFFIXES = (".partial", ".spill")
@@ -52,6 +53,61 @@ def _close_held_in_child():
 
 
 os.register_at_fork(after_in_child=_close_held_in_child)
+
+
+def writable_output(path):
+    """
+    The file a build of `path` writes, checked before any work: what is at `path` must be a
+    regular file, or a link to one that this user made (followed: the file it names is
+    replaced and the link kept; a link another user planted is not followed, as the kernel's
+    ``protected_symlinks`` would not in a shared folder), and its folder must take a new
+    file (a held temporary is made there and removed).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Path
+        The file to write: `path`, or the file its link names.
+
+    Raises
+    ------
+    ValueError
+        A folder, device, FIFO or socket at `path`, a link to anything but a regular file
+        (or to nothing), or another user's link; the message says which.
+    OSError
+        The folder cannot take a new file (missing, not writable, read-only).
+    """
+    path = Path(path)
+    try:
+        found = os.lstat(path)
+    except FileNotFoundError:
+        found = None
+    if found is not None and stat.S_ISLNK(found.st_mode):
+        if found.st_uid != os.geteuid():
+            raise ValueError("a link of another user's, which a build does not follow")
+        target = Path(os.path.realpath(path))
+        if not target.exists():
+            raise ValueError(f"a link to {target}, which does not exist")
+        if not target.is_file():
+            raise ValueError(f"a link to {target}, which is not a regular file")
+        path, found = target, os.stat(target)
+    if found is not None and not stat.S_ISREG(found.st_mode):
+        raise ValueError(f"{_kind(found.st_mode)}, not a file: choose another output")
+    Held(path).remove()
+    return path
+
+
+def _kind(mode):
+    """What a file of `mode` is that is not a regular file, as words."""
+    for test, words in ((stat.S_ISDIR, "a folder"), (stat.S_ISCHR, "a character device"),
+                        (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"),
+                        (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return words
+    return "not a regular file"
 
 
 def temporary_name(path, suffix):

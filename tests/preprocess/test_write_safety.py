@@ -11,11 +11,12 @@ import pytest
 from molod_addon.core.import_job import BuildParameters, cache_path
 from preprocess import __version__
 from preprocess.build import build_lod_from_atoms
-from preprocess.errors import LodFormatError
+from preprocess.errors import InputError
 from preprocess.lodfile import LodFile
 from preprocess.names import default_output_name, file_name_part, structure_stem
 from preprocess.structure import read_structure
 
+from cli_run import expect_one_line_error, run
 from conftest import ROOT, data_file
 
 # an assembly id as a hostile file could give it: three folders up, then a name
@@ -53,7 +54,7 @@ def test_a_link_at_the_temporary_name_itself_fails_the_build_and_writes_nothing(
     victim = _victim(tmp_path)
     link = tmp_path / f".out.lod.{os.getpid()}.{'0' * 16}.partial"
     link.symlink_to(victim)
-    with pytest.raises(LodFormatError) as error:
+    with pytest.raises(InputError) as error:  # now found before the build, by its probe
         build_lod_from_atoms(atoms, tmp_path / "out.lod", {"name": "1f2n.pdb"},
                              max_atoms_per_page=8000, jobs=1)
     assert str(error.value) == f"{tmp_path / 'out.lod'}: cannot write (File exists)"
@@ -122,3 +123,80 @@ def _escaping_structure(folder):
     path = folder / "1f2n.cif"
     path.write_text(text)
     return path
+
+
+def _special(folder, kind):
+    """Something at ``folder/out.lod`` that is not a regular file, and how to tell it is
+    still there unchanged."""
+    import socket
+    import stat
+
+    path = folder / "out.lod"
+    if kind == "FIFO":
+        os.mkfifo(path)
+    elif kind == "socket":
+        server = socket.socket(socket.AF_UNIX)
+        server.bind(str(path))
+        server.close()
+    elif kind == "folder":
+        path.mkdir()
+    elif kind == "link to a device":
+        path.symlink_to("/dev/null")
+    elif kind == "link to nothing":
+        path.symlink_to(folder / "missing.lod")
+    return path, os.lstat(path).st_mode, stat.S_IFMT
+
+
+@pytest.mark.parametrize("kind, problem", [
+    ("FIFO", "a FIFO, not a file: choose another output"),
+    ("socket", "a socket, not a file: choose another output"),
+    ("folder", "a folder, not a file: choose another output"),
+    ("link to a device", "a link to /dev/null, which is not a regular file"),
+    ("link to nothing", "which does not exist")])
+def test_an_output_that_is_not_a_regular_file_is_refused_before_any_work(tmp_path, kind,
+                                                                         problem):
+    path, mode, kind_of = _special(tmp_path, kind)
+    result = run("build", data_file("1f2n.cif"), "-o", path)
+    expect_one_line_error(result, f"{path}: ", problem)
+    assert "reading" not in result.stderr  # refused before the structure was read
+    assert kind_of(os.lstat(path).st_mode) == kind_of(mode)  # still there, not a file
+    assert [p.name for p in tmp_path.iterdir()] == ["out.lod"]  # and nothing beside it
+
+
+def test_the_null_device_stays_a_device(tmp_path):
+    import stat
+
+    result = run("build", data_file("1f2n.cif"), "-o", "/dev/null")
+    expect_one_line_error(result, "/dev/null: a character device, not a file")
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+
+
+def test_a_link_of_ones_own_to_a_file_is_followed_and_kept(tmp_path):
+    target = tmp_path / "kept" / "real.lod"
+    target.parent.mkdir()
+    target.write_bytes(b"an older build")
+    link = tmp_path / "out.lod"
+    link.symlink_to(target)
+    assert run("build", data_file("1f2n.cif"), "-o", link, "--jobs", "1").returncode == 0
+    assert link.is_symlink() and link.resolve() == target.resolve()
+    assert LodFile(target).metadata["atoms"] == 4_730
+
+
+def test_a_link_another_user_planted_is_not_followed(tmp_path):
+    if os.geteuid() != 0:
+        pytest.skip("needs root, to plant a link that another user owns")
+    victim = _victim(tmp_path)
+    link = tmp_path / "out.lod"
+    link.symlink_to(victim)
+    os.lchown(link, 65534, 65534)
+    expect_one_line_error(run("build", data_file("1f2n.cif"), "-o", link),
+                          f"{link}: a link of another user's, which a build does not follow")
+    assert victim.read_text() == "the user's file\n"
+
+
+def test_an_output_folder_that_cannot_be_written_is_refused_before_reading(tmp_path):
+    output = tmp_path / "missing" / "out.lod"
+    result = run("build", data_file("1sva.cif.gz"), "--assembly", "1", "--flatten",
+                 "-o", output)
+    expect_one_line_error(result, f"{output}: cannot write (No such file or directory)")
+    assert "reading" not in result.stderr and "clustering" not in result.stderr
