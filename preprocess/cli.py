@@ -62,23 +62,80 @@ def _send_again(unraisable):
     again.start()
 
 
+class _StreamLost(Exception):
+    """A standard stream could not be written: its reader closed it (``| head``) or its
+    disk is full. `error` is the OSError."""
+
+    def __init__(self, stream, error):
+        super().__init__(f"{stream}: {error.strerror or error}")
+        self.error = error
+
+
+class _Guarded:
+    """A standard stream whose failures are :class:`_StreamLost`, which :func:`main` turns
+    into an exit without a traceback: what cannot be written is lost, the work is not."""
+
+    def __init__(self, stream, name):
+        self._stream, self._name = stream, name
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except OSError as error:
+            raise _StreamLost(self._name, error) from None
+
+    def flush(self):
+        try:
+            self._stream.flush()
+        except OSError as error:
+            raise _StreamLost(self._name, error) from None
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
 def main(argv=None):
     parser = _parser()
     warnings.showwarning = _show_warning
     signal.signal(signal.SIGTERM, _terminate)
     sys.unraisablehook = _send_again
+    sys.stdout = _Guarded(sys.stdout, "standard output")
     try:
         args = parser.parse_args(argv)
-        return args.run(args)
+        status = args.run(args)
+        sys.stdout.flush()
+        return status
+    except _StreamLost as lost:
+        return _lost(lost)
     except InputError as error:
-        print(f"molod: error: {error}", file=sys.stderr)
+        _say(f"molod: error: {error}")
         return EXIT_ERROR
     except KeyboardInterrupt:
-        print("molod: interrupted; nothing was written", file=sys.stderr)
+        _say("molod: interrupted; nothing was written")
         return 130
     except _Terminated:
-        print("molod: terminated; nothing was written", file=sys.stderr)
+        _say("molod: terminated; nothing was written")
         return 128 + signal.SIGTERM
+
+
+def _lost(lost):
+    """The exit after standard output could not be written: quiet and 0 where its reader
+    closed it (it has what it wanted; a .lod written stays), one line and
+    :data:`EXIT_ERROR` where the output is lost (a full disk)."""
+    # what is still buffered would fail again as Python exits: it goes nowhere instead
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.__stdout__.fileno())
+    if isinstance(lost.error, BrokenPipeError):
+        return 0
+    _say(f"molod: error: cannot write the {lost}")
+    return EXIT_ERROR
+
+
+def _say(line):
+    """`line` on stderr, unless stderr itself cannot be written (nothing more to say)."""
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except OSError:
+        pass
 
 
 def _parser():
@@ -188,7 +245,7 @@ def _crowd(args):
     if args.capsids < 1:
         raise InputError(f"--capsids must be at least 1 (got {args.capsids})")
     description = crowd_description(args.capsids)
-    print(f"molod crowd: {description}", file=sys.stderr)
+    _say(f"molod crowd: {description}")
     source = {"name": "synthetic crowd", "path": None, "sha256": None,
               "description": description}
     started, progress = time.perf_counter(), _Progress()
@@ -207,7 +264,7 @@ def _demo(args):
     from .build import DEFAULT_METHOD, build_lod_from_atoms
     from .synthetic import DESCRIPTION, synthetic_capsid
 
-    print(f"molod demo: {DESCRIPTION}", file=sys.stderr)
+    _say(f"molod demo: {DESCRIPTION}")
     started = time.perf_counter()
     atoms = synthetic_capsid()
     source = {"name": "synthetic capsid", "path": None, "sha256": None,
@@ -218,8 +275,8 @@ def _demo(args):
 
 
 def _built(output, metadata, started):
-    print(f"wrote {output} ({os.path.getsize(output) / 1e6:.1f} MB) in "
-          f"{time.perf_counter() - started:.1f} s", file=sys.stderr)
+    _say(f"wrote {output} ({os.path.getsize(output) / 1e6:.1f} MB) in "
+         f"{time.perf_counter() - started:.1f} s")
     print(level_table(metadata))
     return 0
 
@@ -241,7 +298,7 @@ def _info(args):
             print("checksums: all pages intact" if not problems else
                   f"checksums: {len(problems)} corrupt page levels")
     for problem in problems:
-        print(f"molod: error: {problem}", file=sys.stderr)
+        _say(f"molod: error: {problem}")
     return EXIT_CORRUPT if problems else 0
 
 
@@ -384,13 +441,20 @@ class _Progress:
     def __call__(self, stage, done, total):
         if self.tty:
             end = "\n" if done == total else ""
-            print(f"\r{stage}: {done}/{total}", end=end, file=sys.stderr, flush=True)
+            self._print(f"\r{stage}: {done}/{total}", end)
             return
         tenth = 10 * done // max(total, 1)
         if stage != self.stage or tenth != self.last_tenth:
-            print(f"{stage}: {done}/{total}", file=sys.stderr, flush=True)
+            self._print(f"{stage}: {done}/{total}", "\n")
         self.stage, self.last_tenth = stage, tenth
+
+    def _print(self, text, end):
+        # a closed stderr (2>&1 | head) stops the progress, not the build
+        try:
+            print(text, end=end, file=sys.stderr, flush=True)
+        except OSError:
+            pass
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
-    print(f"molod: warning: {message}", file=sys.stderr)
+    _say(f"molod: warning: {message}")

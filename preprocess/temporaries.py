@@ -31,6 +31,8 @@ import shutil
 import stat
 from pathlib import Path
 
+from .errors import file_kind
+
 __all__ = ["SUFFIXES", "temporary_name", "Held", "remove_stale_temporaries", "writable_output"]
 
 #: The temporaries' kinds: a ``.lod`` being written, an out-of-core build's spill folder.
@@ -95,19 +97,9 @@ def writable_output(path):
             raise ValueError(f"a link to {target}, which is not a regular file")
         path, found = target, os.stat(target)
     if found is not None and not stat.S_ISREG(found.st_mode):
-        raise ValueError(f"{_kind(found.st_mode)}, not a file: choose another output")
+        raise ValueError(f"{file_kind(found.st_mode)}, not a file: choose another output")
     Held(path).remove()
     return path
-
-
-def _kind(mode):
-    """What a file of `mode` is that is not a regular file, as words."""
-    for test, words in ((stat.S_ISDIR, "a folder"), (stat.S_ISCHR, "a character device"),
-                        (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"),
-                        (stat.S_ISSOCK, "a socket")):
-        if test(mode):
-            return words
-    return "not a regular file"
 
 
 def temporary_name(path, suffix):

@@ -10,7 +10,7 @@ a file is. biotite is imported only when a file is read.
 
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, file_kind
 from ._common import (ALTLOC_POLICIES, MAX_ASSEMBLY_ATOMS, MAX_COORDINATE, AltLocations,
                       AssemblyTooLarge, Part, Reader, one_line)
 from .pdb import PDBReader
@@ -67,11 +67,14 @@ def structure_format(path):
     Raises
     ------
     InputError
-        The file is missing, empty or of an unknown format.
+        The file is missing, not a regular file (a folder, a FIFO, a device), empty or of an
+        unknown format.
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise InputError(f"{path}: no such file")
+    if not path.is_file():
+        raise InputError(f"{path}: {file_kind(path.stat().st_mode)}, not a structure file")
     if path.stat().st_size == 0:
         raise InputError(f"{path}: file is empty")
     format = format_from_name(path)
