@@ -202,6 +202,7 @@ def _connect(stack, scheduler, workers):
         raise SchedulerError(f"--scheduler {scheduler}: not 'local' nor a dask scheduler "
                              f"address tcp://HOST:PORT ({error})") from None
     try:
+        _check_speaks_dask(scheduler, parse_host_port(location))
         client = stack.enter_context(Client(scheduler, timeout=CONNECT_TIMEOUT,
                                             set_as_default=False))
     except OSError as error:  # refused, timed out, unknown host
@@ -216,6 +217,47 @@ def _connect(stack, scheduler, workers):
                              f"within {WORKER_TIMEOUT} s (start some with: dask worker "
                              f"{scheduler})") from None
     return client
+
+
+#: The largest first message a dask scheduler sends (its handshake: a few hundred bytes).
+_HANDSHAKE_BYTES = 1 << 20
+
+
+def _check_speaks_dask(scheduler, host_port):
+    """
+    Refuse an address where something else listens (a web server, a database), before Dask
+    talks to it: a dask scheduler sends its handshake as a connection opens, framed by its
+    length (8 bytes), where another server sends nothing or its own words, which Dask would
+    read as a length of exabytes and wait for, or try to allocate.
+
+    Raises
+    ------
+    SchedulerError
+        Nothing came within :data:`CONNECT_TIMEOUT` s, or a length no handshake has.
+    OSError
+        The address cannot be reached.
+    """
+    import socket
+    import struct
+
+    with socket.create_connection(host_port, timeout=CONNECT_TIMEOUT) as connection:
+        first = b""
+        try:
+            while len(first) < 8:
+                received = connection.recv(8 - len(first))
+                if not received:
+                    break
+                first += received
+        except socket.timeout:
+            pass
+    if len(first) < 8:
+        raise SchedulerError(f"{scheduler} answers, but not as a dask scheduler (it sent "
+                             f"{'nothing' if not first else f'{len(first)} bytes'} within "
+                             f"{CONNECT_TIMEOUT} s)")
+    (length,) = struct.unpack("<Q", first)
+    if not 0 < length <= _HANDSHAKE_BYTES:
+        raise SchedulerError(f"{scheduler} answers in another protocol than a dask "
+                             f"scheduler's (it began {first!r})")
 
 
 def _name(scheduler, client):

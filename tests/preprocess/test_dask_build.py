@@ -145,6 +145,49 @@ def test_an_unreachable_scheduler_is_one_line_and_writes_nothing(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+class _Other:
+    """A server of another protocol on a free port: an HTTP server (says nothing until
+    asked), or one that greets every connection with an HTTP status line at once."""
+
+    def __init__(self, greets):
+        import http.server
+        import socketserver
+        import threading
+
+        class Greeting(socketserver.BaseRequestHandler):
+            def handle(self):
+                self.request.sendall(b"HTTP/1.1 400 Bad Request\r\n\r\n")
+
+        handler = Greeting if greets else http.server.SimpleHTTPRequestHandler
+        self.server = socketserver.ThreadingTCPServer(("127.0.0.1", 0), handler)
+        self.address = f"tcp://127.0.0.1:{self.server.server_address[1]}"
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+
+    def close(self):
+        self.server.shutdown()
+        self.server.server_close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("greets, problem", [
+    (False, "answers, but not as a dask scheduler (it sent nothing within 5 s)"),
+    (True, "answers in another protocol than a dask scheduler's (it began b'HTTP/1.1')")])
+def test_an_address_of_another_protocol_is_one_line_and_writes_nothing(tmp_path, greets,
+                                                                       problem):
+    # Dask read "HTTP/1.1" as a frame length and tried to allocate 3 EiB (57 lines)
+    other = _Other(greets)
+    try:
+        started = time.monotonic()
+        result = run("build", data_file("1f2n.cif"), "--scheduler", other.address, "-o",
+                     tmp_path / "never.lod")
+    finally:
+        other.close()
+    assert time.monotonic() - started < 25
+    expect_one_line_error(result, f"{other.address} {problem}")
+    assert "reading" not in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.slow
 def test_a_scheduler_without_workers_is_one_line_before_anything_is_read(tmp_path,
                                                                         monkeypatch):
