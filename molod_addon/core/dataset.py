@@ -18,6 +18,20 @@ from .frustum import BoxHierarchy
 __all__ = ["Dataset"]
 
 
+#: The first molod preprocess that stored residue names, entities and B-factors.
+OPTIONAL_FIELDS_SINCE = (0, 2, 0)
+
+
+def _built_by(metadata):
+    """The version of molod preprocess that built a file (from its ``created_by``,
+    ``molod preprocess 0.4.0``), as a tuple; (0,) where it says none."""
+    words = str(metadata.get("created_by", "")).split()
+    try:
+        return tuple(int(part) for part in words[-1].split("."))
+    except (IndexError, ValueError):
+        return (0,)
+
+
 class Dataset:
     """
     Parameters
@@ -253,10 +267,14 @@ class Dataset:
             return None
         what = SCHEME_NEEDS[scheme][1]
         source = self.metadata.get("source", {})
-        if source.get("sha256"):  # built from a structure file, by an older molod
+        if not source.get("sha256"):
+            return f"This .lod has no {what} (its atoms were not read from a structure file)"
+        if _built_by(self.metadata) < OPTIONAL_FIELDS_SINCE:
             return (f"This .lod has no {what}: it was built before they were stored. "
                     "Import its structure file again to colour by them")
-        return f"This .lod has no {what} (its atoms were not read from a structure file)"
+        # a build that stores them found none, or not for every atom
+        return (f"The structure has no {what}: {source.get('name') or 'its file'} does not "
+                "give them for every atom")
 
     @property
     def bfactor_range(self):

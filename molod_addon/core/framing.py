@@ -17,12 +17,16 @@ import numpy as np
 
 from .frustum import box_corners, box_view_depth
 
-__all__ = ["Framing", "frame_points", "box_points", "view_distances", "CLIP_MARGIN"]
+__all__ = ["Framing", "frame_points", "box_points", "view_distances", "CLIP_MARGIN",
+           "CLIP_RATIO"]
 
-#: The clip range holds the framed points' depths [near, far] as
-#: [near / (1 + CLIP_MARGIN), far * (1 + CLIP_MARGIN)]: room for spheres of coarse levels,
-#: which reach past the atoms' box.
+#: The clip end lies at ``far * (1 + CLIP_MARGIN)`` of the framed points' depths: room for
+#: spheres of coarse levels, which reach past the atoms' box.
 CLIP_MARGIN = 0.5
+#: The clip start lies at ``clip end / CLIP_RATIO`` (Blender's default range, 0.1 to 1000 m,
+#: has this ratio), not just before the nearest point: a camera animated from the framed
+#: place into the data set keeps every point in its range (a tight start clipped them all).
+CLIP_RATIO = 1e4
 
 
 @dataclass(frozen=True)
@@ -36,7 +40,8 @@ class Framing:
         Orthographic: the factor on the camera's frame size (``ortho_scale``); 1 for a
         perspective camera, whose frame is its field of view.
     clip_start, clip_end : float
-        A clip range holding every point, world units from the camera along its direction.
+        A clip range holding every point, world units from the camera along its direction,
+        from here and from wherever the camera moves towards them (:data:`CLIP_RATIO`).
     near, far : float
         The points' nearest and furthest depth from the camera.
     """
@@ -146,9 +151,10 @@ def frame_points(points, rotation, projection):
     depth = camera[2] - local[:, 2]
     near, far = float(depth.min()), float(depth.max())
     location = np.asarray(rotation, np.float64) @ camera
+    clip_end = far * (1 + CLIP_MARGIN)
     return Framing(location=location, scale=float(scale),
-                   clip_start=near / (1 + CLIP_MARGIN), clip_end=far * (1 + CLIP_MARGIN),
-                   near=near, far=far)
+                   clip_start=min(near / (1 + CLIP_MARGIN), clip_end / CLIP_RATIO),
+                   clip_end=clip_end, near=near, far=far)
 
 
 def _centred(q, depth, low, high, least, most):

@@ -9,10 +9,13 @@ from molod_addon.core import palette
 from molod_addon.core.colouring import ChainStyle, Colouring, chain_groups
 from molod_addon.core.dataset import Dataset
 from molod_addon.core.frame import DrawItem
-from preprocess.build import build_lod_from_atoms
+from preprocess.build import build_lod, build_lod_from_atoms
 from preprocess.elements import VDW_RADIUS
 from preprocess.lodfile import LodFile
 from preprocess.structure import Atoms
+
+from conftest import data_file
+from crafted import Crafted
 
 # Three atoms 0.8 Å apart (one cluster from level 1 on: cut at 2 Å), and a fourth 40 Å away.
 POSITION = np.array([[0, 0, 0], [0.8, 0, 0], [0.4, 0.7, 0], [40, 0, 0]], np.float32)
@@ -187,3 +190,24 @@ def test_realize_leaves_hidden_chains_out(tmp_path):
                              [(view, projection)], 500)
     assert len(shown[0]) == 4 and len(hidden[0]) == 2
     assert np.allclose(np.sort(hidden[0][:, 0]), [0.0, 0.8])  # the two carbons of chain A
+
+
+def test_a_structure_without_b_factors_says_so_and_an_old_file_says_build_again(tmp_path):
+    # 1f2n with one atom's B-factor unknown: the build stores none (every atom needs one)
+    text = data_file("1f2n.cif").read_text()
+    row = "ATOM   1    N  N   . LEU A 1 50  ? 115.155 3.909   179.230 1.00 87.17  "
+    assert row in text
+    source = tmp_path / "no-b.cif"
+    source.write_text(text.replace(row, row.replace(" 87.17  ", " ?      "), 1))
+    path = tmp_path / "no-b.lod"
+    build_lod(source, path, jobs=1)
+    dataset = Dataset(path)
+    assert "BFACTOR" not in dataset.colour_schemes
+    assert dataset.missing_for("BFACTOR") == (
+        "The structure has no B-factors: no-b.cif does not give them for every atom")
+    # the same file as a molod before 0.2 wrote it: building again is what helps there
+    crafted = Crafted(path, tmp_path / "old.lod")
+    crafted.metadata["created_by"] = "molod preprocess 0.1.0"
+    assert Dataset(crafted.write()).missing_for("BFACTOR") == (
+        "This .lod has no B-factors: it was built before they were stored. Import its "
+        "structure file again to colour by them")

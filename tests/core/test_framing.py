@@ -128,3 +128,25 @@ def test_the_view_distance_is_what_distance_mode_measures_in_angstrom():
     assert nearest == pytest.approx(near.min() / 0.01)
     view[:3, 3] = [-0.5, -0.5, -1.5]  # within the upper page's depth
     assert view_distances(box_min, box_max, view @ model) == pytest.approx((50, 0))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_camera_moved_into_the_data_set_keeps_its_points_in_the_clip_range(seed):
+    """1sva's framing clipped at 9.9-34.4 m: a camera animated inwards from there saw
+    nothing in EEVEE, Cycles and MOLOD. From the framed place to the box's centre, every
+    point ahead of the camera by more than a thousandth of the box lies within the range."""
+    rng = np.random.default_rng(seed)
+    box_min, box_max = np.full((1, 3), -150.0), np.full((1, 3), 150.0)  # a capsid, Å
+    model = np.diag([0.01, 0.01, 0.01, 1.0])
+    points = box_points(box_min, box_max, model)
+    inside = rng.uniform(-1.5, 1.5, (2000, 3))  # Blender units, within the box
+    rotation = _rotation(seed)
+    framing = frame_points(points, rotation, _frustum(-0.36, 0.36, -0.2025, 0.2025))
+    forward = -rotation[:, 2]  # the camera looks down its -z
+    centre = np.zeros(3)
+    for t in np.linspace(0, 1, 11):
+        location = framing.location + t * (centre - framing.location)
+        depth = (inside - location) @ forward
+        ahead = depth[depth > 3.0 * 1e-3]  # a thousandth of the box's 3-unit side
+        assert ahead.size and framing.clip_start <= ahead.min(), t
+        assert ahead.max() <= framing.clip_end, t

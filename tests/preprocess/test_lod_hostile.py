@@ -7,11 +7,9 @@ or rewritten in place, it is refused on the next read instead of killing the pro
 
 import json
 import os
-import struct
 import subprocess
 import sys
 import time
-import zlib
 
 import numpy as np
 import pytest
@@ -19,16 +17,12 @@ import pytest
 from molod_addon.core.dataset import Dataset
 from preprocess.build import build_lod, build_lod_from_atoms
 from preprocess.errors import InputError, LodFormatError
-from preprocess.lodfile import (ATOM_FIELDS, OPTIONAL_ATOM_FIELDS, LodFile, atom_fields_crc,
-                                optional_fields, page_level_crc)
+from preprocess.lodfile import LodFile
 from preprocess.structure import Atoms
 
 from cli_run import run
+from crafted import Crafted
 from conftest import ROOT, data_file
-
-# the header as preprocess/lodfile.py documents it
-HEADER = struct.Struct("<8sIIQQQI")
-
 
 @pytest.fixture(scope="module")
 def small_lod(tmp_path_factory):
@@ -36,65 +30,6 @@ def small_lod(tmp_path_factory):
     path = tmp_path_factory.mktemp("hostile") / "1f2n.lod"
     build_lod(data_file("1f2n.pdb"), path, max_atoms_per_page=1000)
     return path
-
-
-class Crafted:
-    """A copy of a .lod whose metadata, page table or page data are changed and whose
-    checksums are then recomputed, as a writer would."""
-
-    def __init__(self, source, target):
-        self.path = target
-        self.data = bytearray(source.read_bytes())
-        *_, offset, size, _ = HEADER.unpack_from(self.data)
-        self.meta_offset = offset
-        self.metadata = json.loads(self.data[offset:offset + size])
-        with LodFile(source) as lod:
-            self.dtype = lod.pages.dtype
-        self.pages = self.rows("pages", self.dtype).copy()
-        self.pages_offset = self.metadata["sections"]["pages"]["offset"]
-
-    def rows(self, name, dtype):
-        spec = self.metadata["sections"][name]
-        count = int(np.prod(spec["shape"]))
-        start = spec["offset"]
-        return np.frombuffer(self.data, dtype, count, start).reshape(spec["shape"][:1] + (
-            [] if dtype.names else spec["shape"][1:]))
-
-    def change_rows(self, name, dtype, change):
-        """Change section `name` in place (a function of a writable copy of its rows)."""
-        rows = self.rows(name, dtype).copy()
-        change(rows)
-        start = self.metadata["sections"][name]["offset"]
-        self.data[start:start + rows.nbytes] = rows.tobytes()
-
-    def recompute_page(self, page, level):
-        """The CRC of one page's level, as an honest writer would compute it."""
-        record = self.pages[page]
-        start, count = int(record["offset"][level]), int(record["count"][level])
-        points = self.rows(f"points_{level}", np.dtype("<u4"))[start:start + count]
-        atom = self.rows(f"atom_{level}", np.dtype("<u2"))[start:start + count]
-        self.pages["crc"][page, level] = page_level_crc(points, atom)
-
-    def recompute_atoms(self, page):
-        record = self.pages[page]
-        start, count = int(record["offset"][0]), int(record["count"][0])
-        dtypes = {**ATOM_FIELDS, **{name: OPTIONAL_ATOM_FIELDS[name]
-                                    for name in optional_fields(self.metadata)}}
-        fields = {name: self.rows(name, dtype)[start:start + count]
-                  for name, dtype in dtypes.items()}
-        self.pages["atom_crc"][page] = atom_fields_crc(fields)
-
-    def write(self, blob=None):
-        start = self.pages_offset
-        self.data[start:start + self.pages.nbytes] = self.pages.tobytes()
-        if blob is None:
-            self.metadata["pages_crc"] = zlib.crc32(self.pages.tobytes())
-            blob = json.dumps(self.metadata).encode()
-        data = self.data[:self.meta_offset] + blob
-        HEADER.pack_into(data, 0, b"MOLODLOD", 1, 64, len(data), self.meta_offset, len(blob),
-                         zlib.crc32(blob))
-        self.path.write_bytes(data)
-        return self.path
 
 
 @pytest.fixture

@@ -2,10 +2,6 @@
 hand-made clusters, the Hausdorff bound and the covering last level for every rule on a real
 page, the command line option and the ``radius_rule`` metadata (and files without it)."""
 
-import json
-import struct
-import zlib
-
 import numpy as np
 import pytest
 
@@ -17,6 +13,7 @@ from preprocess.octree import build_pages
 from preprocess.structure import read_structure
 
 from cli_run import expect_one_line_error, run
+from crafted import Crafted
 from conftest import data_file
 
 #: One cut between the atoms and the page sphere: every atom of the tests below merges.
@@ -144,22 +141,12 @@ def test_cli_option_is_recorded_shown_and_checked(tmp_path):
     assert not (tmp_path / "bad.lod").exists()
 
 
-_HEADER = struct.Struct("<8sIIQQQI")
-
-
 def _without_radius_rule(source, target):
     """A copy of `source` whose metadata has no ``parameters.radius_rule`` (as files built
-    before molod preprocess 0.3 have), its header's size and CRC rewritten."""
-    data = bytearray(source.read_bytes())
-    magic, version, header, _, offset, size, _ = _HEADER.unpack_from(data)
-    metadata = json.loads(data[offset:offset + size])
-    del metadata["parameters"]["radius_rule"]
-    blob = json.dumps(metadata, separators=(",", ":")).encode()
-    data = data[:offset] + blob
-    _HEADER.pack_into(data, 0, magic, version, header, len(data), offset, len(blob),
-                      zlib.crc32(blob))
-    target.write_bytes(data)
-    return target
+    before molod preprocess 0.3 have), its checksums recomputed."""
+    crafted = Crafted(source, target)
+    del crafted.metadata["parameters"]["radius_rule"]
+    return crafted.write()
 
 
 def test_metadata_round_trip_and_old_files_without_the_rule(tmp_path):
