@@ -193,7 +193,8 @@ def _parser():
     info = commands.add_parser("info", help="levels, pages and parameters of a .lod file")
     info.add_argument("file", type=Path)
     info.add_argument("--json", action="store_true", help="print JSON")
-    info.add_argument("--verify", action="store_true", help="check every page's checksums")
+    info.add_argument("--verify", action="store_true",
+                      help="check every page: checksums, indices, spheres in their boxes")
     info.set_defaults(run=_info)
 
     inspect = commands.add_parser("inspect", help="describe a structure file without building")
@@ -295,8 +296,8 @@ def _info(args):
     else:
         print(level_table(lod.metadata, title=str(args.file)))
         if args.verify:
-            print("checksums: all pages intact" if not problems else
-                  f"checksums: {len(problems)} corrupt page levels")
+            print("verified: every page intact (checksums, indices, spheres in their boxes)"
+                  if not problems else f"verified: {len(problems)} corrupt page levels")
     for problem in problems:
         _say(f"molod: error: {problem}")
     return EXIT_CORRUPT if problems else 0

@@ -17,11 +17,11 @@ import math
 import numpy as np
 
 from .instancing import rotation_deviation
-from .pointcode import MAX_PARENT_ID
+from .pointcode import MAX_PARENT_ID, unpack_points
 
 __all__ = ["FileDefect", "SCHEMA", "OPTIONAL_PARAMETERS", "OPTIONAL_SCHEMA", "INSTANCED_SCHEMA",
            "MAX_LEVELS", "MAX_INSTANCES", "check_metadata", "check_sections", "check_page_table",
-           "check_page_level", "check_atom_fields", "check_instances"]
+           "check_page_level", "check_points_in_box", "check_atom_fields", "check_instances"]
 
 #: The most levels a file may have (the build writes 7).
 MAX_LEVELS = 32
@@ -82,6 +82,12 @@ MAX_INSTANCES = 1_000_000
 ROTATION_TOLERANCE = 1e-3
 #: The farthest an instance may move its prototype (Å): no structure reaches it.
 MAX_TRANSLATION = 1e7
+#: The farthest from the origin a file's atoms may lie (Å): a model's ±10⁶ Å
+#: (:data:`.formats.MAX_COORDINATE`) moved by an instance's :data:`MAX_TRANSLATION`.
+MAX_EXTENT = 1.1e7
+#: How far inside its atoms' spheres a flattened file's bounds may lie (Å): files of molod
+#: preprocess < 0.4 give the atoms' centres, a van der Waals radius (at most 3 Å) inside.
+BOUNDS_INSET = 5.0
 #: The most entries of a table indexed by a two-byte code.
 _U2_TABLE = 1 << 16
 
@@ -122,6 +128,8 @@ def check_metadata(metadata, version=1):
         raise FileDefect("a level has fewer points than pages, or more than atoms")
     if len(metadata["element_symbols"]) > 256:  # element codes are one byte
         raise FileDefect(f"{len(metadata['element_symbols'])} element symbols (at most 256)")
+    if not metadata["element_symbols"] or not metadata["chain_names"]:
+        raise FileDefect("no element symbols or no chain names (every atom has one of each)")
     for key, kind in OPTIONAL_PARAMETERS.items():
         if key in metadata["parameters"] and not isinstance(metadata["parameters"][key], kind):
             raise FileDefect(f"parameters.{key} is not a {kind.__name__}")
@@ -139,6 +147,14 @@ def check_metadata(metadata, version=1):
         values = metadata["bounds"][end]
         if len(values) != 3 or not all(math.isfinite(v) for v in values):
             raise FileDefect(f"bounds.{end} is not three finite numbers")
+        if max(abs(v) for v in values) > MAX_EXTENT:
+            raise FileDefect(f"bounds.{end} lies beyond ±{MAX_EXTENT:g} Å")
+    if not all(low <= high for low, high in zip(metadata["bounds"]["min"],
+                                                metadata["bounds"]["max"])):
+        raise FileDefect("bounds.min lies above bounds.max")
+    for level in levels:
+        if not 0 <= level["error_mean"] <= level["error_max"] * (1 + 1e-6) + 1e-9:
+            raise FileDefect(f"level {level['level']}: errors not 0 <= mean <= max")
     for name, spec in metadata["sections"].items():
         _conform(spec, {"offset": int, "shape": [int]}, f"sections.{name}")
         if not isinstance(spec.get("dtype"), (str, list)):
@@ -207,7 +223,9 @@ def check_page_table(pages, metadata):
     FileDefect
         Pages that are not laid out page after page in every level, a level larger than the
         one below it, a page of more than :data:`MAX_PAGE_ATOMS` atoms or not one sphere at
-        the last level, or boxes that are not finite and ordered.
+        the last level, boxes that are not finite and ordered or a page's box that is not its
+        levels' together, errors that are not finite and non-negative, or (a flattened file)
+        bounds that are not its atoms'.
     """
     counts = pages["count"].astype(np.int64)
     offsets = pages["offset"].astype(np.int64)
@@ -227,6 +245,25 @@ def check_page_table(pages, metadata):
         if not (np.isfinite(pages[low]).all() and np.isfinite(pages[high]).all()
                 and (pages[low] <= pages[high]).all()):
             raise FileDefect(f"page boxes ({low}) are not finite or not ordered")
+    # a page's box is its levels' boxes together: culling and framing read the one, the
+    # points lie in the others (checked against each point by --verify)
+    if not (np.array_equal(pages["box_min"], pages["level_box_min"].min(axis=1))
+            and np.array_equal(pages["box_max"], pages["level_box_max"].max(axis=1))):
+        raise FileDefect("page boxes are not their levels' boxes together")
+    for name in ("error_max", "error_mean"):
+        if not (np.isfinite(pages[name]).all() and (pages[name] >= 0).all()):
+            raise FileDefect(f"page errors ({name}) are not finite and non-negative")
+    if metadata["version"] == 1:  # a flattened file's bounds are its atoms' (instanced:
+        # its copies', which cost one transform per copy and page to find)
+        low = pages["level_box_min"][:, 0].min(axis=0)
+        high = pages["level_box_max"][:, 0].max(axis=0)
+        inward_min = np.asarray(metadata["bounds"]["min"]) - low
+        inward_max = high - np.asarray(metadata["bounds"]["max"])
+        slack = 1e-3 + 1e-6 * np.maximum(np.abs(low), np.abs(high))
+        # the atoms' spheres' box (molod preprocess >= 0.4), or their centres' (before)
+        if not ((-slack <= inward_min) & (inward_min <= BOUNDS_INSET)
+                & (-slack <= inward_max) & (inward_max <= BOUNDS_INSET)).all():
+            raise FileDefect("bounds are not those of the pages' atoms")
 
 
 def check_page_level(points, atom, page_counts, level):
@@ -255,6 +292,34 @@ def check_page_level(points, atom, page_counts, level):
             raise FileDefect(f"level {level}: parent id out of range")
     if not np.isfinite(points[:, :3].view("<f4")).all():
         raise FileDefect(f"level {level}: position not finite")
+
+
+def check_points_in_box(points, box_min, box_max, level):
+    """
+    Check that one page's level lies in its box, sphere by sphere, as the build made the
+    box (outward of every drawn sphere): what culling, LOD and occlusion rely on, and what
+    only a look at every point can find (``info --verify``).
+
+    Parameters
+    ----------
+    points : ndarray, dtype=uint32, shape=(k, 4)
+    box_min, box_max : ndarray, shape=(3,)
+        The level's box in the page table, Å.
+    level : int
+
+    Raises
+    ------
+    FileDefect
+        A sphere reaches outside the box.
+    """
+    position, radius, _, _ = unpack_points(points)
+    position = position.astype(np.float64)
+    radius = radius.astype(np.float64)[:, None]
+    # float32 rounding of the box's own sum: a few ulps of its largest coordinate
+    slack = 1e-6 * max(1.0, float(np.abs(np.r_[box_min, box_max]).max()))
+    if ((position - radius < np.asarray(box_min, np.float64) - slack).any()
+            or (position + radius > np.asarray(box_max, np.float64) + slack).any()):
+        raise FileDefect(f"level {level}: a sphere outside its box")
 
 
 def check_atom_fields(fields, n_elements, n_chains, n_residue_names=0, n_entities=0):
@@ -334,6 +399,8 @@ def check_instances(metadata, pages, instances, chains):
         raise FileDefect("a transform is not finite")
     if rotation_deviation(transform[:, :, :3]).max() > ROTATION_TOLERANCE:
         raise FileDefect("a transform is not a rotation (singular, scaled or sheared)")
+    if (np.linalg.det(transform[:, :, :3]) < 0).any():  # a mirror turns the structure's hand
+        raise FileDefect("a transform mirrors (a rotation's determinant is 1, not -1)")
     if np.abs(transform[:, :, 3]).max() > MAX_TRANSLATION:
         raise FileDefect(f"a transform moves beyond {MAX_TRANSLATION:g} Å")
     if len(chains) and int(chains.max()) >= len(metadata["chain_names"]):

@@ -45,7 +45,8 @@ import numpy as np
 
 from .errors import InputError, LodFormatError
 from .lodcheck import (FileDefect, check_atom_fields, check_instances, check_metadata,
-                       check_page_level, check_page_table, check_sections)
+                       check_page_level, check_page_table, check_points_in_box,
+                       check_sections)
 
 __all__ = ["MAGIC", "VERSION_FLAT", "VERSION_INSTANCED", "ATOM_FIELDS",
            "OPTIONAL_ATOM_FIELDS", "OPTIONAL_TABLES", "INSTANCE_DTYPE", "page_dtype",
@@ -405,7 +406,9 @@ class LodFile:
 
     def verify(self):
         """
-        Check every page's checksums and index ranges.
+        Check every page's checksums and index ranges, and that every sphere lies in its
+        page's box for its level (what opening the file cannot check without reading every
+        point).
 
         Returns
         -------
@@ -416,7 +419,11 @@ class LodFile:
         for page in range(len(self.pages)):
             for level in range(self.n_levels):
                 try:
-                    self._page_level(page, level)
+                    points, _ = self._page_level(page, level)
+                    check_points_in_box(points, self.pages["level_box_min"][page, level],
+                                        self.pages["level_box_max"][page, level], level)
+                except FileDefect as defect:
+                    problems.append(f"{self.path}: page {page} is corrupt ({defect})")
                 except LodFormatError as error:
                     problems.append(str(error))
             try:

@@ -8,8 +8,9 @@ import zlib
 
 import numpy as np
 
-from preprocess.lodfile import (ATOM_FIELDS, OPTIONAL_ATOM_FIELDS, LodFile, atom_fields_crc,
-                                optional_fields, page_level_crc)
+from preprocess.lodfile import (ATOM_FIELDS, INSTANCE_DTYPE, OPTIONAL_ATOM_FIELDS, LodFile,
+                                atom_fields_crc, instance_table_crc, optional_fields,
+                                page_level_crc)
 
 # the header as preprocess/lodfile.py documents it
 HEADER = struct.Struct("<8sIIQQQI")
@@ -61,6 +62,12 @@ class Crafted:
         fields = {name: self.rows(name, dtype)[start:start + count]
                   for name, dtype in dtypes.items()}
         self.pages["atom_crc"][page] = atom_fields_crc(fields)
+
+    def recompute_instances(self):
+        """The instance table's CRC (an instanced file's), as an honest writer would."""
+        self.metadata["instances"]["crc"] = instance_table_crc(
+            self.rows("instances", np.dtype(INSTANCE_DTYPE)),
+            self.rows("instance_chains", np.dtype("<u4")))
 
     def write(self, blob=None):
         start = self.pages_offset

@@ -17,7 +17,7 @@ import pytest
 from molod_addon.core.dataset import Dataset
 from preprocess.build import build_lod, build_lod_from_atoms
 from preprocess.errors import InputError, LodFormatError
-from preprocess.lodfile import LodFile
+from preprocess.lodfile import INSTANCE_DTYPE, LodFile
 from preprocess.structure import Atoms
 
 from cli_run import run
@@ -78,6 +78,31 @@ def _page_box(crafted):
     return crafted.write()
 
 
+def _page_error(value):
+    def craft(crafted):
+        crafted.pages["error_max"][1, 2] = value
+        return crafted.write()
+    return craft
+
+
+def _page_box_apart(crafted):
+    # a page box beside what its levels' boxes say: culled where it should be drawn
+    crafted.pages["box_min"][0] += 500.0
+    crafted.pages["box_max"][0] += 500.0
+    return crafted.write()
+
+
+def _no_elements(crafted):
+    crafted.metadata["element_symbols"] = []
+    return crafted.write()
+
+
+def _bounds_elsewhere(crafted):
+    crafted.metadata["bounds"] = {"min": [1000.0, 1000.0, 1000.0],
+                                  "max": [1100.0, 1100.0, 1100.0]}
+    return crafted.write()
+
+
 def _section_outside(crafted):
     crafted.metadata["sections"]["points_0"]["offset"] = crafted.meta_offset
     return crafted.write()
@@ -103,6 +128,22 @@ def _section_outside(crafted):
     (_page_count, "corrupt page table (page counts do not add up to the levels' points)"),
     (_page_offset, "corrupt page table (page offsets do not follow the page counts)"),
     (_page_box, "corrupt page table (page boxes (box_min) are not finite or not ordered)"),
+    # checksums that hold over content that lies (a blank, partial or mirrored picture)
+    (_page_error(float("nan")),
+     "corrupt page table (page errors (error_max) are not finite and non-negative)"),
+    (_page_error(float("inf")),
+     "corrupt page table (page errors (error_max) are not finite and non-negative)"),
+    (_page_error(-1.0),
+     "corrupt page table (page errors (error_max) are not finite and non-negative)"),
+    (_page_box_apart, "corrupt page table (page boxes are not their levels' boxes together)"),
+    (_set("bounds", "max", value=[1e300, 1e300, 1e300]),
+     "corrupt metadata (bounds.max lies beyond ±1.1e+07 Å)"),
+    (_set("bounds", "min", value=[1e5, 1e5, 1e5]),
+     "corrupt metadata (bounds.min lies above bounds.max)"),
+    (_bounds_elsewhere, "corrupt page table (bounds are not those of the pages' atoms)"),
+    (_no_elements, "corrupt metadata (no element symbols or no chain names"),
+    (_set("levels", 2, "error_mean", value=-0.5),
+     "corrupt metadata (level 2: errors not 0 <= mean <= max)"),
 ])
 def test_crafted_metadata_and_page_tables_are_refused_on_opening(crafted, craft, problem):
     path = craft(crafted)
@@ -168,6 +209,47 @@ def test_crafted_pages_are_refused_when_read(crafted, craft, problem):
     dataset = Dataset(path)
     with pytest.raises(LodFormatError, match="is corrupt"):
         dataset.points(page, level) if level is not None else dataset.colours(page, 0, "CHAIN")
+
+
+def _level_box_shrunk(crafted):
+    # a level's box inside its points, its page's box made to agree: opening cannot tell
+    # without reading every point, --verify does
+    crafted.pages["level_box_max"][2, 1] -= 3.0
+    crafted.pages["box_max"][2] = crafted.pages["level_box_max"][2].max(axis=0)
+    return crafted.write()
+
+
+def test_a_box_that_does_not_hold_its_points_is_found_by_verify(crafted):
+    path = _level_box_shrunk(crafted)
+    assert LodFile(path).pages is not None  # opens: O(pages) cannot see it
+    problem = f"{path}: page 2 is corrupt (level 1: a sphere outside its box)"
+    assert LodFile(path).verify() == [problem]
+    result = run("info", path, "--verify")
+    assert result.returncode == 1
+    assert "verified: 1 corrupt page levels" in result.stdout
+    assert f"molod: error: {problem}" in result.stderr
+
+
+def test_verify_passes_an_honest_file(small_lod):
+    result = run("info", small_lod, "--verify")
+    assert result.returncode == 0, result.stderr
+    assert "verified: every page intact (checksums, indices, spheres in their boxes)" in (
+        result.stdout)
+
+
+def test_a_mirroring_instance_is_refused_on_opening(tmp_path):
+    source = tmp_path / "instanced.lod"
+    build_lod(data_file("1f2n.cif"), source, assembly="1", jobs=1)
+    crafted = Crafted(source, tmp_path / "mirrored.lod")
+
+    def mirror(instances):  # copy 5 as in a mirror: a row of its rotation negated
+        instances["transform"][5, 0] *= -1
+
+    crafted.change_rows("instances", np.dtype(INSTANCE_DTYPE), mirror)
+    crafted.recompute_instances()
+    with pytest.raises(LodFormatError, match=r"a transform mirrors \(a rotation's "
+                                             r"determinant is 1, not -1\)"):
+        LodFile(crafted.write())
 
 
 def test_info_is_one_line_for_a_crafted_file(crafted):
