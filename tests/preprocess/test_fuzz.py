@@ -1,9 +1,13 @@
 """Seeded random damage to small real files: byte flips and truncations of a `.lod` and of
-PDB, mmCIF and BinaryCIF files of 1f2n. Every case must end in a clean error (the project's
-error, one line that names the file) or a result: for a `.lod`, whose every byte that
-matters is under a checksum, a result equal to the intact file's; for a structure file,
-where a flipped digit is still a structure, atoms that a `.lod` can hold. Never another
-exception, and never a hang (each case has a deadline)."""
+PDB, mmCIF and BinaryCIF files of 1f2n, and `.lod` files that lie with valid checksums (a
+number of the page table, the metadata, a point or an instance changed and every checksum
+recomputed, so that what a reader checks beyond them is exercised). Every case must end in
+a clean error (the project's error, one line that names the file) or a result: for a
+`.lod` whose bytes were flipped, a result equal to the intact file's (every byte that
+matters is under a checksum); for one that lies, every page read whole with finite points;
+for a structure file, where a flipped digit is still a structure, atoms that a `.lod` can
+hold. Never another exception, and never a hang (each case has a deadline). The render
+arguments are fuzzed in tests/render/test_fuzz_arguments.py."""
 
 import signal
 from contextlib import contextmanager
@@ -18,6 +22,7 @@ from preprocess.formats import MAX_COORDINATE
 from preprocess.structure import read_structure
 
 from conftest import data_file
+from crafted import Crafted
 
 CASES = 200  # per file
 DEADLINE_S = 10  # per case: a hang, not a speed test (a clean case takes ~0.03 s)
@@ -95,6 +100,124 @@ def test_damaged_lod_files_are_refused_or_read_as_intact(tmp_path):
             assert all(np.array_equal(a, b) for a, b in zip(result, expected)), case
     # most damage is caught (flips in alignment padding are harmless)
     assert results.count("error") > 0.9 * CASES
+
+
+# values a lying writer might put anywhere
+_LIES = [0, 1, -1, 2**31, 2**63 - 1, -2**40, 1e300, -1e300, float("nan"), float("inf"),
+         float("-inf"), 0.5, 1e-30]
+
+
+def _lie(value, rng):
+    """A value in place of `value`: one of :data:`_LIES`, or `value` nudged or scaled."""
+    if rng.random() < 0.5:
+        return _LIES[int(rng.integers(len(_LIES)))]
+    return value * float(rng.choice([-1, 0.5, 2, 1000])) + float(rng.normal())
+
+
+def _page_table_lie(crafted, rng):
+    column = str(rng.choice(["count", "offset", "depth", "box_min", "box_max",
+                             "level_box_min", "level_box_max", "error_max", "error_mean"]))
+    values = crafted.pages[column]
+    index = tuple(int(rng.integers(n)) for n in values.shape)
+    with np.errstate(all="ignore"):
+        values[index] = np.asarray(_lie(float(values[index]), rng)).astype(values.dtype)
+    return f"page table {column}{list(index)}"
+
+
+def _metadata_lie(crafted, rng):
+    """A number, a list or a table of the metadata changed."""
+    metadata = crafted.metadata
+    choices = [("levels", int(rng.integers(len(metadata["levels"]))),
+                str(rng.choice(["points", "error_max", "error_mean", "cutoff"]))),
+               ("bounds", str(rng.choice(["min", "max"])), int(rng.integers(3))),
+               ("atoms",), ("pages",),
+               ("parameters", "max_atoms_per_page")]
+    path = choices[int(rng.integers(len(choices)))]
+    holder = metadata
+    for key in path[:-1]:
+        holder = holder[key]
+    if rng.random() < 0.15:  # a table emptied instead
+        table = str(rng.choice(["element_symbols", "chain_names"]))
+        metadata[table] = []
+        return f"metadata {table} emptied"
+    old = holder[path[-1]]
+    holder[path[-1]] = _lie(old if isinstance(old, (int, float)) and old is not None else 1.0,
+                            rng)
+    return f"metadata {'.'.join(map(str, path))}"
+
+
+def _point_lie(crafted, rng):
+    """One word of one point (a position, or the radius and parent code) changed, and its
+    page's checksum recomputed as a writer would."""
+    level = int(rng.integers(len(crafted.metadata["levels"])))
+    page = int(rng.integers(len(crafted.pages)))
+    first = int(crafted.pages["offset"][page, level])
+    count = int(crafted.pages["count"][page, level])
+    row, word = first + int(rng.integers(count)), int(rng.integers(4))
+    with np.errstate(all="ignore"):  # 1e300 as float32 is infinite: a lie too
+        value = (np.float32(_lie(1.0, rng)).view(np.uint32) if word < 3 else
+                 np.uint32(rng.integers(0, 2**32)))
+
+    def change(points):
+        points[row, word] = value
+    crafted.change_rows(f"points_{level}", np.dtype("<u4"), change)
+    crafted.recompute_page(page, level)
+    return f"point word {word} of page {page} level {level}"
+
+
+def _instance_lie(crafted, rng):
+    """One number of one instance's transform changed, its table's checksum recomputed."""
+    from preprocess.lodfile import INSTANCE_DTYPE
+
+    copy, row, column = (int(rng.integers(n)) for n in
+                         (crafted.metadata["instances"]["count"], 3, 4))
+
+    def change(instances):
+        with np.errstate(all="ignore"):
+            instances["transform"][copy, row, column] = _lie(
+                float(instances["transform"][copy, row, column]), rng)
+    crafted.change_rows("instances", np.dtype(INSTANCE_DTYPE), change)
+    crafted.recompute_instances()
+    return f"instance {copy} transform[{row}][{column}]"
+
+
+def _crafted_outcomes(intact, tmp_path, lies, seed, cases):
+    """Read `cases` copies of `intact`, each with one lie of `lies` and its checksums
+    recomputed: each is refused in one line naming it, or read whole (every page and level,
+    points finite where drawn) without any other exception."""
+    rng = np.random.default_rng(seed)
+    results = []
+    for case in range(cases):
+        crafted = Crafted(intact, tmp_path / f"crafted{case}.lod")
+        how = lies[int(rng.integers(len(lies)))](crafted, rng)
+        path = crafted.write()
+        with deadline(DEADLINE_S, f"case {case} ({how})"):
+            try:
+                contents = lod_contents(path)
+            except InputError as error:
+                message = str(error)
+                assert message.startswith(f"{path}: ") and "\n" not in message, (how, message)
+                results.append("refused")
+            else:
+                assert all(np.isfinite(points.view("<f4")[:, :3]).all()
+                           for points in contents[5::3]), how
+                results.append("read")
+        path.unlink()
+    return results
+
+
+@pytest.mark.slow
+def test_lod_files_that_lie_with_valid_checksums_are_refused_or_read_whole(tmp_path):
+    flat = tmp_path / "flat.lod"
+    build_lod(data_file("1f2n.pdb"), flat, max_atoms_per_page=2000)
+    results = _crafted_outcomes(flat, tmp_path, [_page_table_lie, _metadata_lie, _point_lie],
+                                seed=28, cases=100)
+    assert results.count("refused") > 0.5 * len(results)
+    instanced = tmp_path / "instanced.lod"
+    build_lod(data_file("1f2n.cif"), instanced, assembly="1", max_atoms_per_page=2000)
+    results = _crafted_outcomes(instanced, tmp_path, [_instance_lie, _page_table_lie],
+                                seed=29, cases=40)
+    assert "refused" in results
 
 
 # --- structure files ---
