@@ -2,6 +2,8 @@
 hand-made clusters, the Hausdorff bound and the covering last level for every rule on a real
 page, the command line option and the ``radius_rule`` metadata (and files without it)."""
 
+import json
+
 import numpy as np
 import pytest
 
