@@ -1,8 +1,8 @@
 """
 The Blender layer: everything that imports ``bpy``. :func:`register` adds the MOLOD render
 engine, the viewport draw handler, operators, panels, the settings of data set objects and
-scenes, the add-on's preferences, the File > Import and View > Cameras entries and the
-load/save handlers;
+scenes, the add-on's preferences, the File > Import, File > External Data and View > Cameras
+entries and the load/save handlers;
 :func:`unregister` removes them and frees the GPU resources.
 """
 
@@ -22,6 +22,7 @@ def register():
     bpy.types.Object.molod = bpy.props.PointerProperty(type=properties.MolodDatasetSettings)
     bpy.types.Scene.molod = bpy.props.PointerProperty(type=properties.MolodSceneSettings)
     bpy.types.TOPBAR_MT_file_import.append(ui.menu_import)
+    bpy.types.TOPBAR_MT_file_external_data.append(ui.menu_external_data)
     bpy.types.VIEW3D_MT_view_cameras.append(ui.menu_cameras)
     handlers.register()
     viewport.register()
@@ -41,6 +42,7 @@ def unregister():
     viewport.unregister()
     handlers.unregister()
     bpy.types.TOPBAR_MT_file_import.remove(ui.menu_import)
+    bpy.types.TOPBAR_MT_file_external_data.remove(ui.menu_external_data)
     bpy.types.VIEW3D_MT_view_cameras.remove(ui.menu_cameras)
     scene.release()
     del bpy.types.Object.molod

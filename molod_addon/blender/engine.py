@@ -13,8 +13,8 @@ composites the data sets there.
 import bpy
 import numpy as np
 
+from . import external_data, viewport
 from . import scene as molod_scene
-from . import viewport
 
 __all__ = ["MolodRenderEngine", "last_frame", "CLASSES"]
 
@@ -42,6 +42,17 @@ class MolodRenderEngine(bpy.types.RenderEngine):
         """Rendered shading: the frame F12 renders, for the 3D view of `context`."""
         viewport.draw_rendered(context, depsgraph)
 
+    def _not_drawn(self, line):
+        """A data set whose file cannot be opened is left out of the frame, which is
+        rendered and written with the rest: a warning, as Blender gives for a missing image
+        (an error would make Blender drop the frame: ``blender -b -f 1`` writes none and
+        exits with status 1). F12 shows it in the status bar; a background render says it
+        on stderr once, not on every frame (Blender would print a report on stdout)."""
+        if bpy.app.background:
+            external_data.say(line)
+        else:
+            self.report({"WARNING"}, line)
+
     def update_render_passes(self, scene=None, renderlayer=None):
         self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", "COLOR")
         if renderlayer.use_pass_z:
@@ -56,8 +67,7 @@ class MolodRenderEngine(bpy.types.RenderEngine):
         if view is None:
             self.report({"ERROR"}, "molod: the scene has no camera to render from")
             return
-        items = molod_scene.scene_items(depsgraph,
-                                        lambda message: self.report({"ERROR"}, message))
+        items = molod_scene.scene_items(depsgraph, self._not_drawn)
         try:
             depth_of_field = molod_scene.camera_depth_of_field(depsgraph, view,
                                                                scene.molod.dof_max_coc)

@@ -5,54 +5,80 @@ import os
 import bpy
 from bpy.app.handlers import persistent
 
-from . import colour_panel, operators
+from . import colour_panel, external_data, operators
 
 __all__ = ["register", "unregister", "missing_files"]
 
 
 def missing_files():
-    """(object name, path) of every data set whose ``.lod`` file is missing."""
-    missing = []
-    for obj in bpy.data.objects:
-        path = obj.molod.lod_path
-        if path and not os.path.isfile(bpy.path.abspath(path)):
-            missing.append((obj.name, os.path.abspath(bpy.path.abspath(path))))
-    return missing
+    """(objects, path) of every ``.lod`` file that data sets draw and that is missing: the
+    objects that draw it, and its absolute path."""
+    return [(objects, path) for path, objects in external_data.data_sets_by_file().items()
+            if not os.path.isfile(path)]
 
 
 @persistent
 def _load_pre(*args):
     operators.cancel_imports()  # their operators go with the old file
+    external_data.forget_said()
 
 
 @persistent
 def _load_post(*args):
-    for name, path in missing_files():
-        print(f"molod: warning: {path}: the .lod file of '{name}' is missing; it is not drawn")
+    for objects, path in missing_files():
+        external_data.say(external_data.unopened_line(objects))
     for obj in bpy.data.objects:  # saved before chains were listed: list them now
         if obj.molod.lod_path and not len(obj.molod.chain_groups) and not obj.library:
             colour_panel.sync_chain_groups(obj.molod)
 
 
+# (settings, property, path) of each path a save changed; a Save Copy puts them back after
+_SAVED_PATHS = []
+
+
+def _saved_to(args):
+    """The path of the .blend being written, from a save handler's arguments."""
+    return next((a for a in args if isinstance(a, str) and a), bpy.data.filepath)
+
+
 @persistent
 def _save_pre(*args):
-    """Store the paths of data sets inside the .blend's folder relative to it, so the two
-    can move together (Blender's "make paths relative" knows only its own file paths);
-    files elsewhere, such as the user cache, keep absolute paths."""
-    filepath = next((a for a in args if isinstance(a, str) and a), bpy.data.filepath)
+    """Store the paths of data sets' files (the ``.lod`` and the structure file it was
+    built from) for the .blend being written: relative to its folder where they lie inside
+    it, so that the two move together, absolute elsewhere (such as the user cache). A ``//``
+    path is read against where the .blend was, so that Save As elsewhere keeps finding the
+    files, as Blender's *Remap Relative* does for its own paths (it knows nothing of
+    molod's)."""
+    _SAVED_PATHS.clear()
+    filepath = _saved_to(args)
     if not filepath:
         return
     folder = os.path.dirname(os.path.abspath(filepath))
     for obj in bpy.data.objects:
-        path = obj.molod.lod_path
-        if path and not path.startswith("//") and not obj.library:
-            relative = operators.blend_relative(path, folder)
-            if relative is not None:
-                obj.molod.lod_path = relative
+        if external_data.library_of(obj) is not None:
+            continue  # stored in its library's .blend
+        for holder, name in ((obj.molod, "lod_path"), (obj.molod.source, "path")):
+            path = getattr(holder, name)
+            if not path or (path.startswith("//") and not bpy.data.filepath):
+                continue
+            absolute = os.path.abspath(bpy.path.abspath(path))
+            stored = external_data.blend_relative(absolute, folder) or absolute
+            if stored != path:
+                _SAVED_PATHS.append((holder, name, path))
+                setattr(holder, name, stored)
+
+
+@persistent
+def _save_post(*args):
+    """A Save Copy leaves this file where it was: its paths go back to what they were."""
+    if os.path.abspath(bpy.data.filepath) != os.path.abspath(_saved_to(args)):
+        for holder, name, path in _SAVED_PATHS:
+            setattr(holder, name, path)
+    _SAVED_PATHS.clear()
 
 
 _HANDLERS = ((bpy.app.handlers.load_pre, _load_pre), (bpy.app.handlers.load_post, _load_post),
-             (bpy.app.handlers.save_pre, _save_pre))
+             (bpy.app.handlers.save_pre, _save_pre), (bpy.app.handlers.save_post, _save_post))
 
 
 def register():

@@ -1,7 +1,8 @@
 """
 Operators: import a structure (fetching and preprocessing it off the UI thread), open a
-``.lod``, realize the current level-of-detail selection as Blender geometry for Cycles and
-EEVEE, frame the selected data sets with the scene camera.
+``.lod``, collect the .blend's ``.lod`` files beside it, rebuild a data set's ``.lod`` from
+the structure file it keeps, realize the current level-of-detail selection as Blender
+geometry for Cycles and EEVEE, frame the selected data sets with the scene camera.
 
 A data set is an Empty whose ``molod`` settings name its ``.lod`` file; the file's
 coordinates (Å) are centred on the Empty's origin and scaled by
@@ -17,17 +18,17 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from . import preferences
+from . import external_data, preferences
 from . import scene as molod_scene
 from .styles import BLENDER_STYLES
 from ..core import fetch, framing, import_job, placement
 from ..core._preprocess import FORMATS, PREPROCESS_VERSION, structure_stem
 from ..core.assembly_listing import DEPOSITED_MODEL, AssemblyListing, assembly_line
+from ..core.collect import COLLECT_FOLDER
 from ..core.errors import InputError, LodFormatError
 from ..core.units import BLENDER_UNITS_PER_ANGSTROM
 
-__all__ = ["add_dataset_object", "blend_relative", "cancel_imports", "cancel_listings",
-           "CLASSES"]
+__all__ = ["add_dataset_object", "cancel_imports", "cancel_listings", "CLASSES"]
 
 #: Imports still running: cancelled when a file is loaded or the extension unregisters.
 _RUNNING = set()
@@ -72,7 +73,7 @@ def add_dataset_object(context, path, name=None):
         (high - low) / 2 * BLENDER_UNITS_PER_ANGSTROM, context.scene.cursor.location,
         _occupied(context.scene))
     settings = holder.molod
-    settings.lod_path = _stored_path(path)
+    settings.lod_path = external_data.stored_path(path)
     settings.origin_offset = (-(low + high) / 2).tolist()
     context.collection.objects.link(holder)
     for selected in context.selected_objects:
@@ -99,31 +100,6 @@ def cancel_imports():
     for job in list(_RUNNING):
         job.cancel()
     _RUNNING.clear()
-
-
-def blend_relative(path, folder):
-    """``//``-relative form of `path` when it lies inside `folder` (a .blend's), else None:
-    a file outside, such as the user cache, is better kept absolute, so that the .blend can
-    move without losing it."""
-    path = os.path.abspath(path)
-    try:
-        inside = os.path.commonpath([path, folder]) == folder
-    except ValueError:  # another drive (Windows)
-        return None
-    if not inside:
-        return None
-    return "//" + os.path.relpath(path, folder).replace(os.sep, "/")
-
-
-def _stored_path(path):
-    """`path` relative to the saved .blend (``//...``) when it lies inside its folder, else
-    absolute."""
-    path = os.path.abspath(path)
-    if bpy.data.filepath:
-        relative = blend_relative(path, os.path.dirname(os.path.abspath(bpy.data.filepath)))
-        if relative is not None:
-            return relative
-    return path
 
 
 def _listing(path):
@@ -183,86 +159,26 @@ def _user_cache_dir():
     return Path(bpy.utils.user_resource("CONFIG", path="molod/cache", create=True))
 
 
-class MOLOD_OT_import_structure(bpy.types.Operator):
-    """Preprocess a PDB, mmCIF or BinaryCIF file into levels of detail and add it"""
+class _BuildingOperator:
+    """
+    What the import and Rebuild share: their :class:`~..core.import_job.ImportJob` (in
+    ``self._job``) run to its end. Scripts and background mode wait for it (the build is
+    still a child process); otherwise a timer polls it while the UI stays live, with its
+    progress in the status bar and Blender's progress indicator, and Esc cancels it.
+    Subclasses say what they do (:attr:`doing`) and what follows a finished job
+    (``_done(context)``).
+    """
 
-    bl_idname = "molod.import_structure"
-    bl_label = "Import"  # the file browser's confirm button; menus name the format
-    # Not REGISTER: the build finishes asynchronously (modal), and Blender's redo (Adjust Last
-    # Operation) calls execute() again after undoing, where an operator cannot go modal (it
-    # crashed Blender). As Blender's own FBX and OBJ importers, the settings are chosen in the
-    # file browser; the data set added is still one undo step.
-    bl_options = {"UNDO"}
+    #: The operation, as messages name it.
+    doing = "build"
 
-    filepath: bpy.props.StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"})
-    filter_glob: bpy.props.StringProperty(default=_STRUCTURE_GLOB, options={"HIDDEN"})
-    pdb_id: bpy.props.StringProperty(
-        name="PDB ID", options={"SKIP_SAVE"},
-        description="Fetch this entry from the RCSB PDB instead of opening a file "
-                    "(needs online access, Preferences > System)")
-    assembly: bpy.props.StringProperty(
-        name="Assembly", search=_search_assemblies, options={"SKIP_SAVE"},
-        description="Biological assembly to build; empty for the deposited model")
-    max_atoms_per_page: bpy.props.IntProperty(
-        name="Atoms per page", min=1, max=32768, default=32768,
-        description="Most atoms in one page of the level-of-detail file: smaller pages let "
-                    "the view skip and coarsen more precisely, at more pages to manage")
-    method: bpy.props.EnumProperty(name="Clustering", items=_METHODS, default="centroid")
-    altloc: bpy.props.EnumProperty(
-        name="Alternate locations", items=_ALTLOCS, default="first",
-        description="Which of an atom's alternate locations to keep (the file may give "
-                    "several)")
-    instanced: bpy.props.BoolProperty(
-        name="Copies as instances", default=True,
-        description="Store the assembly's unit once and each copy as a transform of it "
-                    "(off: every copy's atoms, a file as large as the assembly)")
-    cache_location: bpy.props.EnumProperty(
-        name="Cache", default="USER",
-        items=[("USER", "User folder", "In the extension's user folder, shared by all files"),
-               ("BLEND", "Beside the .blend", "In molod_cache/ beside the saved .blend")])
-
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
-
-    def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        if bpy.app.online_access:
-            layout.prop(self, "pdb_id")
-        layout.prop(self, "assembly")
-        self._draw_assemblies(layout.column(align=True))
-        layout.prop(self, "max_atoms_per_page")
-        layout.prop(self, "method")
-        layout.prop(self, "altloc")
-        layout.prop(self, "instanced")
-        layout.prop(self, "cache_location")
-
-    def _draw_assemblies(self, column):
-        listing = _listing(self.filepath)
-        if listing is None:
-            return
-        state = listing.poll()
-        if state == "running":
-            column.label(text="Reading the file's assemblies…", icon="TIME")
-        elif state == "failed":
-            column.label(text=listing.error, icon="ERROR")
-        else:
-            column.label(text=DEPOSITED_MODEL, icon="INFO")
-            for entry in listing.assemblies:
-                column.label(text=assembly_line(entry))
-
-    def execute(self, context):
-        try:
-            self._job = self._import_job()
-        except InputError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
-        if self._job.state == "done":  # in the cache: nothing to fetch or build
+    def _run(self, context):
+        """Run ``self._job`` (started); returns what ``execute`` returns."""
+        if self._job.state != "running":  # in the cache, or refused before building
             return self._end(context)
         _RUNNING.add(self._job)
         if bpy.app.background or context.window is None:
-            self._job.wait()  # scripts and `blender -b`: the build is still a child process
+            self._job.wait()
             return self._end(context)
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.25, window=context.window)
@@ -296,7 +212,7 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
         if getattr(context, "workspace", None) is not None:
             context.workspace.status_text_set(None)
         # reports of an operator Blender ends itself are not shown: the console gets it
-        print(f"molod: warning: {job.name}: import cancelled (Blender ended it); "
+        print(f"molod: warning: {job.name}: {self.doing} cancelled (Blender ended it); "
               "nothing written")
 
     def _status(self, context):
@@ -308,11 +224,114 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
     def _end(self, context):
         _RUNNING.discard(self._job)
         if self._job.state == "cancelled":
-            self.report({"WARNING"}, f"{self._job.name}: import cancelled; nothing written")
+            self.report({"WARNING"}, f"{self._job.name}: {self.doing} cancelled; nothing "
+                                     "written")
             return {"CANCELLED"}
         if self._job.state == "failed":
-            self.report({"ERROR"}, self._job.error)
+            self.report({"ERROR"}, self._failed(self._job.error))
             return {"CANCELLED"}
+        return self._done(context)
+
+    def _failed(self, error):
+        """The line a failed job reports (its error, naming the file)."""
+        return error
+
+
+def _default_cache_location():
+    """Where an import caches its file unless told: beside the .blend once it is saved, so
+    that the .blend's folder travels with what it draws; in the user folder before."""
+    return "BLEND" if bpy.data.filepath else "USER"
+
+
+class MOLOD_OT_import_structure(_BuildingOperator, bpy.types.Operator):
+    """Preprocess a PDB, mmCIF or BinaryCIF file into levels of detail and add it"""
+
+    bl_idname = "molod.import_structure"
+    bl_label = "Import"  # the file browser's confirm button; menus name the format
+    # Not REGISTER: the build finishes asynchronously (modal), and Blender's redo (Adjust Last
+    # Operation) calls execute() again after undoing, where an operator cannot go modal (it
+    # crashed Blender). As Blender's own FBX and OBJ importers, the settings are chosen in the
+    # file browser; the data set added is still one undo step.
+    bl_options = {"UNDO"}
+    doing = "import"
+
+    filepath: bpy.props.StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"})
+    filter_glob: bpy.props.StringProperty(default=_STRUCTURE_GLOB, options={"HIDDEN"})
+    pdb_id: bpy.props.StringProperty(
+        name="PDB ID", options={"SKIP_SAVE"},
+        description="Fetch this entry from the RCSB PDB instead of opening a file "
+                    "(needs online access, Preferences > System)")
+    assembly: bpy.props.StringProperty(
+        name="Assembly", search=_search_assemblies, options={"SKIP_SAVE"},
+        description="Biological assembly to build; empty for the deposited model")
+    max_atoms_per_page: bpy.props.IntProperty(
+        name="Atoms per page", min=1, max=32768, default=32768,
+        description="Most atoms in one page of the level-of-detail file: smaller pages let "
+                    "the view skip and coarsen more precisely, at more pages to manage")
+    method: bpy.props.EnumProperty(name="Clustering", items=_METHODS, default="centroid")
+    altloc: bpy.props.EnumProperty(
+        name="Alternate locations", items=_ALTLOCS, default="first",
+        description="Which of an atom's alternate locations to keep (the file may give "
+                    "several)")
+    instanced: bpy.props.BoolProperty(
+        name="Copies as instances", default=True,
+        description="Store the assembly's unit once and each copy as a transform of it "
+                    "(off: every copy's atoms, a file as large as the assembly)")
+    # not remembered between imports (SKIP_SAVE): unless set, it is Beside the .blend once
+    # the .blend is saved, the User folder before (_default_cache_location)
+    cache_location: bpy.props.EnumProperty(
+        name="Cache", default="USER", options={"SKIP_SAVE"},
+        description="Where the level-of-detail file is kept (default: beside the .blend "
+                    "once it is saved, so that its folder travels with it)",
+        items=[("USER", "User folder", "In the extension's user folder, shared by all files; "
+                                       "the .blend refers to it by an absolute path"),
+               ("BLEND", "Beside the .blend", "In molod_cache/ beside the saved .blend, "
+                                              "which refers to it by a relative path")])
+
+    def invoke(self, context, event):
+        if not self.properties.is_property_set("cache_location"):
+            self.cache_location = _default_cache_location()
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        if bpy.app.online_access:
+            layout.prop(self, "pdb_id")
+        layout.prop(self, "assembly")
+        self._draw_assemblies(layout.column(align=True))
+        layout.prop(self, "max_atoms_per_page")
+        layout.prop(self, "method")
+        layout.prop(self, "altloc")
+        layout.prop(self, "instanced")
+        layout.prop(self, "cache_location")
+
+    def _draw_assemblies(self, column):
+        listing = _listing(self.filepath)
+        if listing is None:
+            return
+        state = listing.poll()
+        if state == "running":
+            column.label(text="Reading the file's assemblies…", icon="TIME")
+        elif state == "failed":
+            column.label(text=listing.error, icon="ERROR")
+        else:
+            column.label(text=DEPOSITED_MODEL, icon="INFO")
+            for entry in listing.assemblies:
+                column.label(text=assembly_line(entry))
+
+    def execute(self, context):
+        if not self.properties.is_property_set("cache_location"):
+            self.cache_location = _default_cache_location()
+        try:
+            self._job = self._import_job()
+        except InputError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        return self._run(context)
+
+    def _done(self, context):
         return self._add(context, self._job.output, reused=self._job.reused)
 
     def _add(self, context, path, reused):
@@ -322,6 +341,8 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         dataset = molod_scene.open_dataset(path)
+        external_data.keep_source(holder.molod, dataset, self._job.source,
+                                  self.pdb_id.strip().upper())
         verb = "reused" if reused else (
             "built" if self._job.scheduler is None else f"built on Dask {self._job.scheduler}")
         self.report({"INFO"}, f"molod: {holder.name}: {dataset.points_total:,} atoms in "
@@ -368,7 +389,7 @@ class MOLOD_OT_import_structure(bpy.types.Operator):
         if not bpy.data.filepath:
             raise InputError("the .blend is not saved: save it first, or cache in the "
                              "user folder")
-        return Path(bpy.path.abspath("//molod_cache"))
+        return Path(bpy.path.abspath("//" + COLLECT_FOLDER))
 
 
 class MOLOD_OT_open_lod(bpy.types.Operator):
@@ -391,8 +412,142 @@ class MOLOD_OT_open_lod(bpy.types.Operator):
         except LodFormatError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
+        external_data.keep_source(holder.molod, molod_scene.open_dataset(self.filepath))
         self.report({"INFO"}, f"molod: added {holder.name}")
         return {"FINISHED"}
+
+
+class MOLOD_OT_collect_lod_files(bpy.types.Operator):
+    """Copy the .lod file of every data set of this .blend into molod_cache/ beside it (each
+    file once) and refer to it there by a relative (//) path, so that the .blend's folder
+    can go to another machine or a render farm; files inside its folder already only get
+    relative paths, missing ones are named and left, linked data sets are left to their own
+    .blend"""
+
+    bl_idname = "molod.collect_lod_files"
+    bl_label = "Collect molod .lod Files"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if bpy.data.filepath:
+            return True
+        cls.poll_message_set("Save the .blend first: the files are collected beside it")
+        return False
+
+    def execute(self, context):
+        level, line = external_data.collect(os.path.dirname(os.path.abspath(
+            bpy.data.filepath)))
+        self.report({level}, line)
+        return {"FINISHED"}
+
+
+class MOLOD_OT_rebuild_lod(_BuildingOperator, bpy.types.Operator):
+    """Build the active data set's .lod file again, as its import did: from the structure
+    file it keeps (fetched again for a PDB ID whose file is gone), with the same parameters,
+    into the same place (this user's cache where that place is another user's), then draw
+    it again; refused where the structure file is missing or is not the file it was built
+    from"""
+
+    bl_idname = "molod.rebuild_lod"
+    bl_label = "Rebuild .lod"
+    bl_options = {"UNDO"}
+    doing = "rebuild"
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if obj is not None and obj.molod.lod_path:
+            return True
+        cls.poll_message_set("Make a data set (an Empty with a .lod) active")
+        return False
+
+    def execute(self, context):
+        try:
+            self._job = self._rebuild_job(context.active_object)
+        except InputError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        return self._run(context)
+
+    def _rebuild_job(self, obj):
+        """The :class:`~..core.import_job.ImportJob` that makes `obj`'s file again; refused
+        (InputError) where nothing is kept to make it from."""
+        lod, source = Path(external_data.lod_file(obj)), obj.molod.source
+        self._lod = lod
+        if not source.kept:
+            raise InputError(f"cannot rebuild {lod}: the data set keeps no structure file to "
+                             "build it from (it was added before molod kept one); import "
+                             "the structure again")
+        structure, download = external_data.source_file(obj), None
+        if structure is None or not os.path.isfile(structure):
+            if not source.pdb_id:
+                raise InputError(f"cannot rebuild {lod}: its structure file {structure} is "
+                                 "missing; point the data set's Structure file at a copy")
+            if not bpy.app.online_access:
+                raise InputError(f"cannot rebuild {lod}: its structure file {structure} is "
+                                 f"missing, and fetching {source.pdb_id} from the PDB again "
+                                 "needs online access (Preferences > System > Network)")
+            fetched = _user_cache_dir() / "pdb"
+            structure = _writable_place(structure or fetch.fetch_target(fetched, source.pdb_id),
+                                        fetched)
+            download = fetch.FetchJob(source.pdb_id, structure, _PDB_URL)
+        output = _writable_place(lod, _user_cache_dir())
+        if external_data.library_of(obj) is not None and (
+                output != lod or download is not None):
+            library = external_data.library_of(obj).filepath
+            raise InputError(f"cannot rebuild {lod}: the data set is linked from {library}, "
+                             "whose paths cannot change here; rebuild it in that .blend")
+        self._structure, self._output = Path(structure), output
+        self._names = [o.name for o in external_data.data_sets_by_file().get(str(lod), [obj])]
+        parameters = source.parameters()
+        return import_job.ImportJob(
+            structure, output.parent, parameters, _PACKAGE_ROOT, PREPROCESS_VERSION,
+            fetch=download, scheduler=preferences.build_scheduler(bpy.context),
+            memory_limit=preferences.build_memory_limit(bpy.context, structure, parameters),
+            output=output, sha256=source.sha256)
+
+    def _failed(self, error):
+        return f"cannot rebuild {self._lod}: {error}"
+
+    def _done(self, context):
+        try:
+            dataset = molod_scene.open_dataset(self._output)
+        except LodFormatError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        stored_lod = external_data.stored_path(self._output)
+        stored_structure = external_data.stored_path(self._structure)
+        for name in self._names:
+            obj = bpy.data.objects.get(name)
+            if obj is None or external_data.library_of(obj) is not None:
+                continue
+            if Path(external_data.lod_file(obj)) != self._output:  # another user's place
+                obj.molod.lod_path = stored_lod
+            if external_data.source_file(obj) != str(self._structure):  # fetched anew
+                obj.molod.source.path = stored_structure
+        for window in context.window_manager.windows:
+            for area in window.screen.areas:
+                if area.type == "VIEW_3D":
+                    area.tag_redraw()
+        self.report({"INFO"}, f"molod: rebuilt {self._output} from {self._structure} "
+                              f"({dataset.points_total:,} atoms in {dataset.n_pages} pages) "
+                              f"for {', '.join(self._names)}")
+        return {"FINISHED"}
+
+
+def _writable_place(path, folder):
+    """`path` where a file can be written there (its folder exists or can be made, and is
+    writable), else the same name in `folder`: a .blend from another machine names that
+    user's cache."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if os.access(path.parent, os.W_OK):
+            return path
+    except OSError:
+        pass
+    return Path(folder) / path.name
 
 
 class MOLOD_OT_realize(bpy.types.Operator):
@@ -592,5 +747,6 @@ def _item_and_views(context, source, frames, size):
     return item, views
 
 
-CLASSES = (MOLOD_OT_import_structure, MOLOD_OT_open_lod, MOLOD_OT_realize,
-           MOLOD_OT_camera_frame_selected, MOLOD_OT_place_lattice)
+CLASSES = (MOLOD_OT_import_structure, MOLOD_OT_open_lod, MOLOD_OT_collect_lod_files,
+           MOLOD_OT_rebuild_lod, MOLOD_OT_realize, MOLOD_OT_camera_frame_selected,
+           MOLOD_OT_place_lattice)

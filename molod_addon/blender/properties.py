@@ -3,10 +3,12 @@ render settings are Blender properties made from :data:`core.settings.SETTINGS`.
 
 import bpy
 
+from ..core.import_job import BuildParameters
 from ..core.lod import LodSettings
 from ..core.settings import held_by
 
-__all__ = ["MolodChainGroup", "MolodDatasetSettings", "MolodSceneSettings", "CLASSES"]
+__all__ = ["MolodChainGroup", "MolodBuildSource", "MolodDatasetSettings", "MolodSceneSettings",
+           "CLASSES"]
 
 
 def _redraw_3d_views(self, context):
@@ -54,6 +56,51 @@ def _blend_relative_path_options():
     return set()
 
 
+class MolodBuildSource(bpy.types.PropertyGroup):
+    """What a data set's ``.lod`` was built from, kept so that Rebuild can make the file
+    again where it is missing: the structure file (or the PDB entry it was fetched as), its
+    SHA-256 and the build's parameters (those of :class:`core.import_job.BuildParameters`).
+    Set at import, and by Open .lod from the file's metadata; empty for a .blend saved
+    before they were kept and for a file not built from a structure file."""
+
+    path: bpy.props.StringProperty(
+        name="Structure file", subtype="FILE_PATH", options=_blend_relative_path_options(),
+        description="The structure file the .lod was built from (relative to the .blend "
+                    "where it lies in its folder); Rebuild reads it again")
+    sha256: bpy.props.StringProperty(
+        name="SHA-256", description="Of the structure file's bytes when the .lod was built: "
+                                    "Rebuild refuses a file that differs")
+    pdb_id: bpy.props.StringProperty(
+        name="PDB ID", description="The PDB entry the structure file was fetched as; "
+                                   "Rebuild fetches it again where the file is missing")
+    assembly: bpy.props.StringProperty(name="Assembly",
+                                       description="Empty: the deposited model")
+    model: bpy.props.IntProperty(name="Model", min=1, default=1)
+    max_atoms_per_page: bpy.props.IntProperty(name="Atoms per page", min=1, max=32768,
+                                              default=32768)
+    method: bpy.props.StringProperty(name="Clustering", default="centroid")
+    altloc: bpy.props.StringProperty(name="Alternate locations", default="first")
+    instanced: bpy.props.BoolProperty(name="Copies as instances", default=True)
+
+    @property
+    def kept(self):
+        """Whether anything to rebuild from is kept (a file, or a PDB entry to fetch)."""
+        return bool(self.sha256 and (self.path or self.pdb_id))
+
+    def parameters(self):
+        """The :class:`core.import_job.BuildParameters` kept."""
+        return BuildParameters(self.assembly, self.max_atoms_per_page, self.method,
+                               self.altloc, self.instanced, self.model)
+
+    def keep(self, path, sha256, parameters, pdb_id=""):
+        """Keep what the data set was built from: the structure file at `path` (stored as
+        given, ``//`` relative or absolute), its `sha256` and the build's `parameters`."""
+        self.path, self.sha256, self.pdb_id = path, sha256, pdb_id
+        self.assembly, self.model = parameters.assembly, parameters.model
+        self.max_atoms_per_page, self.method = parameters.max_atoms_per_page, parameters.method
+        self.altloc, self.instanced = parameters.altloc, parameters.instanced
+
+
 _PROPERTY_OF_KIND = {"FLOAT": bpy.props.FloatProperty, "INT": bpy.props.IntProperty,
                      "BOOL": bpy.props.BoolProperty, "ENUM": bpy.props.EnumProperty}
 
@@ -87,7 +134,8 @@ def _with_settings_of(holder):
 
 @_with_settings_of("DATA_SET")
 class MolodDatasetSettings(bpy.types.PropertyGroup):
-    """A data set's file and placement, its chain groups and its render settings."""
+    """A data set's file and placement, what the file was built from, its chain groups and
+    its render settings."""
 
     lod_path: bpy.props.StringProperty(
         name="LOD file", description="The .lod file this object draws", subtype="FILE_PATH",
@@ -98,6 +146,7 @@ class MolodDatasetSettings(bpy.types.PropertyGroup):
                     "structure's centre")
     chain_groups: bpy.props.CollectionProperty(type=MolodChainGroup)
     chain_group_index: bpy.props.IntProperty(name="Active chain", default=0)
+    source: bpy.props.PointerProperty(type=MolodBuildSource)
 
     def lod_settings(self):
         """The renderer's :class:`LodSettings` of these properties."""
@@ -112,4 +161,4 @@ class MolodSceneSettings(bpy.types.PropertyGroup):
     """The scene's render settings: supersampling, depth of field and the effects."""
 
 
-CLASSES = (MolodChainGroup, MolodDatasetSettings, MolodSceneSettings)
+CLASSES = (MolodChainGroup, MolodBuildSource, MolodDatasetSettings, MolodSceneSettings)

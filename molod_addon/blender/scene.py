@@ -10,6 +10,7 @@ import os
 import bpy
 import numpy as np
 
+from . import external_data
 from ..core.colouring import ChainStyle
 from ..core.dataset import Dataset
 from ..core.dof import DepthOfField
@@ -44,16 +45,22 @@ def open_dataset(path):
     Raises
     ------
     LodFormatError
-        The file cannot be opened (the message names it).
+        The file cannot be opened (the message names it), or it is gone since it was
+        opened: its GPU pages are dropped, and it is opened anew once it is back.
     """
     path = os.path.abspath(bpy.path.abspath(os.fspath(path)))
     try:
         stat = os.stat(path)
         version = (stat.st_mtime_ns, stat.st_size)
     except OSError:
-        version = None  # gone: the opened dataset (if any) stops drawing, and the caller says so
+        version = None
     opened = _DATASETS.get(path)
-    if opened is None or (version is not None and (opened[0] != version or opened[1].gone)):
+    if opened is not None and version is None:  # gone since: said as one never there is
+        del _DATASETS[path]
+        for drawing in _RENDERERS.values():
+            drawing.forget(opened[1])
+        raise LodFormatError(f"{path}: no such file")
+    if opened is None or opened[0] != version or opened[1].gone:
         opened = _DATASETS[path] = (version, Dataset(path))
     return opened[1]
 
@@ -74,7 +81,7 @@ def dataset_box(obj):
     LodFormatError
         The file cannot be opened (the message names it).
     """
-    dataset = open_dataset(obj.molod.lod_path)
+    dataset = open_dataset(external_data.lod_file(obj))
     offset = np.eye(4)
     offset[:3, 3] = obj.molod.origin_offset
     return (dataset.level_box_min[:, 0], dataset.level_box_max[:, 0],
@@ -138,12 +145,14 @@ def scene_items(depsgraph, report, visible=None):
     ----------
     depsgraph : bpy.types.Depsgraph
     report : callable
-        Called with a message for each data set that cannot be drawn.
+        Called with one line for each ``.lod`` file that cannot be opened, naming it, the
+        data sets that draw it and what makes it again
+        (:func:`.external_data.unopened_line`).
     visible : callable, optional
         ``visible(object)`` -> bool, a further filter on the original objects (a 3D view's
         local view and collection visibility).
     """
-    items = []
+    items, unopened = [], {}
     for instance in depsgraph.object_instances:
         # settings from the original object: the evaluated copy does not see settings that
         # scripts change until something else re-evaluates the object
@@ -154,9 +163,11 @@ def scene_items(depsgraph, report, visible=None):
         if visible is not None and not visible(original):
             continue
         try:
-            dataset = open_dataset(settings.lod_path)
+            dataset = open_dataset(external_data.lod_file(original))
         except LodFormatError as error:
-            report(str(error))
+            objects = unopened.setdefault(str(error), [])
+            if original not in objects:  # (instanced by a collection: one data set still)
+                objects.append(original)
             continue
         offset = np.eye(4)
         offset[:3, 3] = settings.origin_offset
@@ -167,6 +178,8 @@ def scene_items(depsgraph, report, visible=None):
             gpu_budget_mb=settings.gpu_budget_mb, overlay=settings.debug_overlay,
             cull=settings.frustum_culling, occlusion=settings.occlusion_culling,
             name=original.name, style=settings.style, sharpness=settings.sharpness))
+    for error, objects in unopened.items():
+        report(external_data.unopened_line(objects, error))
     return items
 
 

@@ -1,5 +1,5 @@
 """Panels: the 3D view sidebar's "molod" tab, the MOLOD engine's render settings, the
-File > Import entry and the View > Cameras entry."""
+File > Import, File > External Data and View > Cameras entries."""
 
 import os
 import time
@@ -7,14 +7,14 @@ import time
 import bpy
 import numpy as np
 
-from . import colour_panel, operators, viewport
+from . import colour_panel, external_data, operators, viewport
 from . import scene as molod_scene
 from .styles import BLENDER_STYLES
 from ..core.errors import LodFormatError
 from ..core.framing import view_distances
 from ..core.settings import belonging_to, shown
 
-__all__ = ["CLASSES", "menu_import", "menu_cameras"]
+__all__ = ["CLASSES", "menu_import", "menu_cameras", "menu_external_data"]
 
 
 class MOLOD_PT_data_sets(bpy.types.Panel):
@@ -35,20 +35,60 @@ class MOLOD_PT_data_sets(bpy.types.Panel):
             layout.label(text="Select a data set (an Empty with a .lod)")
             return
         settings = obj.molod
+        path = external_data.lod_file(obj)
         try:
-            summary = molod_scene.open_dataset(settings.lod_path).summary()
-        except LodFormatError:
-            summary = []  # the error is shown below the path
+            summary, unopened = molod_scene.open_dataset(path).summary(), None
+        except LodFormatError as error:
+            summary, unopened = [], str(error)  # shown below the path
         column = layout.column(align=True)
         for line in summary:
             column.label(text=line)
         layout.prop(settings, "lod_path", text="")
-        path = os.path.abspath(bpy.path.abspath(settings.lod_path))
-        for message in viewport.last_errors:
-            if message.startswith(path):  # the path is shown above: the problem alone
-                layout.label(text=message[len(path):].lstrip(": ").capitalize(), icon="ERROR")
+        if unopened is not None:
+            _draw_unopened(layout, obj, path, unopened)
+        else:
+            for message in viewport.last_errors:
+                if message.startswith(path):  # the path is shown above: the problem alone
+                    layout.label(text=message[len(path):].lstrip(": ").capitalize(),
+                                 icon="ERROR")
+            _draw_outside_the_blend(layout, obj, path)
         layout.operator(operators.MOLOD_OT_camera_frame_selected.bl_idname,
                         text="Frame with Camera", icon="VIEW_CAMERA")
+
+
+def _draw_unopened(layout, obj, path, error):
+    """Why the active data set's file does not open (the path is shown above), what it was
+    built from, and Rebuild."""
+    box = layout.box()
+    column = box.column(align=True)
+    problem = "The .lod file is missing" if not os.path.exists(path) else (
+        error[len(path):].lstrip(": ").capitalize())
+    column.label(text=problem, icon="ERROR")
+    source = obj.molod.source
+    if not source.kept:
+        column.label(text="No structure file is kept to rebuild it")
+        column.label(text="from: import the structure again")
+        return
+    built = f"Built from {os.path.basename(source.path) or source.pdb_id}"
+    if source.assembly:
+        built += f", assembly {source.assembly}"
+    column.label(text=built, icon="FILE")
+    box.prop(source, "path", text="")
+    box.operator(operators.MOLOD_OT_rebuild_lod.bl_idname, text="Rebuild", icon="FILE_REFRESH")
+
+
+def _draw_outside_the_blend(layout, obj, path):
+    """A data set of a saved .blend whose file lies outside its folder does not travel with
+    it: say so, with the operator that collects it."""
+    if not bpy.data.filepath or external_data.library_of(obj) is not None:
+        return
+    folder = os.path.dirname(os.path.abspath(bpy.data.filepath))
+    if external_data.blend_relative(path, folder) is not None:
+        return
+    column = layout.column(align=True)
+    column.label(text="Outside the .blend's folder", icon="INFO")
+    column.operator(operators.MOLOD_OT_collect_lod_files.bl_idname,
+                    text="Collect Beside the .blend", icon="PACKAGE")
 
 
 def _choice(layout, data, name):
@@ -159,7 +199,13 @@ class MOLOD_PT_statistics(_DataSetSubpanel, bpy.types.Panel):
 
     def draw(self, context):
         layout = self.layout
-        stats = viewport.last_stats.get(context.active_object.name)
+        obj = context.active_object
+        try:
+            molod_scene.open_dataset(external_data.lod_file(obj))
+        except LodFormatError:
+            layout.label(text="Not drawn: its .lod file does not open")
+            return
+        stats = viewport.last_stats.get(obj.name)
         if stats is None:
             layout.label(text="Not drawn yet")
             return
@@ -242,6 +288,11 @@ class MOLOD_PT_render(bpy.types.Panel):
 def menu_cameras(self, context):
     self.layout.separator()
     self.layout.operator(operators.MOLOD_OT_camera_frame_selected.bl_idname)
+
+
+def menu_external_data(self, context):
+    self.layout.separator()
+    self.layout.operator(operators.MOLOD_OT_collect_lod_files.bl_idname)
 
 
 def menu_import(self, context):

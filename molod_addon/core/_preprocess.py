@@ -16,7 +16,8 @@ if __package__.count(".") >= 2:  # molod_addon.core inside a package
     from ...preprocess.formats import FORMATS
     from ...preprocess.instancing import as_matrices, rotation_deviation, transformed_boxes
     from ...preprocess.lodcheck import ROTATION_TOLERANCE
-    from ...preprocess.lodfile import LodFile
+    from ...preprocess.lodfile import VERSION_INSTANCED, LodFile
+    from ...preprocess.lodparts import file_sha256
     from ...preprocess.memory import parse_memory_limit
     from ...preprocess.names import file_name_part, structure_stem
     from ...preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, unpack_points
@@ -27,7 +28,8 @@ else:
     from preprocess.formats import FORMATS
     from preprocess.instancing import as_matrices, rotation_deviation, transformed_boxes
     from preprocess.lodcheck import ROTATION_TOLERANCE
-    from preprocess.lodfile import LodFile
+    from preprocess.lodfile import VERSION_INSTANCED, LodFile
+    from preprocess.lodparts import file_sha256
     from preprocess.memory import parse_memory_limit
     from preprocess.names import file_name_part, structure_stem
     from preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, unpack_points
@@ -36,7 +38,7 @@ else:
 PREPROCESS_VERSION = _package.__version__
 
 __all__ = ["FORMATS", "InputError", "LodFile", "LodFormatError", "RADIUS_MAX", "RADIUS_MIN",
-           "ROTATION_TOLERANCE", "as_matrices", "rotation_deviation", "transformed_boxes",
-           "file_name_part", "out_of_core_refusal", "parse_memory_limit",
+           "ROTATION_TOLERANCE", "VERSION_INSTANCED", "as_matrices", "file_sha256",
+           "rotation_deviation", "transformed_boxes", "file_name_part", "out_of_core_refusal", "parse_memory_limit",
            "structure_stem", "unpack_points", "PREPROCESS_VERSION"]
 

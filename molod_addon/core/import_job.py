@@ -28,11 +28,11 @@ import subprocess
 import sys
 import tempfile
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
-from ._preprocess import (InputError, file_name_part, out_of_core_refusal, parse_memory_limit,
-                          structure_stem)
+from ._preprocess import (VERSION_INSTANCED, InputError, file_name_part, file_sha256,
+                          out_of_core_refusal, parse_memory_limit, structure_stem)
 from .errors import SettingError
 
 __all__ = ["BuildParameters", "cache_path", "child_environment", "BuildJob", "ImportJob",
@@ -189,14 +189,51 @@ class BuildParameters:
     method: str = "centroid"
     altloc: str = "first"  # alternate locations: "first", "occupancy" or "all"
     instanced: bool = True  # an assembly's copies as instances (False: --flatten)
+    model: int = 1  # the import builds model 1; a file built with --model keeps its own
+
+    @classmethod
+    def of_metadata(cls, metadata):
+        """
+        The parameters a ``.lod`` was built with, from its metadata: ``assembly``,
+        ``model``, ``parameters`` (atoms per page, method), ``altloc`` (its policy; absent
+        from files built before it was counted, which kept the first) and ``version`` (2:
+        an assembly as instances, 1: flattened).
+
+        Parameters
+        ----------
+        metadata : dict
+            As :attr:`.dataset.Dataset.metadata`.
+
+        Returns
+        -------
+        BuildParameters
+        """
+        assembly = metadata.get("assembly") or ""
+        altloc = metadata.get("altloc") or {}
+        built = metadata["parameters"]
+        # a deposited model has no copies: instanced is the import's default there, so
+        # that these parameters are the import's own
+        instanced = metadata.get("version") == VERSION_INSTANCED or not assembly
+        return cls(assembly, int(built["max_atoms_per_page"]), built["method"],
+                   altloc.get("policy", "first"), instanced, int(metadata.get("model", 1)))
 
     def arguments(self):
         """``preprocess build`` options for these parameters."""
         options = ["--max-atoms-per-page", str(self.max_atoms_per_page), "--method", self.method,
                    "--altloc", self.altloc]
+        if self.model != 1:
+            options += ["--model", str(self.model)]
         if not self.assembly:
             return options
         return options + ["--assembly", self.assembly] + ([] if self.instanced else ["--flatten"])
+
+    def cache_words(self):
+        """These parameters as the cache name's key hashes them: the dataclass' words as
+        they were before `model` was kept, so that files cached then keep their names, and
+        the model only where it is not the first."""
+        kept = [f for f in fields(self) if f.name != "model" or self.model != 1]
+        words = ", ".join(f"{f.name}={getattr(self, f.name)!r}" for f in kept)
+        return f"{type(self).__name__}({words})"
 
 
 def child_environment(package_root):
@@ -228,12 +265,9 @@ def cache_path(cache_dir, source, parameters, format_version):
         name (an id from the file cannot lead out of `cache_dir`), KEY 16 hex digits of a
         SHA-256 over the source's SHA-256, the parameters and `format_version`.
     """
-    digest = hashlib.sha256()
-    with open(source, "rb") as file:
-        for block in iter(lambda: file.read(1 << 20), b""):
-            digest.update(block)
     key = hashlib.sha256(
-        f"{digest.hexdigest()} {parameters} {format_version}".encode()).hexdigest()[:16]
+        f"{file_sha256(source)} {parameters.cache_words()} {format_version}".encode()
+    ).hexdigest()[:16]
     name = structure_stem(source)
     suffix = f"-assembly{file_name_part(parameters.assembly)}" if parameters.assembly else ""
     return Path(cache_dir) / f"{name}{suffix}-{key}.lod"
@@ -414,6 +448,12 @@ class ImportJob:
         A download of `source`, started.
     python, jobs, scheduler, memory_limit
         As for :class:`BuildJob`.
+    output : str or Path, optional
+        Build into this file, whatever is there, instead of taking the cache's name (a
+        data set's file made again: its Rebuild).
+    sha256 : str, optional
+        The SHA-256 (hex) `source` must have, checked once it is there (downloaded, when
+        fetching) and before anything is built: a different file fails the job in one line.
 
     Attributes
     ----------
@@ -429,8 +469,9 @@ class ImportJob:
 
     def __init__(self, source, cache_dir, parameters, package_root, format_version,
                  fetch=None, python=sys.executable, jobs=None, scheduler=None,
-                 memory_limit=None):
+                 memory_limit=None, output=None, sha256=None):
         self.source = Path(source)
+        self._wanted_output, self._sha256 = output, sha256
         self.name = fetch.pdb_id if fetch is not None else str(self.source)
         self.parameters = parameters
         self.output = None
@@ -494,11 +535,22 @@ class ImportJob:
         self.state = "cancelled"
 
     def _start_build(self):
-        self.output = cache_path(self._cache_dir, self.source, self.parameters,
-                                 self._format_version)
-        if self.output.is_file():
-            self.reused, self.state = True, "done"
-            return
+        if self._sha256 is not None:
+            found = file_sha256(self.source)
+            if found != self._sha256:
+                self.state = "failed"
+                self.error = (f"{self.source} is not the file the data set was built from: "
+                              f"its SHA-256 is {found[:16]}…, the data set's "
+                              f"{self._sha256[:16]}…; nothing built")
+                return
+        if self._wanted_output is not None:
+            self.output = Path(self._wanted_output)
+        else:
+            self.output = cache_path(self._cache_dir, self.source, self.parameters,
+                                     self._format_version)
+            if self.output.is_file():
+                self.reused, self.state = True, "done"
+                return
         self._build = BuildJob(self.source, self.output, self.parameters, self._package_root,
                                self._python, self._jobs, self.scheduler, self._memory_limit)
 

@@ -18,7 +18,8 @@ def _handler_count(function_name):
 
     return sum(getattr(f, "__name__", "") == function_name
                for handlers in (bpy.app.handlers.load_pre, bpy.app.handlers.load_post,
-                                bpy.app.handlers.save_pre) for f in handlers)
+                                bpy.app.handlers.save_pre, bpy.app.handlers.save_post)
+               for f in handlers)
 
 
 def test_register_twice_unregister_and_register_again_leaves_one_of_everything():
@@ -31,12 +32,14 @@ def test_register_twice_unregister_and_register_again_leaves_one_of_everything()
     molod_addon.register()
     menu = bpy.types.TOPBAR_MT_file_import.draw._draw_funcs
     assert menu.count(ui.menu_import) == 1
-    assert [_handler_count(n) for n in ("_load_pre", "_load_post", "_save_pre")] == [1, 1, 1]
+    assert [_handler_count(n) for n in ("_load_pre", "_load_post", "_save_pre",
+                                        "_save_post")] == [1, 1, 1, 1]
     assert viewport._handle is not None and hasattr(bpy.ops.molod, "import_structure")
     molod_addon.unregister()
     molod_addon.unregister()
     assert ui.menu_import not in bpy.types.TOPBAR_MT_file_import.draw._draw_funcs
-    assert [_handler_count(n) for n in ("_load_pre", "_load_post", "_save_pre")] == [0, 0, 0]
+    assert [_handler_count(n) for n in ("_load_pre", "_load_post", "_save_pre",
+                                        "_save_post")] == [0, 0, 0, 0]
     assert viewport._handle is None
     assert not hasattr(bpy.types.Object, "molod")
     assert "MOLOD" not in _render_engines()
@@ -176,7 +179,7 @@ def test_saved_data_sets_come_back_relative_to_the_blend_and_warn_when_missing(
     os.remove(moved)
     capfd.readouterr()
     bpy.ops.wm.open_mainfile(filepath=str(blend))
-    assert f"{moved}: the .lod file of '{name}' is missing" in capfd.readouterr().out
+    assert f"{moved}: the .lod file of '{name}' is missing" in capfd.readouterr().err
 
 
 def test_hidden_duplicated_and_deleted_data_sets_render_as_users_expect(lod_1f2n):

@@ -105,3 +105,43 @@ def _group_ends(group, within):
             return True
         time.sleep(0.1)
     return False
+
+
+def test_cache_names_stay_those_of_files_cached_before_the_model_was_kept(tmp_path):
+    import hashlib
+
+    from preprocess.lodparts import file_sha256
+
+    source = data_file("1f2n.cif")
+    # the key as it was made before BuildParameters had a model (its dataclass repr)
+    words = ("BuildParameters(assembly='1', max_atoms_per_page=32768, method='centroid', "
+             "altloc='first', instanced=True)")
+    key = hashlib.sha256(f"{file_sha256(source)} {words} {__version__}".encode()).hexdigest()
+    assert cache_path(tmp_path, source, BuildParameters("1"), __version__).name == \
+        f"1f2n-assembly1-{key[:16]}.lod"
+    second = cache_path(tmp_path, source, BuildParameters("1", model=2), __version__)
+    assert second.name != f"1f2n-assembly1-{key[:16]}.lod"
+
+
+@pytest.mark.slow
+def test_build_parameters_come_back_from_a_files_metadata(lod_1f2n, lod_1f2n_flat, tmp_path):
+    assert BuildParameters.of_metadata(LodFile(lod_1f2n).metadata) == BuildParameters("1")
+    assert BuildParameters.of_metadata(LodFile(lod_1f2n_flat).metadata) == \
+        BuildParameters("1", instanced=False)
+    assert BuildParameters(model=2).arguments()[-2:] == ["--model", "2"]
+    assert "--model" not in BuildParameters().arguments()
+
+
+def test_a_job_for_a_file_of_other_bytes_fails_before_building(tmp_path):
+    from molod_addon.core.import_job import ImportJob
+    from preprocess.lodparts import file_sha256
+
+    source = data_file("1f2n.cif")
+    output = tmp_path / "cache" / "1f2n.lod"
+    job = ImportJob(source, tmp_path, BuildParameters(), ROOT, __version__, output=output,
+                    sha256="0" * 64)
+    assert job.state == "failed" and job.poll() == "failed"
+    assert job.error == (f"{source} is not the file the data set was built from: its SHA-256 "
+                         f"is {file_sha256(source)[:16]}…, the data set's {'0' * 16}…; "
+                         "nothing built")
+    assert not output.parent.exists()

@@ -14,8 +14,10 @@ checking that Blender keeps the user's scene and saying what happened with numbe
    while its workers cluster: the operator ends, no object, no .lod or build folder, no build
    process left, the warning "import cancelled; nothing written";
 3. a GPU budget of 0.001 MB: every page drawn at the coarsest level, the molecule still seen;
-4. the .lod deleted while open: drawn no more, one message (not one per redraw), drawn again
-   when the file is back;
+4. the .lod deleted while open: drawn no more, one line (not one per redraw) naming the data
+   set and the structure file Rebuild reads, drawn again when the file is back; deleted
+   again, F12 renders the frame and warns in its report, and Rebuild (modal, in the window)
+   makes the file again byte for byte;
 5. undo and redo over an Open .lod, and over a fresh import, which Blender must not offer
    for Adjust Last Operation (its redo crashed Blender);
 6. F3 (Reload Scripts): no orphan draw handler (one molod draw per frame), one molod
@@ -54,7 +56,8 @@ SCENE_BLEND = OUT / "scene.blend"
 USER_OBJECTS = ("Cube", "Camera", "Light")
 # what molod's import says when it is cancelled (operators.py)
 CANCELLED = "import cancelled; nothing written"
-GONE = "the .lod file is gone"
+# what a data set whose .lod is missing says (blender/external_data.py), after its name
+MISSING = "is missing; Rebuild in the molod sidebar makes it again from"
 BROKEN_FILES = {
     # an mmCIF whose atom_site loop is garbage
     "broken.cif": "data_BROKEN\n#\nloop_\n_atom_site.group_PDB\n_atom_site.id\n"
@@ -547,36 +550,39 @@ def lod_gone():
     set_view(**V0)
     yield from redraw()
     before = stats_now(name)
-    printed_before = len([line for line in log_lines(GONE) if line.startswith("molod: ")])
+    printed_before = len([line for line in log_lines(MISSING) if line.startswith("molod: ")])
     os.replace(lod, away)  # deleted, as far as its path goes
-    points, messages = [], []
+    drawn, messages = [], []
     for _ in range(3):
+        mark = Draws.total
         yield from redraw()
-        points.append(stats_now(name)["points_drawn"])
-        messages.append([m for m in module("blender.viewport").last_errors if GONE in m])
-    gone_lines = log_lines(GONE)
-    printed = [line for line in gone_lines if line.startswith("molod: ")]
-    warned = [line for line in gone_lines if "Warning" in line]
+        drawn.append(bool(draws_since(mark)) and last_points(mark, name) is None)
+        messages.append([m for m in module("blender.viewport").last_errors if MISSING in m])
+    said = (f"{lod}: the .lod file of '{name}' is missing; Rebuild in the molod sidebar "
+            f"makes it again from {base.STRUCTURE}")
+    missing_lines = log_lines(MISSING)
+    printed = [line for line in missing_lines if line.startswith("molod: ")]
+    warned = [line for line in missing_lines if "Warning" in line]
     obj = bpy.data.objects[name]
     obj.select_set(True)
     bpy.context.view_layer.objects.active = obj
     yield from sidebar_screenshot("lod-gone-sidebar")
-    check("a .lod deleted while open: Blender goes on, the data set draws nothing",
-          before["points_drawn"] > 0 and points == [0, 0, 0] and not scene_lost(),
-          f"{lod.name} renamed away; points drawn in 3 redraws {points} (before "
+    check("a .lod deleted while open: Blender goes on, the data set is not drawn",
+          before["points_drawn"] > 0 and all(drawn) and not scene_lost(),
+          f"{lod.name} renamed away; left out of 3 redraws: {drawn} (drawn before "
           f"{before['points_drawn']:,}); user objects missing: {scene_lost()}")
-    check(f"a .lod deleted while open says '{GONE}', once",
-          all(messages) and str(lod) in messages[0][0]
-          and len(printed) - printed_before == 1 and not warned,
+    check("a .lod deleted while open says so once, naming the data set and its structure file",
+          all(m == [said] for m in messages) and len(printed) - printed_before == 1
+          and not warned,
           f"viewport.last_errors: {messages[0]}; molod lines in blender.log: "
           f"{len(printed) - printed_before} ({printed[-1:]}); Python warnings: {len(warned)}; "
-          "sidebar: lod-gone-sidebar.png")
+          "sidebar (the line, its structure file and Rebuild): lod-gone-sidebar.png")
     # put back as it was (a move keeps its mtime): molod may not notice
     os.replace(away, lod)
     yield from redraw()
     yield from redraw()
     moved_back = stats_now(name)["points_drawn"]
-    moved_errors = [m for m in module("blender.viewport").last_errors if GONE in m]
+    moved_errors = [m for m in module("blender.viewport").last_errors if MISSING in m]
     RESULT["lod_moved_back"] = {"points_drawn": moved_back, "errors": moved_errors}
     check("a .lod moved back in place (same mtime and size) is drawn again",
           moved_back > 0 and not moved_errors,
@@ -595,6 +601,57 @@ def lod_gone():
           f"after the copy: drawn {restored['points_drawn']:,} ({_level_text(restored)}), "
           f"uploaded {restored['pages_uploaded']}, errors {errors}; moved back with its old "
           f"mtime first: drawn {moved_back:,}")
+    yield from missing_f12_and_rebuild(name, lod, said)
+
+
+def missing_f12_and_rebuild(name, lod, said):
+    """The .lod deleted: F12 renders without it and warns (an error would drop the frame);
+    Rebuild in the sidebar makes it again in the window (modal, as an import), byte for
+    byte, and it is drawn again."""
+    built = lod.read_bytes()
+    lod.unlink()
+    render = bpy.context.scene.render
+    saved = (render.engine, render.resolution_x, render.resolution_y,
+             render.resolution_percentage)
+    render.engine = "MOLOD"
+    render.resolution_x, render.resolution_y, render.resolution_percentage = 320, 180, 100
+    clear_reports()
+    raised = None
+    try:
+        with override():
+            returned = bpy.ops.render.render()
+    except RuntimeError as error:
+        returned, raised = {"RAISED"}, str(error)
+    yield from redraw()
+    reports = [line for line in read_reports() if MISSING in line]
+    (render.engine, render.resolution_x, render.resolution_y,
+     render.resolution_percentage) = saved
+    check("F12 with a data set's .lod missing renders the frame and warns in one line",
+          returned == {"FINISHED"} and len(reports) == 1 and said in reports[0]
+          and "Warning" in reports[0],
+          f"render.render() returned {sorted(returned)}{f' ({raised})' if raised else ''}; "
+          f"Info reports naming it: {reports}")
+    obj = bpy.data.objects[name]
+    bpy.context.view_layer.objects.active = obj
+    operators = module("blender.operators")
+    started = time.time()
+    with override():
+        returned = bpy.ops.molod.rebuild_lod()
+    while list(operators._RUNNING):
+        if time.time() - started > 300:
+            raise Failed("Rebuild still runs after 300 s")
+        yield 0.25
+    rebuilt_s = time.time() - started
+    mark = Draws.total
+    yield from redraw()
+    yield from redraw()
+    points = last_points(mark, name)
+    same = lod.is_file() and lod.read_bytes() == built
+    check("Rebuild makes the missing .lod again in the window, byte for byte, and it is drawn",
+          returned == {"RUNNING_MODAL"} and same and points,
+          f"rebuild_lod returned {sorted(returned)}, ended after {rebuilt_s:.1f} s; the file "
+          f"{'is the same bytes as' if same else 'differs from'} the first build; "
+          f"{points} points drawn after")
 
 
 def look_at(name):
@@ -782,7 +839,7 @@ def reload_scripts():
     handlers = molod_app_handlers()
     menu = import_menu_entries()
     kept = settings_of(name) == settings
-    expected = {"load_pre": 1, "load_post": 1, "save_pre": 1}
+    expected = {"load_pre": 1, "load_post": 1, "save_pre": 1, "save_post": 1}
     if new_module:
         orphan_text = (f"the viewport module is a new object; the old one's last_stats "
                        f"holds {sorted(old_stats)} (an orphan handler would fill it), the new "

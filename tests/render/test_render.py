@@ -213,7 +213,7 @@ def test_gpu_memory_running_out_below_the_budget_draws_coarser_and_says_so(sprea
     scene.release()  # its retired slots would stay with the data set for later tests
 
 
-def test_missing_and_corrupt_lod_are_reported_and_draw_nothing(tmp_path, one_atom):
+def test_missing_and_corrupt_lod_are_reported_and_draw_nothing(tmp_path, one_atom, capfd):
     with pytest.raises(LodFormatError, match="absent.lod: no such file"):
         Dataset(tmp_path / "absent.lod")
     broken = tmp_path / "broken.lod"
@@ -223,29 +223,31 @@ def test_missing_and_corrupt_lod_are_reported_and_draw_nothing(tmp_path, one_ato
     scene = Scene()
     scene.add(broken)
     scene.add(one_atom, location=(5, 0, 0))
-    # the render reports the broken file as an error and still draws the good one
-    with pytest.raises(RuntimeError, match="broken.lod: truncated"):
-        scene.render(camera_at(20), perspective(np.radians(30), 1.0, 0.5, 100), (64, 64))
-    from molod_addon.blender import engine
+    # the render says the broken file (a warning: Blender writes the frame) and still draws
+    # the good one
+    capfd.readouterr()
+    frame = scene.render(camera_at(20), perspective(np.radians(30), 1.0, 0.5, 100), (64, 64))
+    [line] = [line for line in capfd.readouterr().err.splitlines() if "molod:" in line]
+    assert line.startswith(f"molod: warning: {broken}: truncated")
+    assert line.endswith("; 'broken' not drawn")
+    assert frame["stats"]["points_drawn"] == 1
 
-    assert engine.last_frame["stats"]["points_drawn"] == 1
 
-
-def test_a_file_that_disappears_stops_drawing_with_one_message(tmp_path):
+def test_a_file_that_disappears_stops_drawing_with_one_message(tmp_path, capfd):
     path = atoms_lod(tmp_path / "gone.lod", [[0, 0, 0]])
     scene = Scene()
     scene.add(path)
     view, projection = camera_at(20), perspective(np.radians(30), 1.0, 0.5, 100)
     assert scene.render(view, projection, (64, 64))["stats"]["points_drawn"] == 1
     os.remove(path)
-    from molod_addon.blender import engine
-
+    capfd.readouterr()
     with warnings.catch_warnings():
-        warnings.simplefilter("error")  # the engine's report only, no Python warning besides
-        with pytest.raises(RuntimeError, match="gone.lod: the .lod file is gone; it is no "
-                                               "longer drawn"):
-            scene.render(view, projection, (64, 64))  # reported by the engine
-    assert engine.last_frame["stats"]["points_drawn"] == 0
+        warnings.simplefilter("error")  # the engine's line only, no Python warning besides
+        for _ in range(2):  # said once, not on every frame
+            frame = scene.render(view, projection, (64, 64))
+            assert frame["stats"]["points_drawn"] == 0
+    assert capfd.readouterr().err.splitlines() == [
+        f"molod: warning: {path}: the .lod file of 'gone' is missing; it is not drawn"]
 
 
 def test_a_file_that_comes_back_draws_again(tmp_path):
@@ -255,8 +257,7 @@ def test_a_file_that_comes_back_draws_again(tmp_path):
     view, projection = camera_at(20), perspective(np.radians(30), 1.0, 0.5, 100)
     scene.render(view, projection, (64, 64))
     os.rename(path, tmp_path / "elsewhere.lod")
-    with pytest.raises(RuntimeError, match="is gone"):
-        scene.render(view, projection, (64, 64))
+    assert scene.render(view, projection, (64, 64))["stats"]["points_drawn"] == 0
     os.rename(tmp_path / "elsewhere.lod", path)  # the same file again, same date and size
     assert scene.render(view, projection, (64, 64))["stats"]["points_drawn"] == 1
 
