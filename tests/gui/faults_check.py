@@ -615,21 +615,38 @@ def missing_f12_and_rebuild(name, lod, said):
              render.resolution_percentage)
     render.engine = "MOLOD"
     render.resolution_x, render.resolution_y, render.resolution_percentage = 320, 180, 100
+    view = bpy.context.preferences.view
+    display = view.render_display_type
+    view.render_display_type = "NONE"  # F12 as a job, but no render window over the test's
+    engine = module("blender.engine")
+    engine.last_frame.clear()
     clear_reports()
     raised = None
     try:
-        with override():
-            returned = bpy.ops.render.render()
+        with override():  # F12: invoked, so it renders as a job and reports to the window
+            returned = bpy.ops.render.render("INVOKE_DEFAULT")
     except RuntimeError as error:
         returned, raised = {"RAISED"}, str(error)
-    yield from redraw()
-    reports = [line for line in read_reports() if MISSING in line]
+    started = time.time()
+    reports = []
+    # the job ends, then its operator at the window's next event (a user's mouse moves;
+    # here a window timer's), which hands its reports to the window
+    ticks = bpy.context.window_manager.event_timer_add(0.1, window=window())
+    try:
+        while not reports and time.time() - started < 120:
+            yield 0.2
+            if not bpy.app.is_job_running("RENDER"):
+                yield from redraw()
+                reports = [line for line in read_reports() if MISSING in line]
+    finally:
+        bpy.context.window_manager.event_timer_remove(ticks)
+    view.render_display_type = display
     (render.engine, render.resolution_x, render.resolution_y,
      render.resolution_percentage) = saved
-    check("F12 with a data set's .lod missing renders the frame and warns in one line",
-          returned == {"FINISHED"} and len(reports) == 1 and said in reports[0]
-          and "Warning" in reports[0],
-          f"render.render() returned {sorted(returned)}{f' ({raised})' if raised else ''}; "
+    check("F12 with a data set's .lod missing renders the frame and says so in one report",
+          "RAISED" not in returned and engine.last_frame and reports == [said],
+          f"render.render('INVOKE_DEFAULT') returned {sorted(returned)}"
+          f"{f' ({raised})' if raised else ''}; frame rendered: {bool(engine.last_frame)}; "
           f"Info reports naming it: {reports}")
     obj = bpy.data.objects[name]
     bpy.context.view_layer.objects.active = obj
