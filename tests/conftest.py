@@ -38,6 +38,24 @@ def pytest_collection_modifyitems(items):
             item.add_marker(folder)
 
 
+VIRION = "petworld-sarscov2.bcif"
+#: Each ingredient of the virion: name, model, atoms of one copy, copies (the data manifest,
+#: counted by two readers; pdbx_model.instances gives the same copies).
+INGREDIENTS = [("E", 1, 16_875, 50), ("M", 2, 17_942, 100), ("M2", 3, 18_074, 100),
+               ("S", 4, 85_354, 30), ("membrane_rho", 5, 14_537, 340),
+               ("membrane_tri", 6, 7_031, 40), ("Nest", 7, 36_380, 28),
+               ("Pyramid", 8, 36_380, 8)]
+VIRION_ATOMS = 13_539_470
+
+
+@pytest.fixture(scope="session")
+def lod_virion(tmp_path_factory):
+    """PetWorld's virion, assembly 1, instanced (8 ingredients, 696 copies), built once."""
+    path = tmp_path_factory.mktemp("lod") / "virion.lod"
+    build_lod(data_file(VIRION), path, assembly="1", jobs=2)
+    return path
+
+
 @pytest.fixture(scope="session")
 def lod_1f2n(tmp_path_factory):
     """1f2n assembly 1 (283,800 atoms: 60 instances of its 4,730) built once, with --jobs 2."""

@@ -33,6 +33,8 @@ def sync_chain_groups(settings):
     except LodFormatError:
         return
     names, group, copies = dataset.chain_groups
+    if dataset.ensemble:  # an ingredient's copies, not its chains'
+        copies = dataset.ingredients[1]
     groups = settings.chain_groups
     if [g.name for g in groups] == list(names):
         for entry, count in zip(groups, copies.tolist()):
@@ -78,9 +80,12 @@ def colour_lines(settings, dataset):
     lines.append((coarse_meaning(scheme, settings.coarse_colour), "BLANK1"))
     hidden = sum(not g.show for g in settings.chain_groups)
     if hidden:
-        chains = sum(g.copies for g in settings.chain_groups if not g.show)
-        lines.append((f"{hidden} of {len(settings.chain_groups)} chain groups hidden "
-                      f"({chains:,} chain{'' if chains == 1 else 's'})", "HIDE_ON"))
+        copies = sum(g.copies for g in settings.chain_groups if not g.show)
+        what, each = (("ingredients", "cop{}".format("y" if copies == 1 else "ies"))
+                      if dataset.ensemble else
+                      ("chain groups", "chain" if copies == 1 else "chains"))
+        lines.append((f"{hidden} of {len(settings.chain_groups)} {what} hidden", "HIDE_ON"))
+        lines.append((f"({copies:,} {each})", "BLANK1"))
     return lines
 
 
@@ -171,15 +176,27 @@ def draw_colour(layout, settings):
     if not len(groups):
         layout.operator(MOLOD_OT_chain_groups_sync.bl_idname, icon="FILE_REFRESH")
         return
-    chains = sum(g.copies for g in groups)
-    layout.label(text=f"Chains: {len(groups):,}" if chains == len(groups) else
-                 f"Chains: {chains:,} in {len(groups):,} groups (by chain id)")
+    layout.label(text=_groups_heading(groups, dataset))
     layout.template_list("MOLOD_UL_chain_groups", "", settings, "chain_groups", settings,
                          "chain_group_index", rows=4)
+    if dataset.ensemble and settings.chain_group_index < len(groups):
+        names, copies, atoms = dataset.ingredients
+        index = settings.chain_group_index
+        layout.label(text=f"{names[index]}: {copies[index]:,} × "
+                          f"{atoms[index] // max(copies[index], 1):,} atoms")
     row = layout.row(align=True)
     for action, icon in (("SHOW_ALL", "HIDE_OFF"), ("ISOLATE", "SOLO_ON"),
                          ("INVERT", "ARROW_LEFTRIGHT"), ("SCHEME_COLOURS", "LOOP_BACK")):
         row.operator(MOLOD_OT_chain_visibility.bl_idname, text="", icon=icon).action = action
+
+
+def _groups_heading(groups, dataset):
+    """The line above the list: its chains, or an ensemble's ingredients and copies."""
+    copies = sum(g.copies for g in groups)
+    if dataset.ensemble:
+        return f"Ingredients: {len(groups):,}, {copies:,} copies"
+    return (f"Chains: {len(groups):,}" if copies == len(groups) else
+            f"Chains: {copies:,} in {len(groups):,} groups")
 
 
 #: Registered before the panels (:data:`.ui.CLASSES`).

@@ -28,7 +28,8 @@ from ..core.collect import COLLECT_FOLDER
 from ..core.errors import InputError, LodFormatError
 from ..core.units import BLENDER_UNITS_PER_ANGSTROM
 
-__all__ = ["add_dataset_object", "cancel_imports", "cancel_listings", "CLASSES"]
+__all__ = ["add_dataset_object", "cancel_imports", "cancel_listings", "user_cache_dir",
+           "CLASSES"]
 
 #: Imports still running: cancelled when a file is loaded or the extension unregisters.
 _RUNNING = set()
@@ -149,7 +150,7 @@ def cancel_listings():
         bpy.app.timers.unregister(_redraw_when_listed)
 
 
-def _user_cache_dir():
+def user_cache_dir():
     """The extension's user folder (kept across updates), or Blender's config folder when
     molod runs as a plain add-on or from a checkout."""
     parts = __package__.split(".")  # bl_ext.REPOSITORY.molod.molod_addon.blender
@@ -270,9 +271,9 @@ class MOLOD_OT_import_structure(_BuildingOperator, bpy.types.Operator):
                     "the view skip and coarsen more precisely, at more pages to manage")
     method: bpy.props.EnumProperty(name="Clustering", items=_METHODS, default="centroid")
     altloc: bpy.props.EnumProperty(
-        name="Alternate locations", items=_ALTLOCS, default="first",
-        description="Which of an atom's alternate locations to keep (the file may give "
-                    "several)")
+        name="Altlocs", items=_ALTLOCS, default="first",
+        description="Which of an atom's alternate locations (altlocs) to keep, where the "
+                    "file gives several")
     instanced: bpy.props.BoolProperty(
         name="Copies as instances", default=True,
         description="Store the assembly's unit once and each copy as a transform of it "
@@ -294,18 +295,24 @@ class MOLOD_OT_import_structure(_BuildingOperator, bpy.types.Operator):
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
+    #: The file browser's settings, in order, and how each is drawn: "SPLIT", its name in
+    #: the label column (two fifths of the narrow sidebar); "WHOLE", its name within a field
+    #: or beside a checkbox the sidebar's width. A name that does not fit its place is cut
+    #: off (the GUI check measures each against the real sidebar).
+    DIALOG = (("pdb_id", "SPLIT"), ("assembly", "SPLIT"), ("max_atoms_per_page", "WHOLE"),
+              ("method", "SPLIT"), ("altloc", "SPLIT"), ("instanced", "WHOLE"),
+              ("cache_location", "SPLIT"))
+
     def draw(self, context):
         layout = self.layout
-        layout.use_property_split = True
-        if bpy.app.online_access:
-            layout.prop(self, "pdb_id")
-        layout.prop(self, "assembly")
-        self._draw_assemblies(layout.column(align=True))
-        layout.prop(self, "max_atoms_per_page")
-        layout.prop(self, "method")
-        layout.prop(self, "altloc")
-        layout.prop(self, "instanced")
-        layout.prop(self, "cache_location")
+        for name, place in self.DIALOG:
+            if name == "pdb_id" and not bpy.app.online_access:
+                continue
+            row = layout.row()
+            row.use_property_split = place == "SPLIT"
+            row.prop(self, name)
+            if name == "assembly":
+                self._draw_assemblies(layout.column(align=True))
 
     def _draw_assemblies(self, column):
         listing = _listing(self.filepath)
@@ -346,7 +353,7 @@ class MOLOD_OT_import_structure(_BuildingOperator, bpy.types.Operator):
         verb = "reused" if reused else (
             "built" if self._job.scheduler is None else f"built on Dask {self._job.scheduler}")
         self.report({"INFO"}, f"molod: {holder.name}: {dataset.points_total:,} atoms in "
-                              f"{dataset.n_pages} pages ({verb} {path})")
+                              f"{dataset.pages_said()} ({verb} {path})")
         return {"FINISHED"}
 
     def _parameters(self):
@@ -385,7 +392,7 @@ class MOLOD_OT_import_structure(_BuildingOperator, bpy.types.Operator):
 
     def _cache_dir(self):
         if self.cache_location == "USER":
-            return _user_cache_dir()
+            return user_cache_dir()
         if not bpy.data.filepath:
             raise InputError("the .blend is not saved: save it first, or cache in the "
                              "user folder")
@@ -488,11 +495,11 @@ class MOLOD_OT_rebuild_lod(_BuildingOperator, bpy.types.Operator):
                 raise InputError(f"cannot rebuild {lod}: its structure file {structure} is "
                                  f"missing, and fetching {source.pdb_id} from the PDB again "
                                  "needs online access (Preferences > System > Network)")
-            fetched = _user_cache_dir() / "pdb"
+            fetched = user_cache_dir() / "pdb"
             structure = _writable_place(structure or fetch.fetch_target(fetched, source.pdb_id),
                                         fetched)
             download = fetch.FetchJob(source.pdb_id, structure, _PDB_URL)
-        output = _writable_place(lod, _user_cache_dir())
+        output = _writable_place(lod, user_cache_dir())
         if external_data.library_of(obj) is not None and (
                 output != lod or download is not None):
             library = external_data.library_of(obj).filepath
@@ -531,7 +538,7 @@ class MOLOD_OT_rebuild_lod(_BuildingOperator, bpy.types.Operator):
                 if area.type == "VIEW_3D":
                     area.tag_redraw()
         self.report({"INFO"}, f"molod: rebuilt {self._output} from {self._structure} "
-                              f"({dataset.points_total:,} atoms in {dataset.n_pages} pages) "
+                              f"({dataset.points_total:,} atoms in {dataset.pages_said()}) "
                               f"for {', '.join(self._names)}")
         return {"FINISHED"}
 

@@ -79,11 +79,11 @@ def _no_statistics(stats):
 
 def _surface_statistics(stats):
     """The surface's lists (the frame's, shared by its surface data sets)."""
-    lines = [(f"Surface: {stats['surface_entries']:,} list entries, "
-              f"longest list {stats['surface_max_list']}", "NONE")]
+    lines = [(f"Surface: {stats['surface_entries']:,} entries", "NONE"),
+             (f"    longest list {stats['surface_max_list']}", "NONE")]
     if stats["surface_overflow"]:
-        lines.append((f"{stats['surface_overflow']:,} entries over the GPU budget left out",
-                      "INFO"))
+        lines += [(f"{stats['surface_overflow']:,} entries over", "INFO"),
+                  ("the GPU budget left out", "BLANK1")]
     return lines
 
 

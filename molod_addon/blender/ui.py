@@ -14,7 +14,8 @@ from ..core.errors import LodFormatError
 from ..core.framing import view_distances
 from ..core.settings import belonging_to, shown
 
-__all__ = ["CLASSES", "menu_import", "menu_cameras", "menu_external_data"]
+__all__ = ["CLASSES", "menu_import", "menu_cameras", "menu_external_data", "lod_place",
+           "statistics_lines"]
 
 
 class MOLOD_PT_data_sets(bpy.types.Panel):
@@ -43,7 +44,11 @@ class MOLOD_PT_data_sets(bpy.types.Panel):
         column = layout.column(align=True)
         for line in summary:
             column.label(text=line)
-        layout.prop(settings, "lod_path", text="")
+        if unopened is None:  # a path field shows only its middle: where, and a button
+            row = column.row()
+            row.label(text=lod_place(path))
+            row.operator("wm.path_open", text="", icon="FILEBROWSER",
+                         emboss=False).filepath = os.path.dirname(path)
         if unopened is not None:
             _draw_unopened(layout, obj, path, unopened)
         else:
@@ -64,6 +69,7 @@ def _draw_unopened(layout, obj, path, error):
     problem = "The .lod file is missing" if not os.path.exists(path) else (
         error[len(path):].lstrip(": ").capitalize())
     column.label(text=problem, icon="ERROR")
+    box.prop(obj.molod, "lod_path", text="")  # to point the data set at the file elsewhere
     source = obj.molod.source
     if not source.kept:
         column.label(text="No structure file is kept to rebuild it")
@@ -75,6 +81,18 @@ def _draw_unopened(layout, obj, path, error):
     column.label(text=built, icon="FILE")
     box.prop(source, "path", text="")
     box.operator(operators.MOLOD_OT_rebuild_lod.bl_idname, text="Rebuild", icon="FILE_REFRESH")
+
+
+def lod_place(path):
+    """Where the .lod file at `path` is kept, in a few words that fit the sidebar."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if bpy.data.filepath:
+        blend_folder = os.path.dirname(os.path.abspath(bpy.data.filepath))
+        if external_data.blend_relative(path, blend_folder) is not None:
+            return "File beside the .blend"
+    if folder == str(operators.user_cache_dir()):
+        return "File in the user cache"
+    return f"File in {os.path.basename(folder) or folder}"
 
 
 def _draw_outside_the_blend(layout, obj, path):
@@ -127,6 +145,7 @@ class _DataSetSubpanel:
 
 class MOLOD_PT_colour(_DataSetSubpanel, bpy.types.Panel):
     bl_label = "Colour"
+    bl_order = 0
 
     def draw(self, context):
         layout = self.layout  # no property split: the sidebar is too narrow for its labels
@@ -138,6 +157,7 @@ class MOLOD_PT_colour(_DataSetSubpanel, bpy.types.Panel):
 
 class MOLOD_PT_level_of_detail(_DataSetSubpanel, bpy.types.Panel):
     bl_label = "Level of detail"
+    bl_order = 2
 
     def draw(self, context):
         layout = self.layout  # no property split: the sidebar is too narrow for its labels
@@ -196,6 +216,7 @@ def _draw_framerate(layout, name):
 
 class MOLOD_PT_statistics(_DataSetSubpanel, bpy.types.Panel):
     bl_label = "Last frame"
+    bl_order = 3
 
     def draw(self, context):
         layout = self.layout
@@ -210,23 +231,30 @@ class MOLOD_PT_statistics(_DataSetSubpanel, bpy.types.Panel):
             layout.label(text="Not drawn yet")
             return
         column = layout.column(align=True)
-        column.label(text=f"Pages: {stats['pages_visible']:,} visible, "
-                          f"{stats['pages_resident']:,} resident of {stats['pages_total']:,}")
-        column.label(text=f"Points: {stats['points_drawn']:,} of {stats['points_total']:,} "
-                          "atoms")
-        for level, count in sorted(stats["points_drawn_per_level"].items()):
-            column.label(text=f"    level {level}: {count:,}")
-        if stats["points_occluded"]:
-            column.label(text=f"Hidden, not drawn: {stats['points_occluded']:,} "
-                              f"({stats['occlusion_passes']} passes)")
-        column.label(text=f"Uploaded: {stats['pages_uploaded']} pages; "
-                          f"GPU {stats['gpu_bytes'] / 1e6:,.0f} MB")
-        if stats["pages_overflow"]:
-            column.label(text=f"{stats['pages_overflow']} pages over the GPU budget drawn "
-                              "coarsely", icon="INFO")
-        for text, icon in BLENDER_STYLES[context.active_object.molod.style].statistics(stats):
+        for text, icon in statistics_lines(stats, obj.molod.style):
             column.label(text=text, icon=icon)
-        column.label(text=f"Frame: {stats['frame_ms']:.1f} ms")
+
+
+def statistics_lines(stats, style):
+    """The Last frame panel's lines, (text, icon), for a frame's `stats` (the renderer's
+    FrameStats as a dict) drawn in `style`: each short enough for the sidebar."""
+    lines = [(f"Pages: {stats['pages_visible']:,} seen of {stats['pages_total']:,}", "NONE"),
+             (f"    {stats['pages_resident']:,} on the GPU", "NONE"),
+             (f"Points: {stats['points_drawn']:,}", "NONE"),
+             (f"    of {stats['points_total']:,} atoms", "NONE")]
+    lines += [(f"    level {level}: {count:,}", "NONE")
+              for level, count in sorted(stats["points_drawn_per_level"].items())]
+    if stats["points_occluded"]:
+        lines += [(f"Hidden: {stats['points_occluded']:,} points", "NONE"),
+                  (f"    in {stats['occlusion_passes']} passes", "NONE")]
+    lines.append((f"Uploaded: {stats['pages_uploaded']:,} pages", "NONE"))
+    lines.append((f"GPU: {stats['gpu_bytes'] / 1e6:,.0f} MB", "NONE"))
+    if stats["pages_overflow"]:
+        lines += [(f"{stats['pages_overflow']:,} pages over the budget", "INFO"),
+                  ("drawn coarsely", "BLANK1")]
+    lines += BLENDER_STYLES[style].statistics(stats)
+    lines.append((f"Frame: {stats['frame_ms']:.1f} ms", "NONE"))
+    return lines
 
 
 def _draw_shading(layout, settings):
@@ -244,7 +272,7 @@ class MOLOD_PT_effects(bpy.types.Panel):
     bl_region_type = "UI"
     bl_category = "molod"
     bl_parent_id = "MOLOD_PT_data_sets"
-    bl_options = {"DEFAULT_CLOSED"}
+    bl_order = 1  # open, after Colour: what a first picture looks like is set there
 
     def draw(self, context):
         layout = self.layout  # no property split: the sidebar is too narrow for its labels
@@ -302,5 +330,5 @@ def menu_import(self, context):
                          text="Level-of-detail file (molod .lod)")
 
 
-CLASSES = (MOLOD_PT_data_sets, MOLOD_PT_level_of_detail, MOLOD_PT_colour,
-           MOLOD_PT_statistics, MOLOD_PT_effects, MOLOD_PT_render)
+CLASSES = (MOLOD_PT_data_sets, MOLOD_PT_colour, MOLOD_PT_effects, MOLOD_PT_level_of_detail,
+           MOLOD_PT_statistics, MOLOD_PT_render)

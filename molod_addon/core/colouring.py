@@ -17,7 +17,7 @@ __all__ = ["SCHEMES", "SCHEME_NEEDS", "COARSE_RULES", "DEFAULT_COARSE", "ChainSt
            "Colouring", "chain_groups", "coarse_meaning"]
 
 #: The colour schemes, in the order the UI offers them.
-SCHEMES = ("ELEMENT", "CHAIN", "RESIDUE", "ENTITY", "BFACTOR")
+SCHEMES = ("ELEMENT", "CHAIN", "RESIDUE", "ENTITY", "BFACTOR", "INGREDIENT")
 #: The optional ``.lod`` field each scheme needs (:data:`preprocess.lodfile.OPTIONAL_ATOM_FIELDS`)
 #: and what it is called; files built before those fields offer only Element and Chain.
 SCHEME_NEEDS = {"RESIDUE": ("residue_name", "residue names"),
@@ -40,7 +40,7 @@ def coarse_meaning(scheme, coarse):
     if scheme == "BFACTOR":
         return "the mean B-factor of its atoms"
     what = {"ELEMENT": "element", "CHAIN": "chain", "RESIDUE": "residue type",
-            "ENTITY": "molecule"}.get(scheme, "colour")
+            "ENTITY": "molecule", "INGREDIENT": "ingredient"}.get(scheme, "colour")
     if coarse == "MEAN":
         return f"the mean {what} colour of its atoms"
     return f"the {what} most of its atoms have"
@@ -106,7 +106,7 @@ class Colouring:
                              f"{', '.join(COARSE_RULES)})")
 
 
-def chain_groups(chain_names, assembly):
+def chain_groups(chain_names, assembly, ensemble=False):
     """
     The chain groups of a ``.lod``'s chains.
 
@@ -117,6 +117,9 @@ def chain_groups(chain_names, assembly):
     assembly : str or None
         The file's ``assembly``: its chains are named ``<chain>_<operator>``; without one,
         each chain is a group of its own (a deposited chain id may hold a ``_``).
+    ensemble : bool, optional
+        The file is an ensemble of ingredients, whose chains are named
+        ``<ingredient>/<chain>_<operator>``: a group is an ingredient, all its chains.
 
     Returns
     -------
@@ -128,7 +131,9 @@ def chain_groups(chain_names, assembly):
         Chains in each group.
     """
     names = [str(name) for name in chain_names]
-    if assembly is not None:
+    if ensemble:
+        names = [name.split("/", 1)[0] for name in names]
+    elif assembly is not None:
         names = [name.rsplit("_", 1)[0] if "_" in name else name for name in names]
     unique, first, group = np.unique(np.array(names, dtype=object) if names else
                                      np.zeros(0, object), return_index=True,

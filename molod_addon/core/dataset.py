@@ -221,17 +221,28 @@ class Dataset:
                    else f"model {self.metadata.get('model', 1)} as deposited")
         name = self.metadata.get("assembly_name")  # absent in files built before it was kept
         on_disk = os.path.getsize(self.path) if not self._gone else 0
-        atoms, pages = _counted(self.points_total, "atom"), _counted(self.n_pages, "page")
-        if self.instanced:  # its pages are the copies': say what is stored
-            stored = _counted(len(self.stored_box_min), "page")
-            size = [f"{atoms}, {self.n_levels} levels",
-                    f"{self.n_instances:,} cop{'y' if self.n_instances == 1 else 'ies'} of "
-                    f"{self.metadata['atoms']:,} atoms stored in {stored}"]
+        if self.instanced:  # its pages are the copies': say what is stored, and how
+            copies = _counted(self.n_instances, "copy", "copies")
+            units = len(self.metadata["prototypes"])
+            of = (f"{self.metadata['atoms']:,} atoms" if units == 1 else
+                  f"{units} units ({self.metadata['atoms']:,} atoms)")
+            size = [f"{_counted(self.points_total, 'atom')}, {self.n_levels} levels",
+                    f"{copies} of {of}", self.pages_said()]
         else:
-            size = [f"{atoms} in {pages}, {self.n_levels} levels"]
+            size = [f"{_counted(self.points_total, 'atom')} in {self.pages_said()}, "
+                    f"{self.n_levels} levels"]
         return [f"{source.get('name') or 'no source file'}, {made_of}",
                 *([f"“{name}”"] if name else []), *size,
                 f"{on_disk / 1e6:,.1f} MB on disk" if on_disk else "file gone"]
+
+    def pages_said(self):
+        """Its pages for a user, the same in the import's report and the sidebar: an
+        instanced file's are its copies' pages, of which it stores fewer ("1,680 pages,
+        1 stored")."""
+        pages = _counted(self.n_pages, "page")
+        if not self.instanced:
+            return pages
+        return f"{pages}, {len(self.stored_box_min):,} stored"
 
     def available(self):
         """False once the file has disappeared from disk (the caller says so, once)."""
@@ -259,12 +270,16 @@ class Dataset:
         Chain only)."""
         present = self._lod.optional_fields
         return tuple(scheme for scheme in SCHEMES
-                     if scheme not in SCHEME_NEEDS or SCHEME_NEEDS[scheme][0] in present)
+                     if (scheme != "INGREDIENT" or self.ensemble)
+                     and (scheme not in SCHEME_NEEDS or SCHEME_NEEDS[scheme][0] in present))
 
     def missing_for(self, scheme):
         """Why `scheme` cannot colour this file, in a sentence for the UI; None when it can."""
         if scheme in self.colour_schemes:
             return None
+        if scheme == "INGREDIENT":
+            return ("This .lod has no ingredients: it is not an ensemble (a PetWorld model), "
+                    "or was built flattened")
         what = SCHEME_NEEDS[scheme][1]
         source = self.metadata.get("source", {})
         if not source.get("sha256"):
@@ -284,13 +299,45 @@ class Dataset:
         return None if table is None else (float(table["p5"]), float(table["p95"]))
 
     @property
+    def ensemble(self):
+        """Whether the file is an ensemble of ingredients (a PetWorld model read per model,
+        :mod:`preprocess.structure`): its prototypes name the ingredient each holds."""
+        return any("ingredient" in p for p in self.metadata.get("prototypes", ()))
+
+    @property
     def chain_groups(self):
         """The chain groups of the file (:func:`.colouring.chain_groups`): names, the group
-        of each chain, and chains per group."""
+        of each chain, and chains per group; an ensemble's groups are its ingredients."""
         if self._chain_groups is None:
             self._chain_groups = chain_groups(self.metadata["chain_names"],
-                                              self.metadata.get("assembly"))
+                                              self.metadata.get("assembly"), self.ensemble)
         return self._chain_groups
+
+    @property
+    def ingredients(self):
+        """
+        An ensemble's ingredients, in the order of its chain groups (one group each), or
+        None for another file.
+
+        Returns
+        -------
+        names : tuple of str
+        copies : ndarray, dtype=int64, shape=(n_ingredients,)
+            Copies of each placed in the scene.
+        atoms : ndarray, dtype=int64, shape=(n_ingredients,)
+            Atoms of each in the scene, over all its copies.
+        """
+        if not self.ensemble:
+            return None
+        names = self.chain_groups[0]
+        index = {name: i for i, name in enumerate(names)}
+        copies = np.zeros(len(names), np.int64)
+        atoms = np.zeros(len(names), np.int64)
+        for prototype in self.metadata["prototypes"]:
+            i = index[prototype["ingredient"]]
+            copies[i] += prototype["instances"]
+            atoms[i] += prototype["instances"] * prototype["atoms"]
+        return names, copies, atoms
 
     def colours(self, page, level, colouring="ELEMENT"):
         """
@@ -362,6 +409,29 @@ class Dataset:
         visible = 2 * np.bincount(cluster[shown], minlength=n_points) >= counted
         return np.where(visible, words, np.uint32(0))
 
+    def hidden_pages(self, chains):
+        """
+        The pages of copies whose chains are all hidden by `chains` (a
+        :class:`~.colouring.ChainStyle`): a hidden ingredient's or chain's copies, which a
+        frame leaves out before it plans them.
+
+        Returns
+        -------
+        ndarray, dtype=bool, shape=(n_pages,) or None
+            None where nothing is hidden, or the file is flattened (its pages mix chains:
+            their hidden points are left out when drawn).
+        """
+        hidden_chain, _ = self._chain_style_tables(chains)
+        if hidden_chain is None or self._instance_chains is None:
+            return None
+        chains_of, start = self._instance_chains
+        shown = np.add.reduceat(~hidden_chain[chains_of], start) if len(chains_of) else (
+            np.zeros(0, np.int64))
+        # an instance without chains cannot be reduced: reduceat repeats its neighbour's
+        empty = np.diff(np.append(start, len(chains_of))) == 0
+        hidden_instance = (shown == 0) & ~empty
+        return hidden_instance[self.page_instance]
+
     def changed_chains(self, before, after):
         """
         The chains whose colours differ between two colourings of this file.
@@ -403,6 +473,8 @@ class Dataset:
             return self._element_colours[fields["element"]]
         if scheme == "CHAIN":
             return palette.chain_colours(fields["chain"])
+        if scheme == "INGREDIENT":  # the Chain palette, by the chain's group
+            return palette.chain_colours(self.chain_groups[1][fields["chain"]])
         if scheme == "RESIDUE":
             return self._residue_colours[fields["residue_name"]]
         return palette.entity_colours(fields["entity"])
@@ -460,5 +532,5 @@ class Dataset:
         return cluster.astype(np.int64)
 
 
-def _counted(n, noun):
-    return f"{n:,} {noun}" + ("" if n == 1 else "s")
+def _counted(n, noun, plural=None):
+    return f"{n:,} {noun if n == 1 else plural or noun + 's'}"

@@ -166,7 +166,9 @@ SETTINGS = (
                                       "of ligand, the water (PDBx entities, or a PDB file's "
                                       "COMPND molecules)"),
                ("BFACTOR", "B-factor", "Blue (low) through white to red (high), between the "
-                                       "data set's 5th and 95th percentile B-factor")),
+                                       "data set's 5th and 95th percentile B-factor"),
+               ("INGREDIENT", "Ingredient", "One colour per ingredient of an ensemble (a "
+                                            "PetWorld virion's proteins and membrane)")),
         flag="--colour"),
     _data_set(
         "coarse_colour", "ENUM", DEFAULT_COARSE, "Coarse colour",

@@ -74,10 +74,11 @@ def test_the_sidebar_shows_a_styles_own_settings_and_statistics_under_it_alone(t
     after_style = surface.index(("prop", "style")) + 1
     assert surface[after_style:after_style + 2] == [("prop", "sharpness"),
                                                     ("prop", "mesh_spacing")]
-    assert ("label", "Surface: 12,345 list entries, longest list 7", "NONE") in surface
-    assert ("label", "2,000 entries over the GPU budget left out", "INFO") in surface
+    surface_lines = [("label", "Surface: 12,345 entries", "NONE"),
+                     ("label", "    longest list 7", "NONE"),
+                     ("label", "2,000 entries over", "INFO"),
+                     ("label", "the GPU budget left out", "BLANK1")]
+    assert all(line in surface for line in surface_lines)
     # the spheres draw the same less the surface's own lines
     assert spheres == [entry for entry in surface if entry not in (
-        ("prop", "sharpness"), ("prop", "mesh_spacing"),
-        ("label", "Surface: 12,345 list entries, longest list 7", "NONE"),
-        ("label", "2,000 entries over the GPU budget left out", "INFO"))]
+        ("prop", "sharpness"), ("prop", "mesh_spacing"), *surface_lines)]

@@ -74,6 +74,25 @@ def saved_scene(tmp_path):
     return scene
 
 
+def test_the_sidebar_opens_with_colour_and_effects_first_and_open():
+    import bpy
+
+    import molod_addon
+
+    molod_addon.register()
+    try:  # the registered panels, as Blender orders a parent's subpanels (bl_order)
+        subpanels = sorted((panel for name in dir(bpy.types)
+                            if name.startswith("MOLOD_PT")
+                            for panel in [getattr(bpy.types, name)]
+                            if getattr(panel, "bl_parent_id", "") == "MOLOD_PT_data_sets"),
+                           key=lambda panel: panel.bl_order)
+        assert [(panel.bl_label, "DEFAULT_CLOSED" in getattr(panel, "bl_options", ()))
+                for panel in subpanels] == [("Colour", False), ("Effects", False),
+                                            ("Level of detail", False), ("Last frame", False)]
+    finally:
+        molod_addon.unregister()
+
+
 def test_import_builds_once_then_reuses_and_adds_a_centred_empty(saved_scene, tmp_path):
     import bpy
 

@@ -78,8 +78,8 @@ def test_the_panel_says_what_a_coarse_point_means_and_why_a_scheme_is_missing(tm
         "Drawn by element meanwhile", "A coarse point shows",
         "the element most of its atoms have"]
     settings.chain_groups["A"].show = False
-    assert colour_lines(settings, dataset)[-1] == ("1 of 1 chain groups hidden (1 chain)",
-                                                  "HIDE_ON")
+    assert colour_lines(settings, dataset)[-2:] == [("1 of 1 chain groups hidden", "HIDE_ON"),
+                                                   ("(1 chain)", "BLANK1")]
 
 
 class _Layout:
@@ -136,7 +136,7 @@ def test_the_colour_panel_and_its_chain_list_draw_what_exists(lod_1f2n):
         obj.molod.colour_scheme = scheme
         ui.MOLOD_PT_colour.draw(SimpleNamespace(layout=_Layout(drawn)), context)
     assert ("list", "chain_groups") in drawn
-    assert ("label", "Chains: 180 in 3 groups (by chain id)") in drawn
+    assert ("label", "Chains: 180 in 3 groups") in drawn
     assert any(kind == "label" and text.startswith("Blue ") and text.endswith(" Å²")
                for kind, text in drawn)  # the B-factor scale
     row = _Layout(drawn)

@@ -69,6 +69,6 @@ def test_the_summary_says_what_the_data_set_is(lod_1f2n, tmp_path):
     size_mb = lod_1f2n.stat().st_size / 1e6
     assert Dataset(lod_1f2n).summary() == [
         "1f2n.cif, assembly 1", "“complete icosahedral assembly”", "283,800 atoms, 8 levels",
-        "60 copies of 4,730 atoms stored in 1 page", f"{size_mb:,.1f} MB on disk"]
+        "60 copies of 4,730 atoms", "60 pages, 1 stored", f"{size_mb:,.1f} MB on disk"]
     one = Dataset(atoms_lod(tmp_path / "one.lod", [[0, 0, 0]]))
     assert one.summary()[:2] == ["one.lod, model 1 as deposited", "1 atom in 1 page, 8 levels"]

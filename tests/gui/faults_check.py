@@ -185,7 +185,7 @@ def log_lines(containing):
 # --- state of the session --------------------------------------------------------------------
 
 def cache_dir():
-    return Path(module("blender.operators")._user_cache_dir())
+    return Path(module("blender.operators").user_cache_dir())
 
 
 def cache_entries():

@@ -242,6 +242,14 @@ def main():
     full = yield from full_view(obj, copies)
     yield from close_view(obj, copies, full)
     yield from realize_instances(obj)
+    area, _, space = view3d()
+    space.show_region_ui = True
+    for region in area.regions:
+        if region.type == "UI":
+            region.active_panel_category = "molod"
+    bpy.context.view_layer.objects.active = obj
+    yield from redraw()
+    base.sidebar_labels_fit(obj)
     note(f"timings: {RESULT['timings']}")
 
 

@@ -353,7 +353,7 @@ def install():
 
 def import_structure():
     operators = importlib.import_module(f"{PACKAGE}.molod_addon.blender.operators")
-    cache = Path(operators._user_cache_dir())
+    cache = Path(operators.user_cache_dir())
     RESULT["cache_dir"] = str(cache)
     for old in cache.glob("*.lod"):  # a clean build, not a reused one
         old.unlink()
@@ -1231,6 +1231,101 @@ def human_screenshot(obj):
     yield from redraw(frames=2)
     yield 0.5
     yield from screenshot("window")
+    sidebar_labels_fit(obj)
+
+
+# --- labels: each fits the place it is drawn in, measured with Blender's font -------------
+
+#: What a label in the 3D view's sidebar loses to the region's edges (Blender 4.3 at 1x: the
+#: category tabs, the panel's and the layout's margins, the label's padding); an icon takes
+#: ICON_PX more. A label wider than what is left is cut off with "…".
+SIDEBAR_MARGIN_PX, ICON_PX = 70, 20
+#: The file browser's settings region: its margins, and the share of a row a property
+#: split's label gets (UI_ITEM_PROP_SEP_DIVIDE) less its padding; a checkbox's box and a
+#: number field's value take FIELD_PX beside their name. Calibrated on Blender 4.3's cuts:
+#: in the 249 px region, "Atoms per page" (84 px) in the label column was cut off.
+DIALOG_MARGIN_PX, SPLIT_SHARE, LABEL_PAD_PX, FIELD_PX = 24, 0.4, 12, 48
+
+
+def text_px(text):
+    """The width of `text` in pixels as Blender's UI font draws it in this window."""
+    import blf
+    preferences = bpy.context.preferences
+    blf.size(0, preferences.ui_styles[0].widget.points * preferences.system.ui_scale)
+    return blf.dimensions(0, text)[0]
+
+
+def cut_off(texts, width):
+    """Of (text, icon) pairs, those wider than `width` pixels less the margins, with their
+    widths."""
+    scale = bpy.context.preferences.system.ui_scale
+    room = width - SIDEBAR_MARGIN_PX * scale
+    return [(text, round(text_px(text))) for text, icon in texts
+            if text_px(text) + (ICON_PX * scale if icon != "NONE" else 0) > room]
+
+
+def import_dialog_fits():
+    """Generator: File > Import's file browser opened as a user opens it; each of molod's
+    settings' names fits the place its sidebar gives it (then the browser is cancelled)."""
+    operator = bpy.types.MOLOD_OT_import_structure
+    with override():
+        returned = bpy.ops.molod.import_structure("INVOKE_DEFAULT")
+    browser = None
+    for _ in range(40):
+        yield 0.25
+        browser = next(((w, a) for w in bpy.context.window_manager.windows
+                        for a in w.screen.areas if a.type == "FILE_BROWSER"), None)
+        if browser is not None:
+            break
+    if browser is None:
+        check("the import's file browser opens", False,
+              f"import_structure('INVOKE_DEFAULT') returned {sorted(returned)}; no file browser")
+        return
+    browser_window, area = browser
+    for _ in range(40):  # its regions are laid out at its first redraw
+        width = next(r for r in area.regions if r.type == "TOOL_PROPS").width
+        if width > 1:
+            break
+        yield 0.25
+    regions = {r.type: (r.width, r.height) for r in area.regions}
+    scale = bpy.context.preferences.system.ui_scale
+    room = width - DIALOG_MARGIN_PX * scale
+    measured, cut = [], []
+    for name, place in operator.DIALOG:
+        label = bpy.ops.molod.import_structure.get_rna_type().properties[name].name
+        need = text_px(label) + (0 if place == "SPLIT" else FIELD_PX * scale)
+        have = room * SPLIT_SHARE - LABEL_PAD_PX * scale if place == "SPLIT" else room
+        measured.append(f"{label} {need:.0f}/{have:.0f}")
+        if need > have:
+            cut.append(label)
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    with bpy.context.temp_override(window=browser_window, area=area, region=region):
+        bpy.ops.file.cancel()
+    yield 0.5
+    check("the import dialog's settings each show their whole name",
+          not cut, f"settings region {width} px (the browser's regions: {regions}); "
+          f"needed/available px: {', '.join(measured)}; cut off: {cut}")
+
+
+def sidebar_labels_fit(obj):
+    """The molod tab's lines about `obj` (what it is, where its file is, its last frame)
+    each fit the default sidebar."""
+    ui = importlib.import_module(f"{PACKAGE}.molod_addon.blender.ui")
+    scene = importlib.import_module(f"{PACKAGE}.molod_addon.blender.scene")
+    viewport = importlib.import_module(f"{PACKAGE}.molod_addon.blender.viewport")
+    area, _, _ = view3d()
+    width = next(r for r in area.regions if r.type == "UI").width
+    path = bpy.path.abspath(obj.molod.lod_path)
+    colour_panel = importlib.import_module(f"{PACKAGE}.molod_addon.blender.colour_panel")
+    dataset = scene.open_dataset(path)
+    lines = [(line, "NONE") for line in dataset.summary()]
+    lines += [(ui.lod_place(path), "FILEBROWSER")]
+    lines += colour_panel.colour_lines(obj.molod, dataset)
+    lines += ui.statistics_lines(viewport.last_stats[obj.name], obj.molod.style)
+    cut = cut_off(lines, width)
+    check(f"the sidebar's lines about {obj.name} fit its default width, uncut",
+          not cut, f"sidebar {width} px; {len(lines)} lines; cut off (text, px): {cut}; "
+          f"lines: {[text for text, _ in lines]}")
 
 
 def main():
@@ -1240,6 +1335,7 @@ def main():
     install()
     bpy.types.SpaceView3D.draw_handler_add(_post_view, (), "WINDOW", "POST_VIEW")
     prepare_scene()
+    yield from import_dialog_fits()
     obj = yield from import_structure()
     for other in bpy.data.objects:
         other.select_set(False)

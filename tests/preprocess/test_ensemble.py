@@ -12,16 +12,8 @@ from preprocess.pointcode import unpack_points
 from preprocess.structure import inspect_structure, read_instances, read_structure
 
 from cli_run import expect_one_line_error, run
-from conftest import ASSEMBLY_ROW_1F2N, data_file
+from conftest import ASSEMBLY_ROW_1F2N, INGREDIENTS, VIRION, VIRION_ATOMS, data_file
 
-VIRION = "petworld-sarscov2.bcif"
-#: Each ingredient of the virion: name, model, atoms of one copy, copies (the data manifest,
-#: counted by two readers; pdbx_model.instances gives the same copies).
-INGREDIENTS = [("E", 1, 16_875, 50), ("M", 2, 17_942, 100), ("M2", 3, 18_074, 100),
-               ("S", 4, 85_354, 30), ("membrane_rho", 5, 14_537, 340),
-               ("membrane_tri", 6, 7_031, 40), ("Nest", 7, 36_380, 28),
-               ("Pyramid", 8, 36_380, 8)]
-VIRION_ATOMS = 13_539_470
 
 
 @pytest.mark.slow
