@@ -6,6 +6,7 @@ groups' :class:`~..core.colouring.ChainStyle`) and camera matrices of a scene.
 
 import json
 import os
+from dataclasses import replace
 
 import bpy
 import numpy as np
@@ -150,9 +151,10 @@ def scene_items(depsgraph, report, visible=None):
         (:func:`.external_data.unopened_line`).
     visible : callable, optional
         ``visible(object)`` -> bool, a further filter on the original objects (a 3D view's
-        local view and collection visibility).
+        local view and collection visibility); an instance's is its instancer's.
     """
     items, unopened = [], {}
+    made = {}  # original object -> its DrawItem at the origin (None: its file does not open)
     for instance in depsgraph.object_instances:
         # settings from the original object: the evaluated copy does not see settings that
         # scripts change until something else re-evaluates the object
@@ -160,27 +162,40 @@ def scene_items(depsgraph, report, visible=None):
         settings = getattr(original, "molod", None)
         if settings is None or not settings.lod_path:
             continue
-        if visible is not None and not visible(original):
+        # an instance (of a collection, Geometry Nodes, particles) is seen where its
+        # instancer is: its source may be in a collection the view layer excludes
+        shown_by = instance.parent.original if instance.is_instance else original
+        if visible is not None and not visible(shown_by):
             continue
-        try:
-            dataset = open_dataset(external_data.lod_file(original))
-        except LodFormatError as error:
-            objects = unopened.setdefault(str(error), [])
-            if original not in objects:  # (instanced by a collection: one data set still)
-                objects.append(original)
-            continue
-        offset = np.eye(4)
-        offset[:3, 3] = settings.origin_offset
-        items.append(DrawItem(
-            dataset=dataset, model_matrix=np.array(instance.matrix_world) @ offset,
-            lod=settings.lod_settings(), colour_scheme=settings.colour_scheme,
-            coarse_colour=settings.coarse_colour, chain_style=chain_style(settings),
-            gpu_budget_mb=settings.gpu_budget_mb, overlay=settings.debug_overlay,
-            cull=settings.frustum_culling, occlusion=settings.occlusion_culling,
-            name=original.name, style=settings.style, sharpness=settings.sharpness))
+        key = original.as_pointer()
+        if key not in made:  # once per object, however many instances it has
+            made[key] = _item_at_origin(original, settings, unopened)
+        if made[key] is not None:
+            items.append(replace(made[key], model_matrix=np.array(
+                instance.matrix_world) @ made[key].model_matrix))
     for error, objects in unopened.items():
         report(external_data.unopened_line(objects, error))
     return items
+
+
+def _item_at_origin(original, settings, unopened):
+    """The DrawItem of data set object `original` (its ``molod`` `settings`) with its origin
+    offset as its model matrix; None, and its error noted in `unopened`, where its file does
+    not open."""
+    try:
+        dataset = open_dataset(external_data.lod_file(original))
+    except LodFormatError as error:
+        unopened.setdefault(str(error), []).append(original)
+        return None
+    offset = np.eye(4)
+    offset[:3, 3] = settings.origin_offset
+    return DrawItem(
+        dataset=dataset, model_matrix=offset, lod=settings.lod_settings(),
+        colour_scheme=settings.colour_scheme, coarse_colour=settings.coarse_colour,
+        chain_style=chain_style(settings), gpu_budget_mb=settings.gpu_budget_mb,
+        overlay=settings.debug_overlay, cull=settings.frustum_culling,
+        occlusion=settings.occlusion_culling, name=original.name, style=settings.style,
+        sharpness=settings.sharpness)
 
 
 def chain_style(settings):
