@@ -442,9 +442,10 @@ def _set_lod(settings, lod, dataset, scene):
     if lod == "auto":
         settings.lod_mode = "AUTO"
     elif lod == "framerate":
-        # the render engine keeps its renderer across the frames of --repeat, so the mode
-        # measures them and drops a level as it does in the viewport
+        # the render engine keeps its renderer across the frames of --repeat, and renders
+        # that adapt let the mode measure them and drop a level as it does in the viewport
         settings.lod_mode = "FRAMERATE"
+        scene.molod.framerate_in_renders = "ADAPT"
     elif lod == "distance":
         settings.lod_mode = "DISTANCE"
         centre, radius = _bounding_sphere(dataset)

@@ -8,7 +8,16 @@ Rendered shading it draws the same frame for the view (:func:`.viewport.draw_ren
 render settings, the data sets only (Blender draws no other object for an engine's Rendered
 view). Material Preview is EEVEE's, as with Cycles, and the viewport's draw handler
 composites the data sets there.
+
+A render's frame is a function of the scene at that frame alone, so that a render farm that
+splits an animation into frame ranges, each rendered by a process of its own, gets the frames
+one process renders: Auto's levels and blends follow from the frame's own camera, the page
+cache changes only what is uploaded, and Frame-rate mode, which adapts to the machine's speed
+and to the frames drawn before, is drawn as Auto unless the scene's *Frame-rate mode in
+renders* asks it to adapt (:func:`as_rendered`); either way the render says so.
 """
+
+import dataclasses
 
 import bpy
 import numpy as np
@@ -16,11 +25,12 @@ import numpy as np
 from . import external_data, viewport
 from . import scene as molod_scene
 
-__all__ = ["MolodRenderEngine", "last_frame", "CLASSES"]
+__all__ = ["MolodRenderEngine", "last_frame", "as_rendered", "CLASSES"]
 
 #: The last frame an engine rendered: "colour" (h, w, 4), "depth" (h, w, view distance in
 #: Blender units, 1e10 where empty), "stats" (:meth:`FrameStats.as_dict`), "view",
-#: "projection". For scripts and tests.
+#: "projection", "lod_modes" (the LOD mode each data set was drawn in, by object name). For
+#: scripts and tests.
 last_frame = {}
 
 
@@ -67,7 +77,14 @@ class MolodRenderEngine(bpy.types.RenderEngine):
         if view is None:
             self.report({"ERROR"}, "molod: the scene has no camera to render from")
             return
-        items = molod_scene.scene_items(depsgraph, self._not_drawn)
+        items, lod_modes, notes = as_rendered(
+            molod_scene.scene_items(depsgraph, self._not_drawn),
+            scene.molod.framerate_in_renders)
+        for line in notes:  # on stderr once per background process, as a missing file
+            if bpy.app.background:
+                external_data.say(line)
+            else:
+                self.report({"INFO"}, line)
         try:
             depth_of_field = molod_scene.camera_depth_of_field(depsgraph, view,
                                                                scene.molod.dof_max_coc)
@@ -88,7 +105,7 @@ class MolodRenderEngine(bpy.types.RenderEngine):
             colour = colour + background * (1 - colour[..., 3:4])
         last_frame.clear()
         last_frame.update(colour=colour, depth=depth, stats=stats.as_dict(), view=view,
-                          projection=projection)
+                          projection=projection, lod_modes=lod_modes)
 
         result = self.begin_result(0, 0, width, height)
         layer = result.layers[0]
@@ -96,6 +113,42 @@ class MolodRenderEngine(bpy.types.RenderEngine):
         if "Depth" in layer.passes:
             layer.passes["Depth"].rect = depth.reshape(-1, 1)
         self.end_result(result)
+
+
+def as_rendered(items, framerate_in_renders):
+    """
+    The draw items as a render draws them.
+
+    Parameters
+    ----------
+    items : list of DrawItem
+    framerate_in_renders : {"AUTO", "ADAPT"}
+        The scene's setting: items in Frame-rate mode are drawn in Auto mode (at their own
+        error in pixels), or adapt over the frames this process renders.
+
+    Returns
+    -------
+    items : list of DrawItem
+    lod_modes : dict of str to str
+        The LOD mode each item is drawn in, by name.
+    notes : list of str
+        One line for each item in Frame-rate mode: which mode it was drawn in, and why.
+    """
+    rendered, lod_modes, notes = [], {}, []
+    for item in items:
+        if item.lod.mode == "FRAMERATE":
+            if framerate_in_renders == "ADAPT":
+                notes.append(f"{item.name} is in Frame-rate mode and the scene's renders adapt "
+                             "it: frames depend on the machine's speed and on the frames this "
+                             "process rendered before")
+            else:
+                item = dataclasses.replace(item, lod=dataclasses.replace(item.lod, mode="AUTO"))
+                notes.append(f"{item.name} is in Frame-rate mode, which a render cannot "
+                             "reproduce (it adapts to the machine's speed): renders draw it in "
+                             f"Auto mode ({item.lod.error_pixels:g} px)")
+        rendered.append(item)
+        lod_modes[item.name] = item.lod.mode
+    return rendered, lod_modes, notes
 
 
 def _view_distance(window_depth, projection):

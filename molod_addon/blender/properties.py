@@ -153,7 +153,8 @@ class MolodDatasetSettings(bpy.types.PropertyGroup):
         return LodSettings(
             mode=self.lod_mode, basic_level=self.basic_level, render_level=self.render_level,
             error_pixels=self.error_pixels, distance_threshold=self.distance_threshold,
-            distance_tolerance=self.distance_tolerance, target_fps=self.target_fps)
+            distance_tolerance=self.distance_tolerance, target_fps=self.target_fps,
+            framerate_floor=self.framerate_floor)
 
 
 @_with_settings_of("SCENE")

@@ -178,7 +178,7 @@ def _draw_view_distance(layout, context):
 
 #: The frame-rate mode's phases, as icons.
 _FRAMERATE_ICONS = {"MEASURING": "TIME", "COARSER": "TRIA_DOWN", "HOLDING": "CHECKMARK",
-                    "COARSEST": "INFO"}
+                    "COARSEST": "INFO", "FLOOR": "ERROR"}
 
 
 def _draw_framerate(layout, name):

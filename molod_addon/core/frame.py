@@ -262,7 +262,7 @@ def plan_item(item, residency, view, projection, output_height, frame_seconds=No
     lod = item.lod
     model_view = np.asarray(view, np.float64) @ np.asarray(item.model_matrix, np.float64)
     if lod.mode == "FRAMERATE" and frame_seconds is not None:
-        residency.framerate.update(frame_seconds, now, lod.target_fps)
+        residency.framerate.update(frame_seconds, now, lod.target_fps, lod.framerate_floor)
     dataset = item.dataset
     selection = select_pages(dataset, lod, model_view, projection, output_height,
                              item.cull, residency.framerate.level, item.error_scale)

@@ -22,10 +22,12 @@ DISTANCE
     own distance, so the change is smooth across page boundaries.
 FRAMERATE
     Thesis 4.2.2: one render level that drops one step when the frame rate is below the
-    target, at most once every 10 s after a drop; it never rises by itself. The rate is that
-    of molod's own frames (their median time over the last second of drawing, at least 5
-    frames; the thesis averages its last 64 frames), and the first drop comes as soon as it
-    is measured; see :class:`FrameRateLevel`.
+    target, at most once every 10 s after a drop; it never rises by itself, and never drops
+    below a floor (the coarsest level the user allows: where frames stay below the target
+    there, the target is out of reach, and the panel says so). The rate is that of molod's
+    own frames (their median time over the last second of drawing, at least 5 frames; the
+    thesis averages its last 64 frames), and the first drop comes as soon as it is measured;
+    see :class:`FrameRateLevel`.
 """
 
 import math
@@ -34,6 +36,8 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
+
+from .settings import setting
 
 __all__ = ["MODES", "LodSettings", "FrameRateLevel", "FrameRateState", "page_levels",
            "auto_levels", "BLEND_START", "FRAME_WINDOW_SECONDS", "FRAME_WINDOW_FRAMES",
@@ -59,6 +63,8 @@ class LodSettings:
         DISTANCE: in Å from the camera.
     target_fps : float
         FRAMERATE: frames per second below which detail drops.
+    framerate_floor : int
+        FRAMERATE: the coarsest level it may drop to (raised to `basic_level`).
     """
 
     mode: str = "AUTO"
@@ -68,6 +74,7 @@ class LodSettings:
     distance_threshold: float = 500.0
     distance_tolerance: float = 100.0
     target_fps: float = 30.0
+    framerate_floor: int = setting("framerate_floor").default
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -108,8 +115,8 @@ def page_levels(settings, n_levels, near_distance, pixels_per_angstrom, error, f
     elif settings.mode == "DISTANCE":
         beyond = near_distance > settings.distance_threshold + settings.distance_tolerance
         level = basic + beyond.astype(np.float64)
-    else:
-        level = np.full(n, float(framerate_level))
+    else:  # (a floor lowered since the level dropped holds at once)
+        level = np.full(n, float(min(framerate_level, max(settings.framerate_floor, basic))))
     return np.clip(level, basic, top)
 
 
@@ -165,7 +172,7 @@ class FrameRateLevel:
     The FRAMERATE mode's render level (thesis 4.2.2).
 
     Feed it each frame's duration; it drops the level by one when the rate of its window is
-    below the target, the first time at once and later when at least `hold` seconds have
+    below the target (down to the floor `update` is given, at most `top_level`), the first time at once and later when at least `hold` seconds have
     passed since its last change (the thesis' wait for the rate to settle after one). The
     window is the frames drawn in the last `window_seconds`, and at least
     `min_frames` of them; it is full once it holds `min_frames` and has measured for
@@ -189,8 +196,9 @@ class FrameRateLevel:
     def __init__(self, basic_level=0, top_level=7, window_seconds=FRAME_WINDOW_SECONDS,
                  min_frames=FRAME_WINDOW_FRAMES, hold=FRAME_HOLD_SECONDS,
                  max_window_seconds=FRAME_WINDOW_MAX_SECONDS):
-        self.level = basic_level
+        self.level = self.basic_level = basic_level
         self.top_level = top_level
+        self.floor = top_level  # the coarsest level it may drop to (update's `floor`)
         self.window_seconds = window_seconds
         self.max_window_seconds = max(max_window_seconds, window_seconds)
         self.min_frames = min_frames
@@ -201,9 +209,13 @@ class FrameRateLevel:
         self._now = None  # the time of the last frame
         self._target = None  # the target of the last frame
 
-    def update(self, frame_seconds, now, target_fps):
+    def update(self, frame_seconds, now, target_fps, floor=None):
         """Record a frame of `frame_seconds` at time `now` (seconds, monotonic); returns the
-        level to draw the next frame at."""
+        level to draw the next frame at, never coarser than `floor` (an int; None: the top
+        level), nor finer than the basic level."""
+        self.floor = min(self.top_level, max(
+            self.basic_level, self.top_level if floor is None else int(floor)))
+        self.level = min(self.level, self.floor)
         self._frames.append((now, float(frame_seconds)))
         if self._since is None:
             self._since = now
@@ -224,7 +236,7 @@ class FrameRateLevel:
         measured = 0.0 if self._since is None else self._now - self._since
         fps, spread, verdict = self._judged(measured)
         return FrameRateState(
-            level=self.level, top_level=self.top_level,
+            level=self.level, top_level=self.top_level, floor=self.floor,
             target_fps=self._target, fps=fps, frames=len(self._frames),
             min_frames=self.min_frames, measured_seconds=measured,
             window_seconds=self.window_seconds, verdict=verdict, spread=spread,
@@ -287,6 +299,8 @@ class FrameRateState:
     ----------
     level, top_level : int
         The level drawn, and the coarsest there is.
+    floor : int or None
+        The coarsest level it may drop to (None: `top_level`).
     target_fps : float or None
         The target of the last frame (None before the first).
     fps : float or None
@@ -319,18 +333,24 @@ class FrameRateState:
     verdict: str = "UNSURE"
     spread: float = 0.0
     max_window_seconds: float = FRAME_WINDOW_MAX_SECONDS
+    floor: Optional[int] = None
 
     @property
     def phase(self):
         """``"MEASURING"`` (the window is not full yet), ``"COARSER"`` (below the target:
-        one level coarser once the hold is over), ``"HOLDING"`` (at or above the target) or
-        ``"COARSEST"`` (below the target at the coarsest level)."""
+        one level coarser once the hold is over), ``"HOLDING"`` (at or above the target),
+        ``"COARSEST"`` (below the target at the coarsest level) or ``"FLOOR"`` (below the
+        target at the floor, a finer level than the coarsest: the target is out of reach at
+        the detail the user allows)."""
         if (self.frames < self.min_frames or self.measured_seconds < self.window_seconds
                 or self.verdict == "UNSURE"):
             return "MEASURING"
         if self.verdict in ("ABOVE", "NEAR"):
             return "HOLDING"
-        return "COARSER" if self.level < self.top_level else "COARSEST"
+        floor = self.top_level if self.floor is None else self.floor
+        if self.level < floor:
+            return "COARSER"
+        return "COARSEST" if floor >= self.top_level else "FLOOR"
 
     @property
     def adapting(self):
@@ -362,6 +382,8 @@ class FrameRateState:
             return measured, f"Holding level {self.level}{within}"
         if phase == "COARSEST":
             return measured, f"Level {self.level} is the coarsest"
+        if phase == "FLOOR":
+            return measured, f"Out of reach at the floor, level {self.level}"
         wait = self.wait_seconds(now)
         return measured, (f"Level {self.level + 1} next frame" if wait <= 0
                           else f"Level {self.level + 1} in {math.ceil(wait)} s")

@@ -149,6 +149,14 @@ SETTINGS = (
         "Frame-rate mode: below this rate (molod's own frames, over the last second) detail "
         "drops one level, at once and then at most every 10 s", unit="fps", minimum=1.0,
         maximum=240.0, belongs_to=(("lod_mode", "FRAMERATE"),), flag="--target-fps"),
+    # level 3 of 1f2n's assembly is 5,280 spheres for 283,800 atoms (18 Å median error) and
+    # still shows its proteins; level 4 (720, 36 Å) is a dozen blobs a page
+    _data_set(
+        "framerate_floor", "INT", 3, "Coarsest level",
+        "Frame-rate mode: detail drops no further than this level; when frames stay below "
+        "the target there, the panel says the target is out of reach", unit="",
+        minimum=_LEVELS[0], maximum=_LEVELS[1], belongs_to=(("lod_mode", "FRAMERATE"),),
+        flag="--framerate-floor"),
     _data_set(
         "gpu_budget_mb", "FLOAT", 2048.0, "GPU budget (MB)",
         "GPU memory for this data set's pages; pages beyond it are drawn coarsely", unit="MB",
@@ -213,6 +221,17 @@ SETTINGS = (
         "Renders (F12, and the Rendered shading of 3D views) draw this many samples per pixel "
         "edge and average them: antialiasing at the square of the cost", unit="", minimum=1,
         maximum=4, flag="--supersampling"),
+    # a render farm renders an animation in frame ranges, each in a process of its own:
+    # a frame must not depend on the machine or on the frames a process rendered before
+    _scene(
+        "framerate_in_renders", "ENUM", "AUTO", "Frame-rate mode in renders",
+        "How renders (F12, blender -b, a render farm) draw data sets in Frame-rate mode",
+        items=(("AUTO", "As Auto", "As Auto mode, from each frame's own camera: every frame "
+                                   "the same on any machine and in any split of an animation "
+                                   "across processes"),
+               ("ADAPT", "Adapt", "Adapt the level over the frames one process renders, as "
+                                  "the viewport does: frames depend on the machine's speed "
+                                  "and on the frames rendered before them"))),
     _scene(
         "dof_max_coc", "FLOAT", 16.0, "Largest blur (px)",
         "Depth of field: the largest circle of confusion drawn, in pixels; larger ones are "
@@ -329,8 +348,8 @@ def belonging_to(name):
 
     Examples
     --------
-    >>> [s.name for s in belonging_to("lod_mode")]
-    ['render_level', 'error_pixels', 'distance_threshold', 'distance_tolerance', 'target_fps']
+    >>> [s.name for s in belonging_to("lod_mode")][-3:]
+    ['distance_tolerance', 'target_fps', 'framerate_floor']
     """
     return tuple(s for s in SETTINGS if any(owner == name for owner, _ in s.belongs_to))
 

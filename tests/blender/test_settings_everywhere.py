@@ -180,7 +180,7 @@ def _lod_panel(obj):
     ("AUTO", ["error_pixels"]),
     ("MANUAL", ["render_level slider"]),
     ("DISTANCE", ["distance_threshold", "distance_tolerance"]),
-    ("FRAMERATE", ["target_fps"]),
+    ("FRAMERATE", ["target_fps", "framerate_floor"]),
 ])
 @pytest.mark.parametrize("style, of_style", [("SPHERES", []),
                                              ("SURFACE", ["sharpness", "mesh_spacing"])])

@@ -89,7 +89,8 @@ def test_the_core_dataclasses_default_to_the_tables_defaults():
     # LodSettings() and DrawItem(...) are what code that sets no property draws with
     lod = {"mode": "lod_mode", "basic_level": "basic_level", "render_level": "render_level",
            "error_pixels": "error_pixels", "distance_threshold": "distance_threshold",
-           "distance_tolerance": "distance_tolerance", "target_fps": "target_fps"}
+           "distance_tolerance": "distance_tolerance", "target_fps": "target_fps",
+           "framerate_floor": "framerate_floor"}
     for field, name in lod.items():
         assert getattr(LodSettings(), field) == setting(name).default, field
     item = {"colour_scheme": "colour_scheme", "coarse_colour": "coarse_colour",
@@ -121,7 +122,7 @@ class _Values:
     ("AUTO", ["error_pixels"]),
     ("MANUAL", ["render_level"]),
     ("DISTANCE", ["distance_threshold", "distance_tolerance"]),
-    ("FRAMERATE", ["target_fps"]),
+    ("FRAMERATE", ["target_fps", "framerate_floor"]),
 ])
 def test_panels_show_the_parameters_of_the_mode_chosen(mode, names):
     values = _Values(lod_mode=mode)
