@@ -161,3 +161,65 @@ def test_the_frame_rate_state_is_kept_per_data_set_and_a_timer_redraws_while_it_
     finally:
         if bpy.app.timers.is_registered(viewport._framerate_redraw):
             bpy.app.timers.unregister(viewport._framerate_redraw)
+
+
+class _Labels:
+    """A stand-in for a panel's layout that records the text of its labels."""
+
+    def __init__(self, texts):
+        self.texts = texts
+        self.use_property_split, self.active = False, True
+
+    def row(self, align=False):
+        return self
+
+    column = row
+
+    def label(self, text="", icon="NONE"):
+        self.texts.append(text)
+
+    def prop(self, *args, **kwargs):
+        pass
+
+    operator = prop
+
+
+def test_frame_rate_mode_stops_at_its_floor_and_the_sidebar_says_the_target_is_out_of_reach(
+        tmp_path):
+    """Where frames can never reach the target, the mode drops no coarser than the floor the
+    user set (without it, its first drop comes as soon as a window is measured) and the Level
+    of detail panel says the target is out of reach there."""
+    import time
+
+    import bpy
+    import gpu
+
+    from molod_addon.blender import ui, viewport
+
+    cloud = np.random.default_rng(0).normal(scale=20.0, size=(20000, 3))
+    scene = Scene()
+    holder = scene.add(atoms_lod(tmp_path / "cloud.lod", cloud), lod_mode="FRAMERATE",
+                       target_fps=240.0, framerate_floor=0)  # llvmpipe: far below 240
+    size, view = (256, 256), camera_at(150.0)
+    projection = perspective(np.radians(40), 1.0, 1.0, 1000)
+    scene.render(view, projection, size)
+    if bpy.app.timers.is_registered(viewport._framerate_redraw):
+        bpy.app.timers.unregister(viewport._framerate_redraw)
+    try:
+        started = time.perf_counter()
+        while time.perf_counter() - started < 3.0:  # two windows of the mode, and more
+            offscreen = gpu.types.GPUOffScreen(*size, format="RGBA16F")
+            with offscreen.bind():
+                viewport.draw_scene(bpy.context.evaluated_depsgraph_get(), view, projection,
+                                    size, gpu.state.active_framebuffer_get())
+            offscreen.free()
+        state = viewport.framerate_state("cloud")
+        assert state.phase == "FLOOR" and state.level == 0 and state.fps < 240
+        assert list(viewport.last_stats["cloud"]["points_drawn_per_level"]) == ["0"]
+        texts = []
+        context = SimpleNamespace(active_object=holder, region_data=None)
+        ui.MOLOD_PT_level_of_detail.draw(SimpleNamespace(layout=_Labels(texts)), context)
+        assert "Out of reach at the floor, level 0" in texts
+    finally:
+        if bpy.app.timers.is_registered(viewport._framerate_redraw):
+            bpy.app.timers.unregister(viewport._framerate_redraw)
