@@ -1,4 +1,5 @@
-"""Application handlers: what happens to data sets when a .blend is loaded or saved."""
+"""Application handlers: what happens to data sets when a .blend is loaded or saved, and what
+a render of a frame a realized object was not made for says."""
 
 import os
 
@@ -77,8 +78,26 @@ def _save_post(*args):
     _SAVED_PATHS.clear()
 
 
+@persistent
+def _render_pre(scene, *args):
+    """Realize makes geometry once, for the frames it was asked for, and a render farm's
+    workers render what the .blend holds whatever frame range each is given: a frame
+    outside those frames is rendered with what they needed (pages the camera sees only
+    there are missing or coarse). Say so once per object, with any engine."""
+    frame = scene.frame_current
+    for obj in scene.objects:
+        frames = obj.get(operators.REALIZED_FRAMES)
+        if frames is not None and not frames[0] <= frame <= frames[1]:
+            first, last = frames
+            made = f"frame {first}" if first == last else f"frames {first}–{last}"
+            external_data.say(f"{obj.name} holds what the camera needed at {made}: other "
+                              "frames show the same points (Realize again over every frame "
+                              "rendered)")
+
+
 _HANDLERS = ((bpy.app.handlers.load_pre, _load_pre), (bpy.app.handlers.load_post, _load_post),
-             (bpy.app.handlers.save_pre, _save_pre), (bpy.app.handlers.save_post, _save_post))
+             (bpy.app.handlers.save_pre, _save_pre), (bpy.app.handlers.save_post, _save_post),
+             (bpy.app.handlers.render_pre, _render_pre))
 
 
 def register():

@@ -28,7 +28,11 @@ from ..core.collect import COLLECT_FOLDER
 from ..core.errors import InputError, LodFormatError
 from ..core.units import BLENDER_UNITS_PER_ANGSTROM
 
-__all__ = ["add_dataset_object", "cancel_imports", "cancel_listings", "CLASSES"]
+__all__ = ["add_dataset_object", "cancel_imports", "cancel_listings", "REALIZED_FRAMES",
+           "CLASSES"]
+
+#: A realized object's custom property: the first and last frame Realize made it for.
+REALIZED_FRAMES = "molod_realized_frames"
 
 #: Imports still running: cancelled when a file is loaded or the extension unregisters.
 _RUNNING = set()
@@ -607,6 +611,9 @@ class MOLOD_OT_realize(bpy.types.Operator):
         target.matrix_parent_inverse.identity()
         target.matrix_basis.identity()
         target["molod_realized_for"] = said
+        # what a render of another frame checks (handlers: a farm's workers render the
+        # geometry saved in the .blend, whatever frame range each is given)
+        target[REALIZED_FRAMES] = [frames[0], frames[-1]]
         context.view_layer.update()  # its world matrix now, not at the next redraw
         self.report({"INFO"}, f"molod: {target.name}: {what} for the scene camera at {said} "
                               f"(of {item.dataset.points_total:,} atoms), "

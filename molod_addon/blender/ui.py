@@ -279,6 +279,7 @@ class MOLOD_PT_render(bpy.types.Panel):
         settings = context.scene.molod
         layout.prop(settings, "supersampling")
         layout.prop(context.scene.render, "film_transparent")
+        layout.prop(settings, "framerate_in_renders")
         _draw_shading(layout, settings)
         layout.label(text="Depth of field: the camera's (its Object Data properties)",
                      icon="CAMERA_DATA")

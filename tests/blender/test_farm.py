@@ -3,7 +3,8 @@ renders through the MOLOD engine): a render farm (Flamenco, Deadline, a shell lo
 ``blender -b -s S -e E -a``) renders an animation in frame ranges, each in a process of its
 own. Every frame must come out as the one process that renders them all draws it: nothing
 may carry over from the frames a process rendered before (Frame-rate mode's timer, the page
-cache, Auto's blending)."""
+cache, Auto's blending). Realize makes geometry once, for a frame range, and the workers
+render what the .blend holds: a frame outside that range says so."""
 
 import json
 import subprocess
@@ -13,7 +14,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from blender_scene import Scene
+from blender_scene import Scene, atoms_lod
 from conftest import ROOT
 
 #: A farm worker: a fresh Python with the bpy module renders frames START..END of a .blend
@@ -159,3 +160,25 @@ def test_a_render_says_once_that_frame_rate_mode_was_drawn_in_auto(farm):
         assert text.splitlines().count(line) == 1, text
         assert all(printed["lod_modes"] == {"auto": "AUTO", "framerate": "AUTO"}
                    for printed in frames.values())
+
+
+def test_a_worker_given_frames_realize_was_not_made_for_says_so_once(tmp_path):
+    import bpy
+
+    cloud = np.random.default_rng(0).normal(scale=30.0, size=(5000, 3))
+    scene = Scene()
+    holder = scene.add(atoms_lod(tmp_path / "cloud.lod", cloud, max_atoms_per_page=500),
+                       scale=0.01)
+    _camera_animation(scene.scene, [holder])
+    scene.scene.frame_end = 12  # realized for the first half of the flight
+    assert bpy.ops.molod.realize(frames="RANGE") == {"FINISHED"}
+    assert bpy.data.objects["cloud (realized)"]["molod_realized_frames"].to_list() == [1, 12]
+    blend = tmp_path / "realized.blend"
+    _save(blend)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    inside, _ = _render(blend, tmp_path / "inside", 1, 2)
+    outside, _ = _render(blend, tmp_path / "outside", 11, 14)
+    line = ("molod: warning: cloud (realized) holds what the camera needed at frames 1–12: "
+            "other frames show the same points (Realize again over every frame rendered)")
+    assert line not in inside.splitlines()
+    assert outside.splitlines().count(line) == 1, outside
