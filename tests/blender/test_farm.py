@@ -79,7 +79,7 @@ def _save(path):
 
 def _camera_animation(scene, holders):
     """Frame `holders` with the scene camera, then key a flight from 4 times that distance
-    (frame 1) to 0.6 times it (frame 24): the levels change and Auto blends."""
+    (frame 1) to 0.6 times it (frame 24): the levels change, and pages blend on the way."""
     import bpy
 
     for obj in bpy.data.objects:
@@ -98,11 +98,11 @@ def _camera_animation(scene, holders):
 
 @pytest.fixture(scope="module")
 def farm(lod_1f2n, lod_1f2n_flat, tmp_path_factory):
-    """1f2n (283,800 atoms) twice side by side: flattened (64 pages) in Auto with a GPU
-    budget too small for every page in view (the page cache evicts), and instanced in
-    Frame-rate mode at a target llvmpipe
-    cannot reach; a 24-frame camera flight towards them, rendered at 96×64 by one process
-    and by four of 6 frames."""
+    """1f2n (283,800 atoms) three times side by side: flattened (64 pages) in Auto with a
+    GPU budget too small for every page in view (the page cache evicts), instanced in
+    Frame-rate mode at a target llvmpipe cannot reach, and instanced as the Gaussian
+    surface; a 24-frame camera flight towards them, rendered
+    at 96×64 by one process and by four of 6 frames."""
     import bpy
 
     folder = tmp_path_factory.mktemp("farm")
@@ -113,7 +113,8 @@ def farm(lod_1f2n, lod_1f2n_flat, tmp_path_factory):
     holders = []
     for name, lod, x, settings in (
             ("auto", lod_1f2n_flat, -1.6, {"lod_mode": "AUTO", "gpu_budget_mb": 2.0}),
-            ("framerate", lod_1f2n, 1.6, {"lod_mode": "FRAMERATE", "target_fps": 240.0})):
+            ("framerate", lod_1f2n, 1.6, {"lod_mode": "FRAMERATE", "target_fps": 240.0}),
+            ("surface", lod_1f2n, 4.8, {"style": "SURFACE"})):
         holder = scene.add(lod, scale=0.01, location=(x, 0, 0), **settings)
         holder.name = name
         holders.append(holder)
@@ -141,6 +142,7 @@ def test_a_farm_of_four_processes_renders_the_frames_one_process_renders(farm):
     assert any(len(levels) > 1 for levels in drawn.values())
     # the page cache of the Auto data set evicts: its budget holds fewer pages than are seen
     assert any(printed["stats"]["items"][0]["pages_overflow"] for printed in one.values())
+    assert all(printed["stats"]["items"][2]["points_drawn"] for printed in one.values())
     different = []
     for (start, end), (_, frames) in zip(CHUNKS, split):
         for frame in range(start, end + 1):
@@ -158,27 +160,32 @@ def test_a_render_says_once_that_frame_rate_mode_was_drawn_in_auto(farm):
             "adapts to the machine's speed): renders draw it in Auto mode (1 px)")
     for text, frames in [(stderr, one)] + split:
         assert text.splitlines().count(line) == 1, text
-        assert all(printed["lod_modes"] == {"auto": "AUTO", "framerate": "AUTO"}
+        assert all(printed["lod_modes"] == {"auto": "AUTO", "framerate": "AUTO",
+                                            "surface": "AUTO"}
                    for printed in frames.values())
 
 
-def test_a_worker_given_frames_realize_was_not_made_for_says_so_once(tmp_path):
+def test_a_worker_given_frames_realize_was_not_made_for_says_so_once(tmp_path, capfd):
     import bpy
 
     cloud = np.random.default_rng(0).normal(scale=30.0, size=(5000, 3))
     scene = Scene()
     holder = scene.add(atoms_lod(tmp_path / "cloud.lod", cloud, max_atoms_per_page=500),
                        scale=0.01)
+    render = scene.scene.render
+    render.resolution_x, render.resolution_y, render.resolution_percentage = 96, 64, 100
     _camera_animation(scene.scene, [holder])
     scene.scene.frame_end = 12  # realized for the first half of the flight
     assert bpy.ops.molod.realize(frames="RANGE") == {"FINISHED"}
     assert bpy.data.objects["cloud (realized)"]["molod_realized_frames"].to_list() == [1, 12]
     blend = tmp_path / "realized.blend"
     _save(blend)
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    inside, _ = _render(blend, tmp_path / "inside", 1, 2)
-    outside, _ = _render(blend, tmp_path / "outside", 11, 14)
     line = ("molod: warning: cloud (realized) holds what the camera needed at frames 1–12: "
             "other frames show the same points (Realize again over every frame rendered)")
-    assert line not in inside.splitlines()
+    scene.scene.frame_set(12)
+    capfd.readouterr()
+    bpy.ops.render.render()
+    assert line not in capfd.readouterr().err.splitlines()
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    outside, _ = _render(blend, tmp_path / "outside", 11, 14)
     assert outside.splitlines().count(line) == 1, outside
