@@ -1,10 +1,12 @@
 """The frame-rate LOD mode's decisions and what it reports (the sidebar shows its lines):
 measured over a time window of frames, not 64 of them, judged by each frame's own time."""
 
+import numpy as np
 import pytest
 
 from molod_addon.core.lod import (FRAME_HOLD_SECONDS, FRAME_WINDOW_FRAMES,
-                                  FRAME_WINDOW_MAX_SECONDS, FrameRateLevel, FrameRateState)
+                                  FRAME_WINDOW_MAX_SECONDS, FrameRateLevel, FrameRateState,
+                                  LodSettings, page_levels)
 
 
 def _feed(controller, seconds, count, now, target_fps=30.0):
@@ -153,3 +155,40 @@ def test_noise_about_a_rate_below_the_target_coarsens_once_and_holds(seed):
 def test_a_rate_within_its_noise_of_the_target_holds_and_says_so():
     levels, _ = _noisy_run(lambda level: 30.5 * 2 ** level, 30.0, 20.0, sigma=0.5, seed=1)
     assert set(levels) == {0}
+
+
+def test_a_target_out_of_reach_stops_at_the_floor_and_says_so():
+    """A machine that never reaches its target: without a floor the level goes to the top
+    (one sphere per page); with one it holds there and says the target is out of reach."""
+    def run(floor):
+        controller = FrameRateLevel(basic_level=0, top_level=7)
+        now = 0.0
+        for _ in range(40):  # 40 × 5 frames of 0.5 s: 100 s, ten holds
+            now, states = _feed_floor(controller, 0.5, 5, now, floor)
+        return controller, states[-1], now
+
+    controller, state, now = run(None)
+    assert controller.level == 7 and state.phase == "COARSEST"
+    controller, state, now = run(3)
+    assert controller.level == 3 and state.phase == "FLOOR" and not state.adapting
+    assert state.lines(now) == ("2.0 fps, target 30", "Out of reach at the floor, level 3")
+    # a floor lowered below the level holds at once; one finer than the basic level is it
+    controller.update(0.5, now + 0.5, 30.0, floor=1)
+    assert controller.level == 1
+    assert FrameRateLevel(basic_level=2).update(0.5, 0.5, 30.0, floor=0) == 2
+
+
+def _feed_floor(controller, seconds, count, now, floor):
+    states = []
+    for _ in range(count):
+        now += seconds
+        controller.update(seconds, now, 30.0, floor)
+        states.append(controller.state())
+    return now, states
+
+
+def test_the_frame_rate_level_drawn_never_passes_the_floor():
+    settings = LodSettings(mode="FRAMERATE", framerate_floor=2)
+    error = np.zeros((3, 8))
+    level = page_levels(settings, 8, np.ones(3), np.ones(3), error, framerate_level=5)
+    assert level.tolist() == [2.0, 2.0, 2.0]
