@@ -115,7 +115,7 @@ def page_levels(settings, n_levels, near_distance, pixels_per_angstrom, error, f
     elif settings.mode == "DISTANCE":
         beyond = near_distance > settings.distance_threshold + settings.distance_tolerance
         level = basic + beyond.astype(np.float64)
-    else:  # (a floor lowered since the level dropped holds at once)
+    else:  # (a floor set finer than the level dropped to holds at once)
         level = np.full(n, float(min(framerate_level, max(settings.framerate_floor, basic))))
     return np.clip(level, basic, top)
 
@@ -172,8 +172,9 @@ class FrameRateLevel:
     The FRAMERATE mode's render level (thesis 4.2.2).
 
     Feed it each frame's duration; it drops the level by one when the rate of its window is
-    below the target (down to the floor `update` is given, at most `top_level`), the first time at once and later when at least `hold` seconds have
-    passed since its last change (the thesis' wait for the rate to settle after one). The
+    below the target (down to the floor `update` is given, at most `top_level`), the first
+    time at once and later when at least `hold` seconds have passed since its last change
+    (the thesis' wait for the rate to settle after one). The
     window is the frames drawn in the last `window_seconds`, and at least
     `min_frames` of them; it is full once it holds `min_frames` and has measured for
     `window_seconds` since the last change, and it starts empty after a change, so each
@@ -215,7 +216,9 @@ class FrameRateLevel:
         level), nor finer than the basic level."""
         self.floor = min(self.top_level, max(
             self.basic_level, self.top_level if floor is None else int(floor)))
-        self.level = min(self.level, self.floor)
+        if self.level > self.floor:  # the floor is now finer: draw it, judged by its own frames
+            self.level, self._since = self.floor, None
+            self._frames.clear()
         self._frames.append((now, float(frame_seconds)))
         if self._since is None:
             self._since = now
