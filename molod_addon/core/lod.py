@@ -386,7 +386,7 @@ class FrameRateState:
         if phase == "COARSEST":
             return measured, f"Level {self.level} is the coarsest"
         if phase == "FLOOR":
-            return measured, f"Out of reach at the floor, level {self.level}"
+            return measured, f"Out of reach at floor level {self.level}"
         wait = self.wait_seconds(now)
         return measured, (f"Level {self.level + 1} next frame" if wait <= 0
                           else f"Level {self.level + 1} in {math.ceil(wait)} s")

@@ -219,7 +219,7 @@ def test_frame_rate_mode_stops_at_its_floor_and_the_sidebar_says_the_target_is_o
         texts = []
         context = SimpleNamespace(active_object=holder, region_data=None)
         ui.MOLOD_PT_level_of_detail.draw(SimpleNamespace(layout=_Labels(texts)), context)
-        assert "Out of reach at the floor, level 0" in texts
+        assert "Out of reach at floor level 0" in texts
     finally:
         if bpy.app.timers.is_registered(viewport._framerate_redraw):
             bpy.app.timers.unregister(viewport._framerate_redraw)

@@ -171,7 +171,7 @@ def test_a_target_out_of_reach_stops_at_the_floor_and_says_so():
     assert controller.level == 7 and state.phase == "COARSEST"
     controller, state, now = run(3)
     assert controller.level == 3 and state.phase == "FLOOR" and not state.adapting
-    assert state.lines(now) == ("2.0 fps, target 30", "Out of reach at the floor, level 3")
+    assert state.lines(now) == ("2.0 fps, target 30", "Out of reach at floor level 3")
     # a floor set finer than the level holds at once; one finer than the basic level is it
     controller.update(0.5, now + 0.5, 30.0, floor=1)
     assert controller.level == 1
