@@ -198,7 +198,7 @@ def _draw_view_distance(layout, context):
 
 #: The frame-rate mode's phases, as icons.
 _FRAMERATE_ICONS = {"MEASURING": "TIME", "COARSER": "TRIA_DOWN", "HOLDING": "CHECKMARK",
-                    "COARSEST": "INFO"}
+                    "COARSEST": "INFO", "FLOOR": "ERROR"}
 
 
 def _draw_framerate(layout, name):
@@ -307,6 +307,7 @@ class MOLOD_PT_render(bpy.types.Panel):
         settings = context.scene.molod
         layout.prop(settings, "supersampling")
         layout.prop(context.scene.render, "film_transparent")
+        layout.prop(settings, "framerate_in_renders")
         _draw_shading(layout, settings)
         layout.label(text="Depth of field: the camera's (its Object Data properties)",
                      icon="CAMERA_DATA")
