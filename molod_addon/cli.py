@@ -404,12 +404,12 @@ def _set_output(args, scene, size, path):
 
 def _render_frames(args, size):
     """Render ``--repeat`` times; the last frame's statistics, with every frame's time and
-    the camera. Writes the depth (``--depth-out``)."""
+    CPU time and the camera. Writes the depth (``--depth-out``)."""
     import bpy
 
     from .blender import engine
 
-    frame_ms = []
+    frame_ms, plan_ms = [], []
     for _ in range(max(args.repeat, 1)):
         engine.last_frame.clear()
         try:
@@ -419,7 +419,8 @@ def _render_frames(args, size):
         if not engine.last_frame:
             raise _Failed(f"{args.file}: nothing was rendered")
         frame_ms.append(engine.last_frame["stats"]["frame_ms"])
-    stats = dict(engine.last_frame["stats"], frame_ms_all=frame_ms)
+        plan_ms.append(engine.last_frame["stats"]["plan_ms"])
+    stats = dict(engine.last_frame["stats"], frame_ms_all=frame_ms, plan_ms_all=plan_ms)
     if args.depth_out:
         depth = engine.last_frame["depth"]
         np.save(args.depth_out, np.where(depth < 1e9, depth / WORLD_SCALE, np.inf))

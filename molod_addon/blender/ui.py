@@ -254,6 +254,7 @@ def statistics_lines(stats, style):
                   ("drawn coarsely", "BLANK1")]
     lines += BLENDER_STYLES[style].statistics(stats)
     lines.append((f"Frame: {stats['frame_ms']:.1f} ms", "NONE"))
+    lines.append((f"    CPU {stats['plan_ms']:.1f} ms, {stats['gpu_waits']} GPU waits", "NONE"))
     return lines
 
 

@@ -483,6 +483,16 @@ class FrameStats:
         Points drawn as spheres of influence to build the lists.
     frame_ms : float
         Wall time of the frame, GPU included.
+    plan_ms : float
+        molod's own CPU time from the camera to the frame's last draw submitted: the wall
+        time less the time inside the ``gpu`` calls that draw, upload, clear and read back
+        (``render/gpu_clock.py``; with a GPU those return at once, with Mesa's llvmpipe they
+        do the GPU's work on the CPU). The frame rate's ceiling on any GPU is 1000 /
+        plan_ms.
+    gpu_waits : int
+        Readbacks before the frame's last draw, each of which waits for the GPU to finish
+        what was submitted before it (the read of the finished frame that ends it is not
+        one).
     errors : list of str
         One line for each data set that could not be drawn (each names its file).
     items : list of FrameStats
@@ -509,6 +519,8 @@ class FrameStats:
     surface_max_list: int = 0
     surface_points: int = 0
     frame_ms: float = 0.0
+    plan_ms: float = 0.0
+    gpu_waits: int = 0
     errors: list = field(default_factory=list)
     items: list = field(default_factory=list)
 
@@ -540,7 +552,9 @@ class FrameStats:
         return values
 
 
-_COUNTS = tuple(f.name for f in fields(FrameStats) if f.type is int)
-#: What a frame has as a whole rather than per item: its time and its surface lists.
-FRAME_KEYS = ("frame_ms",) + tuple(f.name for f in fields(FrameStats)
-                                   if f.name.startswith("surface_"))
+#: What a frame has as a whole rather than per item: its time, its CPU time and waits, and
+#: its surface lists.
+FRAME_KEYS = ("frame_ms", "plan_ms", "gpu_waits") + tuple(
+    f.name for f in fields(FrameStats) if f.name.startswith("surface_"))
+#: What the items' statistics add up to in the frame's.
+_COUNTS = tuple(f.name for f in fields(FrameStats) if f.type is int and f.name not in FRAME_KEYS)

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .gpu_clock import CLOCK
+
 __all__ = ["DrawnItem", "FrameContext", "FrameResources"]
 
 
@@ -101,10 +103,11 @@ class FrameResources:
         """Uniform buffer `name` holding `data` (float32): made once, refilled after."""
         import gpu
 
-        if name not in self._uniform_buffers:
-            self._uniform_buffers[name] = gpu.types.GPUUniformBuf(data)
-        else:
-            self._uniform_buffers[name].update(data)
+        with CLOCK.call():  # an upload
+            if name not in self._uniform_buffers:
+                self._uniform_buffers[name] = gpu.types.GPUUniformBuf(data)
+            else:
+                self._uniform_buffers[name].update(data)
         return self._uniform_buffers[name]
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .gpu_clock import CLOCK
 from ..core.frame import (BYTES_PER_POINT, Residency, draw_records, overview_arrays,
                           page_colours, page_origins)
 
@@ -291,4 +292,5 @@ def float_texture(texels, width, format):
     padded = np.zeros((rows * width, texels.shape[1]), np.float32)
     padded[: len(texels)] = texels
     buffer = gpu.types.Buffer("FLOAT", padded.size, padded.ravel())
-    return gpu.types.GPUTexture((width, rows), format=format, data=buffer)
+    with CLOCK.call():
+        return gpu.types.GPUTexture((width, rows), format=format, data=buffer)

@@ -16,6 +16,7 @@ from ..core.errors import LodFormatError
 from ..core.frame import FrameStats, nearest_depth, plan_item
 from ..core.frustum import with_near_plane
 from .context import DrawnItem, FrameContext, FrameResources
+from .gpu_clock import CLOCK
 from .pages import PageStore
 from .passes import PASSES
 from .targets import Targets
@@ -88,6 +89,7 @@ class Renderer:
 
         caller_viewport = gpu.state.viewport_get()
         started = time.perf_counter()
+        CLOCK.reset()
         # the frame-rate mode judges the frames' own time: a 3D view draws only when
         # something changed, and the idle time between two redraws is no slow frame
         frame_seconds = self._previous_seconds
@@ -102,7 +104,7 @@ class Renderer:
             self._prepare(item, view, projection, output_height, frame_seconds, started, stats)
             for item, stats in zip(items, item_stats)) if prepared is not None]
         targets = self._targets.ensure(width, height)
-        with targets.gbuffer.bind():
+        with targets.gbuffer.bind(), CLOCK.call():
             targets.gbuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
         stats = FrameStats()
         # the depth target resolves depth as finely as float32 can where things are drawn:
@@ -115,6 +117,9 @@ class Renderer:
                              self._depth_map)
         for render_pass in self._passes:
             render_pass.run(frame)
+        # the last draw is submitted: what the CPU spent so far, less the gpu calls, is molod's
+        stats.plan_ms = 1000 * (time.perf_counter() - started - CLOCK.seconds)
+        stats.gpu_waits = CLOCK.waits
         with targets.gbuffer.bind():
             # one pixel read waits for the GPU, so frame_ms is the real cost
             targets.gbuffer.read_color(0, 0, 1, 1, 4, 0, "FLOAT")

@@ -9,6 +9,8 @@ views of different sizes drawing in turn do not reallocate theirs every frame. P
 add targets of their own to a set with :meth:`TargetSet.texture`.
 """
 
+from .gpu_clock import CLOCK
+
 __all__ = ["TargetSet", "Targets"]
 
 # target sizes kept at once (one per 3D view, typically)
@@ -22,11 +24,12 @@ class TargetSet:
         import gpu
 
         self.size = (width, height)
-        self._textures = {
-            "colour": gpu.types.GPUTexture((width, height), format="RGBA16F"),
-            "normal": gpu.types.GPUTexture((width, height), format="RGBA16F"),
-            "depth": gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F"),
-        }
+        with CLOCK.call():
+            self._textures = {
+                "colour": gpu.types.GPUTexture((width, height), format="RGBA16F"),
+                "normal": gpu.types.GPUTexture((width, height), format="RGBA16F"),
+                "depth": gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F"),
+            }
         self.gbuffer = gpu.types.GPUFrameBuffer(
             depth_slot=self["depth"], color_slots=(self["colour"], self["normal"]))
 
@@ -38,7 +41,8 @@ class TargetSet:
         if name not in self._textures:
             import gpu
 
-            self._textures[name] = gpu.types.GPUTexture(size, format=format)
+            with CLOCK.call():
+                self._textures[name] = gpu.types.GPUTexture(size, format=format)
         return self._textures[name]
 
 

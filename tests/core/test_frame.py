@@ -14,7 +14,7 @@ STATS_KEYS = ["points_total", "points_drawn", "points_drawn_per_level", "points_
               "pages_resident", "pages_uploaded", "pages_overflow", "pages_recoloured",
               "gpu_bytes", "slots",
               "surface_entries", "surface_capacity", "surface_overflow", "surface_max_list",
-              "surface_points", "frame_ms", "errors", "items"]
+              "surface_points", "frame_ms", "plan_ms", "gpu_waits", "errors", "items"]
 
 
 def _camera(distance):

@@ -7,6 +7,7 @@ when the caller gave a frame buffer; otherwise the frame is read back
 """
 
 from .. import shaders
+from ..gpu_clock import CLOCK
 
 __all__ = ["CompositePass"]
 
@@ -34,7 +35,8 @@ class CompositePass:
             program.uniform_float("uDepthMap", tuple(map(float, frame.depth_map)))
             program.uniform_sampler("tColor", frame.targets["colour"])
             program.uniform_sampler("tDepth", frame.targets["depth"])
-            frame.resources.fullscreen_triangle.draw(program)
+            with CLOCK.call():
+                frame.resources.fullscreen_triangle.draw(program)
             gpu.state.blend_set("NONE")
             gpu.state.depth_test_set("NONE")
             gpu.state.depth_mask_set(False)

@@ -16,6 +16,7 @@ from ...core.occlusion import (BLOCK_POINTS, DEPTH_TEXEL, MAX_BANDS, DepthPyrami
                                beyond_far_plane, box_windows, depth_layers, outside_screen)
 from ...core.styles import STYLES
 from .. import shaders
+from ..gpu_clock import CLOCK
 from ..pages import float_texture
 from ..uniforms import FRAME_DATA
 
@@ -200,8 +201,10 @@ class PageDraw:
             self._bind(gpu_page)
             self.program.uniform_int("uBlockOffset", first)
             self.program.uniform_int("uCount", gpu_page.count)
-            self.resources.corner_quad.draw_instanced(
-                self.program, instance_start=0, instance_count=(end - first) * BLOCK_POINTS)
+            with CLOCK.call():
+                self.resources.corner_quad.draw_instanced(
+                    self.program, instance_start=0,
+                    instance_count=(end - first) * BLOCK_POINTS)
             self.calls += 1
         self.program.uniform_int("uUseBlocks", 0)
         return runs
@@ -226,9 +229,10 @@ class PageDraw:
         self.program.uniform_int("uCount", count)
         for start in range(first, first + n, per_draw):
             self.program.uniform_int("uRecordOffset", start)
-            self.resources.corner_quad.draw_instanced(
-                self.program, instance_start=0,
-                instance_count=min(per_draw, first + n - start) * count)
+            with CLOCK.call():
+                self.resources.corner_quad.draw_instanced(
+                    self.program, instance_start=0,
+                    instance_count=min(per_draw, first + n - start) * count)
             self.calls += 1
 
     def _bind(self, gpu_page):
@@ -240,7 +244,8 @@ class PageDraw:
         """DISTANCE mode: how many levels above the basic level the bound page holds."""
         if self.lod.mode == "DISTANCE":
             FRAME_DATA.set(self.frame_data, "level_offset", level - self.lod.basic_level)
-            self._ubo.update(self.frame_data)
+            with CLOCK.call():
+                self._ubo.update(self.frame_data)
 
 
 def block_boxes_of(pages, lod):
@@ -311,6 +316,8 @@ def reduce_depth(frame):
         gpu.state.viewport_set(0, 0, *size)
         program.bind()
         program.uniform_sampler("tDepth", frame.targets["depth"])
-        frame.resources.fullscreen_triangle.draw(program)
-        reduced.read_color(0, 0, size[0], size[1], 1, 0, "FLOAT", data=depth)
+        with CLOCK.call():
+            frame.resources.fullscreen_triangle.draw(program)
+        with CLOCK.readback():
+            reduced.read_color(0, 0, size[0], size[1], 1, 0, "FLOAT", data=depth)
     return DepthPyramid(np.frombuffer(depth, np.float32).reshape(size[1], size[0]))

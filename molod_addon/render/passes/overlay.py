@@ -9,6 +9,7 @@ import numpy as np
 
 from ...core.frustum import box_corners
 from .. import shaders
+from ..gpu_clock import CLOCK
 
 __all__ = ["OverlayPass"]
 
@@ -56,11 +57,13 @@ def _draw_boxes(drawn, projection):
     position = corners[:, _EDGES.ravel()].reshape(-1, 3).astype(np.float32)
     colours = np.repeat(colour, len(_EDGES) * 2, axis=0).astype(np.float32)
     program = shaders.program(shaders.BOX)
-    batch = batch_for_shader(program, "LINES", {"aPosition": position, "aColor": colours})
+    with CLOCK.call():  # (the vertices' upload)
+        batch = batch_for_shader(program, "LINES", {"aPosition": position, "aColor": colours})
     program.bind()
     clip = projection @ plan.model_view
     program.uniform_float("uModelViewProjection", mathutils.Matrix(clip.tolist()))
-    batch.draw(program)
+    with CLOCK.call():
+        batch.draw(program)
 
 
 def _level_colours(t):

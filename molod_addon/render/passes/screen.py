@@ -5,6 +5,8 @@ clip-to-view matrix their ``view_point`` (``shaders/lib/view.glsl``) unprojects 
 
 import numpy as np
 
+from ..gpu_clock import CLOCK
+
 __all__ = ["draw_over", "set_view_uniforms"]
 
 
@@ -21,7 +23,8 @@ def draw_over(frame, texture, program, blend="NONE"):
     with gpu.types.GPUFrameBuffer(color_slots=(texture,)).bind():
         gpu.state.viewport_set(0, 0, frame.width, frame.height)
         gpu.state.blend_set(blend)
-        frame.resources.fullscreen_triangle.draw(program)
+        with CLOCK.call():
+            frame.resources.fullscreen_triangle.draw(program)
         gpu.state.blend_set("NONE")
 
 

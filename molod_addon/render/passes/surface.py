@@ -27,6 +27,7 @@ from ...core import surface as model
 from ...core.occlusion import beyond_far_plane, box_windows, outside_screen
 from ...core.styles import STYLES
 from .. import shaders
+from ..gpu_clock import CLOCK
 from ..uniforms import FRAME_DATA
 from .impostor import PageDraw, block_boxes_of, block_list, reduce_depth
 
@@ -71,8 +72,9 @@ class SurfacePass:
         stats.surface_entries = entries
         stats.surface_capacity = capacity
         stats.surface_overflow = max(entries - capacity, 0)
-        stats.surface_max_list = int(np.asarray(
-            frame.targets["surface_counts"].read()).max())
+        with CLOCK.readback():
+            stats.surface_max_list = int(np.asarray(
+                frame.targets["surface_counts"].read()).max())
         self._trace(frame)
 
     def _build_lists(self, frame, items, capacity, spheres):
@@ -83,8 +85,9 @@ class SurfacePass:
         links, centres = self._storage(capacity)
         heads = frame.targets.texture("surface_heads", (frame.width, frame.height), "R32UI")
         counts = frame.targets.texture("surface_counts", (frame.width, frame.height), "R32UI")
-        for image in (heads, counts, self._counter):
-            image.clear(format="UINT", value=(0,))
+        with CLOCK.call():
+            for image in (heads, counts, self._counter):
+                image.clear(format="UINT", value=(0,))
         # something must be written, or Blender turns on rasterizer discard and the
         # fragments never run: a scratch target beside the spheres' depth
         scratch = frame.targets.texture("surface_scratch", (frame.width, frame.height), "R8")
@@ -108,8 +111,10 @@ class SurfacePass:
             for drawn in items:
                 self._push_item(program, frame, drawn, spheres)
             gpu.state.depth_test_set("NONE")
-        gpu.compute.dispatch(shaders.program(shaders.BARRIER), 1, 1, 1)
-        return int(np.asarray(self._counter.read()).ravel()[0])
+        with CLOCK.call():
+            gpu.compute.dispatch(shaders.program(shaders.BARRIER), 1, 1, 1)
+        with CLOCK.readback():
+            return int(np.asarray(self._counter.read()).ravel()[0])
 
     def _push_item(self, program, frame, drawn, spheres):
         plan, sharpness = drawn.plan, drawn.plan.item.sharpness
@@ -166,7 +171,8 @@ class SurfacePass:
             program.image("nodeCentres", centres)
             program.uniform_float("uInfluenceN", float(model.INFLUENCE_N))
             program.uniform_float("uStep", STEP)
-            frame.resources.fullscreen_triangle.draw(program)
+            with CLOCK.call():
+                frame.resources.fullscreen_triangle.draw(program)
             gpu.state.depth_test_set("NONE")
             gpu.state.depth_mask_set(False)
 
