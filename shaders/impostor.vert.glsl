@@ -2,15 +2,18 @@
  * coarser level and both colours are fetched from textures. Blending (thesis 4.2): children
  * migrate to their parent and shrink to nothing, the heir grows to the parent's radius.
  *
- * One draw places every copy of a page held at one level: instance i draws point i % uCount
- * of record uRecordOffset + i / uCount (core/frame.py draw_records: the copy's rotation and
- * scale, its origin in view, its blend, and the index of its first point).
+ * One draw places every entry of a run (core/frame.py frame_draws: the copies of a stored page
+ * held at one level, of every copy of a data set): instance i draws point i % uCount of record
+ * uRecordOffset + i / uCount (lib/records.glsl: its origin's view position, its blend, its
+ * first point, copy, instance and stored page).
  *
  * A point whose colour has alpha 0 (a hidden chain) is not drawn.
  *
- * With occlusion culling the instances are the points of a list of blocks (tBlocks: block id
- * and record of each entry from uBlockOffset on, BLOCK_POINTS points each) instead of every
- * point of the records' pages.
+ * Occlusion culling (core/occlusion.py), with uCull: a point whose page's box the page test of
+ * this band found hidden (tFlags, with uTestPages), whose sphere lies behind the depth drawn
+ * by the earlier bands over its whole rectangle (tFine, tCoarse, with uTestPoints), wholly off
+ * the screen or beyond the far plane is not drawn, and counted per copy and level in counters
+ * (COUNTER_LANES lanes each, summed by the renderer).
  *
  * The strip covers the exact screen-space bounds of the perspective-projected sphere
  * (M. Mara, M. McGuire, "2D Polyhedral Bounds of a Clipped, Perspective-Projected 3D Sphere",
@@ -19,13 +22,6 @@
 ivec2 texel_of(int index)
 {
   return ivec2(index % uTexWidth, index / uTexWidth);
-}
-
-vec4 record_texel(int record, int k)
-{
-  int index = record * RECORD_TEXELS + k;
-  return texelFetch(tRecords, ivec2(index % RECORD_TEXTURE_WIDTH, index / RECORD_TEXTURE_WIDTH),
-                    0);
 }
 
 /* Bounds of x / depth over a sphere at (centre_axis, depth) of radius r, depth > r. */
@@ -46,28 +42,38 @@ vec2 box_bounds(float centre_axis, float near, float far, float r)
   return vec2(min(low.x, low.y), max(high.x, high.y));
 }
 
+/* Not drawn: outside the clip volume. */
+void skip()
+{
+  gl_Position = vec4(2.0, 2.0, 2.0, 1.0);
+}
+
+/* Not drawn, as hidden: counted for copy `copy` (once per point, by its first vertex). */
+void cull(int copy)
+{
+  if (gl_VertexID == 0) {
+    int counter = ((uCounterOffset + copy * uLevels + uLevel) * COUNTER_LANES
+                   + (gpu_InstanceIndex & (COUNTER_LANES - 1)));
+    imageAtomicAdd(counters, ivec2(counter % TABLE_WIDTH, counter / TABLE_WIDTH), 1u);
+  }
+  skip();
+}
+
 void main()
 {
   int instance = gpu_InstanceIndex;
-  int record, index;
-  if (uUseBlocks != 0) {
-    int entry = uBlockOffset + instance / BLOCK_POINTS;
-    ivec2 texel = ivec2(entry % BLOCK_TEXTURE_WIDTH, entry / BLOCK_TEXTURE_WIDTH);
-    vec2 listed = texelFetch(tBlocks, texel, 0).rg;
-    index = int(floatBitsToUint(listed.r)) * BLOCK_POINTS + instance % BLOCK_POINTS;
-    record = int(floatBitsToUint(listed.g));
-    if (index >= uCount) { /* past the end of the page's last, partial block */
-      gl_Position = vec4(2.0, 2.0, 2.0, 1.0);
-      return;
-    }
+  int record = uRecordOffset + instance / uCount;
+  int index = instance % uCount;
+  uvec4 ids = floatBitsToUint(table_texel(tRecords, record * RECORD_TEXELS + 1));
+  int copy = int(ids.y);
+  if (uTestPages != 0 && table_texel(tFlags, record).r < 0.5) {
+    cull(copy); /* its page's box lies behind what the earlier bands drew */
+    return;
   }
-  else {
-    record = uRecordOffset + instance / uCount;
-    index = instance % uCount;
-  }
-  vec4 place = record_texel(record, 3);
-  vec4 origin = record_texel(record, 4);
-  index += int(floatBitsToUint(origin.w));
+  vec4 place = table_texel(tRecords, record * RECORD_TEXELS);
+  vec3 origin = table_texel(tStored, int(ids.w) * STORED_TEXELS).xyz;
+  float scale = table_texel(tCopies, copy * COPY_TEXELS).w; /* view units per A */
+  index += int(ids.x);
   vec4 point = texelFetch(tPoints, texel_of(index), 0);
   uint bits = floatBitsToUint(point.w);
   int parent_index = int((bits >> 16) & 0x7FFFu);
@@ -77,22 +83,22 @@ void main()
   float parent_radius = decode_radius(floatBitsToUint(parent.w) & 0xFFFFu);
 
   /* Positions relative to the page's origin (a float32 difference of nearby values, exact),
-   * turned to view space by the copy's rotation and scale plus the origin's view position,
-   * which the CPU works out in float64: no float32 sum of large terms, so a structure 10^6 A
-   * from the origin or the camera draws as it does at the origin. */
-  mat3 rotation = mat3(record_texel(record, 0).xyz, record_texel(record, 1).xyz,
-                       record_texel(record, 2).xyz);
-  vec3 local = point.xyz - origin.xyz;
-  vec3 parent_local = parent.xyz - origin.xyz;
+   * turned to view space by the copy's and the instance's rotation and scale plus the
+   * origin's view position, which the CPU works out in float64: no float32 sum of large
+   * terms, so a structure 10^6 A from the origin or the camera draws as it does at the
+   * origin. */
+  mat3 rotation = placement(tCopies, tInstances, copy, int(ids.z));
+  vec3 local = point.xyz - origin;
+  vec3 parent_local = parent.xyz - origin;
 
   float blend = place.w;
   if (uBlendByDistance == 1) {
-    float distance = length(rotation * local + place.xyz) / uScale;
+    float distance = length(rotation * local + place.xyz) / scale;
     vec2 band = frame.distance_band;
     blend = clamp(clamp((distance - band.x) / band.y, 0.0, 1.0) - frame.level_offset, 0.0, 1.0);
   }
   vec3 centre = mix(local, parent_local, blend);
-  float r = (heir ? mix(radius, parent_radius, blend) : radius * (1.0 - blend)) * uScale;
+  float r = (heir ? mix(radius, parent_radius, blend) : radius * (1.0 - blend)) * scale;
 #ifdef SURFACE_LISTS
   /* the surface's lists: the point's kernel, drawn as its sphere of influence */
   vKernelRadius = r;
@@ -103,7 +109,7 @@ void main()
   if (vColor.a < 0.5) {
     /* a hidden chain (alpha 0, core/dataset.py): neither a sphere nor a surface entry; a
      * blending point shows while most of the blend is of a shown one */
-    gl_Position = vec4(2.0, 2.0, 2.0, 1.0);
+    skip();
     return;
   }
   vColor.a = 1.0;
@@ -114,12 +120,14 @@ void main()
   mat4 p = frame.projection;
   vec2 corner = aCorner * 0.5 + 0.5; /* 0 or 1 per axis */
   vec3 ndc;
+  vec4 bounds; /* of the strip in ndc: x0, y0, x1, y1 */
+  bool testable = true; /* the strip's depth is the sphere's nearest */
   if (p[3][3] == 0.0) { /* perspective */
     float depth = -c.z;
     float near = p[3][2] / (p[2][2] - 1.0); /* the near plane's depth */
     if (r <= 0.0 || dot(c, c) <= r * r || depth + r <= near) {
       /* vanished, the camera is inside the sphere, or it lies wholly before the near plane */
-      gl_Position = vec4(2.0, 2.0, 2.0, 1.0);
+      skip();
       return;
     }
     vec2 bx, by;
@@ -135,16 +143,30 @@ void main()
       bx = box_bounds(c.x, near, depth + r, r);
       by = box_bounds(c.y, near, depth + r, r);
       ndc.z = -1.0;
+      testable = false;
     }
     bx = clamp(bx * p[0][0] - p[2][0], -2.0, 2.0);
     by = clamp(by * p[1][1] - p[2][1], -2.0, 2.0);
-    ndc.xy = vec2(mix(bx.x, bx.y, corner.x), mix(by.x, by.y, corner.y));
+    bounds = vec4(bx.x, by.x, bx.y, by.y);
   }
   else { /* orthographic */
     vec4 centre_clip = p * vec4(c, 1.0);
     vec2 extent = vec2(p[0][0], p[1][1]) * r;
-    ndc.xy = centre_clip.xy + (corner * 2.0 - 1.0) * extent;
+    bounds = vec4(centre_clip.xy - extent, centre_clip.xy + extent);
     ndc.z = (p * vec4(c.xy, c.z + r, 1.0)).z;
+  }
+  ndc.xy = mix(bounds.xy, bounds.zw, corner);
+  if (uCull != 0) {
+    vec2 size = frame.viewport.zw;
+    vec4 rect = (bounds + 1.0) * 0.5 * vec4(size, size); /* pixels */
+    float near_depth = ndc.z * 0.5 + 0.5;
+    if (off_screen(rect, size) || (testable && near_depth > 1.0) ||
+        (uTestPoints != 0 && testable &&
+         pyramid_hidden(tFine, tCoarse, rect, near_depth, POINT_SPAN)))
+    {
+      cull(copy);
+      return;
+    }
   }
   /* keep the strip between the clip planes: the fragment shader writes the true depth */
   gl_Position = vec4(ndc.xy, clamp(ndc.z, -0.999999, 0.999999), 1.0);

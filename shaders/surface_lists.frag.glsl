@@ -5,7 +5,8 @@ layout(early_fragment_tests) in;
  * writes), so a point whose sphere of influence lies wholly behind them adds nothing.
  *
  * heads: per pixel the index of its last entry (0: none); counter: entries pushed this frame,
- * stored or not (so the renderer sees an overflow); counts: entries per pixel. Entry i lives
+ * stored or not (so the renderer sees an overflow), and the longest list; counts: entries per
+ * pixel. Entry i lives
  * at texel (i % NODE_WIDTH, i / NODE_WIDTH) of nodeLinks (next entry, ray parameter where the
  * ray enters the sphere of influence, kernel radius, RGBA8 colour) and nodeCentres (view-space
  * centre, sharpness). */
@@ -20,7 +21,7 @@ void main()
   }
   enter = max(enter, 0.0);
   ivec2 pixel = ivec2(gl_FragCoord.xy);
-  imageAtomicAdd(counts, pixel, 1u);
+  imageAtomicMax(counter, ivec2(1, 0), imageAtomicAdd(counts, pixel, 1u) + 1u);
   uint entry = imageAtomicAdd(counter, ivec2(0, 0), 1u) + 1u;
   if (entry > uint(uCapacity)) {
     discard; /* over capacity: counted, not stored; the renderer grows the storage */

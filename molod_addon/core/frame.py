@@ -2,31 +2,37 @@
 The frame plan: what one frame draws of each item, and the arrays each GPU upload needs, all
 worked out without a GPU; and the frame's statistics.
 
-Per item (a data set with its placement and settings) and frame, :func:`plan_item` culls the
-page boxes and chooses the levels (:mod:`.selection`), and lets the data set's
+The items of a frame (a data set with its placement and settings each) come in groups of
+copies (:func:`copy_groups`: the Empties of one file with the same settings, such as a
+lattice), and each group is planned at once (:func:`plan_copies`): its copies' pages are
+culled and their levels chosen together (:mod:`.selection`), and the data set's
 :class:`Residency` (its LRU cache of page slots, :mod:`.page_cache`, and its frame-rate level)
-assign slots. The render layer turns the plan into textures and draw calls; it reads points
-and colours only through :func:`page_arrays` and :func:`overview_arrays`.
+assigns the slots they share. :func:`frame_draws` then orders every entry of every plan into
+the frame's instanced draws, one sequence of depth bands for all of them. The render layer
+turns the plans into textures and draw calls; it reads points and colours only through
+:func:`page_arrays` and :func:`overview_arrays`.
 
 Pure numpy: no ``bpy``, no ``gpu``.
 """
 
+import weakref
 from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from ._preprocess import unpack_points
 from .colouring import DEFAULT_COARSE, ChainStyle, Colouring
-from .lod import FrameRateLevel, LodSettings
-from .occlusion import block_boxes
-from .page_cache import CachePlan, PageCache
 from .frustum import box_view_depth
-from .selection import PageSelection, select_pages
+from .lod import FrameRateLevel, LodSettings
+from .occlusion import MAX_BANDS, depth_layers, tile_size
+from .page_cache import CachePlan, PageCache
+from .selection import CopySelection, select_copies
 from .styles import DEFAULT_STYLE, STYLES
 from .surface import DEFAULT_SHARPNESS
 
-__all__ = ["DrawItem", "Residency", "ItemPlan", "plan_item", "PageArrays", "page_arrays",
-           "page_origins", "origin_in_view", "draw_records", "RECORD_TEXELS", "nearest_depth",
+__all__ = ["DrawItem", "Residency", "copy_groups", "CopiesPlan", "plan_copies", "PageArrays",
+           "page_arrays", "page_origins", "stored_origins", "origin_in_view", "nearest_depth",
+           "FrameDraws", "Run", "frame_draws", "instance_texels", "stored_page_texels",
+           "RECORD_TEXELS", "COPY_TEXELS", "INSTANCE_TEXELS", "STORED_TEXELS", "OVERVIEW",
            "page_colours", "overview_arrays", "FrameStats", "FRAME_KEYS", "BYTES_PER_POINT"]
 
 #: GPU bytes per point: 16 for the packed point and 4 for its colour.
@@ -112,6 +118,13 @@ class DrawItem:
                 float(self.gpu_budget_mb))
 
     @property
+    def copies_key(self):
+        """What an item shares with the copies it is planned and drawn with
+        (:func:`copy_groups`): everything but its placement and name."""
+        return (self.residency_key, self.lod, self.style, self.sharpness, self.cull,
+                self.occlusion, self.overlay)
+
+    @property
     def residency_key(self):
         """What the page slots depend on: items with the same key share their GPU pages
         (duplicated objects, one data set in two views)."""
@@ -161,88 +174,131 @@ class Residency:
                 * dataset.n_levels + np.asarray(levels, np.int64))
 
 
-@dataclass
-class ItemPlan:
+def copy_groups(items):
     """
-    What one frame draws of one item.
+    The items as groups of copies planned together: those of one data set whose settings are
+    the same (:attr:`DrawItem.copies_key`), differing only in placement and name, such as a
+    lattice of Empties or duplicated objects.
+
+    Returns
+    -------
+    list of list of int
+        The indices into `items` of each group, groups in the order of their first item.
+    """
+    groups = {}
+    for index, item in enumerate(items):
+        groups.setdefault(item.copies_key, []).append(index)
+    return list(groups.values())
+
+
+@dataclass
+class CopiesPlan:
+    """
+    What one frame draws of a group of copies (:func:`copy_groups`): every copy's visible
+    pages, planned at once.
 
     Attributes
     ----------
-    item : DrawItem
+    items : list of DrawItem
+        The copies; they share every setting but the placement.
     residency : Residency
-    model_view : ndarray, shape=(4, 4)
-        Object (Å) to view.
-    selection : PageSelection
-        Visible pages, nearest first, with their levels and blends.
+    model_views : ndarray, shape=(n_copies, 4, 4)
+        Each copy's object (Å) to view.
+    selection : CopySelection
+        Visible pages of every copy, with their levels and blends; an *entry* is one page
+        of one copy.
     cache : CachePlan
         Slots to fill (by key, :meth:`Residency.keys`), keys drawn from slots and keys
         drawn from the overview.
-    keys : ndarray, dtype=int64
-        The slot key of each page of `selection`.
-    drawn, overflow : ndarray, dtype=int64
-        Pages drawn from their slots, and visible pages drawn at the coarsest level (over
-        the budget, or their upload failed); see :meth:`retire`.
-    drawn_keys : ndarray, dtype=int64
-        The slot key of each page of `drawn`.
+    keys : ndarray, dtype=int64, shape=(n,)
+        The slot key of each entry.
+    slotted : ndarray, dtype=bool, shape=(n,)
+        Entries drawn from their slots; the others are drawn at the coarsest level, from
+        the overview (over the budget, or their upload failed; see :meth:`retire`).
     """
 
-    item: DrawItem
+    items: list
     residency: Residency
-    model_view: np.ndarray
-    selection: PageSelection
+    model_views: np.ndarray
+    selection: CopySelection
     cache: CachePlan
     keys: np.ndarray
-    drawn: np.ndarray
-    overflow: np.ndarray
-    drawn_keys: np.ndarray
+    slotted: np.ndarray
+
+    @property
+    def item(self):
+        """The first copy: what the copies share."""
+        return self.items[0]
+
+    @property
+    def drawn(self):
+        """The pages of the entries drawn from slots (int64)."""
+        return self.selection.pages[self.slotted]
+
+    @property
+    def overflow(self):
+        """The pages of the entries drawn from the overview (int64)."""
+        return self.selection.pages[~self.slotted]
+
+    def nearest_entry(self, key):
+        """The entry with slot key `key` nearest the camera: the one an upload is for."""
+        entries = np.flatnonzero(self.keys == key)
+        return int(entries[np.argmin(self.selection.near[entries])])
 
     def upload_arrays(self):
         """The uploads of the plan, one at a time: ``(key, slot, PageArrays)``, each of the
-        first visible page with that key."""
+        page of the nearest entry with that key."""
         item = self.item
         colouring = item.colouring
-        first_page = dict(zip(self.keys[::-1].tolist(), self.selection.pages[::-1].tolist()))
         for key, slot, level in self.cache.uploads:
-            yield key, slot, page_arrays(item.dataset, first_page[key], level, colouring)
+            page = int(self.selection.pages[self.nearest_entry(key)])
+            yield key, slot, page_arrays(item.dataset, page, level, colouring)
+
+    def uploads_by_copy(self):
+        """How many of the uploads each copy asked for (the copy of the upload's nearest
+        entry): int64, (n_copies,)."""
+        copies = [int(self.selection.copy[self.nearest_entry(key)])
+                  for key, _, _ in self.cache.uploads]
+        return np.bincount(np.asarray(copies, np.int64), minlength=len(self.items))
 
     def retire(self, keys):
-        """The slots of `keys` could not be filled (they are retired): draw their pages as
-        overflow."""
+        """The slots of `keys` could not be filled (they are retired): draw their entries
+        from the overview."""
         if len(keys):
-            lost = self.residency.cache.page_slot[self.drawn_keys] < 0
-            self.overflow = np.concatenate([self.overflow, self.drawn[lost]])
-            self.drawn, self.drawn_keys = self.drawn[~lost], self.drawn_keys[~lost]
-
-    def blends(self):
-        """Blend (0..1) of each page of :attr:`drawn`, in that order."""
-        blend_of = dict(zip(self.selection.pages.tolist(), self.selection.blend.tolist()))
-        return [float(blend_of[page]) for page in self.drawn.tolist()]
-
-    def page_model_views(self, pages):
-        """Prototype coordinates (Å) to view of each of `pages`: float64, (n, 4, 4)."""
-        return np.einsum("ij,njk->nik", self.model_view,
-                         self.item.dataset.page_transform(pages))
+            self.slotted &= self.residency.cache.page_slot[self.keys] >= 0
 
     def drawn_levels(self):
-        """The level each page of `selection` is drawn at this frame: its slot's, or the
-        coarsest for one drawn from the overview; int64, (n,)."""
+        """The level each entry is drawn at: its slot's, or the coarsest for one drawn
+        from the overview; int64, (n,)."""
         cache, dataset = self.residency.cache, self.item.dataset
-        levels = np.full(len(self.keys), dataset.n_levels - 1, np.int64)
-        resident = cache.page_slot[self.keys] >= 0
-        levels[resident] = cache.page_level[self.keys[resident]]
+        levels = cache.page_level.take(self.keys)
+        levels[~self.slotted] = dataset.n_levels - 1
         return levels
 
+    def drawn_blends(self, levels):
+        """The blend of each entry drawn at `levels` (:meth:`drawn_levels`): its own where
+        that is its level, else 0 (the overview's spheres, and the copies of a flattened
+        file's page whose slot holds the finer level another copy asked for)."""
+        return np.where(levels == self.selection.fine, self.selection.blend, 0.0)
 
-def plan_item(item, residency, view, projection, output_height, frame_seconds=None, now=0.0,
-              frame=None):
+    def points_of(self, levels):
+        """Points of each entry drawn at `levels`: int64, (n,)."""
+        counts = self.item.dataset.counts
+        return counts.ravel().take(self.selection.pages * counts.shape[1] + levels)
+
+
+def plan_copies(items, residency, view, projection, output_height, frame_seconds=None,
+                now=0.0, frame=None):
     """
-    Plan one item's frame: cull, choose levels, assign slots (the cache's LRU state moves on).
+    Plan the frame of a group of copies: cull, choose levels, assign slots (the cache's LRU
+    state moves on).
 
     Parameters
     ----------
-    item : DrawItem
+    items : list of DrawItem
+        Copies of one data set with the same settings (:func:`copy_groups`).
     residency : Residency
-        The item's, kept by the caller between frames.
+        Theirs, kept by the caller between frames.
     view, projection : ndarray, shape=(4, 4)
         World to view, view to clip.
     output_height : int
@@ -252,53 +308,64 @@ def plan_item(item, residency, view, projection, output_height, frame_seconds=No
     now : float
         Seconds on a monotonic clock (FRAMERATE mode).
     frame : int, optional
-        The renderer's frame number, shared by the items of one frame
+        The renderer's frame number, shared by the plans of one frame
         (:meth:`.page_cache.PageCache.plan`).
 
     Returns
     -------
-    ItemPlan
+    CopiesPlan
     """
-    lod = item.lod
-    model_view = np.asarray(view, np.float64) @ np.asarray(item.model_matrix, np.float64)
+    item = items[0]
+    lod, dataset = item.lod, item.dataset
+    model_views = np.asarray(view, np.float64) @ np.array(
+        [np.asarray(copy.model_matrix, np.float64) for copy in items]).reshape(-1, 4, 4)
     if lod.mode == "FRAMERATE" and frame_seconds is not None:
         residency.framerate.update(frame_seconds, now, lod.target_fps)
-    dataset = item.dataset
-    selection = select_pages(dataset, lod, model_view, projection, output_height,
-                             item.cull, residency.framerate.level, item.error_scale)
+    selection = select_copies(dataset, lod, model_views, projection, output_height, item.cull,
+                              residency.framerate.level, item.error_scale)
     keys = Residency.keys(dataset, selection.pages, selection.fine, item.colouring)
-    if not dataset.instanced:
-        cache = residency.cache.plan(selection.pages, selection.fine, frame)
-        return ItemPlan(item, residency, model_view, selection, cache, keys, cache.drawn,
-                        cache.overflow, cache.drawn)
-    # each key once, where its nearest page puts it; its level is part of it
-    unique, first = np.unique(keys, return_index=True)
-    wanted = unique[np.argsort(first, kind="stable")]
-    cache = residency.cache.plan(wanted, wanted % dataset.n_levels, frame)
-    has_slot = np.isin(keys, cache.drawn)
-    return ItemPlan(item, residency, model_view, selection, cache, keys,
-                    selection.pages[has_slot], selection.pages[~has_slot], keys[has_slot])
+    n_keys = len(residency.cache.page_slot)
+    # each key once, as important as its nearest entry; an instanced file's key holds its
+    # level, a flattened file's page takes the finest level a copy asks of it
+    nearest = np.full(n_keys, np.inf)
+    np.minimum.at(nearest, keys, selection.near)
+    wanted = np.flatnonzero(nearest < np.inf)
+    wanted = wanted[np.argsort(nearest[wanted], kind="stable")]
+    if dataset.instanced:
+        levels = wanted % dataset.n_levels
+    else:
+        finest = np.full(n_keys, dataset.n_levels, np.int64)
+        np.minimum.at(finest, keys, selection.fine)
+        levels = finest[wanted]
+    cache = residency.cache.plan(wanted, levels, frame)
+    drawn = np.zeros(n_keys, bool)
+    drawn[cache.drawn] = True
+    return CopiesPlan(items, residency, model_views, selection, cache, keys, drawn[keys])
 
 
 def nearest_depth(plan):
     """
     The nearest view depth (view units) that anything `plan` draws may reach: the nearest
-    corner of its visible pages' boxes (of every level), grown by the reach of its style
+    corner of its entries' page boxes (of every level), grown by the reach of its style
     around the largest sphere a box can hold (half its smallest side; the surface's spheres
     of influence, :attr:`.styles.Style.reach_in_radii`). inf when it draws nothing; 0 or
     less where a box reaches the camera plane.
     """
-    dataset, pages = plan.item.dataset, plan.selection.pages
-    if not len(pages):
+    dataset, selection = plan.item.dataset, plan.selection
+    if not len(selection):
         return np.inf
+    seen = np.flatnonzero(np.bincount(selection.copy, minlength=len(plan.items)))
+    row = np.zeros(len(plan.items), np.int64)
+    row[seen] = np.arange(len(seen))
     # the boxes where the pages are placed (a copy's encloses it: never farther than it)
-    low = dataset.box_min[pages].astype(np.float64)
-    high = dataset.box_max[pages].astype(np.float64)
+    near, _ = box_view_depth(dataset.box_min, dataset.box_max, plan.model_views[seen])
+    near = near[row[selection.copy], selection.pages]
     reach = STYLES[plan.item.style].reach_in_radii(plan.item)
-    if reach != 1.0:
-        margin = (reach - 1) * (high - low).min(axis=1, keepdims=True) / 2
-        low, high = low - margin, high + margin
-    near, _ = box_view_depth(low, high, plan.model_view)
+    if reach != 1.0:  # each box grown by a margin on every side, nearer by it times |axis|
+        pages = selection.pages
+        margin = (reach - 1) * (dataset.box_max[pages] - dataset.box_min[pages]).min(axis=1) / 2
+        axis = np.abs(plan.model_views[selection.copy, 2, :3]).sum(axis=1)
+        near = near - margin * axis
     return float(near.min())
 
 
@@ -314,11 +381,6 @@ class PageArrays:
         Packed points of the level and of the next coarser one (:mod:`preprocess.pointcode`).
     colours, parent_colours : ndarray, dtype=uint32, shape=(k,) and (m,)
         RGBA8 of each (:meth:`~.dataset.Dataset.colours`).
-    blocks, blended_blocks : ndarray, dtype=float32, shape=(b, 2, 3)
-        Boxes (Å) of the level's blocks, unblended and around every blend towards the
-        parents (:func:`~.occlusion.block_boxes`).
-    origin : ndarray, dtype=float32, shape=(3,)
-        The page's origin (:func:`page_origins`).
     """
 
     level: int
@@ -326,9 +388,6 @@ class PageArrays:
     parents: np.ndarray
     colours: np.ndarray
     parent_colours: np.ndarray
-    blocks: np.ndarray
-    blended_blocks: np.ndarray
-    origin: np.ndarray
 
     @property
     def nbytes(self):
@@ -340,14 +399,8 @@ def page_arrays(dataset, page, level, colouring):
     """The :class:`PageArrays` of `page` at `level` of `dataset`, coloured by `colouring`
     (a :class:`~.colouring.Colouring` or a scheme's name)."""
     parent_level = min(level + 1, dataset.n_levels - 1)
-    points = dataset.points(page, level)
-    parents = dataset.points(page, parent_level)
-    position, radius, parent, _ = unpack_points(points)
-    parent_position, parent_radius, _, _ = unpack_points(parents)
-    blocks, blended_blocks = block_boxes(position, radius, parent_position[parent],
-                                         parent_radius[parent])
-    return PageArrays(level, points, parents, *page_colours(dataset, page, level, colouring),
-                      blocks, blended_blocks, page_origins(dataset)[page])
+    return PageArrays(level, dataset.points(page, level), dataset.points(page, parent_level),
+                      *page_colours(dataset, page, level, colouring))
 
 
 def page_origins(dataset):
@@ -361,9 +414,14 @@ def page_origins(dataset):
     from the origin, seen from close by, cancels 10⁶ Å against 10⁶ Å) ever rounds away the
     ångströms that are drawn.
     """
+    return stored_origins(dataset)[dataset.stored_page]
+
+
+def stored_origins(dataset):
+    """The origin of each stored page (:func:`page_origins`): float32, (n_stored, 3), Å."""
     centre = (dataset.stored_box_min.astype(np.float64)
               + dataset.stored_box_max.astype(np.float64)) / 2
-    return centre.astype(np.float32)[dataset.stored_page]
+    return centre.astype(np.float32)
 
 
 def origin_in_view(model_view, origin):
@@ -372,47 +430,239 @@ def origin_in_view(model_view, origin):
     return model_view[:3, :3] @ np.asarray(origin, np.float64) + model_view[:3, 3]
 
 
-#: RGBA32F texels of one record of :func:`draw_records`.
-RECORD_TEXELS = 5
+#: RGBA32F texels of one record of :func:`frame_draws` (an entry drawn).
+RECORD_TEXELS = 2
+#: RGBA32F texels of one copy (:attr:`FrameDraws.copies`) and one instance
+#: (:func:`instance_texels`).
+COPY_TEXELS = INSTANCE_TEXELS = 3
+#: RGBA32F texels of one stored page (:func:`stored_page_texels`).
+STORED_TEXELS = 3
+#: The slot of the runs drawn from the overview (:attr:`FrameDraws.runs`).
+OVERVIEW = -1
 
 
-def draw_records(model_views, origins, blends, first_points=0):
+def instance_texels(dataset):
     """
-    What the impostor vertex stage reads of each page it draws: one instanced draw places
-    every copy of a stored page held at one level, and the copies differ by these alone.
+    What the vertex stage reads of each instance: the rotation of its transform (prototype
+    to data set coordinates), column by column in xyz; float32, (n_instances, 3, 4). A
+    flattened file has one, the identity.
+    """
+    texels = np.zeros((dataset.n_instances, INSTANCE_TEXELS, 4), np.float32)
+    texels[:, :, :3] = np.swapaxes(dataset.instance_transform[:, :3, :3], 1, 2)
+    return texels
+
+
+def stored_page_texels(dataset):
+    """
+    What the GPU reads of each stored page: its origin (:func:`stored_origins`) and the box
+    around every sphere of every level (Å, its prototype's coordinates): float32,
+    (n_stored, 3, 4), texels origin, lowest and highest corner.
+    """
+    texels = np.zeros((len(dataset.stored_box_min), STORED_TEXELS, 4), np.float32)
+    texels[:, 0, :3] = stored_origins(dataset)
+    texels[:, 1, :3] = dataset.stored_box_min
+    texels[:, 2, :3] = dataset.stored_box_max
+    return texels
+
+
+@dataclass
+class FrameDraws:
+    """
+    Every draw of points of a frame, in the order they are drawn, and what the vertex stage
+    reads of each: the frame's plans draw together, in one sequence of depth bands nearest
+    first (:func:`~.occlusion.depth_layers`) over the entries of all their copies, where
+    their items cull by occlusion (those that do not are drawn first, untested). Each run
+    of records is one instanced draw: every entry of a plan drawn from one slot (the copies
+    of one stored page at one level that look alike) in one band, or from the overview.
+
+    Attributes
+    ----------
+    records : ndarray, dtype=float32, shape=(n, RECORD_TEXELS, 4)
+        Per entry drawn, in drawing order: texel 0, the view-space position of its page's
+        origin worked out in float64 (:func:`origin_in_view`) and its blend; texel 1, the
+        bits (uint32) of the index of its first point in the texture it is drawn from (0
+        for a slot, the page for the overview), of its copy (in :attr:`copies`), of its
+        instance and of its stored page.
+    copies : ndarray, dtype=float32, shape=(n_copies, COPY_TEXELS, 4)
+        Per copy of the frame (the items of every plan, in order): its model-view's
+        rotation and scale, column by column in xyz, and in the first texel's w the view
+        units per Å.
+    runs : list of Run
+    copy_base : list of int
+        The index in :attr:`copies` of each plan's first copy.
+    levels : int
+        The most levels of the plans' data sets (points drawn are counted per copy and
+        level: copy ``c``'s level ``l`` is counter ``c * levels + l``).
+    occlusion_bands : int
+        Depth bands of the items that cull by occlusion.
+    selected : ndarray, dtype=int64, shape=(n_copies, levels)
+        The points the runs hold of each copy at each level.
+    """
+
+    records: np.ndarray
+    copies: np.ndarray
+    runs: list
+    copy_base: list
+    levels: int
+    occlusion_bands: int
+    selected: np.ndarray
+
+
+@dataclass(frozen=True)
+class Run:
+    """
+    Records ``first:first + n`` of :attr:`FrameDraws.records`, drawn by one instanced draw.
+
+    Attributes
+    ----------
+    plan : int
+        The plan (an index into the frame's plans).
+    slot : int
+        Its slot, or :data:`OVERVIEW`.
+    level : int
+    band : int
+        Its depth band, -1 for items that do not cull by occlusion.
+    first, n : int
+    """
+
+    plan: int
+    slot: int
+    level: int
+    band: int
+    first: int
+    n: int
+
+
+def frame_draws(plans, projection, width, height):
+    """
+    The frame's :class:`FrameDraws`: every entry of `plans` (:class:`CopiesPlan`) drawn
+    from a slot or from the overview, ordered by band and run.
 
     Parameters
     ----------
-    model_views : ndarray, shape=(n, 4, 4)
-        Each page's prototype coordinates (Å) to view, float64.
-    origins : ndarray, shape=(n, 3)
-        Each page's origin (:func:`page_origins`), float32, Å.
-    blends : array_like, shape=(n,)
-        Each page's blend towards its parents, 0..1.
-    first_points : int or array_like of int, shape=(n,)
-        Index of each page's first point in the texture its draw reads (0 for a page's own
-        textures; the page for the overview, one sphere per page).
-
-    Returns
-    -------
-    ndarray, dtype=float32, shape=(n, RECORD_TEXELS, 4)
-        Texels 0–2: the model-view's first three columns (its rotation and scale) in xyz;
-        texel 3: the origin's view-space position, worked out in float64
-        (:func:`origin_in_view`), and the blend in w; texel 4: the origin and, in w, the
-        bits of the first point's index (uint32).
+    plans : list of CopiesPlan
+    projection : ndarray, shape=(4, 4)
+        View to clip, as the frame's depth target holds it.
+    width, height : int
+        Pixels of the targets.
     """
-    model_views = np.asarray(model_views, np.float64).reshape(-1, 4, 4)
-    origins = np.asarray(origins, np.float32).reshape(-1, 3)
-    n = len(model_views)
-    records = np.zeros((n, RECORD_TEXELS, 4), np.float32)
-    records[:, :3, :3] = np.swapaxes(model_views[:, :3, :3], 1, 2)  # texel k: column k
-    records[:, 3, :3] = (np.einsum("nij,nj->ni", model_views[:, :3, :3],
-                                   origins.astype(np.float64)) + model_views[:, :3, 3])
-    records[:, 3, 3] = np.broadcast_to(np.asarray(blends, np.float32), (n,))
-    records[:, 4, :3] = origins
-    first = np.broadcast_to(np.asarray(first_points, np.int64), (n,)).astype(np.uint32)
-    records[:, 4, 3] = first.view(np.float32)
-    return records
+    projection = np.asarray(projection, np.float64)
+    copy_base = np.concatenate([[0], np.cumsum([len(plan.items) for plan in plans])])
+    levels = max((plan.item.dataset.n_levels for plan in plans), default=1)
+    copies = np.zeros((int(copy_base[-1]), COPY_TEXELS, 4), np.float32)
+    selected = np.zeros(len(copies) * levels, np.int64)
+    starts = np.concatenate([[0], np.cumsum([len(plan.selection) for plan in plans])])
+    records = np.zeros((int(starts[-1]), RECORD_TEXELS, 4), np.float32)
+    ids = records[:, 1].view(np.uint32)
+    run_slot = np.empty(len(records), np.int64)  # each entry's slot, its plan's level ...
+    run_level = np.empty(len(records), np.int64)
+    group = np.empty(len(records), np.int64)  # ... and its run within the frame's
+    band = np.full(len(records), -1, np.int64)
+    groups = 0
+    occluding, centres = [], []
+    for index, plan in enumerate(plans):
+        selection, dataset = plan.selection, plan.item.dataset
+        base, entries = int(copy_base[index]), slice(starts[index], starts[index + 1])
+        copies[base:base + len(plan.items), :, :3] = np.swapaxes(
+            plan.model_views[:, :3, :3], 1, 2)
+        copies[base:base + len(plan.items), 0, 3] = selection.scale
+        level = plan.drawn_levels()
+        slot = plan.residency.cache.page_slot.take(plan.keys)
+        slot[~plan.slotted] = OVERVIEW
+        centre = _origins_in_view(plan)
+        records[entries, 0, :3] = centre
+        records[entries, 0, 3] = plan.drawn_blends(level)
+        ids[entries, 0] = np.where(plan.slotted, 0, selection.pages)  # first point
+        copy = base + selection.copy
+        ids[entries, 1] = copy
+        ids[entries, 2] = dataset.page_instance.take(selection.pages)
+        ids[entries, 3] = dataset.stored_page.take(selection.pages)
+        run_slot[entries], run_level[entries] = slot, level
+        selected += np.bincount(copy * levels + level, weights=plan.points_of(level),
+                                minlength=len(selected)).astype(np.int64)
+        # the runs of the plan: its slots in use (and the overview), numbered on
+        used = np.zeros(plan.residency.cache.n_slots + 1, np.int64)
+        used[slot + 1] = 1
+        number = np.cumsum(used) - 1
+        group[entries] = groups + number[slot + 1]
+        groups += int(number[-1]) + 1
+        if plan.item.occlusion:
+            occluding.append(index)
+            centres.append(_pixels(centre, projection, width, height))
+    if occluding:  # one sequence of bands over every copy of the items that cull
+        near = np.concatenate([plans[i].selection.near for i in occluding])
+        extent = np.concatenate([plans[i].selection.far for i in occluding]) - near
+        layers = depth_layers(near, np.concatenate(centres), width, height,
+                              tile_size(extent, near, projection, height))
+        if len(occluding) == len(plans):
+            band[:] = layers
+        else:
+            band[np.concatenate([np.arange(starts[i], starts[i + 1]) for i in occluding])] = \
+                layers
+    # by band (the untested first), then by run
+    key = (band + 1) * groups + group
+    order = np.argsort(key.astype(np.uint16) if (MAX_BANDS + 1) * groups < 1 << 16 else key,
+                       kind="stable")
+    records, key = np.take(records, order, axis=0), key.take(order)
+    bounds = np.flatnonzero(np.diff(key, prepend=-1, append=-1))
+    first = order[bounds[:-1]]  # each run's first entry, in plan order
+    plan_of = np.searchsorted(starts, first, side="right") - 1
+    runs = [Run(int(plan), int(slot), int(level), int(layer), int(a), int(b - a))
+            for plan, slot, level, layer, a, b in zip(
+                plan_of, run_slot[first], run_level[first], band[first], bounds[:-1],
+                bounds[1:])]
+    bands = int(band.max()) + 1 if occluding and len(band) else 0
+    return FrameDraws(records, copies, runs, copy_base[:-1].tolist(), levels, bands,
+                      selected.reshape(len(copies), levels))
+
+
+def _origins_in_view(plan):
+    """Where the origin of each entry's page lies in view space (float64, (n, 3)): the
+    page's origin placed in the data set (by its instance) and turned by its copy's
+    model-view, in float64."""
+    selection, dataset = plan.selection, plan.item.dataset
+    every = _placed_origins(dataset)
+    model_views = plan.model_views
+    seen = np.flatnonzero(np.bincount(selection.copy, minlength=len(plan.items)))
+    if len(seen) * dataset.n_pages <= 2 * len(selection):  # most pages of each copy seen
+        row = np.zeros(len(plan.items), np.int64)
+        row[seen] = np.arange(len(seen))
+        # (n_pages, 3) @ (3, 3 n_seen): every page under every copy seen, at once
+        turn = model_views[seen, :3, :3].transpose(2, 0, 1).reshape(3, -1)
+        view = (every @ turn).reshape(dataset.n_pages, len(seen), 3)
+        view += model_views[seen, :3, 3]
+        return np.take(view.reshape(-1, 3), selection.pages * len(seen) + row[selection.copy],
+                       axis=0)
+    turn = np.take(model_views, selection.copy, axis=0)
+    return (np.einsum("nij,nj->ni", turn[:, :3, :3], np.take(every, selection.pages, axis=0))
+            + turn[:, :3, 3])
+
+
+_PLACED = weakref.WeakKeyDictionary()
+
+
+def _placed_origins(dataset):
+    """Each page's origin where its instance places it, in the data set's coordinates:
+    float64, (n_pages, 3), Å (made once per data set)."""
+    if dataset not in _PLACED:
+        origin = page_origins(dataset).astype(np.float64)
+        transform = dataset.page_transform(np.arange(dataset.n_pages))
+        _PLACED[dataset] = np.einsum("nij,nj->ni", transform[:, :3, :3], origin) + \
+            transform[:, :3, 3]
+    return _PLACED[dataset]
+
+
+def _pixels(view_points, projection, width, height):
+    """Where view-space points lie on the screen, pixels (row 0 at the bottom); (n, 2)."""
+    view_points = np.asarray(view_points, np.float64)
+    x, y, z = view_points.T
+    w = projection[3, 0] * x + projection[3, 1] * y + projection[3, 2] * z + projection[3, 3]
+    w = np.where(np.abs(w) > 1e-30, w, 1e-30)
+    pixels = np.empty((len(view_points), 2))
+    for axis, size in ((0, width), (1, height)):
+        row = projection[axis]
+        pixels[:, axis] = ((row[0] * x + row[1] * y + row[2] * z + row[3]) / w + 1) * size / 2
+    return pixels
 
 
 def page_colours(dataset, page, level, colouring):
@@ -484,11 +734,11 @@ class FrameStats:
     frame_ms : float
         Wall time of the frame, GPU included.
     plan_ms : float
-        molod's own CPU time from the camera to the frame's last draw submitted: the wall
-        time less the time inside the ``gpu`` calls that draw, upload, clear and read back
-        (``render/gpu_clock.py``; with a GPU those return at once, with Mesa's llvmpipe they
-        do the GPU's work on the CPU). The frame rate's ceiling on any GPU is 1000 /
-        plan_ms.
+        molod's own CPU time from the camera to the frame's last draw submitted: the CPU
+        time of the thread that draws, less its time inside the ``gpu`` calls that draw,
+        upload, clear and read back (``render/gpu_clock.py``; with a GPU those return at
+        once, with Mesa's llvmpipe they do the GPU's work on the CPU). The frame rate's
+        ceiling on any GPU is 1000 / plan_ms.
     gpu_waits : int
         Readbacks before the frame's last draw, each of which waits for the GPU to finish
         what was submitted before it (the read of the finished frame that ends it is not

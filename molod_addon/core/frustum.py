@@ -7,8 +7,8 @@ M @ p``) and work on all pages at once. No ``bpy``, no ``gpu``.
 
 import numpy as np
 
-__all__ = ["frustum_planes", "boxes_visible", "BoxHierarchy", "box_corners", "box_view_depth",
-           "pixels_per_unit", "with_near_plane", "FAN_OUT"]
+__all__ = ["frustum_planes", "boxes_visible", "box_in_frustums", "BoxHierarchy", "box_corners",
+           "box_view_depth", "pixels_per_unit", "with_near_plane", "FAN_OUT"]
 
 #: Children per node of a :class:`BoxHierarchy`.
 FAN_OUT = 64
@@ -19,15 +19,21 @@ def frustum_planes(clip_matrix):
     The six planes of the view frustum in the space `clip_matrix` maps from (Gribb & Hartmann:
     each plane is a sum or difference of rows of the matrix).
 
+    Parameters
+    ----------
+    clip_matrix : ndarray, shape=(4, 4) or (m, 4, 4)
+
     Returns
     -------
-    ndarray, dtype=float64, shape=(6, 4)
+    ndarray, dtype=float64, shape=(6, 4) or (m, 6, 4)
         ``(a, b, c, d)`` per plane; a point p is inside when ``a x + b y + c z + d >= 0`` for
         all six.
     """
     m = np.asarray(clip_matrix, dtype=np.float64)
-    return np.array([m[3] + m[0], m[3] - m[0], m[3] + m[1], m[3] - m[1], m[3] + m[2],
-                     m[3] - m[2]])
+    rows = [m[..., 3, :] + m[..., 0, :], m[..., 3, :] - m[..., 0, :],
+            m[..., 3, :] + m[..., 1, :], m[..., 3, :] - m[..., 1, :],
+            m[..., 3, :] + m[..., 2, :], m[..., 3, :] - m[..., 2, :]]
+    return np.stack(rows, axis=-2)
 
 
 def boxes_visible(box_min, box_max, clip_matrix):
@@ -39,17 +45,44 @@ def boxes_visible(box_min, box_max, clip_matrix):
     ----------
     box_min, box_max : ndarray, shape=(n, 3)
         Boxes in the space `clip_matrix` maps from.
+    clip_matrix : ndarray, shape=(4, 4), or (n, 4, 4): each box's own
 
     Returns
     -------
     ndarray, dtype=bool, shape=(n,)
     """
     planes = frustum_planes(clip_matrix)
-    normal, offset = planes[:, :3], planes[:, 3]
-    # the corner of each box furthest along each plane's normal ("p-vertex")
-    furthest = np.where(normal[None] >= 0, box_max[:, None, :], box_min[:, None, :])
-    distance = np.einsum("npk,pk->np", furthest, normal) + offset
+    low, high = np.asarray(box_min, np.float64), np.asarray(box_max, np.float64)
+    normal, offset = planes[..., :3], planes[..., 3]
+    # the distance of the corner furthest along each plane's normal (the "p-vertex"): the
+    # centre's plus the half size projected on the normal's absolute value
+    subscripts = "npk,nk->np" if planes.ndim == 3 else "pk,nk->np"
+    distance = (np.einsum(subscripts, normal, (low + high) / 2)
+                + np.einsum(subscripts, np.abs(normal), (high - low) / 2) + offset)
     return np.all(distance >= 0, axis=1)
+
+
+def box_in_frustums(box_min, box_max, clip_matrices):
+    """
+    Where one axis-aligned box lies against the frusta of several clip matrices: the test of
+    a copy's box before its pages (a box wholly inside holds only pages inside).
+
+    Parameters
+    ----------
+    box_min, box_max : ndarray, shape=(3,)
+        The box, in the space each clip matrix maps from.
+    clip_matrices : ndarray, shape=(m, 4, 4)
+
+    Returns
+    -------
+    outside, inside : ndarray, dtype=bool, shape=(m,)
+        Wholly outside one plane (:func:`boxes_visible` culls it), and wholly inside all six.
+    """
+    planes = frustum_planes(np.asarray(clip_matrices, np.float64).reshape(-1, 4, 4))
+    low, high = np.asarray(box_min, np.float64), np.asarray(box_max, np.float64)
+    centre = planes[..., :3] @ ((low + high) / 2) + planes[..., 3]
+    reach = np.abs(planes[..., :3]) @ ((high - low) / 2)
+    return np.any(centre + reach < 0, axis=1), np.all(centre - reach >= 0, axis=1)
 
 
 class BoxHierarchy:
@@ -98,6 +131,74 @@ class BoxHierarchy:
             nodes = nodes[boxes_visible(low[nodes], high[nodes], clip_matrix)]
         return np.sort(self.order[nodes])
 
+    def visible_in(self, clip_matrices):
+        """
+        The boxes :func:`boxes_visible` keeps under each of several clip matrices at once
+        (the copies of a data set that the frustum cuts), descending the tree for all of
+        them together; a node wholly inside a frustum keeps its boxes without testing them.
+
+        Parameters
+        ----------
+        clip_matrices : ndarray, shape=(m, 4, 4)
+
+        Returns
+        -------
+        which, boxes : ndarray, dtype=int64, shape=(k,)
+            The matrix and the box of each box kept, by matrix, boxes ascending.
+        inside : ndarray, dtype=bool, shape=(k,)
+            The box lies wholly inside its frustum.
+        """
+        planes = frustum_planes(np.asarray(clip_matrices, np.float64).reshape(-1, 4, 4))
+        n_boxes, top = len(self.order), len(self.levels) - 1
+        n_top = len(self.levels[top][0])
+        which = np.repeat(np.arange(len(planes)), n_top)
+        nodes = np.tile(np.arange(n_top), len(planes))
+        kept = []  # (which, first box, end) of the runs of ordered boxes kept
+        self.tested = 0
+        for depth in range(top, -1, -1):
+            low, high = self.levels[depth]
+            if depth < top:  # the children of the nodes cut at the level above
+                children = (nodes[:, None] * FAN_OUT + np.arange(FAN_OUT)).ravel()
+                which = np.repeat(which, FAN_OUT)[children < len(low)]
+                nodes = children[children < len(low)]
+            self.tested += len(nodes)
+            centre, reach = _plane_distances(planes, which, nodes, low, high)
+            outside = np.any(centre + reach < 0, axis=1)
+            inside = np.all(centre - reach >= 0, axis=1)
+            span = FAN_OUT ** depth  # ordered boxes under one node of this depth
+            whole = inside if depth else ~outside
+            first = nodes[whole] * span
+            kept.append((which[whole], first, np.minimum(first + span, n_boxes),
+                         inside[whole]))
+            which, nodes = which[~outside & ~inside], nodes[~outside & ~inside]
+        which, first, end, inside = (np.concatenate(parts) for parts in zip(*kept))
+        sizes = end - first
+        ordered = np.arange(int(sizes.sum())) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+        ordered += np.repeat(first, sizes)
+        key = np.repeat(which, sizes) * n_boxes + self.order[ordered]
+        order = np.argsort(key)
+        key = key[order]
+        return key // n_boxes, key % n_boxes, np.repeat(inside, sizes)[order]
+
+
+def _plane_distances(planes, which, nodes, low, high):
+    """The distance of the centre of box ``nodes[k]`` from each plane of frustum
+    ``which[k]``, and its half size projected on each plane's normal's absolute value:
+    (k, 6) each. Through one product of every box with every frustum's planes where that is
+    cheaper than a product per pair (few frusta)."""
+    planes = np.asarray(planes, np.float64)
+    if len(planes) * len(low) <= 4 * len(nodes):  # dense: every box under every frustum
+        normal = planes[:, :, :3].reshape(-1, 3).T  # (3, 6 m)
+        centre = ((low + high) / 2) @ normal + planes[:, :, 3].ravel()
+        reach = ((high - low) / 2) @ np.abs(normal)
+        index = nodes * len(planes) + which  # the row of (box, frustum) in (n, m, 6)
+        return (np.take(centre.reshape(-1, 6), index, axis=0),
+                np.take(reach.reshape(-1, 6), index, axis=0))
+    normal, offset = planes[which, :, :3], planes[which, :, 3]
+    centre = np.einsum("kpj,kj->kp", normal, (low[nodes] + high[nodes]) / 2) + offset
+    reach = np.einsum("kpj,kj->kp", np.abs(normal), (high[nodes] - low[nodes]) / 2)
+    return centre, reach
+
 
 def _morton_codes(points):
     """Morton (Z-order) codes of points (n, 3) on a 2^10 grid over their bounds: uint64, (n,)."""
@@ -124,14 +225,25 @@ def box_view_depth(box_min, box_max, model_view):
     Nearest and furthest view depth (distance along the viewing direction, in view units) of
     each box; negative where a box reaches behind the camera.
 
+    Parameters
+    ----------
+    box_min, box_max : ndarray, shape=(n, 3)
+    model_view : ndarray, shape=(4, 4), or (m, 4, 4) for the depths of every box under each
+        (shape (m, n): the copies of a data set's pages)
+
     Returns
     -------
-    near, far : ndarray, dtype=float64, shape=(n,)
+    near, far : ndarray, dtype=float64, shape=(n,) or (m, n)
     """
-    corners = box_corners(np.asarray(box_min, np.float64), np.asarray(box_max, np.float64))
+    low, high = np.asarray(box_min, np.float64), np.asarray(box_max, np.float64)
     mv = np.asarray(model_view, dtype=np.float64)
-    depth = -(corners @ mv[2, :3] + mv[2, 3])
-    return depth.min(axis=1), depth.max(axis=1)
+    rows = mv.reshape(-1, 4, 4)[:, 2]  # the view depth is -(row . (p, 1))
+    # a box's extreme corners along the row: its centre less and plus its half size
+    # projected on the row's absolute value
+    centre = -(((low + high) / 2) @ rows[:, :3].T + rows[:, 3])
+    reach = ((high - low) / 2) @ np.abs(rows[:, :3]).T
+    near, far = centre - reach, centre + reach
+    return (near.T, far.T) if mv.ndim == 3 else (near[:, 0], far[:, 0])
 
 
 def pixels_per_unit(projection, height, depth):

@@ -1,81 +1,119 @@
 """
-Occlusion culling of blocks of points, the second level of culling after the frustum test of
-page boxes (a two-level scheme like that of Grottel et al. 2010, thesis chapter 2).
+Occlusion culling, decided on the GPU against the depth drawn earlier in the same frame: the
+order of the frame's pages (depth bands), and the test the shaders run, modelled here.
 
-A block is a run of :data:`BLOCK_POINTS` consecutive points of one page at one level. Within
-a page the atoms keep their chain order, so a block is a compact piece of chain. The renderer
-draws a frame's blocks in depth bands, the front layer of every screen tile first; after each
-band the GPU reduces the depth drawn so far to a coarse maximum-depth image, and a block of a
-later band is skipped when the nearest point of its bounding box lies behind the farthest
-depth drawn over its whole screen rectangle. Everything that decides is drawn
-geometry of the same frame, so a skipped block would have failed the depth test in every
-pixel it covers: the image does not change.
+A frame draws the visible pages of every copy of every data set in one sequence of depth
+bands, nearest first (:func:`depth_layers`): the front layer of every screen tile, then what
+lies a page deeper, and so on. After each band the GPU reduces the depth drawn so far to a
+two-level maximum-depth pyramid (:class:`DepthPyramid`), and the next band is tested against
+it without reading anything back: first each page's box (in a small pass that writes a flag
+per page, ``shaders/page_test.*.glsl``), then, in the impostor vertex stage, each point's own
+sphere (``shaders/lib/occlusion.glsl``). A page or point whose nearest depth lies behind the
+farthest depth drawn over its whole screen rectangle would fail the depth test in every pixel
+it covers, so it is skipped: the image does not change. A point whose rectangle lies wholly
+off the screen, or whose nearest depth lies beyond the far plane, is skipped too.
+
+The hierarchy of culling is then: copies against the frustum (on the CPU, each copy's box
+before its pages), pages against the frustum (CPU), pages against the pyramid (GPU), points
+against the pyramid (GPU). Nothing depends on an earlier frame.
 
 Pure numpy: no ``bpy``, no ``gpu``.
 """
 
 import numpy as np
 
-__all__ = ["BLOCK_POINTS", "DEPTH_TEXEL", "MAX_BANDS", "block_boxes", "box_windows",
-           "outside_screen", "beyond_far_plane", "depth_layers", "DepthPyramid"]
+__all__ = ["DEPTH_TEXEL", "PYRAMID_FACTOR", "MAX_BANDS", "TILE", "POINT_SPAN", "PAGE_SPAN",
+           "DEPTH_MARGIN", "depth_layers", "tile_size", "box_windows",
+           "DepthPyramid"]
 
-# Chosen on 1M4X's full view at 1920x1080 (bench_render.py's camera), where they draw 29 % of
-# the points at 0.38 of the unculled frame time on llvmpipe; blocks of 32 drew 37 %, 32-pixel
-# tiles 31 %, 32 bands as many points at more time.
-
-#: Points per block.
-BLOCK_POINTS = 16
-#: Pixels per side of the coarse depth image the GPU reduces each band's depth to.
+#: Pixels per side of the finer level of the pyramid: each texel the farthest depth of
+#: DEPTH_TEXEL × DEPTH_TEXEL pixels.
 DEPTH_TEXEL = 4
-#: Most depth bands (and depth reductions) per data set and frame.
+#: Texels of the finer level per side of one texel of the coarser (32 pixels).
+PYRAMID_FACTOR = 8
+#: Most depth bands (and pyramid reductions) per frame.
 MAX_BANDS = 16
-#: Pixels per side of the screen tiles whose front layer is drawn first.
+#: Pixels per side of the screen tiles whose front layer is drawn first, at least.
 TILE = 4
-#: Texels per side of the pyramid region a block is tested against.
-GATHER = 4
-# a block counts as hidden only this far (in window depth) behind what is drawn, against
-# float32 rounding of the depth written by the impostor shader
-_DEPTH_MARGIN = 1e-6
+#: Most texels per side a point's rectangle is tested over (more: drawn untested).
+POINT_SPAN = 2
+#: Most texels per side a page's rectangle is tested over at the coarser level.
+PAGE_SPAN = 8
+#: A box counts as hidden only this far (in window depth) behind what is drawn, against the
+#: float32 rounding of the depth the impostor shader writes.
+DEPTH_MARGIN = 1e-6
 
 
-def block_boxes(position, radius, parent_position, parent_radius):
+def depth_layers(near_distance, centre_px, width, height, tile=TILE):
     """
-    Bounding boxes of the blocks of one page at one level.
+    The order in which pages are drawn: the depth band of each page, the depths of the pages
+    centred in the same screen tile divided into :data:`MAX_BANDS` bands from the nearest to
+    the farthest, so that the first band is the front layer all over the screen and a later
+    one lies behind it.
 
     Parameters
     ----------
-    position : ndarray, shape=(n, 3), Å
-    radius : ndarray, shape=(n,), Å
-        The points of the level.
-    parent_position : ndarray, shape=(n, 3), Å
-    parent_radius : ndarray, shape=(n,), Å
-        Each point's parent in the next coarser level.
+    near_distance : ndarray, shape=(k,)
+        Distance of each page's nearest point from the camera plane, view units.
+    centre_px : ndarray, shape=(k, 2)
+        Where each page's centre lies on the screen, pixels (row 0 at the bottom); a page
+        belongs to the tile of its centre (clamped to the screen).
+    width, height : int
+        Pixels of the screen.
+    tile : int
+        Pixels per tile side (:func:`tile_size`).
 
     Returns
     -------
-    tight : ndarray, dtype=float32, shape=(k, 2, 3)
-        Lowest and highest corner (Å) of each block's spheres, k = ceil(n / BLOCK_POINTS):
-        what an unblended level draws.
-    hull : ndarray, dtype=float32, shape=(k, 2, 3)
-        The same around every blend of each point towards its parent (a blended sphere lies
-        between the point's sphere and its parent's position, no larger than the larger of
-        the two radii).
+    ndarray, dtype=uint8, shape=(k,)
+        0 for the nearest band, at most ``MAX_BANDS - 1``.
     """
-    position = np.asarray(position, np.float32)
-    radius = np.asarray(radius, np.float32)[:, None]
-    parent_position = np.asarray(parent_position, np.float32)
-    reach = np.maximum(radius, np.asarray(parent_radius, np.float32)[:, None])
-    low, high = position - radius, position + radius
-    starts = np.arange(0, len(position), BLOCK_POINTS)
-    tight = np.stack([np.minimum.reduceat(low, starts), np.maximum.reduceat(high, starts)], 1)
-    hull = np.stack([np.minimum.reduceat(np.minimum(low, parent_position - reach), starts),
-                     np.maximum.reduceat(np.maximum(high, parent_position + reach), starts)], 1)
-    return tight, hull
+    near_distance = np.asarray(near_distance, np.float64)
+    if len(near_distance) == 0:
+        return np.zeros(0, np.uint8)
+    columns, rows = -(-width // tile), -(-height // tile)
+    centre_px = np.nan_to_num(np.asarray(centre_px, np.float64), posinf=1e9, neginf=-1e9)
+    x = np.clip(centre_px[:, 0] // tile, 0, columns - 1).astype(np.int64)
+    y = np.clip(centre_px[:, 1] // tile, 0, rows - 1).astype(np.int64)
+    cell = y * columns + x
+    front = np.full(rows * columns, np.inf)
+    np.minimum.at(front, cell, near_distance)
+    back = np.full(rows * columns, -np.inf)
+    np.maximum.at(back, cell, near_distance)
+    depth = (back - front)[cell] / MAX_BANDS
+    behind = (near_distance - front[cell]) / np.where(depth > 0, depth, 1.0)
+    return np.minimum(behind, MAX_BANDS - 1).astype(np.uint8)
+
+
+def tile_size(depth_extent, near_distance, projection, height, samples=4096):
+    """
+    Pixels per side of the tiles of :func:`depth_layers`: about two pages across on the
+    screen (the median page, its depth extent taken for its size), so that a page and the
+    pages behind it that it may hide share a tile; at least :data:`TILE`.
+
+    Parameters
+    ----------
+    depth_extent, near_distance : ndarray, shape=(k,)
+        Depth extent and nearest depth of each page, view units.
+    projection : ndarray, shape=(4, 4)
+    height : int
+        Pixels of the screen.
+    """
+    depth_extent = np.asarray(depth_extent, np.float64)
+    if len(depth_extent) == 0:
+        return TILE
+    step = max(1, len(depth_extent) // samples)
+    size = depth_extent[::step] * projection[1, 1] * height / 2
+    if projection[3, 3] == 0:  # perspective: smaller with the distance
+        size = size / np.maximum(np.asarray(near_distance, np.float64)[::step],
+                                 1e-6 * depth_extent[::step] + 1e-30)
+    return max(TILE, int(2 * np.median(size)))
 
 
 def box_windows(boxes, model_view, projection, width, height, which=None):
     """
-    Screen rectangles and depths of boxes.
+    Screen rectangles and depths of boxes: what the page test of ``shaders/page_test``
+    computes for each page's box (the reference of the tests).
 
     Each box is first enclosed in a box aligned with the view, whose projection is bounded
     by its corners' (cheap, and a little larger than the box's own).
@@ -102,7 +140,7 @@ def box_windows(boxes, model_view, projection, width, height, which=None):
     near_distance, far_distance : ndarray, shape=(k,)
         Distance of its nearest and farthest point from the camera plane, view units.
     testable : ndarray, dtype=bool, shape=(k,)
-        False where the box reaches the near plane (or behind the camera): such a block is
+        False where the box reaches the near plane (or behind the camera): such a box is
         always drawn, and its rectangle and depth are 0.
     """
     boxes = np.asarray(boxes, np.float64)
@@ -140,144 +178,74 @@ def box_windows(boxes, model_view, projection, width, height, which=None):
     return rectangle, near_depth, -high[:, 2], -low[:, 2], testable
 
 
-def outside_screen(rectangle, testable, width, height):
-    """Boxes whose rectangles lie wholly off the screen; shape (k,), bool."""
-    return testable & ((rectangle[:, 2] < 0) | (rectangle[:, 3] < 0)
-                       | (rectangle[:, 0] >= width) | (rectangle[:, 1] >= height))
-
-
-def beyond_far_plane(near_distance, testable, projection):
-    """
-    Boxes whose nearest point lies beyond the far clipping plane, so that the GPU would
-    clip everything they hold; shape (k,), bool.
-
-    Parameters
-    ----------
-    near_distance : ndarray, shape=(k,)
-        Distance of each box's nearest point from the camera plane (:func:`box_windows`),
-        view units.
-    testable : ndarray, dtype=bool, shape=(k,)
-    projection : ndarray, shape=(4, 4)
-        View to clip (OpenGL conventions; an infinitely far plane clips nothing).
-    """
-    p = np.asarray(projection, np.float64)
-    # where clip z reaches clip w: perspective -z = P23 / (P22 + 1), orthographic
-    # -z = (P23 - 1) / P22
-    if p[3, 3] != 0:
-        far = (p[2, 3] - 1) / p[2, 2]
-    elif p[2, 2] + 1 == 0:  # an infinitely far plane
-        return np.zeros(np.shape(near_distance), bool)
-    else:
-        far = p[2, 3] / (p[2, 2] + 1)
-    return testable & (np.asarray(near_distance) > far)
-
-
-def depth_layers(near_distance, rectangle, band_width, width, height, tile=TILE):
-    """
-    The order in which blocks are drawn: the depth band of each block measured from the
-    nearest block centred in the same screen tile, so that the first band is the front layer
-    all over the screen and a later one lies behind it.
-
-    Parameters
-    ----------
-    near_distance : ndarray, shape=(k,)
-        Distance of each block's nearest point from the camera plane.
-    rectangle : ndarray, shape=(k, 4)
-        Screen rectangles in pixels; a block belongs to the tile of its centre.
-    band_width : float
-        Depth of a band, in the units of `near_distance`.
-    width, height : int
-        Pixels of the screen.
-    tile : int
-        Pixels per tile side.
-
-    Returns
-    -------
-    ndarray, dtype=int64, shape=(k,)
-        0 for the nearest band, at most ``MAX_BANDS - 1``.
-    """
-    near_distance = np.asarray(near_distance, np.float64)
-    if len(near_distance) == 0:
-        return np.zeros(0, np.int64)
-    columns, rows = -(-width // tile), -(-height // tile)
-    centre = (rectangle[:, :2] + rectangle[:, 2:]) / 2
-    x = np.clip(centre[:, 0] // tile, 0, columns - 1).astype(np.int64)
-    y = np.clip(centre[:, 1] // tile, 0, rows - 1).astype(np.int64)
-    cell = y * columns + x
-    front = np.full(rows * columns, np.inf)
-    np.minimum.at(front, cell, near_distance)
-    behind = near_distance - front[cell]
-    return np.minimum(behind // max(float(band_width), 1e-12), MAX_BANDS - 1).astype(np.int64)
-
-
-def _cells(rectangle, size, columns, rows):
-    """Cells (x0, y0, x1, y1; int64, shape (4, k)) of `size` pixels under each rectangle,
-    clamped to the grid."""
-    cells = np.floor(np.asarray(rectangle, np.float64).T / size)
-    limits = np.array([columns, rows, columns, rows])[:, None] - 1
-    return np.clip(cells, 0, limits).astype(np.int64)
-
-
-def _corner_cells(cells, n_levels, gather):
-    """For each pyramid level: the rectangles whose cells span at most `gather` cells each way
-    there (and not at a finer level), and the (row, column) index arrays covering them."""
-    x0, y0, x1, y1 = cells
-    span = np.maximum(x1 - x0, y1 - y0)
-    level = np.ceil(np.log2(np.maximum(span / (gather - 1), 1))).astype(np.int64)
-    level = np.minimum(level, n_levels - 1)
-    for number in np.unique(level):
-        chosen = np.flatnonzero(level == number)
-        ax, bx = x0[chosen] >> number, x1[chosen] >> number
-        ay, by = y0[chosen] >> number, y1[chosen] >> number
-        corners = [(np.minimum(ay + i, by), np.minimum(ax + j, bx))
-                   for i in range(gather) for j in range(gather)]
-        yield number, chosen, corners
-
-
-def _max_2x2(depth):
-    """The farthest depth of each 2 x 2 texels; an odd edge counts as empty (1)."""
+def _max_blocks(depth, factor):
+    """The farthest depth of each `factor` × `factor` texels (an edge block takes what it
+    covers)."""
     h, w = depth.shape
-    padded = np.ones((h + h % 2, w + w % 2), depth.dtype)
+    rows, columns = -(-h // factor), -(-w // factor)
+    padded = np.zeros((rows * factor, columns * factor), depth.dtype)
     padded[:h, :w] = depth
-    return padded.reshape(padded.shape[0] // 2, 2, padded.shape[1] // 2, 2).max(axis=(1, 3))
+    return padded.reshape(rows, factor, columns, factor).max(axis=(1, 3))
 
 
 class DepthPyramid:
     """
-    Maximum-depth pyramid of a coarse depth image.
+    The maximum-depth pyramid the GPU builds after each band (``shaders/depth_reduce``), and
+    the test it runs against it (``shaders/lib/occlusion.glsl``), in numpy: the model the
+    shaders follow and the tests check.
 
     Parameters
     ----------
-    depth : ndarray, shape=(h, w)
-        Window depth (1 where nothing is drawn), each texel the farthest depth of the
-        :data:`DEPTH_TEXEL` × :data:`DEPTH_TEXEL` pixels it covers; row 0 at the bottom.
-    texel : int
-        Pixels per texel side.
+    depth : ndarray, shape=(height, width)
+        Window depth of the pixels drawn so far (1 where nothing is), row 0 at the bottom.
+
+    Attributes
+    ----------
+    levels : list of ndarray
+        The finer level (each texel the farthest depth of DEPTH_TEXEL² pixels) and the
+        coarser (of PYRAMID_FACTOR² texels of the finer).
     """
 
-    def __init__(self, depth, texel=DEPTH_TEXEL):
-        self.texel = texel
-        self.levels = [np.asarray(depth, np.float32)]
-        while max(self.levels[-1].shape) > 1:
-            self.levels.append(_max_2x2(self.levels[-1]))
+    def __init__(self, depth):
+        depth = np.asarray(depth, np.float32)
+        self.levels = [_max_blocks(depth, DEPTH_TEXEL)]
+        self.levels.append(_max_blocks(self.levels[0], PYRAMID_FACTOR))
 
-    def hidden(self, rectangle, near_depth, testable):
+    def hidden(self, rectangle, near_depth, testable, span=PAGE_SPAN):
         """
-        Which boxes lie behind everything drawn over their screen rectangles.
+        Which rectangles lie behind everything drawn over them.
+
+        A rectangle is tested over the finer level where it covers at most
+        :data:`POINT_SPAN` texels each way, else over the coarser where it covers at most
+        `span`; a larger one is never hidden.
 
         Parameters
         ----------
-        rectangle, near_depth, testable
-            As returned by :func:`box_windows`.
+        rectangle : ndarray, shape=(k, 4)
+            x0, y0, x1, y1 in pixels.
+        near_depth : ndarray, shape=(k,)
+            Window depth of the nearest point of what each rectangle holds.
+        testable : ndarray, dtype=bool, shape=(k,)
+        span : int
+            :data:`PAGE_SPAN` for a page, :data:`POINT_SPAN` for a point.
 
         Returns
         -------
         ndarray, dtype=bool, shape=(k,)
         """
-        height, width = self.levels[0].shape
-        cells = _cells(rectangle, self.texel, width, height)
-        farthest = np.ones(len(near_depth), np.float32)
-        for level, chosen, corners in _corner_cells(cells, len(self.levels), GATHER):
-            grid = self.levels[level]
-            farthest[chosen] = np.max([grid[y, x] for y, x in corners], axis=0)
-        return testable & (near_depth > farthest.astype(np.float64) + _DEPTH_MARGIN)
+        rectangle = np.asarray(rectangle, np.float64).reshape(-1, 4)
+        fine, coarse = self.levels
+        cells = np.floor(rectangle / DEPTH_TEXEL).astype(np.int64)
+        cells[:, 0::2] = np.clip(cells[:, 0::2], 0, fine.shape[1] - 1)
+        cells[:, 1::2] = np.clip(cells[:, 1::2], 0, fine.shape[0] - 1)
+        farthest = np.ones(len(rectangle), np.float32)
+        for k, (x0, y0, x1, y1) in enumerate(cells):
+            if max(x1 - x0, y1 - y0) < POINT_SPAN:
+                farthest[k] = fine[y0:y1 + 1, x0:x1 + 1].max()
+                continue
+            x0, y0, x1, y1 = (value // PYRAMID_FACTOR for value in (x0, y0, x1, y1))
+            if max(x1 - x0, y1 - y0) < span:
+                farthest[k] = coarse[y0:y1 + 1, x0:x1 + 1].max()
+        return (np.asarray(testable, bool)
+                & (np.asarray(near_depth, np.float64) > farthest.astype(np.float64)
+                   + DEPTH_MARGIN))

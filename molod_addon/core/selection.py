@@ -1,17 +1,28 @@
 """
 Which pages of a data set a view needs, and at which level: frustum culling of page boxes
-followed by the LOD choice of :mod:`.lod`. The renderer draws this selection; "Realize"
-turns the same selection into Blender geometry. No ``bpy``, no ``gpu``.
+followed by the LOD choice of :mod:`.lod`, for every copy of the data set at once (the
+Empties of one file: duplicates, a lattice). The renderer draws this selection; "Realize"
+turns the same selection of one copy into Blender geometry. No ``bpy``, no ``gpu``.
+
+Culling is hierarchical: each copy's box (around all its pages) against its frustum first,
+so that a copy outside is culled whole and a copy wholly inside needs no test of its pages;
+only the pages of a copy that the frustum cuts go through the hierarchy of page boxes
+(:class:`~.frustum.BoxHierarchy`). The LOD choice is made once for a copy whose pages all
+take the same level (:func:`copy_levels_agree`: Auto's levels only grow with the distance
+and fall with the error, so the level at its nearest point with its pages' largest errors
+and the level at its farthest with their smallest bound every page's), else page by page;
+either way each page gets the level :func:`~.lod.page_levels` gives it.
 """
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
 
-from .frustum import boxes_visible, box_view_depth, pixels_per_unit
+from .frustum import box_in_frustums, box_view_depth, boxes_visible, pixels_per_unit
 from .lod import page_levels
 
-__all__ = ["PageSelection", "select_pages"]
+__all__ = ["PageSelection", "CopySelection", "select_pages", "select_copies"]
 
 
 @dataclass(frozen=True)
@@ -35,14 +46,49 @@ class PageSelection:
     scale: float
 
 
+@dataclass(frozen=True)
+class CopySelection:
+    """
+    The visible pages of every copy of a data set: one entry per copy and page, copy after
+    copy, each copy's pages in ascending order.
+
+    Attributes
+    ----------
+    copy, pages : ndarray, dtype=int64, shape=(n,)
+        The copy (an index into the model-views selected for) and the page of each entry.
+    fine : ndarray, dtype=int64, shape=(n,)
+    blend : ndarray, dtype=float64, shape=(n,)
+        As in :class:`PageSelection`.
+    near, far : ndarray, dtype=float64, shape=(n,)
+        View depth of the nearest point of the page's level-0 box (its atoms), at least 0,
+        view units: what its level is chosen by; and of its farthest point.
+    scale : ndarray, dtype=float64, shape=(n_copies,)
+        View units per Å of each copy's model-view.
+    copies_tested : int
+        Copies whose pages were tested one by one against the frustum (those it cuts).
+    """
+
+    copy: np.ndarray
+    pages: np.ndarray
+    fine: np.ndarray
+    blend: np.ndarray
+    near: np.ndarray
+    far: np.ndarray
+    scale: np.ndarray
+    copies_tested: int = 0
+
+    def __len__(self):
+        return len(self.pages)
+
+
 def select_pages(dataset, lod, model_view, projection, output_height, cull=True,
                  framerate_level=0, error_scale=1.0):
     """
+    The selection of one copy (:func:`select_copies` with one model-view), nearest first.
+
     Parameters
     ----------
     dataset : Dataset
-        Anything with the page boxes (and their hierarchy), level boxes, errors and level
-        count of a :class:`~.dataset.Dataset`.
     lod : LodSettings
     model_view, projection : ndarray, shape=(4, 4)
         Object (Å) to view, view to clip.
@@ -59,34 +105,135 @@ def select_pages(dataset, lod, model_view, projection, output_height, cull=True,
     -------
     PageSelection
     """
-    model_view = np.asarray(model_view, dtype=np.float64)
-    projection = np.asarray(projection, dtype=np.float64)
-    clip = projection @ model_view
-    scale = abs(np.linalg.det(model_view[:3, :3])) ** (1 / 3)
+    selection = select_copies(dataset, lod, np.asarray(model_view, np.float64)[None],
+                              projection, output_height, cull, framerate_level, error_scale)
+    order = np.argsort(selection.near, kind="stable")
+    return PageSelection(pages=selection.pages[order], fine=selection.fine[order],
+                         blend=selection.blend[order], scale=float(selection.scale[0]))
 
-    # first the box of every level (cheap and conservative), through the boxes' hierarchy,
-    # then that of the levels drawn
+
+def select_copies(dataset, lod, model_views, projection, output_height, cull=True,
+                  framerate_level=0, error_scale=1.0):
+    """
+    Cull the pages of every copy and choose their levels (the arguments as for
+    :func:`select_pages`, with `model_views` of shape (n_copies, 4, 4)).
+
+    Returns
+    -------
+    CopySelection
+    """
+    model_views = np.asarray(model_views, np.float64).reshape(-1, 4, 4)
+    projection = np.asarray(projection, np.float64)
+    clips = projection @ model_views
+    scale = np.abs(np.linalg.det(model_views[:, :3, :3])) ** (1 / 3)
+    geometry = _geometry(dataset)
     if cull:
-        pages = dataset.hierarchy.visible(clip)
+        outside, inside = box_in_frustums(geometry.low, geometry.high, clips)
     else:
-        pages = np.arange(dataset.n_pages)
-    near, _ = box_view_depth(dataset.level_box_min[pages, 0],
-                             dataset.level_box_max[pages, 0], model_view)
-    near = np.maximum(near, 0.0)
-    order = np.argsort(near, kind="stable")
-    pages, near = pages[order], near[order]
-    pixels = pixels_per_unit(projection, output_height, np.maximum(near, 1e-6)) * scale
-    level = page_levels(lod, dataset.n_levels, near / scale, pixels,
-                        dataset.error[pages] * error_scale, framerate_level)
+        outside, inside = np.zeros(len(clips), bool), np.ones(len(clips), bool)
+    # the pages of each copy: all of one inside, those the hierarchy keeps of one cut
+    n_pages = dataset.n_pages
+    cut = np.flatnonzero(~inside & ~outside)
+    cut_copy, cut_pages, cut_inside = dataset.hierarchy.visible_in(clips[cut])
+    cut_copy = cut[cut_copy]
+    counts = np.where(inside, n_pages, 0) + np.bincount(cut_copy, minlength=len(clips))
+    seen = np.flatnonzero(counts)
+    if not len(seen):
+        empty = np.zeros(0, np.int64)
+        return CopySelection(empty, empty, empty, np.zeros(0), np.zeros(0), np.zeros(0),
+                             scale, len(cut))
+    copy = np.repeat(np.arange(len(clips)), counts)
+    pages = np.empty(len(copy), np.int64)
+    tested = np.zeros(len(copy), bool)  # entries whose page box the frustum may cut
+    wholly = np.repeat(inside, counts)
+    pages[wholly] = np.tile(np.arange(n_pages), int(inside.sum()))
+    pages[~wholly], tested[~wholly] = cut_pages, ~cut_inside  # (both by copy)
+    # the depth of every page's atoms under each copy seen, then of the entries
+    row = np.zeros(len(clips), np.int64)
+    row[seen] = np.arange(len(seen))
+    near, far = box_view_depth(geometry.atoms_low, geometry.atoms_high, model_views[seen])
+    index = row[copy] * n_pages + pages
+    near, far = np.maximum(near.ravel().take(index), 0.0), far.ravel().take(index)
+    level = _levels(dataset, lod, projection, output_height, copy, pages, near, seen, counts,
+                    scale, framerate_level, error_scale)
     top = dataset.n_levels - 1
     fine = np.minimum(np.floor(level).astype(np.int64), top)
     blend = np.where(fine < top, level - fine, 0.0)
-    if cull:
-        coarse = np.minimum(fine + 1, top)
-        low = np.minimum(dataset.level_box_min[pages, fine],
-                         dataset.level_box_min[pages, coarse])
-        high = np.maximum(dataset.level_box_max[pages, fine],
-                          dataset.level_box_max[pages, coarse])
-        keep = boxes_visible(low, high, clip)
-        pages, fine, blend = pages[keep], fine[keep], blend[keep]
-    return PageSelection(pages=pages.astype(np.int64), fine=fine, blend=blend, scale=scale)
+    if tested.any():  # the boxes of the two levels drawn, of pages the frustum cuts
+        entries = np.flatnonzero(tested)
+        page, low_level = pages[entries], fine[entries]
+        coarse = np.minimum(low_level + 1, top)
+        low = np.minimum(dataset.level_box_min[page, low_level],
+                         dataset.level_box_min[page, coarse])
+        high = np.maximum(dataset.level_box_max[page, low_level],
+                          dataset.level_box_max[page, coarse])
+        shown = boxes_visible(low, high, clips[copy[entries]])
+        if not shown.all():
+            keep = np.ones(len(pages), bool)
+            keep[entries] = shown
+            copy, pages, fine, blend, near, far = (
+                a[keep] for a in (copy, pages, fine, blend, near, far))
+    return CopySelection(copy, pages, fine, blend, near, far, scale, len(cut))
+
+
+def copy_levels_agree(low_level, high_level):
+    """Whether the bounds of a copy's levels (at its nearest point with its pages' largest
+    errors, at its farthest with their smallest) are one level: then every page of the copy
+    takes it (Auto's levels are monotonic: ``tests/core/test_lod_monotonic.py``)."""
+    return np.asarray(low_level) == np.asarray(high_level)
+
+
+def _levels(dataset, lod, projection, output_height, copy, pages, near, seen, counts, scale,
+            framerate_level, error_scale):
+    """The level (float) of each entry: once per copy whose pages agree, else per page."""
+    n_levels = dataset.n_levels
+    geometry = _geometry(dataset)
+
+    def levels_at(distance, copy_scale, error):
+        pixels = pixels_per_unit(projection, output_height,
+                                 np.maximum(distance, 1e-6)) * copy_scale
+        return page_levels(lod, n_levels, distance / copy_scale, pixels, error * error_scale,
+                           framerate_level)
+
+    starts = np.concatenate([[0], np.cumsum(counts[seen])])[:-1]
+    nearest = np.minimum.reduceat(near, starts)
+    farthest = np.maximum.reduceat(near, starts)
+    copy_scale = scale[seen]
+    low = levels_at(nearest, copy_scale, np.broadcast_to(geometry.error_high,
+                                                         (len(seen), n_levels)))
+    high = levels_at(farthest, copy_scale, np.broadcast_to(geometry.error_low,
+                                                           (len(seen), n_levels)))
+    agree = copy_levels_agree(low, high)
+    level = np.repeat(low, counts[seen])
+    alone = ~np.repeat(agree, counts[seen])
+    if alone.any():
+        level[alone] = levels_at(near[alone], scale[copy[alone]],
+                                 dataset.error[pages[alone]])
+    return level
+
+
+@dataclass(frozen=True)
+class _Geometry:
+    """What selection needs of a data set's pages as a whole, made once per data set."""
+
+    low: np.ndarray  # (3,) the box around every page, Å
+    high: np.ndarray
+    atoms_low: np.ndarray  # (n_pages, 3) the box of each page's atoms, float64, Å
+    atoms_high: np.ndarray
+    error_high: np.ndarray  # (n_levels,) the largest and smallest error of a page per level
+    error_low: np.ndarray
+
+
+_GEOMETRY = weakref.WeakKeyDictionary()
+
+
+def _geometry(dataset):
+    if dataset not in _GEOMETRY:
+        error = np.asarray(dataset.error, np.float64)
+        _GEOMETRY[dataset] = _Geometry(
+            dataset.box_min.min(axis=0).astype(np.float64),
+            dataset.box_max.max(axis=0).astype(np.float64),
+            dataset.level_box_min[:, 0].astype(np.float64),
+            dataset.level_box_max[:, 0].astype(np.float64),
+            error.max(axis=0), error.min(axis=0))
+    return _GEOMETRY[dataset]

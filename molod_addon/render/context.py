@@ -1,31 +1,34 @@
 """
-What a render pass gets: the frame's items (their plans, resident pages and statistics), the
-view, the targets, and the GPU objects every frame reuses.
+What a render pass gets: the frame's groups of copies (their plans, resident pages and
+statistics), the frame's draws of points and their tables on the GPU, the view, the targets,
+and the GPU objects every frame reuses.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .gpu_clock import CLOCK
 
-__all__ = ["DrawnItem", "FrameContext", "FrameResources"]
+__all__ = ["DrawnGroup", "FrameContext", "FrameResources"]
 
 
 @dataclass
-class DrawnItem:
+class DrawnGroup:
     """
+    A group of copies drawn (:func:`~..core.frame.copy_groups`).
+
     Attributes
     ----------
-    plan : ItemPlan
+    plan : CopiesPlan
     pages : ResidentPages
-    stats : FrameStats
-        The item's own; passes add what they draw.
+    stats : list of FrameStats
+        Each copy's own.
     """
 
     plan: object
     pages: object
-    stats: object
+    stats: list
 
 
 @dataclass
@@ -33,7 +36,12 @@ class FrameContext:
     """
     Attributes
     ----------
-    items : list of DrawnItem
+    groups : list of DrawnGroup
+        In the order of :attr:`draws`' plans.
+    draws : FrameDraws
+        Every draw of points of the frame, in order (:func:`~..core.frame.frame_draws`).
+    tables : FrameTables
+        Its records, copies and counters on the GPU (:mod:`.tables`).
     projection : ndarray, shape=(4, 4)
         View to clip, as the frame's depth target holds it: the caller's, its near plane
         moved out to just before the nearest depth drawn (:func:`~..core.frustum.with_near_plane`).
@@ -58,9 +66,18 @@ class FrameContext:
     depth_map : (float, float)
         (a, b): window depth a·d + b under the caller's projection for window depth d of
         the depth target.
+    frame_data : ndarray, dtype=float32
+        The ``FrameData`` uniform block of the frame (:data:`.uniforms.FRAME_DATA`: its
+        projection, the inverse and the viewport), packed once.
+    frame_buffers : dict
+        Frame buffers made this frame, by the id of the texture they draw into (a frame
+        buffer is made anew each frame: one kept from an earlier render drew nothing in the
+        bpy 5.0 wheel, whose render engine draws each render in a new GPU context).
     """
 
-    items: list
+    groups: list
+    draws: object
+    tables: object
     projection: np.ndarray
     width: int
     height: int
@@ -75,15 +92,19 @@ class FrameContext:
     ambient_occlusion: object = None
     edges: object = None
     depth_map: tuple = (1.0, 0.0)
+    frame_data: np.ndarray = None
+    frame_buffers: dict = field(default_factory=dict)
 
 
 class FrameResources:
     """GPU objects made once and reused by every frame: the corner quad of instanced
-    impostors, the full-screen triangle of screen passes, and uniform buffers by name."""
+    impostors, the full-screen triangle of screen passes, the point of instanced points
+    (the page test's), and uniform buffers by name."""
 
     def __init__(self):
         self._quad = None
         self._triangle = None
+        self._point = None
         self._uniform_buffers = {}
 
     @property
@@ -98,6 +119,12 @@ class FrameResources:
         if self._triangle is None:
             self._triangle = _vertex_batch("TRIS", "aPosition", [(-1, -1), (3, -1), (-1, 3)])
         return self._triangle
+
+    @property
+    def single_point(self):
+        if self._point is None:
+            self._point = _vertex_batch("POINTS", "aPosition", [(0, 0)])
+        return self._point
 
     def uniform_buffer(self, name, data):
         """Uniform buffer `name` holding `data` (float32): made once, refilled after."""

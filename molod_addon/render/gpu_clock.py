@@ -2,12 +2,14 @@
 How much of a frame's CPU time is molod's own: the time spent inside the ``gpu`` calls that
 draw, upload, clear and read back is counted here, and so are the readbacks the CPU waits for.
 
-A frame's ``plan_ms`` (:class:`~..core.frame.FrameStats`) is the wall time from its camera to
-its last draw submitted less :attr:`GpuClock.seconds`. With a real GPU those calls return at
-once (they queue commands; a readback waits); with Mesa's llvmpipe they run the GPU's work on
-the CPU, so taking them out is what makes ``plan_ms`` measure the same thing on both: the
-frame rate's ceiling set by the CPU, whatever the GPU. State and uniform calls stay in
-``plan_ms`` (they cost about as much on a driver as here).
+A frame's ``plan_ms`` (:class:`~..core.frame.FrameStats`) is the CPU time of the thread that
+draws (``time.thread_time``: not the wall time, which other processes on a shared machine
+stretch) from its camera to its last draw submitted, less :attr:`GpuClock.seconds`, the same
+thread's CPU time inside those calls. With a real GPU those calls return at once (they queue
+commands; a readback waits); with Mesa's llvmpipe they run the GPU's work on the CPU, so
+taking them out is what makes ``plan_ms`` measure the same thing on both: the frame rate's
+ceiling set by the CPU, whatever the GPU. State and uniform calls stay in ``plan_ms`` (they
+cost about as much on a driver as here).
 """
 
 import time
@@ -21,7 +23,7 @@ class GpuClock:
     Attributes
     ----------
     seconds : float
-        Wall time inside the calls timed since :meth:`reset`, s.
+        CPU time of this thread inside the calls timed since :meth:`reset`, s.
     waits : int
         Readbacks since :meth:`reset` that waited for the GPU (see :meth:`readback`).
     """
@@ -36,11 +38,11 @@ class GpuClock:
     @contextmanager
     def call(self):
         """Time a call that draws, uploads or clears (the GPU's work, or queueing it)."""
-        started = time.perf_counter()
+        started = time.thread_time()
         try:
             yield
         finally:
-            self.seconds += time.perf_counter() - started
+            self.seconds += time.thread_time() - started
 
     @contextmanager
     def readback(self):

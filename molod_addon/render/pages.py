@@ -1,33 +1,36 @@
 """
 Pages on the GPU: the textures of each resident page, the overview (one sphere per page,
-always resident), and the store that keeps them between frames for every data set and set
-of slot parameters. Textures are made from the arrays of :mod:`..core.frame`; nothing here
-reads a ``.lod``.
+always resident), the tables the vertex stage places pages by (each instance's rotation,
+each stored page's origin and box), and the store that keeps them between frames for every
+data set and set of slot parameters. Textures are made from the arrays of
+:mod:`..core.frame`; nothing here reads a ``.lod``.
 
 Points live in RGBA32F textures and colours in R32F textures, their bits written verbatim
 (shaders read them with ``floatBitsToUint``): Blender cannot fill integer textures from
 Python.
 """
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from ..core.frame import (BYTES_PER_POINT, Residency, instance_texels, overview_arrays,
+                          page_colours, stored_page_texels)
 from .gpu_clock import CLOCK
-from ..core.frame import (BYTES_PER_POINT, Residency, draw_records, overview_arrays,
-                          page_colours, page_origins)
 
-__all__ = ["GpuPage", "Overview", "ResidentPages", "SlotDraws", "PageStore", "word_texture",
-           "TEXTURE_WIDTH"]
+__all__ = ["GpuPage", "Overview", "ResidentPages", "PageStore", "word_texture",
+           "float_texture", "table_texture", "TEXTURE_WIDTH", "TABLE_WIDTH"]
 
 #: Texels per row of the point and colour textures.
 TEXTURE_WIDTH = 4096
+#: Texels per row of the textures of tables (records, copies, instances, stored pages, page
+#: flags, counters): entry i of k texels each starts at texel i * k, (index % TABLE_WIDTH,
+#: index // TABLE_WIDTH).
+TABLE_WIDTH = 4096
 
 
 class GpuPage:
     """
     One page at one level: the textures of its points and colours and those of the next
-    coarser level (the parents, addressed with the same width), and its blocks' boxes (Å).
+    coarser level (the parents, addressed with the same width).
 
     Parameters
     ----------
@@ -46,8 +49,6 @@ class GpuPage:
         self.points = _point_texture(arrays.points, self.width)
         self.parents = _point_texture(arrays.parents, self.width)
         self.recolour(arrays.colours, arrays.parent_colours)
-        self.blocks, self.blended_blocks = arrays.blocks, arrays.blended_blocks
-        self.origin = arrays.origin  # the points are drawn relative to it
         self.nbytes = arrays.nbytes
 
     def recolour(self, colours, parent_colours):
@@ -65,7 +66,6 @@ class Overview:
         self.width = max(1, min(len(points), TEXTURE_WIDTH))
         self.points = _point_texture(points, self.width)
         self.colours = word_texture(self._words, self.width)
-        self.origins = page_origins(dataset)  # each page's sphere is drawn relative to its own
         self.nbytes = BYTES_PER_POINT * len(points)
 
         self._stale = np.zeros(len(points), bool)  # spheres of an earlier colouring
@@ -87,12 +87,16 @@ class Overview:
 
 class ResidentPages:
     """What the GPU holds of one data set for one set of slot parameters: its
-    :class:`~..core.frame.Residency`, overview and filled slots."""
+    :class:`~..core.frame.Residency`, overview and filled slots, and the tables of its
+    instances' rotations and its stored pages' origins and boxes
+    (:func:`~..core.frame.instance_texels`, :func:`~..core.frame.stored_page_texels`)."""
 
     def __init__(self, item):
         self.residency = Residency(item)
         self.colouring = item.colouring
         self.overview = Overview(item.dataset, self.colouring)
+        self.instances = table_texture(instance_texels(item.dataset))
+        self.stored = table_texture(stored_page_texels(item.dataset))
         self.slots = {}
         self.frame = 0  # the store's last frame that used these pages
         self.recoloured = 0  # resident pages whose colours the last upload replaced
@@ -119,12 +123,13 @@ class ResidentPages:
 
     @property
     def nbytes(self):
+        """GPU bytes of the overview and the slots (the small tables left out)."""
         return self.overview.nbytes + sum(page.nbytes for page in self.slots.values())
 
     def upload(self, plan):
         """
         Fill the slots `plan` asks for. A slot whose textures Blender cannot allocate is
-        retired and its page drawn as overflow (:meth:`~..core.frame.ItemPlan.retire`).
+        retired and its page drawn as overflow (:meth:`~..core.frame.CopiesPlan.retire`).
 
         Returns
         -------
@@ -153,77 +158,23 @@ class ResidentPages:
             "pages are drawn coarsely (lower the GPU budget)")
 
     def _refresh(self, plan):
-        """Give the pages `plan` draws that are stale (:meth:`recolour`) the current colours,
+        """Give the slots `plan` draws that are stale (:meth:`recolour`) the current colours,
         uploading their colour textures alone; returns how many slots it recoloured."""
         dataset, slot_of = plan.item.dataset, self.residency.cache.page_slot
         recoloured = 0
-        # a key's pages all look alike: the first drawn gives its colours
-        drawn = zip(plan.drawn.tolist(), plan.drawn_keys.tolist()) if self._stale else ()
-        for page, key in drawn:
-            slot = int(slot_of[key])
-            if slot in self._stale:
-                gpu_page = self.slots[slot]
-                gpu_page.recolour(*page_colours(dataset, page, gpu_page.level, self.colouring))
-                self._stale.discard(slot)
-                recoloured += 1
-        self.overview.refresh(dataset, self.colouring, plan.overflow)
+        if self._stale:
+            # a key's pages all look alike: its nearest entry gives its colours
+            for key in np.unique(plan.keys[plan.slotted]).tolist():
+                slot = int(slot_of[key])
+                if slot in self._stale:
+                    gpu_page = self.slots[slot]
+                    page = int(plan.selection.pages[plan.nearest_entry(key)])
+                    gpu_page.recolour(*page_colours(dataset, page, gpu_page.level,
+                                                    self.colouring))
+                    self._stale.discard(slot)
+                    recoloured += 1
+        self.overview.refresh(dataset, self.colouring, np.unique(plan.overflow))
         return recoloured
-
-    def drawn_pages(self, plan):
-        """The pages `plan` draws from slots, grouped by slot (:class:`SlotDraws`)."""
-        slot_of = self.residency.cache.page_slot
-        keys = plan.drawn_keys
-        # groups in the order of their first page (nearest first), pages in plan order
-        unique, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
-        by_first = np.argsort(first, kind="stable")
-        rank = np.empty(len(unique), np.int64)
-        rank[by_first] = np.arange(len(unique))
-        group = rank[inverse.ravel()]
-        order = np.argsort(group, kind="stable")
-        counts = np.bincount(group, minlength=len(unique))
-        return SlotDraws(
-            pages=[self.slots[slot_of[key]] for key in unique[by_first].tolist()],
-            starts=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
-            blends=np.asarray(plan.blends(), np.float32).reshape(-1)[order],
-            model_views=plan.page_model_views(plan.drawn[order]))
-
-
-@dataclass
-class SlotDraws:
-    """
-    The pages one item draws from slots, grouped by slot: every page of a group (the copies
-    of a stored page at one level that look alike) is drawn from the group's
-    :class:`GpuPage` by one instanced draw.
-
-    Attributes
-    ----------
-    pages : list of GpuPage
-        Each group's.
-    starts : ndarray, dtype=int64, shape=(g + 1,)
-        Group k holds pages ``starts[k]:starts[k + 1]`` of the arrays below.
-    blends : ndarray, dtype=float32, shape=(n,)
-        Each page's blend towards its parents.
-    model_views : ndarray, shape=(n, 4, 4)
-        Each page's prototype coordinates (Å) to view, float64.
-    """
-
-    pages: list
-    starts: np.ndarray
-    blends: np.ndarray
-    model_views: np.ndarray
-
-    def __len__(self):
-        return len(self.blends)
-
-    @property
-    def group(self):
-        """The group of each page: int64, (n,)."""
-        return np.repeat(np.arange(len(self.pages)), np.diff(self.starts))
-
-    def records(self):
-        """The pages' :func:`~..core.frame.draw_records`, in order."""
-        origins = np.array([page.origin for page in self.pages], np.float32).reshape(-1, 3)
-        return draw_records(self.model_views, origins[self.group], self.blends)
 
 
 class PageStore:
@@ -281,6 +232,12 @@ def word_texture(words, width):
     """An R32F texture `width` texels wide holding uint32 words bit for bit."""
     data = np.ascontiguousarray(words, dtype=np.uint32).view(np.float32)
     return float_texture(data.reshape(-1, 1), width, "R32F")
+
+
+def table_texture(table):
+    """An RGBA32F texture of a table ((n, k, 4) float32: n entries of k texels each),
+    :data:`TABLE_WIDTH` texels wide."""
+    return float_texture(np.asarray(table, np.float32).reshape(-1, 4), TABLE_WIDTH, "RGBA32F")
 
 
 def float_texture(texels, width, format):

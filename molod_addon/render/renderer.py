@@ -2,10 +2,13 @@
 The renderer: draws data sets for a view, a projection, a viewport size and a target.
 
 It knows nothing of who calls it (the MOLOD render engine, the viewport draw handler, a
-script). Per frame it plans each item without the GPU (:mod:`..core.frame`: culling, levels,
-slots), uploads what the plans ask for (:mod:`.pages`), then runs the passes of
-:mod:`.passes` in order over the frame's targets (:mod:`.targets`); the result is read back
-or composited into the caller's frame buffer with depth. Needs a GPU context (``gpu``).
+script). Per frame it plans each group of copies at once without the GPU
+(:mod:`..core.frame`: culling, levels, slots, then the order of every draw of the frame),
+uploads what the plans ask for (:mod:`.pages`) and the frame's tables (:mod:`.tables`), then
+runs the passes of :mod:`.passes` in order over the frame's targets (:mod:`.targets`); the
+result is read back or composited into the caller's frame buffer with depth. Once the last
+draw is submitted it reads the counters of the points culled: the frame's one wait for the
+GPU (another only for the surface's lists). Needs a GPU context (``gpu``).
 """
 
 import time
@@ -13,13 +16,16 @@ import time
 import numpy as np
 
 from ..core.errors import LodFormatError
-from ..core.frame import FrameStats, nearest_depth, plan_item
+from ..core.frame import FrameStats, copy_groups, frame_draws, nearest_depth, plan_copies
 from ..core.frustum import with_near_plane
-from .context import DrawnItem, FrameContext, FrameResources
+from ..core.styles import STYLES
+from .context import DrawnGroup, FrameContext, FrameResources
 from .gpu_clock import CLOCK
 from .pages import PageStore
 from .passes import PASSES
+from .tables import FrameTables
 from .targets import Targets
+from .uniforms import FRAME_DATA
 
 __all__ = ["Renderer", "NEAR_FRACTION"]
 
@@ -89,6 +95,7 @@ class Renderer:
 
         caller_viewport = gpu.state.viewport_get()
         started = time.perf_counter()
+        started_cpu = time.thread_time()
         CLOCK.reset()
         # the frame-rate mode judges the frames' own time: a 3D view draws only when
         # something changed, and the idle time between two redraws is no slow frame
@@ -101,8 +108,9 @@ class Renderer:
         width, height = int(size[0]) * self._supersampling, output_height * self._supersampling
         item_stats = [FrameStats() for _ in items]
         drawn = [prepared for prepared in (
-            self._prepare(item, view, projection, output_height, frame_seconds, started, stats)
-            for item, stats in zip(items, item_stats)) if prepared is not None]
+            self._prepare([items[i] for i in group], [item_stats[i] for i in group], view,
+                          projection, output_height, frame_seconds, started)
+            for group in copy_groups(items)) if prepared is not None]
         targets = self._targets.ensure(width, height)
         with targets.gbuffer.bind(), CLOCK.call():
             targets.gbuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
@@ -111,21 +119,25 @@ class Renderer:
         # its near plane just before the nearest depth drawn, not at the camera's clip start
         near = min((nearest_depth(prepared.plan) for prepared in drawn), default=np.inf)
         depth_projection, self._depth_map = with_near_plane(projection, NEAR_FRACTION * near)
-        frame = FrameContext(drawn, depth_projection, width, height, targets, self._resources,
-                             stats, target, target_is_overlay, target_has_depth,
-                             self._supersampling, depth_of_field, ambient_occlusion, edges,
-                             self._depth_map)
+        draws = frame_draws([prepared.plan for prepared in drawn], depth_projection, width,
+                            height)
+        tables = FrameTables(draws, targets)
+        frame = FrameContext(drawn, draws, tables, depth_projection, width, height, targets,
+                             self._resources, stats, target, target_is_overlay,
+                             target_has_depth, self._supersampling, depth_of_field,
+                             ambient_occlusion, edges, self._depth_map,
+                             FRAME_DATA.pack(projection=depth_projection,
+                                             inverse_projection=np.linalg.inv(depth_projection),
+                                             viewport=(0, 0, width, height)))
         for render_pass in self._passes:
             render_pass.run(frame)
         # the last draw is submitted: what the CPU spent so far, less the gpu calls, is molod's
-        stats.plan_ms = 1000 * (time.perf_counter() - started - CLOCK.seconds)
+        stats.plan_ms = 1000 * (time.thread_time() - started_cpu - CLOCK.seconds)
         stats.gpu_waits = CLOCK.waits
-        with targets.gbuffer.bind():
-            # one pixel read waits for the GPU, so frame_ms is the real cost
-            targets.gbuffer.read_color(0, 0, 1, 1, 4, 0, "FLOAT")
+        # reading the counters waits for the GPU, so frame_ms is the real cost
+        self._count_points(drawn, draws, tables, stats)
         gpu.state.viewport_set(*caller_viewport)
         for item in item_stats:
-            item.points_selected = item.points_drawn + item.points_occluded
             stats.add(item)
         # items of one file share their pages (duplicates, a lattice): count those once
         shared = {id(prepared.pages): prepared.pages for prepared in drawn}.values()
@@ -183,39 +195,70 @@ class Renderer:
         pages = self._store.resident(item)
         return None if pages is None else pages.residency.framerate.state()
 
-    def _prepare(self, item, view, projection, output_height, frame_seconds, now, stats):
-        """Plan one item and upload what the plan needs; None (and an error in `stats`) when
-        its file is gone or cannot be read."""
+    def _prepare(self, items, item_stats, view, projection, output_height, frame_seconds,
+                 now):
+        """Plan a group of copies and upload what the plan needs; None (and an error in the
+        first copy's statistics) when their file is gone or cannot be read."""
         try:
-            return self._plan_and_upload(item, view, projection, output_height, frame_seconds,
-                                         now, stats)
+            return self._plan_and_upload(items, item_stats, view, projection, output_height,
+                                         frame_seconds, now)
         except LodFormatError as error:
-            stats.errors.append(str(error))
+            item_stats[0].errors.append(str(error))
             return None
 
-    def _plan_and_upload(self, item, view, projection, output_height, frame_seconds, now,
-                         stats):
-        dataset = item.dataset
+    def _plan_and_upload(self, items, item_stats, view, projection, output_height,
+                         frame_seconds, now):
+        dataset = items[0].dataset
         if not dataset.available():
             self.forget(dataset)  # its file is gone: free its GPU pages
-            stats.errors.append(
+            item_stats[0].errors.append(
                 f"{dataset.path}: the .lod file is gone; it is no longer drawn")
             return None
-        pages = self._store.pages_for(item)
-        plan = plan_item(item, pages.residency, view, projection, output_height,
-                         frame_seconds, now, self._store.frame)
+        pages = self._store.pages_for(items[0])
+        plan = plan_copies(items, pages.residency, view, projection, output_height,
+                           frame_seconds, now, self._store.frame)
+        uploads = plan.uploads_by_copy()
         uploaded, error = pages.upload(plan)
         if error:
-            stats.errors.append(error)
-        cache = pages.residency.cache
-        stats.points_total = dataset.points_total
-        stats.pages_total = dataset.n_pages
-        stats.pages_visible = len(plan.selection.pages)
-        stats.pages_resident = cache.resident
-        stats.pages_uploaded = uploaded
-        stats.pages_overflow = len(plan.overflow)
-        stats.pages_recoloured = pages.recoloured
-        stats.gpu_bytes = pages.nbytes
-        stats.slots = cache.n_slots
-        return DrawnItem(plan, pages, stats)
+            item_stats[0].errors.append(error)
+        cache, copy = pages.residency.cache, plan.selection.copy
+        visible = np.bincount(copy, minlength=len(items))
+        overflow = np.bincount(copy[~plan.slotted], minlength=len(items))
+        # what the copies share goes to the first that draws, and so do failed uploads
+        drawing = int(copy[0]) if len(copy) else 0
+        uploads[drawing] = max(uploads[drawing] - (len(plan.cache.uploads) - uploaded), 0)
+        for index, stats in enumerate(item_stats):
+            stats.points_total = dataset.points_total
+            stats.pages_total = dataset.n_pages
+            stats.pages_visible = int(visible[index])
+            stats.pages_resident = cache.resident
+            stats.pages_uploaded = int(uploads[index])
+            stats.pages_overflow = int(overflow[index])
+            stats.pages_recoloured = pages.recoloured * (index == drawing)
+            stats.gpu_bytes = pages.nbytes
+            stats.slots = cache.n_slots
+        return DrawnGroup(plan, pages, item_stats)
+
+    def _count_points(self, drawn, draws, tables, stats):
+        """The points each copy drew and culled at each level (the GPU's counters: a read
+        that waits for the frame to be drawn), and those the surface's lists drew."""
+        if not len(draws.runs):  # one pixel read waits for the GPU
+            with self._targets.current.gbuffer.bind():
+                self._targets.current.gbuffer.read_color(0, 0, 1, 1, 4, 0, "FLOAT")
+            return
+        culled = tables.read_culled()
+        for index, prepared in enumerate(drawn):
+            if not STYLES[prepared.plan.item.style].draws_spheres:
+                continue
+            base = draws.copy_base[index]
+            for copy, item in enumerate(prepared.stats):
+                selected, lost = draws.selected[base + copy], culled[base + copy]
+                for level in np.flatnonzero(selected).tolist():
+                    item.count_level(level, int(selected[level] - lost[level]))
+                item.points_occluded = int(lost.sum())
+                item.points_selected = int(selected.sum())
+        if tables.lists is not None:  # the copies the surface's lists drew
+            lost = tables.read_culled("surface")
+            stats.surface_points = int(draws.selected[tables.lists].sum()
+                                       - lost[tables.lists].sum())
 

@@ -15,14 +15,17 @@ from pathlib import Path
 
 from ..core._preprocess import RADIUS_MAX, RADIUS_MIN
 from ..core.effects import AO_SAMPLES
-from ..core.frame import RECORD_TEXELS
-from ..core.occlusion import BLOCK_POINTS, DEPTH_TEXEL
+from ..core.frame import COPY_TEXELS, INSTANCE_TEXELS, RECORD_TEXELS, STORED_TEXELS
+from ..core.occlusion import (DEPTH_MARGIN, DEPTH_TEXEL, PAGE_SPAN, POINT_SPAN,
+                              PYRAMID_FACTOR)
+from .pages import TABLE_WIDTH
+from .tables import COUNTER_LANES
 from .uniforms import FRAME_DATA
 
 __all__ = ["ProgramSpec", "IMPOSTOR", "SURFACE_LISTS", "SURFACE", "BARRIER", "BOX",
-           "COMPOSITE", "DEPTH_REDUCE", "DEPTH_OF_FIELD", "COPY", "AMBIENT_OCCLUSION", "AO_BLUR",
-           "EDGES", "program", "release", "SHADER_DIR", "BLOCK_TEXTURE_WIDTH",
-           "SURFACE_NODE_WIDTH", "RECORD_TEXTURE_WIDTH", "SURFACE_MAX_LIST", "AO_BLUR_RADIUS"]
+           "COMPOSITE", "DEPTH_REDUCE", "PAGE_TEST", "DEPTH_OF_FIELD", "COPY",
+           "AMBIENT_OCCLUSION", "AO_BLUR", "EDGES", "program", "release", "SHADER_DIR",
+           "SURFACE_NODE_WIDTH", "SURFACE_MAX_LIST", "AO_BLUR_RADIUS"]
 
 SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
 
@@ -49,33 +52,59 @@ _GBUFFER_OUT = ((0, "VEC4", "outColor"), (1, "VEC4", "outNormal"))
 #: (:attr:`~.context.FrameResources.fullscreen_triangle`).
 _FULLSCREEN = dict(vertex=("fullscreen.vert.glsl",), vertex_in=((0, "VEC2", "aPosition"),),
                    interface=(("smooth", "VEC2", "vUv"),))
-#: Texels per row of the block list texture of occlusion culling.
-BLOCK_TEXTURE_WIDTH = 4096
-#: Texels per row of the texture of drawn pages' records (:func:`~..core.frame.draw_records`).
-RECORD_TEXTURE_WIDTH = 4096
+#: What the programs that read a frame's tables (lib/records.glsl) and test occlusion
+#: (lib/occlusion.glsl) are told of their layout and of the test, from the constants of
+#: core/frame.py, core/occlusion.py and the tables.
+_TABLE_DEFINES = {
+    "TABLE_WIDTH": str(TABLE_WIDTH), "RECORD_TEXELS": str(RECORD_TEXELS),
+    "COPY_TEXELS": str(COPY_TEXELS), "INSTANCE_TEXELS": str(INSTANCE_TEXELS),
+    "STORED_TEXELS": str(STORED_TEXELS), "DEPTH_TEXEL": str(DEPTH_TEXEL),
+    "PYRAMID_FACTOR": str(PYRAMID_FACTOR), "POINT_SPAN": str(POINT_SPAN),
+    "PAGE_SPAN": str(PAGE_SPAN), "DEPTH_MARGIN": f"{DEPTH_MARGIN:.9g}",
+    "COUNTER_LANES": str(COUNTER_LANES)}
+#: The tables of a frame (:class:`~.tables.FrameTables`) and of a group's data set
+#: (:class:`~.pages.ResidentPages`), and the pyramid, as the vertex stages sample them.
+_TABLE_SAMPLERS = ((4, "FLOAT_2D", "tRecords"), (5, "FLOAT_2D", "tCopies"),
+                   (6, "FLOAT_2D", "tInstances"), (7, "FLOAT_2D", "tStored"),
+                   (8, "FLOAT_2D", "tFine"), (9, "FLOAT_2D", "tCoarse"))
+#: The counters of the points culled (:attr:`~.tables.FrameTables.culled`).
+_COUNTERS = ("R32UI", "UINT_2D_ATOMIC", "counters", ("READ", "WRITE"))
 
 IMPOSTOR = ProgramSpec(
     name="impostor",
-    vertex=("lib/points.glsl", "impostor.vert.glsl"),
+    vertex=("lib/points.glsl", "lib/records.glsl", "lib/occlusion.glsl", "impostor.vert.glsl"),
     fragment=("lib/shading.glsl", "impostor.frag.glsl"),
     vertex_in=((0, "VEC2", "aCorner"),),
     interface=(("flat", "VEC3", "vCentre"), ("flat", "FLOAT", "vRadius"),
                ("flat", "VEC4", "vColor")),
     samplers=((0, "FLOAT_2D", "tPoints"), (1, "FLOAT_2D", "tParents"),
-              (2, "FLOAT_2D", "tColors"), (3, "FLOAT_2D", "tParentColors"),
-              (4, "FLOAT_2D", "tBlocks"), (5, "FLOAT_2D", "tRecords")),
+              (2, "FLOAT_2D", "tColors"), (3, "FLOAT_2D", "tParentColors"))
+    + _TABLE_SAMPLERS + ((10, "FLOAT_2D", "tFlags"),),
     uniform_buffers=((0, FRAME_DATA, "frame"),),
-    push_constants=(("FLOAT", "uScale"), ("INT", "uTexWidth"), ("INT", "uBlendByDistance"),
-                    ("INT", "uUseBlocks"), ("INT", "uBlockOffset"), ("INT", "uCount"),
-                    ("INT", "uRecordOffset")),
+    push_constants=(("INT", "uTexWidth"), ("INT", "uBlendByDistance"), ("INT", "uCount"),
+                    ("INT", "uRecordOffset"), ("INT", "uCull"), ("INT", "uTestPages"),
+                    ("INT", "uTestPoints"), ("INT", "uLevel"), ("INT", "uLevels"),
+                    ("INT", "uCounterOffset")),
+    images=((0,) + _COUNTERS,),
     fragment_out=_GBUFFER_OUT,
     # the radius code of preprocess.pointcode, so that the shader decodes what was encoded
     defines={"RADIUS_LOG_MIN": f"{math.log(RADIUS_MIN):.9g}",
              "RADIUS_LOG_STEP": f"{(math.log(RADIUS_MAX) - math.log(RADIUS_MIN)) / 65535:.9g}",
-             "BLOCK_POINTS": str(BLOCK_POINTS), "BLOCK_TEXTURE_WIDTH": str(BLOCK_TEXTURE_WIDTH),
-             "RECORD_TEXELS": str(RECORD_TEXELS),
-             "RECORD_TEXTURE_WIDTH": str(RECORD_TEXTURE_WIDTH)},
+             **_TABLE_DEFINES},
     writes_depth=True,
+)
+
+PAGE_TEST = ProgramSpec(
+    name="page_test",
+    vertex=("lib/records.glsl", "lib/occlusion.glsl", "page_test.vert.glsl"),
+    fragment=("page_test.frag.glsl",),
+    vertex_in=((0, "VEC2", "aPosition"),),
+    interface=(("flat", "FLOAT", "vFlag"),),
+    samplers=_TABLE_SAMPLERS,
+    uniform_buffers=((0, FRAME_DATA, "frame"),),
+    push_constants=(("INT", "uRecordOffset"), ("IVEC2", "uFlagsSize")),
+    fragment_out=((0, "VEC4", "outFlag"),),
+    defines=_TABLE_DEFINES,
 )
 
 #: Entries per row of the surface's node images (their texel at index i is
@@ -95,7 +124,7 @@ SURFACE_LISTS = replace(
             (1, "R32UI", "UINT_2D_ATOMIC", "counter", ("READ", "WRITE")),
             (2, "R32UI", "UINT_2D_ATOMIC", "counts", ("READ", "WRITE")),
             (3, "RGBA32UI", "UINT_2D", "nodeLinks", ("WRITE",)),
-            (4, "RGBA32F", "FLOAT_2D", "nodeCentres", ("WRITE",))),
+            (4, "RGBA32F", "FLOAT_2D", "nodeCentres", ("WRITE",)), (5,) + _COUNTERS),
     defines=dict(IMPOSTOR.defines, SURFACE_LISTS="1", NODE_WIDTH=str(SURFACE_NODE_WIDTH)),
     writes_depth=False,
 )
@@ -143,8 +172,8 @@ DEPTH_REDUCE = ProgramSpec(
     fragment=("depth_reduce.frag.glsl",),
     **_FULLSCREEN,
     samplers=((0, "FLOAT_2D", "tDepth"),),
+    push_constants=(("INT", "uFactor"),),
     fragment_out=((0, "VEC4", "outDepth"),),
-    defines={"DEPTH_TEXEL": str(DEPTH_TEXEL)},
 )
 
 DEPTH_OF_FIELD = ProgramSpec(

@@ -56,7 +56,7 @@ class UniformBlock:
 
 
 #: Per data set and frame: view to clip space, the viewport and the DISTANCE mode's band (Å).
-#: (Each drawn page's model-view is in its record: core/frame.py draw_records.)
+#: (Each drawn entry's placement is in the frame's tables: core/frame.py frame_draws.)
 FRAME_DATA = UniformBlock("FrameData", (
     ("projection", "mat4", "view to clip"),
     ("inverse_projection", "mat4", "clip to view"),

@@ -5,7 +5,7 @@ import numpy as np
 
 from molod_addon.core.dataset import Dataset
 from molod_addon.core.frame import (BYTES_PER_POINT, DrawItem, FrameStats, Residency,
-                                    page_arrays, plan_item)
+                                    page_arrays, plan_copies)
 from molod_addon.core.lod import LodSettings
 
 # the keys `python -m molod_addon render --stats` documents (docs/command-line.md), in this order
@@ -26,6 +26,11 @@ def _camera(distance):
                            [0, 0, (far + near) / (near - far), 2 * far * near / (near - far)],
                            [0, 0, -1, 0]])
     return view, projection
+
+
+def plan_item(item, residency, view, projection, height, frame=None):
+    """The plan of one item: a group of one copy."""
+    return plan_copies([item], residency, view, projection, height, frame=frame)
 
 
 def _item(lod_1f2n, **settings):
@@ -57,7 +62,6 @@ def test_upload_arrays_hold_the_page_and_its_parents(lod_1f2n):
     counts = item.dataset.counts[0]
     assert arrays.points.shape == (counts[1], 4) and arrays.parents.shape == (counts[2], 4)
     assert arrays.colours.shape == (counts[1],) and arrays.parent_colours.shape == (counts[2],)
-    assert arrays.blocks.shape == (-(-counts[1] // 16), 2, 3)
     assert arrays.nbytes == BYTES_PER_POINT * (counts[1] + counts[2])
 
 
@@ -140,37 +144,53 @@ def test_duplicates_in_one_frame_keep_each_others_slots(lod_1f2n_flat):
     planned = plan_item(first, residency, view, projection, 720, frame=1)
     slots = residency.cache.page_slot[planned.drawn].copy()
     other = plan_item(second, residency, view, projection, 720, frame=1)
-    assert not set(other.selection.pages[:2].tolist()) & set(planned.drawn.tolist())
+    nearest = other.selection.pages[np.argsort(other.selection.near, kind="stable")[:2]]
+    assert not set(nearest.tolist()) & set(planned.drawn.tolist())
     assert np.array_equal(residency.cache.page_slot[planned.drawn], slots)  # kept
     assert len(other.drawn) == 0 and len(other.overflow) == len(other.selection.pages)
     # in the next frame it takes them
     again = plan_item(second, residency, view, projection, 720, frame=2)
-    assert np.array_equal(again.drawn, other.selection.pages[:2])
+    assert sorted(again.drawn.tolist()) == sorted(nearest.tolist())
 
 
-def test_a_draw_record_places_a_page_far_from_the_origin_as_its_model_view_does():
-    from molod_addon.core.frame import RECORD_TEXELS, draw_records
+def test_a_draw_record_places_a_page_far_from_the_origin_as_its_model_view_does(lod_1f2n):
+    from molod_addon.core.frame import (RECORD_TEXELS, frame_draws, instance_texels,
+                                        page_origins)
 
     angle = 0.7
     rotation = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0],
                          [0, 0, 1]]) * 0.01  # an Empty's scale
-    model_views = np.tile(np.eye(4), (2, 1, 1))
-    model_views[:, :3, :3] = rotation
-    origins = np.array([[1e6, -2e6, 5e5], [10.0, 20.0, 30.0]], np.float32)  # Å
-    # the first page 10⁶ Å out, seen from 3 Blender units (300 Å) away
-    model_views[0, :3, 3] = -rotation @ origins[0] + [0.5, -0.2, -3.0]
-    model_views[1, :3, 3] = [5.0, 5.0, -30.0]
-    records = draw_records(model_views, origins, [0.25, 1.0], [0, 7])
-    assert records.shape == (2, RECORD_TEXELS, 4) and records.dtype == np.float32
-    # what the vertex stage does: (point - origin) turned by the columns, plus the origin's
-    # view position; a point 2 Å from an origin 10⁶ Å out lands where float64 puts it
-    points = origins + np.float32(2.0)
-    columns = records[:, :3, :3].astype(np.float64)
-    placed = (np.einsum("nki,nk->ni", columns, (points - origins).astype(np.float64))
-              + records[:, 3, :3])
-    exact = (np.einsum("nij,nj->ni", model_views[:, :3, :3], points.astype(np.float64))
-             + model_views[:, :3, 3])
-    assert np.abs(placed - exact).max() < 1e-5  # Blender units: 0.001 Å
-    assert records[:, 3, 3].tolist() == [0.25, 1.0]
-    assert np.array_equal(records[:, 4, :3], origins)
-    assert records[:, 4, 3].view(np.uint32).tolist() == [0, 7]
+    dataset = Dataset(lod_1f2n)
+    page = 17
+    origin = page_origins(dataset)[page].astype(np.float64)
+    placed = dataset.page_transform([page])[0]
+    # the copy 10⁶ Å out, seen from 3 Blender units (300 Å) from its page 17
+    model = np.eye(4)
+    model[:3, :3] = rotation
+    model[:3, 3] = [1e4, -2e4, 5e3]
+    near = model[:3, :3] @ (placed[:3, :3] @ origin + placed[:3, 3]) + model[:3, 3]
+    view = np.eye(4)
+    view[:3, 3] = -near + [0.5, -0.2, -3.0]
+    item = DrawItem(dataset, model, lod=LodSettings(mode="MANUAL", render_level=0.0))
+    from blender_scene import perspective
+
+    projection = perspective(np.radians(40), 1.0, 0.01, 100.0)
+    plan = plan_item(item, Residency(item), view, projection, 200)
+    draws = frame_draws([plan], projection, 200, 200)
+    assert draws.records.shape[1:] == (RECORD_TEXELS, 4)
+    assert draws.records.dtype == np.float32
+    ids = draws.records[:, 1].view(np.uint32)
+    mine = np.flatnonzero(ids[:, 2] == dataset.page_instance[page])
+    assert len(mine) == 1
+    record = draws.records[mine[0]]
+    # what the vertex stage does: (point - origin) turned by the copy's and the instance's
+    # rotation, plus the origin's view position; a point 2 Å from the page's origin lands
+    # where float64 puts it
+    point = origin.astype(np.float32) + np.float32(2.0)
+    turn = (draws.copies[ids[mine[0], 1], :, :3].astype(np.float64).T
+            @ instance_texels(dataset)[ids[mine[0], 2], :, :3].astype(np.float64).T)
+    placed_point = turn @ (point - origin.astype(np.float32)) + record[0, :3]
+    exact = (view @ model @ placed)[:3] @ np.append(point.astype(np.float64), 1.0)
+    assert np.abs(placed_point - exact).max() < 1e-5  # Blender units: 0.001 Å
+    assert draws.copies[0, 0, 3] == np.float32(0.01)  # view units per Å
+    assert ids[mine[0], 0] == 0 and ids[mine[0], 3] == dataset.stored_page[page]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from molod_addon.core.dataset import Dataset
-from molod_addon.core.frame import DrawItem, Residency, plan_item
+from molod_addon.core.frame import DrawItem, Residency, plan_copies
 from molod_addon.core.lod import LodSettings
 
 from blender_scene import look_at, perspective
@@ -44,7 +44,7 @@ def test_a_near_copy_is_drawn_finer_than_a_far_one_from_shared_slots(lod_1f2n):
     eye = centres[near_copy] + (centres[near_copy] - middle) / np.linalg.norm(
         centres[near_copy] - middle) * 60.0
     view = look_at(eye, middle)
-    plan = plan_item(item, Residency(item), view, perspective(np.radians(60), 1.0, 1.0, 2e3),
+    plan = plan_copies([item], Residency(item), view, perspective(np.radians(60), 1.0, 1.0, 2e3),
                      100)
     level_of = dict(zip(plan.selection.pages.tolist(), plan.selection.fine.tolist()))
     far_copy = int(np.argmin(centres @ (eye - middle)))
@@ -61,7 +61,7 @@ def test_copies_outside_the_view_are_not_planned(lod_1f2n):
         lod_1f2n, lod=LodSettings(mode="MANUAL", render_level=0.0))
     target = int(np.argmax(centres[:, 0]))
     # from the capsid's centre, a narrow view out through one copy
-    plan = plan_item(item, Residency(item), look_at(middle, centres[target]),
+    plan = plan_copies([item], Residency(item), look_at(middle, centres[target]),
                      perspective(np.radians(4), 1.0, 1.0, 5e3), 512)
     # the copies whose boxes reach into the narrow cone, of 60
     assert target in plan.selection.pages.tolist() and len(plan.selection.pages) <= 10
@@ -75,7 +75,7 @@ def test_copies_coloured_by_chain_share_slots_by_their_palette_colours(lod_1f2n)
     # three chains a copy, twelve palette colours: copy i starts at colour 3i mod 12
     assert count == 4 and np.array_equal(classes, np.arange(60) % 4)
     assert dataset.chain_classes("ELEMENT")[1] == 1
-    plan = plan_item(item, Residency(item), look_at(middle + [0, 1500.0, 0], middle),
+    plan = plan_copies([item], Residency(item), look_at(middle + [0, 1500.0, 0], middle),
                      perspective(np.radians(30), 1.0, 10.0, 5e3), 512)
     assert len(plan.selection.pages) == 60 and len(plan.cache.uploads) == 4
     first, fifth = (dataset.colours(page, 0, "CHAIN") for page in (0, 4))

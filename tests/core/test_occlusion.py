@@ -1,37 +1,12 @@
-"""Occlusion culling's pure logic: block boxes, their screen rectangles, the depth pyramid's
-test and the drawing order, without a GPU."""
+"""Occlusion culling's pure logic: box rectangles, the depth pyramid's test (the model of the
+shaders') and the drawing order in bands, without a GPU."""
 
 import numpy as np
 import pytest
 
 from blender_scene import orthographic, perspective
-from molod_addon.core.occlusion import (BLOCK_POINTS, MAX_BANDS, DepthPyramid,
-                                        beyond_far_plane, block_boxes, box_windows,
-                                        depth_layers, outside_screen)
-
-
-def test_blocks_bound_their_points_and_every_blend_towards_the_parents():
-    rng = np.random.default_rng(1)
-    n = 2 * BLOCK_POINTS + 5  # the last block is partial
-    position = rng.uniform(-20, 20, (n, 3))
-    radius = rng.uniform(1, 2, n)
-    parent_position = position + rng.normal(scale=4, size=(n, 3))
-    parent_radius = rng.uniform(2, 5, n)
-    tight, hull = block_boxes(position, radius, parent_position, parent_radius)
-    assert tight.shape == hull.shape == (3, 2, 3)
-    for k, start in enumerate(range(0, n, BLOCK_POINTS)):
-        rows = slice(start, start + BLOCK_POINTS)
-        np.testing.assert_allclose(tight[k, 0], (position[rows] - radius[rows, None]).min(0),
-                                   rtol=1e-6)
-        np.testing.assert_allclose(tight[k, 1], (position[rows] + radius[rows, None]).max(0),
-                                   rtol=1e-6)
-    # a sphere a fraction f of the way to its parent (an heir grows, other children shrink)
-    block = np.arange(n) // BLOCK_POINTS
-    for f in np.linspace(0, 1, 11):
-        centre = position + f * (parent_position - position)
-        for r in (radius + f * (parent_radius - radius), radius * (1 - f)):
-            assert np.all(centre - r[:, None] >= hull[block, 0] - 1e-4)
-            assert np.all(centre + r[:, None] <= hull[block, 1] + 1e-4)
+from molod_addon.core.occlusion import (MAX_BANDS, PAGE_SPAN, POINT_SPAN, TILE, DepthPyramid,
+                                        box_windows, depth_layers, tile_size)
 
 
 def _project(points, model_view, projection, width, height):
@@ -78,56 +53,54 @@ def test_a_box_reaching_the_near_plane_is_never_tested():
     assert testable.tolist() == [False, True]
 
 
-def test_boxes_off_the_screen_are_outside():
-    rectangle = np.array([[-30, 10, -1, 20], [-30, 10, 0.5, 20], [10, 10, 20, 20],
-                          [101, 0, 120, 5], [10, 100, 20, 130]], float)
-    testable = np.array([True, True, True, True, False])
-    np.testing.assert_array_equal(outside_screen(rectangle, testable, 100, 100),
-                                  [True, False, False, True, False])
-
-
 def test_a_box_is_hidden_only_behind_depth_drawn_over_all_its_rectangle():
-    depth = np.ones((16, 16), np.float32)  # texels of 4 px: 64 x 64 pixels
-    depth[:, :8] = 0.5  # the left half is covered at depth 0.5, the right half is empty
-    pyramid = DepthPyramid(depth, texel=4)
-    rectangle = np.array([[2, 2, 20, 30],     # in the left half
-                          [2, 2, 40, 30],     # reaching into the empty half
-                          [2, 2, 20, 30],     # in the left half, in front of the wall
-                          [0, 0, 31.9, 63],   # the whole left half
-                          [2, 2, 20, 30]])    # near the camera: untested
-    near_depth = np.array([0.7, 0.7, 0.3, 0.5001, 0.9])
-    testable = np.array([True, True, True, True, False])
+    depth = np.ones((64, 64), np.float32)  # pixels
+    depth[:, :24] = 0.5  # the left 24 columns are covered at depth 0.5, the rest is empty
+    pyramid = DepthPyramid(depth)
+    assert [level.shape for level in pyramid.levels] == [(16, 16), (2, 2)]
+    rectangle = np.array([[2, 2, 6, 6],       # over the wall: the finer level
+                          [2, 2, 20, 30],     # over the wall, but testing the coarser level,
+                                              # whose texel reaches the empty part
+                          [20, 2, 40, 30],    # reaching into the empty part
+                          [2, 2, 6, 6],       # over the wall, in front of it
+                          [1, 1, 7.9, 7.9],   # just behind it
+                          [2, 2, 6, 6]])      # near the camera: untested
+    near_depth = np.array([0.7, 0.7, 0.7, 0.3, 0.5001, 0.9])
+    testable = np.array([True, True, True, True, True, False])
     np.testing.assert_array_equal(pyramid.hidden(rectangle, near_depth, testable),
-                                  [True, False, False, True, False])
-    # a single far texel under a large rectangle keeps the box
-    depth[10, 3] = 1.0
-    hidden = DepthPyramid(depth, texel=4).hidden(rectangle[:1] * [1, 1, 1, 2], near_depth[:1],
-                                                 testable[:1])
-    assert hidden.tolist() == [False]
+                                  [True, False, False, False, True, False])
+    # a single far pixel under a rectangle keeps the box
+    depth[4, 5] = 1.0
+    assert DepthPyramid(depth).hidden(rectangle[:1], near_depth[:1], testable[:1]).tolist() \
+        == [False]
 
 
-def test_blocks_are_drawn_front_layer_first_in_each_tile():
-    # in the first tile, blocks 0.5 and 30 units behind its front block and one far behind;
-    # in the third, a far block that is the front layer there
-    near = np.array([10.0, 10.5, 40.0, 500.0, 10.0 + 1000])
-    rectangle = np.array([[0, 0, 3, 3], [1, 1, 2, 2], [0, 0, 3, 3], [8, 0, 11, 3],
-                          [0, 0, 3, 3]], float)
-    band = depth_layers(near, rectangle, band_width=5.0, width=16, height=4, tile=4)
-    assert band.tolist() == [0, 0, 6, 0, MAX_BANDS - 1]
+def test_the_test_takes_the_finer_level_up_to_two_texels_then_the_coarser_up_to_its_span():
+    depth = np.full((512, 512), 0.5, np.float32)
+    pyramid = DepthPyramid(depth)
+    near, testable = np.array([0.9]), np.array([True])
+    # 2 fine texels (8 px): a point's span; 8 coarse texels (256 px): a page's
+    for size, point, page in ((7.9, True, True), (60.0, True, True), (70.0, False, True),
+                              (255.0, False, True), (257.0, False, False)):
+        rectangle = np.array([[0.0, 0.0, size, size]])
+        assert pyramid.hidden(rectangle, near, testable, POINT_SPAN).tolist() == [point]
+        assert pyramid.hidden(rectangle, near, testable, PAGE_SPAN).tolist() == [page]
 
 
-@pytest.mark.parametrize("projection", [perspective(np.radians(40), 1.0, 10.0, 100.0),
-                                        orthographic(20.0, 1.0, 10.0, 100.0)])
-def test_blocks_beyond_the_far_plane_are_culled_and_those_reaching_into_it_kept(projection):
-    # boxes 2 Å deep on the view axis, their near sides at 95, 99.9, 100.1 and 150 Å
-    near_side = np.array([95.0, 99.9, 100.1, 150.0])
-    boxes = np.stack([np.stack([[-1, -1, -n - 2] for n in near_side]),
-                      np.stack([[1, 1, -n] for n in near_side])], axis=1)
-    _, _, near, _, testable = box_windows(boxes, np.eye(4), projection, 100, 100)
-    assert np.allclose(near, near_side)
-    assert beyond_far_plane(near, testable, projection).tolist() == [False, False, True, True]
-    # an infinitely far plane (Blender's viewport can have none) culls nothing
-    infinite = projection.copy()
-    if projection[3, 3] == 0:
-        infinite[2, 2], infinite[2, 3] = -1.0, -20.0
-        assert not beyond_far_plane(near, testable, infinite).any()
+def test_pages_are_drawn_front_layer_first_in_each_tile():
+    # four pages centred in the first tile, 10 to 40 units deep, and one alone in the third
+    near = np.array([10.0, 11.0, 25.0, 40.0, 500.0])
+    centre = np.array([[1, 1], [2, 2], [1, 3], [3, 1], [9, 1]], float)
+    band = depth_layers(near, centre, width=16, height=4, tile=4)
+    # the first tile's depths in MAX_BANDS bands from its nearest to its farthest page
+    assert band.tolist() == [0, (MAX_BANDS * 1) // 30, (MAX_BANDS * 15) // 30,
+                             MAX_BANDS - 1, 0]
+
+
+def test_tiles_are_about_two_pages_across():
+    projection = perspective(np.radians(60), 1.0, 1, 1000)
+    pixels_per_unit = projection[1, 1] * 200 / 2
+    # pages 10 units deep, 100 away: about 10 / 100 of the focal length's pixels each
+    size = tile_size(np.full(50, 10.0), np.full(50, 100.0), projection, 200)
+    assert size == int(2 * 10.0 / 100.0 * pixels_per_unit)
+    assert tile_size(np.full(5, 1e-3), np.full(5, 100.0), projection, 200) == TILE

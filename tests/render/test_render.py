@@ -140,7 +140,8 @@ def test_culled_pages_are_neither_drawn_nor_uploaded(spread_pages):
     wide = perspective(np.radians(30), 1.0, 1, 1000)
     moved = scene.render(camera_at(300, x=50), wide, (120, 120))["stats"]
     assert moved["pages_visible"] == 4 and moved["pages_uploaded"] == 2
-    assert moved["pages_resident"] == 4 and moved["points_drawn"] == 800
+    # (points of the far clumps that the near ones hide are culled one by one)
+    assert moved["pages_resident"] == 4 and moved["points_selected"] == 800
 
 
 def test_render_level_reuses_slots_and_blend_ends_match_the_levels(tmp_path):
@@ -358,43 +359,46 @@ def test_render_command_line_writes_image_and_stats_and_fails_in_one_line(tmp_pa
     assert not (tmp_path / "x.png").exists()
 
 
-def _sheet_and_clump(path):
-    """A 40 x 40 sheet of carbon atoms 1.5 Å apart in the plane z = 0 (no gaps), stored in
-    4 x 4 patches (compact blocks, as pieces of chain are) and, 30 Å behind its middle, a
-    clump of 96 atoms: 100 blocks of the sheet, then 6 of the clump."""
-    patch = np.arange(4)
-    x, y = np.meshgrid(patch, patch)
-    corners = np.arange(0, 40, 4)
-    px, py = np.meshgrid(corners, corners)
-    grid = np.stack([(px.ravel()[:, None] + x.ravel()).ravel(),
-                     (py.ravel()[:, None] + y.ravel()).ravel()], axis=1)
-    sheet = np.concatenate([(grid - 19.5) * 1.5, np.zeros((len(grid), 1))], axis=1)
-    clump = np.random.default_rng(5).normal(scale=3.0, size=(96, 3)) + [0, 0, -30]
-    return atoms_lod(path, np.concatenate([sheet, clump]))
+def _sheet(path):
+    """A 40 x 40 sheet of carbon atoms 1.5 Å apart in the plane z = 0 (no gaps)."""
+    x, y = np.meshgrid(np.arange(40), np.arange(40))
+    grid = np.stack([x.ravel(), y.ravel()], axis=1)
+    return atoms_lod(path, np.concatenate([(grid - 19.5) * 1.5, np.zeros((len(grid), 1))],
+                                          axis=1))
 
 
-def test_occlusion_culling_skips_the_hidden_clump_and_changes_no_pixel(tmp_path):
+def _clump(path, z=-30.0):
+    """A clump of 96 atoms at depth `z`, Å (30 Å behind the sheet's middle)."""
+    return atoms_lod(path, np.random.default_rng(5).normal(scale=3.0, size=(96, 3)) + [0, 0, z])
+
+
+def test_occlusion_culling_skips_a_clump_behind_another_objects_sheet_and_changes_no_pixel(
+        tmp_path):
     scene = Scene()
-    holder = scene.add(_sheet_and_clump(tmp_path / "sheet.lod"), lod_mode="MANUAL")
-    # 0.48 px per Å: the sheet's blocks lie 3 px apart, one in every 4-px tile
+    # the clump is added first: drawn first unless the frame orders every object by depth
+    clump = scene.add(_clump(tmp_path / "clump.lod"), lod_mode="MANUAL")
+    sheet = scene.add(_sheet(tmp_path / "sheet.lod"), lod_mode="MANUAL")
     view, projection = camera_at(500), perspective(np.radians(30), 1.0, 1, 1000)
     frames = {}
     for name, occlusion in (("culled", True), ("again", True), ("full", False)):
-        holder.molod.occlusion_culling = occlusion
+        clump.molod.occlusion_culling = sheet.molod.occlusion_culling = occlusion
         frames[name] = scene.render(view, projection, (128, 128))
     full = frames["full"]["stats"]
     assert full["points_drawn"] == 1696 and full["points_occluded"] == 0
     for name in ("culled", "again"):  # the second frame reuses the GPU pages and targets
         stats = frames[name]["stats"]
         assert stats["points_occluded"] == 96 and stats["points_drawn"] == 1600
-        assert stats["points_selected"] == 1696 and stats["occlusion_passes"] == 1
+        assert stats["points_selected"] == 1696 and stats["gpu_waits"] == 0
+        hidden, drawn = stats["items"]
+        assert hidden["points_drawn"] == 0 and hidden["points_occluded"] == 96
+        assert drawn["points_drawn"] == 1600 and stats["occlusion_passes"] == 2
         np.testing.assert_array_equal(frames[name]["colour"], frames["full"]["colour"])
         np.testing.assert_array_equal(frames[name]["depth"], frames["full"]["depth"])
     # seen from behind, the clump is in front and the sheet shows around it
     behind = np.diag([-1.0, 1.0, -1.0, 1.0]) @ camera_at(-530)
     seen = {}
     for occlusion in (True, False):
-        holder.molod.occlusion_culling = occlusion
+        clump.molod.occlusion_culling = sheet.molod.occlusion_culling = occlusion
         seen[occlusion] = scene.render(behind, projection, (128, 128))
     assert seen[True]["stats"]["points_drawn"] >= 1500
     np.testing.assert_array_equal(seen[True]["colour"], seen[False]["colour"])

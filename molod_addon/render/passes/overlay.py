@@ -25,7 +25,7 @@ class OverlayPass:
     def run(self, frame):
         import gpu
 
-        shown = [drawn for drawn in frame.items if drawn.plan.item.overlay != "NONE"]
+        shown = [drawn for drawn in frame.groups if drawn.plan.item.overlay != "NONE"]
         if not shown:
             return
         with frame.targets.gbuffer.bind():
@@ -54,14 +54,17 @@ def _draw_boxes(drawn, projection):
         colour = _level_colours(drawn_level / max(dataset.n_levels - 1, 1))
     corners = box_corners(dataset.box_min[pages].astype(np.float64),
                           dataset.box_max[pages].astype(np.float64))
+    # in view space, each by its copy's model-view (in float64: the lines are 1 px wide)
+    model_view = plan.model_views[plan.selection.copy]
+    corners = np.einsum("nij,nkj->nki", model_view[:, :3, :3], corners)
+    corners += model_view[:, None, :3, 3]
     position = corners[:, _EDGES.ravel()].reshape(-1, 3).astype(np.float32)
     colours = np.repeat(colour, len(_EDGES) * 2, axis=0).astype(np.float32)
     program = shaders.program(shaders.BOX)
     with CLOCK.call():  # (the vertices' upload)
         batch = batch_for_shader(program, "LINES", {"aPosition": position, "aColor": colours})
     program.bind()
-    clip = projection @ plan.model_view
-    program.uniform_float("uModelViewProjection", mathutils.Matrix(clip.tolist()))
+    program.uniform_float("uModelViewProjection", mathutils.Matrix(projection.tolist()))
     with CLOCK.call():
         batch.draw(program)
 

@@ -8,9 +8,9 @@ depth culls what cannot be seen, and where no surface is found their pixels stay
    depth writes, the strip's nearest
    depth tested early against the spheres; each fragment pushes an entry on its pixel's
    linked list (head and counter images with atomics, entries in two images used as arrays).
-   With occlusion culling, blocks of points whose spheres of influence lie behind the spheres
-   over all of their screen rectangle (tested against the spheres' depth reduced to a
-   maximum-depth pyramid) are not drawn at all: they would push nothing.
+   With occlusion culling, points whose spheres of influence lie behind the spheres over all
+   of their screen rectangle (tested in the vertex stage against the spheres' depth reduced
+   on the GPU to a maximum-depth pyramid) are not drawn at all: they would push nothing.
 2. Surface: one full-screen pass sorts each pixel's entries, marches the density through
    their spheres of influence and writes colour, normal and depth of the first crossing into
    the frame's targets, so composite, Z pass and depth test work as for spheres.
@@ -19,19 +19,22 @@ Capacity never fails silently: the counter counts every entry, stored or not. A 
 entries do not fit is built again with storage grown to fit, up to a quarter of the surface
 items' GPU budget; past that, the entries that did not fit are left out (the surface then
 lies between the spheres and the full surface) and ``surface_overflow`` says how many.
+
+That count is the one read of a frame that waits for the GPU before its last draw (a
+``gpu_wait``): the trace must not start on lists that overflowed, and without indirect
+draws or storage the GPU could grow, only the CPU can build them again. The longest list
+comes back in the same read (the counter image's second texel).
 """
 
 import numpy as np
 
 from ...core import surface as model
-from ...core.occlusion import beyond_far_plane, box_windows, outside_screen
 from ...core.styles import STYLES
 from .. import shaders
 from ..gpu_clock import CLOCK
-from ..uniforms import FRAME_DATA
-from .impostor import PageDraw, block_boxes_of, block_list, reduce_depth
+from .points import RunDraws, reduce_depth
 
-__all__ = ["SurfacePass", "ENTRY_BYTES", "INITIAL_CAPACITY", "influence_boxes"]
+__all__ = ["SurfacePass", "ENTRY_BYTES", "INITIAL_CAPACITY"]
 
 #: GPU bytes per list entry (one RGBA32UI and one RGBA32F texel).
 ENTRY_BYTES = 32
@@ -52,19 +55,19 @@ class SurfacePass:
         self._capacity = 0
         self._nodes = None  # (links, centres) images of the capacity
         self._counter = None
-        self._no_blocks = None
-        self._draws = []  # this frame's PageDraws: their textures outlive the draws
 
     def run(self, frame):
-        items = [drawn for drawn in frame.items if drawn.plan.item.style == self.style]
-        if not items:
+        groups = [group for group in frame.groups if group.plan.item.style == self.style]
+        runs = [run for run in frame.draws.runs
+                if frame.groups[run.plan].plan.item.style == self.style]
+        if not groups:
             return
-        limit = capacity_limit([drawn.plan.item.gpu_budget_mb for drawn in items])
+        limit = capacity_limit([group.plan.item.gpu_budget_mb for group in groups])
         capacity = min(max(self._capacity, INITIAL_CAPACITY), limit)
-        spheres = reduce_depth(frame)  # what hides a sphere of influence: the spheres drawn
-        self._draws = []
+        # what hides a sphere of influence: the spheres drawn (on the GPU, not read back)
+        spheres = reduce_depth(frame)
         while True:
-            entries = self._build_lists(frame, items, capacity, spheres)
+            entries, longest = self._build_lists(frame, runs, capacity, spheres)
             if entries <= capacity or capacity >= limit:
                 break
             capacity = min(_power_of_two_above(entries), limit)  # again, with room for all
@@ -72,21 +75,26 @@ class SurfacePass:
         stats.surface_entries = entries
         stats.surface_capacity = capacity
         stats.surface_overflow = max(entries - capacity, 0)
-        with CLOCK.readback():
-            stats.surface_max_list = int(np.asarray(
-                frame.targets["surface_counts"].read()).max())
+        stats.surface_max_list = longest
+        lists = np.zeros(len(frame.draws.copies), bool)
+        for index, group in enumerate(frame.groups):
+            if group.plan.item.style == self.style:
+                base = frame.draws.copy_base[index]
+                lists[base:base + len(group.stats)] = True
+        frame.tables.lists = lists
         self._trace(frame)
 
-    def _build_lists(self, frame, items, capacity, spheres):
-        """Clear the lists and push every surface item's entries; the entries counted
-        (stored or not). `spheres` is the spheres' depth as a DepthPyramid."""
+    def _build_lists(self, frame, runs, capacity, spheres):
+        """Clear the lists and push the entries of every run of a surface item; the entries
+        counted (stored or not) and the longest list. `spheres` is the pyramid of the
+        spheres' depth (:func:`~.points.reduce_depth`)."""
         import gpu
 
         links, centres = self._storage(capacity)
         heads = frame.targets.texture("surface_heads", (frame.width, frame.height), "R32UI")
         counts = frame.targets.texture("surface_counts", (frame.width, frame.height), "R32UI")
         with CLOCK.call():
-            for image in (heads, counts, self._counter):
+            for image in (heads, counts, self._counter, frame.tables.surface_culled):
                 image.clear(format="UINT", value=(0,))
         # something must be written, or Blender turns on rasterizer discard and the
         # fragments never run: a scratch target beside the spheres' depth
@@ -94,8 +102,6 @@ class SurfacePass:
         framebuffer = gpu.types.GPUFrameBuffer(depth_slot=frame.targets["depth"],
                                                color_slots=(scratch,))
         program = shaders.program(shaders.SURFACE_LISTS)
-        if self._no_blocks is None:
-            self._no_blocks = block_list(np.zeros((1, 2), np.uint32))
         with framebuffer.bind():
             gpu.state.viewport_set(0, 0, frame.width, frame.height)
             gpu.state.depth_test_set("LESS_EQUAL")
@@ -107,48 +113,24 @@ class SurfacePass:
                                 ("nodeCentres", centres)):
                 program.image(name, image)
             program.uniform_int("uCapacity", capacity)
-            frame.stats.surface_points = 0
-            for drawn in items:
-                self._push_item(program, frame, drawn, spheres)
+            draws = RunDraws(program, frame, frame.tables.surface_culled)
+            draws.bind_pyramid(*spheres)
+            for run in runs:
+                item = frame.groups[run.plan].plan.item
+                # a point's influence sphere in its radii, as the frame's nearest depth
+                # counts it; points whose spheres of influence lie behind the spheres over
+                # all they cover would push nothing (the early depth test rejects each of
+                # their fragments): with occlusion culling they are skipped
+                program.uniform_float("uInfluenceScale", STYLES[self.style].reach_in_radii(item))
+                program.uniform_float("uSharpness", float(item.sharpness))
+                draws.set_tests(cull=item.occlusion, points=item.occlusion)
+                draws.draw(run)
             gpu.state.depth_test_set("NONE")
         with CLOCK.call():
             gpu.compute.dispatch(shaders.program(shaders.BARRIER), 1, 1, 1)
         with CLOCK.readback():
-            return int(np.asarray(self._counter.read()).ravel()[0])
-
-    def _push_item(self, program, frame, drawn, spheres):
-        plan, sharpness = drawn.plan, drawn.plan.item.sharpness
-        draw = PageDraw(program, frame, drawn, self._no_blocks)
-        self._draws.append(draw)  # its textures must outlive the lists' draws
-        # a point's influence sphere in its radii, as the frame's nearest depth counts it
-        scale = STYLES[self.style].reach_in_radii(plan.item)
-        program.uniform_float("uInfluenceScale", scale)
-        program.uniform_float("uSharpness", float(sharpness))
-        if len(plan.overflow):
-            draw.overview(drawn.pages.overview, plan.overflow, plan.item.dataset.n_levels - 1,
-                          plan.page_model_views(plan.overflow))
-            frame.stats.surface_points += len(plan.overflow)
-        pages = drawn.pages.drawn_pages(plan)
-        if not plan.item.occlusion:
-            draw.whole(pages)
-            frame.stats.surface_points += sum(
-                gpu_page.count * n for gpu_page, n in zip(pages.pages, np.diff(pages.starts)))
-            return
-        if not len(pages):
-            return
-        # blocks whose spheres of influence lie behind the spheres everywhere they cover
-        # would push nothing (the early depth test rejects each of their fragments): skip them
-        boxes, owner, block, points = block_boxes_of(pages, draw.lod)
-        rectangle, near_depth, near, _, testable = box_windows(
-            influence_boxes(boxes, scale), pages.model_views,
-            frame.projection, frame.width, frame.height, which=owner)
-        kept = np.flatnonzero(~outside_screen(rectangle, testable, frame.width, frame.height)
-                              & ~beyond_far_plane(near, testable, frame.projection)
-                              & ~spheres.hidden(rectangle, near_depth, testable))
-        if not len(kept):
-            return
-        draw.listed_blocks(pages, owner, block, kept)
-        frame.stats.surface_points += int(points[kept].sum())
+            entries, longest = np.asarray(self._counter.read()).ravel()[:2]
+        return int(entries), int(longest)
 
     def _trace(self, frame):
         """The surface of every pixel's list into the frame's targets."""
@@ -156,9 +138,7 @@ class SurfacePass:
 
         links, centres = self._nodes
         program = shaders.program(shaders.SURFACE)
-        frame_data = FRAME_DATA.pack(projection=frame.projection,
-                                     inverse_projection=np.linalg.inv(frame.projection),
-                                     viewport=(0, 0, frame.width, frame.height))
+        frame_data = frame.frame_data
         with frame.targets.gbuffer.bind():
             gpu.state.viewport_set(0, 0, frame.width, frame.height)
             gpu.state.depth_test_set("LESS_EQUAL")
@@ -181,8 +161,8 @@ class SurfacePass:
         the capacity changes."""
         import gpu
 
-        if self._counter is None:
-            self._counter = gpu.types.GPUTexture((1, 1), format="R32UI")
+        if self._counter is None:  # the entries pushed, and the longest list
+            self._counter = gpu.types.GPUTexture((2, 1), format="R32UI")
         if capacity != self._capacity or self._nodes is None:
             size = (shaders.SURFACE_NODE_WIDTH,
                     -(-(capacity + 1) // shaders.SURFACE_NODE_WIDTH))
@@ -190,16 +170,6 @@ class SurfacePass:
                            gpu.types.GPUTexture(size, format="RGBA32F"))
             self._capacity = capacity
         return self._nodes
-
-
-def influence_boxes(boxes, scale):
-    """
-    Boxes (Å, (k, 2, 3)) of blocks of spheres grown to hold their spheres of influence
-    (`scale` times their radii). A sphere inside a box has a radius of at most half the box's
-    smallest side, so growing by ``(scale - 1)`` times that half never leaves one out.
-    """
-    margin = (scale - 1) * (boxes[:, 1] - boxes[:, 0]).min(axis=1) / 2
-    return np.stack([boxes[:, 0] - margin[:, None], boxes[:, 1] + margin[:, None]], axis=1)
 
 
 def capacity_limit(gpu_budgets_mb):

@@ -1,0 +1,223 @@
+"""
+What the passes that draw points share (the impostor pass and the surface's lists): drawing
+the runs of a frame's :class:`~...core.frame.FrameDraws` with a program of the impostor
+vertex stage, the maximum-depth pyramid of the depth drawn so far, and the page test of
+occlusion culling (:mod:`...core.occlusion`). The pyramid and the page test stay on the GPU:
+nothing here reads back.
+"""
+
+import numpy as np
+
+from ...core.frame import OVERVIEW
+from ...core.occlusion import DEPTH_TEXEL, PYRAMID_FACTOR
+from .. import shaders
+from ..gpu_clock import CLOCK
+from ..uniforms import FRAME_DATA
+
+__all__ = ["RunDraws", "reduce_depth", "test_pages", "MAX_INSTANCES"]
+
+#: Most points one draw call draws (gpu_InstanceIndex is a 32-bit int).
+MAX_INSTANCES = 1 << 30
+
+
+class RunDraws:
+    """
+    The draws of runs with a bound program of the impostor vertex stage (the impostor
+    pass's, or the surface lists'): sets the frame's tables and data, then per run the
+    textures of its slot (or of the overview) and its group's tables, and draws every point
+    of its records in one instanced draw. Textures, images and uniform buffers are bound to
+    units that other programs rebind: :meth:`begin` binds them again.
+
+    Parameters
+    ----------
+    program : GPUShader
+        Bound.
+    frame : FrameContext
+    culled : GPUTexture
+        The counters the points culled are counted in (:class:`~..tables.FrameTables`).
+
+    Attributes
+    ----------
+    calls : int
+        Draws issued.
+    """
+
+    def __init__(self, program, frame, culled):
+        self.program, self.frame, self._culled = program, frame, culled
+        self.frame_data = frame.frame_data.copy()  # (its DISTANCE members change per run)
+        self.calls = 0
+        self._pyramid = None
+        self.begin(program)
+
+    def begin(self, program):
+        """Bind the frame's tables, data and pyramid to `program` (bound) again."""
+        self.program = program
+        frame, tables = self.frame, self.frame.tables
+        self._ubo = frame.resources.uniform_buffer("frame", self.frame_data)
+        program.uniform_block("frame", self._ubo)
+        program.uniform_sampler("tRecords", tables.records)
+        program.uniform_sampler("tCopies", tables.copies)
+        program.uniform_sampler("tFlags", tables.flags)
+        fine, coarse = self._pyramid or (tables.records, tables.records)  # (unread)
+        program.uniform_sampler("tFine", fine)
+        program.uniform_sampler("tCoarse", coarse)
+        program.image("counters", self._culled)
+        program.uniform_int("uLevels", frame.draws.levels)
+        program.uniform_int("uCounterOffset", 0)
+        self.set_tests(cull=False)
+        self._group = None
+
+    def bind_pyramid(self, fine, coarse):
+        """The pyramid the points are tested against (:func:`reduce_depth`)."""
+        self._pyramid = (fine, coarse)
+        self.program.uniform_sampler("tFine", fine)
+        self.program.uniform_sampler("tCoarse", coarse)
+
+    def set_tests(self, cull, pages=False, points=False):
+        """Cull points off the screen and beyond the far plane (`cull`), those of pages the
+        page test hid (`pages`), and those behind the pyramid (`points`)."""
+        self.program.uniform_int("uCull", int(cull))
+        self.program.uniform_int("uTestPages", int(pages))
+        self.program.uniform_int("uTestPoints", int(points))
+
+    def draw(self, run):
+        """Every point of `run`'s records (a :class:`~...core.frame.Run`)."""
+        group = self.frame.groups[run.plan]
+        if group is not self._group:
+            self._bind_group(group)
+        if run.slot == OVERVIEW:
+            overview = group.pages.overview
+            # the coarsest level has no parents: it stands in for its own
+            _bind_textures(self.program, overview.width, overview.points, overview.points,
+                           overview.colours, overview.colours)
+            count = 1
+        else:
+            gpu_page = group.pages.slots[run.slot]
+            _bind_textures(self.program, gpu_page.width, gpu_page.points, gpu_page.parents,
+                           gpu_page.colours, gpu_page.parent_colours)
+            count = gpu_page.count
+        self.program.uniform_int("uLevel", run.level)
+        lod = group.plan.item.lod
+        if lod.mode == "DISTANCE":  # how many levels above the basic level the run holds
+            FRAME_DATA.set(self.frame_data, "level_offset", run.level - lod.basic_level)
+            with CLOCK.call():
+                self._ubo.update(self.frame_data)
+        per_draw = max(1, MAX_INSTANCES // max(count, 1))
+        self.program.uniform_int("uCount", count)
+        for start in range(run.first, run.first + run.n, per_draw):
+            self.program.uniform_int("uRecordOffset", start)
+            with CLOCK.call():
+                self.frame.resources.corner_quad.draw_instanced(
+                    self.program, instance_start=0,
+                    instance_count=min(per_draw, run.first + run.n - start) * count)
+            self.calls += 1
+
+    def _bind_group(self, group):
+        self._group = group
+        lod = group.plan.item.lod
+        self.program.uniform_sampler("tInstances", group.pages.instances)
+        self.program.uniform_sampler("tStored", group.pages.stored)
+        self.program.uniform_int("uBlendByDistance", int(lod.mode == "DISTANCE"))
+        if lod.mode == "DISTANCE":
+            FRAME_DATA.set(self.frame_data, "distance_band", _distance_band(lod))
+
+
+def reduce_depth(frame):
+    """
+    The farthest depth drawn so far, reduced on the GPU to the two levels of the pyramid
+    that occlusion culling tests against (:class:`~...core.occlusion.DepthPyramid`): the
+    finer over every DEPTH_TEXEL² pixels, the coarser over every PYRAMID_FACTOR² texels of
+    the finer. Nothing is read back. Leaves its own GPU state.
+
+    Returns
+    -------
+    fine, coarse : GPUTexture
+        R32F frame targets.
+    """
+    import gpu
+
+    fine_size = (-(-frame.width // DEPTH_TEXEL), -(-frame.height // DEPTH_TEXEL))
+    coarse_size = (-(-fine_size[0] // PYRAMID_FACTOR), -(-fine_size[1] // PYRAMID_FACTOR))
+    fine = frame.targets.texture("pyramid_fine", fine_size, "R32F")
+    coarse = frame.targets.texture("pyramid_coarse", coarse_size, "R32F")
+    program = shaders.program(shaders.DEPTH_REDUCE)
+    gpu.state.depth_test_set("NONE")
+    gpu.state.depth_mask_set(False)
+    gpu.state.blend_set("NONE")
+    for source, target, size, factor in ((frame.targets["depth"], fine, fine_size, DEPTH_TEXEL),
+                                         (fine, coarse, coarse_size, PYRAMID_FACTOR)):
+        with _frame_buffer(frame, target).bind():
+            gpu.state.viewport_set(0, 0, *size)
+            program.bind()
+            program.uniform_sampler("tDepth", source)
+            program.uniform_int("uFactor", factor)
+            with CLOCK.call():
+                frame.resources.fullscreen_triangle.draw(program)
+    return fine, coarse
+
+
+def test_pages(frame, fine, coarse, runs):
+    """
+    The page test of the records of `runs` (those of one band) against the pyramid of the
+    bands before it: each record's flag (:attr:`~..tables.FrameTables.flags`) says whether
+    its page's box may show. One draw of points per group's runs (whose records follow each
+    other). Leaves its own GPU state.
+    """
+    import gpu
+
+    tables = frame.tables
+    flags = tables.flags
+    program = shaders.program(shaders.PAGE_TEST)
+    gpu.state.depth_test_set("NONE")
+    gpu.state.depth_mask_set(False)
+    gpu.state.blend_set("NONE")
+    gpu.state.program_point_size_set(True)
+    with _frame_buffer(frame, flags).bind():
+        gpu.state.viewport_set(0, 0, flags.width, flags.height)
+        program.bind()
+        program.uniform_block("frame", frame.resources.uniform_buffer("frame",
+                                                                      frame.frame_data))
+        program.uniform_sampler("tRecords", tables.records)
+        program.uniform_sampler("tCopies", tables.copies)
+        program.uniform_sampler("tFine", fine)
+        program.uniform_sampler("tCoarse", coarse)
+        program.uniform_int("uFlagsSize", (flags.width, flags.height))
+        for plan in sorted({run.plan for run in runs}):
+            mine = [run for run in runs if run.plan == plan]
+            group = frame.groups[plan]
+            program.uniform_sampler("tInstances", group.pages.instances)
+            program.uniform_sampler("tStored", group.pages.stored)
+            first = mine[0].first
+            program.uniform_int("uRecordOffset", first)
+            with CLOCK.call():
+                frame.resources.single_point.draw_instanced(
+                    program, instance_start=0,
+                    instance_count=mine[-1].first + mine[-1].n - first)
+    gpu.state.program_point_size_set(False)
+
+
+def _frame_buffer(frame, texture):
+    """A frame buffer drawing into `texture` (one per frame and texture: one kept from an
+    earlier render drew nothing, bpy 5.0 wheel, whose render engine draws each render in a
+    new GPU context)."""
+    import gpu
+
+    buffers = frame.frame_buffers
+    key = id(texture)
+    if key not in buffers:
+        buffers[key] = (texture, gpu.types.GPUFrameBuffer(color_slots=(texture,)))
+    return buffers[key][1]
+
+
+def _distance_band(lod):
+    """DISTANCE mode's band: where blending starts and how wide it is, Å."""
+    tolerance = max(lod.distance_tolerance, 1e-6)
+    return (lod.distance_threshold - tolerance, 2 * tolerance)
+
+
+def _bind_textures(program, width, points, parents, colours, parent_colours):
+    program.uniform_int("uTexWidth", width)
+    program.uniform_sampler("tPoints", points)
+    program.uniform_sampler("tParents", parents)
+    program.uniform_sampler("tColors", colours)
+    program.uniform_sampler("tParentColors", parent_colours)
