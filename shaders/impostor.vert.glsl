@@ -3,15 +3,18 @@
  * migrate to their parent and shrink to nothing, the heir grows to the parent's radius.
  *
  * One draw places every entry of a run (core/frame.py frame_draws: the copies of a stored page
- * held at one level, of every copy of a data set): instance i draws point i % uCount of record
- * uRecordOffset + i / uCount (lib/records.glsl: its origin's view position, its blend, its
- * first point, copy, instance and stored page).
+ * held at one level, of every copy of a data set): instance i draws the point at place
+ * uSlice * uCount + i % uCount of record uRecordOffset + i / uCount (lib/records.glsl: its
+ * origin's view position, its blend, its first point, copy, instance and stored page), where
+ * uCount is the points of a slice: with uOrdered, the place is in the page's order along the
+ * axis nearest the copy's viewing direction (tOrder, front first: core/occlusion.py
+ * axis_orders), so that slice 0 holds the page's front part; else it is the point itself.
  *
  * A point whose colour has alpha 0 (a hidden chain) is not drawn.
  *
  * Occlusion culling (core/occlusion.py), with uCull: a point whose page's box the page test of
  * this band found hidden (tFlags, with uTestPages), whose sphere lies behind the depth drawn
- * by the earlier bands over its whole rectangle (tFine, tCoarse, with uTestPoints), wholly off
+ * by the earlier bands over its whole rectangle (tPyramid0..2, with uTestPoints), wholly off
  * the screen or beyond the far plane is not drawn, and counted per copy and level in counters
  * (COUNTER_LANES lanes each, summed by the renderer).
  *
@@ -63,7 +66,11 @@ void main()
 {
   int instance = gpu_InstanceIndex;
   int record = uRecordOffset + instance / uCount;
-  int index = instance % uCount;
+  int place_in_order = uSlice * uCount + instance % uCount;
+  if (place_in_order >= uPoints) {
+    skip(); /* past the page's last point, in its last slice */
+    return;
+  }
   uvec4 ids = floatBitsToUint(table_texel(tRecords, record * RECORD_TEXELS + 1));
   int copy = int(ids.y);
   if (uTestPages != 0 && table_texel(tFlags, record).r < 0.5) {
@@ -73,6 +80,19 @@ void main()
   vec4 place = table_texel(tRecords, record * RECORD_TEXELS);
   vec3 origin = table_texel(tStored, int(ids.w) * STORED_TEXELS).xyz;
   float scale = table_texel(tCopies, copy * COPY_TEXELS).w; /* view units per A */
+  mat3 rotation = placement(tCopies, tInstances, copy, int(ids.z));
+  int index = place_in_order;
+  if (uOrdered != 0) {
+    /* view depth grows along `towards` in the prototype's coordinates: the page's order along
+     * the axis nearest it, ascending where the axis points away from the camera */
+    vec3 towards = -vec3(rotation[0][2], rotation[1][2], rotation[2][2]);
+    vec3 size = abs(towards);
+    int axis = size.x >= size.y ? (size.x >= size.z ? 0 : 2) : (size.y >= size.z ? 1 : 2);
+    int at = axis * uPoints + (towards[axis] >= 0.0 ? place_in_order
+                                                     : uPoints - 1 - place_in_order);
+    uint pair = floatBitsToUint(texelFetch(tOrder, texel_of(at / 2), 0).r); /* 16 bits each */
+    index = int((at % 2 == 0 ? pair : pair >> 16) & 0xFFFFu);
+  }
   index += int(ids.x);
   vec4 point = texelFetch(tPoints, texel_of(index), 0);
   uint bits = floatBitsToUint(point.w);
@@ -87,7 +107,6 @@ void main()
    * origin's view position, which the CPU works out in float64: no float32 sum of large
    * terms, so a structure 10^6 A from the origin or the camera draws as it does at the
    * origin. */
-  mat3 rotation = placement(tCopies, tInstances, copy, int(ids.z));
   vec3 local = point.xyz - origin;
   vec3 parent_local = parent.xyz - origin;
 
@@ -104,16 +123,6 @@ void main()
   vKernelRadius = r;
   r *= uInfluenceScale;
 #endif
-  vColor = mix(decode_colour(texelFetch(tColors, texel_of(index), 0)),
-               decode_colour(texelFetch(tParentColors, texel_of(parent_index), 0)), blend);
-  if (vColor.a < 0.5) {
-    /* a hidden chain (alpha 0, core/dataset.py): neither a sphere nor a surface entry; a
-     * blending point shows while most of the blend is of a shown one */
-    skip();
-    return;
-  }
-  vColor.a = 1.0;
-
   vec3 c = rotation * centre + place.xyz;
   vCentre = c;
   vRadius = r;
@@ -162,12 +171,22 @@ void main()
     float near_depth = ndc.z * 0.5 + 0.5;
     if (off_screen(rect, size) || (testable && near_depth > 1.0) ||
         (uTestPoints != 0 && testable &&
-         pyramid_hidden(tFine, tCoarse, rect, near_depth, POINT_SPAN)))
+         pyramid_hidden(tPyramid0, tPyramid1, tPyramid2, rect, near_depth, POINT_SPAN)))
     {
       cull(copy);
       return;
     }
   }
+  /* the colour, once the point is known to be drawn */
+  vColor = mix(decode_colour(texelFetch(tColors, texel_of(index), 0)),
+               decode_colour(texelFetch(tParentColors, texel_of(parent_index), 0)), blend);
+  if (vColor.a < 0.5) {
+    /* a hidden chain (alpha 0, core/dataset.py): neither a sphere nor a surface entry; a
+     * blending point shows while most of the blend is of a shown one */
+    skip();
+    return;
+  }
+  vColor.a = 1.0;
   /* keep the strip between the clip planes: the fragment shader writes the true depth */
   gl_Position = vec4(ndc.xy, clamp(ndc.z, -0.999999, 0.999999), 1.0);
 }

@@ -35,7 +35,7 @@ void main()
   }
   rect = (rect + 1.0) * 0.5 * vec4(size, size);
   bool hidden = testable && (off_screen(rect, size) || near_depth > 1.0 ||
-                             pyramid_hidden(tFine, tCoarse, rect, near_depth, PAGE_SPAN));
+                             pyramid_hidden(tPyramid0, tPyramid1, tPyramid2, rect, near_depth, PAGE_SPAN));
   vFlag = hidden ? 0.0 : 1.0;
   ivec2 texel = ivec2(record % TABLE_WIDTH, record / TABLE_WIDTH);
   gl_Position = vec4((vec2(texel) + 0.5) / vec2(uFlagsSize) * 2.0 - 1.0, 0.0, 1.0);

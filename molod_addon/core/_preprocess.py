@@ -20,7 +20,7 @@ if __package__.count(".") >= 2:  # molod_addon.core inside a package
     from ...preprocess.lodparts import file_sha256
     from ...preprocess.memory import parse_memory_limit
     from ...preprocess.names import file_name_part, structure_stem
-    from ...preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, unpack_points
+    from ...preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, pack_points, unpack_points
 else:
     import preprocess as _package
     from preprocess.build import out_of_core_refusal
@@ -32,13 +32,14 @@ else:
     from preprocess.lodparts import file_sha256
     from preprocess.memory import parse_memory_limit
     from preprocess.names import file_name_part, structure_stem
-    from preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, unpack_points
+    from preprocess.pointcode import RADIUS_MAX, RADIUS_MIN, pack_points, unpack_points
 
 #: Version of the preprocessing code (part of the import cache's key).
 PREPROCESS_VERSION = _package.__version__
 
 __all__ = ["FORMATS", "InputError", "LodFile", "LodFormatError", "RADIUS_MAX", "RADIUS_MIN",
            "ROTATION_TOLERANCE", "VERSION_INSTANCED", "as_matrices", "file_sha256",
-           "rotation_deviation", "transformed_boxes", "file_name_part", "out_of_core_refusal", "parse_memory_limit",
-           "structure_stem", "unpack_points", "PREPROCESS_VERSION"]
+           "rotation_deviation", "transformed_boxes", "file_name_part", "out_of_core_refusal",
+           "parse_memory_limit", "structure_stem", "pack_points", "unpack_points",
+           "PREPROCESS_VERSION"]
 

@@ -20,23 +20,30 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from . import palette
 from .colouring import DEFAULT_COARSE, ChainStyle, Colouring
 from .frustum import box_view_depth
 from .lod import FrameRateLevel, LodSettings
-from .occlusion import MAX_BANDS, depth_layers, tile_size
+from ._preprocess import unpack_points
+from .occlusion import MAX_BANDS, axis_orders, depth_layers, tile_size
 from .page_cache import CachePlan, PageCache
 from .selection import CopySelection, select_copies
 from .styles import DEFAULT_STYLE, STYLES
 from .surface import DEFAULT_SHARPNESS
+from .wholes import copy_centre, whole_levels
 
 __all__ = ["DrawItem", "Residency", "copy_groups", "CopiesPlan", "plan_copies", "PageArrays",
-           "page_arrays", "page_origins", "stored_origins", "origin_in_view", "nearest_depth",
-           "FrameDraws", "Run", "frame_draws", "instance_texels", "stored_page_texels",
-           "RECORD_TEXELS", "COPY_TEXELS", "INSTANCE_TEXELS", "STORED_TEXELS", "OVERVIEW",
-           "page_colours", "overview_arrays", "FrameStats", "FRAME_KEYS", "BYTES_PER_POINT"]
+           "page_arrays", "whole_arrays", "page_origins", "stored_origins", "origin_in_view",
+           "nearest_depth", "FrameDraws", "Run", "frame_draws", "instance_texels",
+           "stored_page_texels", "RECORD_TEXELS", "COPY_TEXELS", "INSTANCE_TEXELS",
+           "STORED_TEXELS", "OVERVIEW", "WHOLE", "page_colours", "overview_arrays",
+           "FrameStats", "FRAME_KEYS", "BYTES_PER_POINT", "ORDER_BYTES_PER_POINT"]
 
 #: GPU bytes per point: 16 for the packed point and 4 for its colour.
 BYTES_PER_POINT = 20
+#: GPU bytes per point of a level drawn from a slot for its place in the page's order along
+#: each axis (:func:`.occlusion.axis_orders`: three 16-bit indices).
+ORDER_BYTES_PER_POINT = 6
 
 
 @dataclass(frozen=True)
@@ -120,9 +127,11 @@ class DrawItem:
     @property
     def copies_key(self):
         """What an item shares with the copies it is planned and drawn with
-        (:func:`copy_groups`): everything but its placement and name."""
-        return (self.residency_key, self.lod, self.style, self.sharpness, self.cull,
-                self.occlusion, self.overlay)
+        (:func:`copy_groups`): every setting but its placement and name (as given: cheap
+        enough for thousands of Empties a frame)."""
+        return (id(self.dataset), self.lod, self.colour_scheme, self.coarse_colour,
+                self.chain_style, self.gpu_budget_mb, self.overlay, self.cull, self.occlusion,
+                self.style, self.sharpness)
 
     @property
     def residency_key(self):
@@ -149,8 +158,9 @@ class Residency:
         dataset, lod = item.dataset, item.lod
         basic = min(lod.basic_level, dataset.n_levels - 1)
         coarser = min(basic + 1, dataset.n_levels - 1)
-        self.slot_bytes = BYTES_PER_POINT * int(
-            dataset.counts[:, basic].max() + dataset.counts[:, coarser].max())
+        self.slot_bytes = int((BYTES_PER_POINT + ORDER_BYTES_PER_POINT)
+                              * dataset.counts[:, basic].max()
+                              + BYTES_PER_POINT * dataset.counts[:, coarser].max())
         self.overview_bytes = BYTES_PER_POINT * int(dataset.counts[:, -1].sum())
         budget = item.gpu_budget_mb * 1e6 - self.overview_bytes
         n_slots = int(max(budget, 0) // self.slot_bytes)
@@ -240,6 +250,13 @@ class CopiesPlan:
         """The pages of the entries drawn from the overview (int64)."""
         return self.selection.pages[~self.slotted]
 
+    def pages_visible(self):
+        """Pages each copy draws: its entries, or all of a copy drawn whole; int64,
+        (n_copies,)."""
+        selection, n_pages = self.selection, self.item.dataset.n_pages
+        return (np.bincount(selection.copy, minlength=len(self.items))
+                + n_pages * (selection.whole >= 0))
+
     def nearest_entry(self, key):
         """The entry with slot key `key` nearest the camera: the one an upload is for."""
         entries = np.flatnonzero(self.keys == key)
@@ -322,7 +339,7 @@ def plan_copies(items, residency, view, projection, output_height, frame_seconds
     if lod.mode == "FRAMERATE" and frame_seconds is not None:
         residency.framerate.update(frame_seconds, now, lod.target_fps)
     selection = select_copies(dataset, lod, model_views, projection, output_height, item.cull,
-                              residency.framerate.level, item.error_scale)
+                              residency.framerate.level, item.error_scale, wholes=True)
     keys = Residency.keys(dataset, selection.pages, selection.fine, item.colouring)
     n_keys = len(residency.cache.page_slot)
     # each key once, as important as its nearest entry; an instanced file's key holds its
@@ -352,21 +369,37 @@ def nearest_depth(plan):
     less where a box reaches the camera plane.
     """
     dataset, selection = plan.item.dataset, plan.selection
+    reach = STYLES[plan.item.style].reach_in_radii(plan.item)
+    nearest = np.inf
+    for level, above in enumerate(whole_levels(dataset)):
+        copies = selection.whole == level
+        if copies.any():  # the box around its spheres, grown by the reach of the largest
+            model_views = plan.model_views[copies]
+            low, high = above.low + copy_centre(dataset), above.high + copy_centre(dataset)
+            near, _ = box_view_depth(low[None], high[None], model_views)
+            largest = _largest_sphere(dataset) if level == 0 else above.error / 2
+            near = near[:, 0] - (reach - 1) * largest * np.abs(model_views[:, 2, :3]).sum(axis=1)
+            nearest = min(nearest, float(near.min()))
     if not len(selection):
-        return np.inf
+        return nearest
     seen = np.flatnonzero(np.bincount(selection.copy, minlength=len(plan.items)))
     row = np.zeros(len(plan.items), np.int64)
     row[seen] = np.arange(len(seen))
     # the boxes where the pages are placed (a copy's encloses it: never farther than it)
     near, _ = box_view_depth(dataset.box_min, dataset.box_max, plan.model_views[seen])
     near = near[row[selection.copy], selection.pages]
-    reach = STYLES[plan.item.style].reach_in_radii(plan.item)
     if reach != 1.0:  # each box grown by a margin on every side, nearer by it times |axis|
         pages = selection.pages
         margin = (reach - 1) * (dataset.box_max[pages] - dataset.box_min[pages]).min(axis=1) / 2
         axis = np.abs(plan.model_views[selection.copy, 2, :3]).sum(axis=1)
         near = near - margin * axis
-    return float(near.min())
+    return min(nearest, float(near.min()))
+
+
+def _largest_sphere(dataset):
+    """The radius (Å) of the largest sphere a page's box can hold (half its smallest side)
+    over every page of `dataset`."""
+    return float((dataset.box_max - dataset.box_min).min(axis=1).max()) / 2
 
 
 @dataclass(frozen=True)
@@ -381,6 +414,9 @@ class PageArrays:
         Packed points of the level and of the next coarser one (:mod:`preprocess.pointcode`).
     colours, parent_colours : ndarray, dtype=uint32, shape=(k,) and (m,)
         RGBA8 of each (:meth:`~.dataset.Dataset.colours`).
+    order : ndarray, dtype=uint32, shape=(ceil(3 k / 2),)
+        The points sorted along each axis, two indices a word
+        (:func:`~.occlusion.axis_orders`).
     """
 
     level: int
@@ -388,19 +424,41 @@ class PageArrays:
     parents: np.ndarray
     colours: np.ndarray
     parent_colours: np.ndarray
+    order: np.ndarray
 
     @property
     def nbytes(self):
         """GPU bytes of the page's two levels."""
-        return BYTES_PER_POINT * (len(self.points) + len(self.parents))
+        return (BYTES_PER_POINT * (len(self.points) + len(self.parents))
+                + ORDER_BYTES_PER_POINT * len(self.points))
 
 
 def page_arrays(dataset, page, level, colouring):
     """The :class:`PageArrays` of `page` at `level` of `dataset`, coloured by `colouring`
     (a :class:`~.colouring.Colouring` or a scheme's name)."""
     parent_level = min(level + 1, dataset.n_levels - 1)
-    return PageArrays(level, dataset.points(page, level), dataset.points(page, parent_level),
-                      *page_colours(dataset, page, level, colouring))
+    points = dataset.points(page, level)
+    return PageArrays(level, points, dataset.points(page, parent_level),
+                      *page_colours(dataset, page, level, colouring),
+                      axis_orders(unpack_points(points)[0]))
+
+
+def whole_arrays(dataset, level, colouring):
+    """
+    Level `level` above the page of `dataset` (:func:`.wholes.whole_levels`) as one page: a
+    :class:`PageArrays` of the coarsest level, each sphere coloured as the item's coarse
+    rule colours its pages' coarsest spheres (at level 0, as the overview colours them).
+    """
+    whole = whole_levels(dataset)[level]
+    _, colours = overview_arrays(dataset, colouring)
+    n = len(whole.spheres)
+    if level:
+        if getattr(colouring, "coarse", "MEAN") == "MEAN":
+            colours = palette.mean_colours(colours, whole.groups, n)
+        else:
+            colours = palette.majority_colours(colours, whole.groups, n)
+    return PageArrays(dataset.n_levels - 1, whole.spheres, whole.spheres, colours, colours,
+                      axis_orders(unpack_points(whole.spheres)[0]))
 
 
 def page_origins(dataset):
@@ -437,18 +495,20 @@ RECORD_TEXELS = 2
 COPY_TEXELS = INSTANCE_TEXELS = 3
 #: RGBA32F texels of one stored page (:func:`stored_page_texels`).
 STORED_TEXELS = 3
-#: The slot of the runs drawn from the overview (:attr:`FrameDraws.runs`).
-OVERVIEW = -1
+#: The slot of the runs drawn from the overview, and of those of copies drawn whole at level
+#: 0 above the page (:mod:`.wholes`): level w is slot ``WHOLE - w`` (:attr:`FrameDraws.runs`).
+OVERVIEW, WHOLE = -1, -2
 
 
 def instance_texels(dataset):
     """
     What the vertex stage reads of each instance: the rotation of its transform (prototype
-    to data set coordinates), column by column in xyz; float32, (n_instances, 3, 4). A
-    flattened file has one, the identity.
+    to data set coordinates), column by column in xyz; float32, (n_instances + 1, 3, 4). A
+    flattened file has one, the identity; the last is the identity of a copy drawn whole.
     """
-    texels = np.zeros((dataset.n_instances, INSTANCE_TEXELS, 4), np.float32)
-    texels[:, :, :3] = np.swapaxes(dataset.instance_transform[:, :3, :3], 1, 2)
+    rotations = np.concatenate([dataset.instance_transform[:, :3, :3], np.eye(3)[None]])
+    texels = np.zeros((len(rotations), INSTANCE_TEXELS, 4), np.float32)
+    texels[:, :, :3] = np.swapaxes(rotations, 1, 2)
     return texels
 
 
@@ -456,12 +516,17 @@ def stored_page_texels(dataset):
     """
     What the GPU reads of each stored page: its origin (:func:`stored_origins`) and the box
     around every sphere of every level (Å, its prototype's coordinates): float32,
-    (n_stored, 3, 4), texels origin, lowest and highest corner.
+    (n_stored + n_wholes, 3, 4), texels origin, lowest and highest corner. Those after the
+    file's are a copy drawn whole at each level above the page (:func:`.wholes.whole_levels`:
+    origin 0, its points relative to :func:`.wholes.copy_centre`).
     """
-    texels = np.zeros((len(dataset.stored_box_min), STORED_TEXELS, 4), np.float32)
-    texels[:, 0, :3] = stored_origins(dataset)
-    texels[:, 1, :3] = dataset.stored_box_min
-    texels[:, 2, :3] = dataset.stored_box_max
+    n_stored, wholes = len(dataset.stored_box_min), whole_levels(dataset)
+    texels = np.zeros((n_stored + len(wholes), STORED_TEXELS, 4), np.float32)
+    texels[:n_stored, 0, :3] = stored_origins(dataset)
+    texels[:n_stored, 1, :3] = dataset.stored_box_min
+    texels[:n_stored, 2, :3] = dataset.stored_box_max
+    for level, whole in enumerate(wholes):
+        texels[n_stored + level, 1, :3], texels[n_stored + level, 2, :3] = whole.low, whole.high
     return texels
 
 
@@ -536,7 +601,7 @@ class Run:
 def frame_draws(plans, projection, width, height):
     """
     The frame's :class:`FrameDraws`: every entry of `plans` (:class:`CopiesPlan`) drawn
-    from a slot or from the overview, ordered by band and run.
+    from a slot or from the overview, and every copy drawn whole, ordered by band and run.
 
     Parameters
     ----------
@@ -551,91 +616,138 @@ def frame_draws(plans, projection, width, height):
     levels = max((plan.item.dataset.n_levels for plan in plans), default=1)
     copies = np.zeros((int(copy_base[-1]), COPY_TEXELS, 4), np.float32)
     selected = np.zeros(len(copies) * levels, np.int64)
-    starts = np.concatenate([[0], np.cumsum([len(plan.selection) for plan in plans])])
-    records = np.zeros((int(starts[-1]), RECORD_TEXELS, 4), np.float32)
-    ids = records[:, 1].view(np.uint32)
-    run_slot = np.empty(len(records), np.int64)  # each entry's slot, its plan's level ...
-    run_level = np.empty(len(records), np.int64)
-    group = np.empty(len(records), np.int64)  # ... and its run within the frame's
-    band = np.full(len(records), -1, np.int64)
-    groups = 0
-    occluding, centres = [], []
+    parts, groups = [], 0
     for index, plan in enumerate(plans):
-        selection, dataset = plan.selection, plan.item.dataset
-        base, entries = int(copy_base[index]), slice(starts[index], starts[index + 1])
+        base = int(copy_base[index])
         copies[base:base + len(plan.items), :, :3] = np.swapaxes(
             plan.model_views[:, :3, :3], 1, 2)
-        copies[base:base + len(plan.items), 0, 3] = selection.scale
-        level = plan.drawn_levels()
-        slot = plan.residency.cache.page_slot.take(plan.keys)
-        slot[~plan.slotted] = OVERVIEW
-        centre = _origins_in_view(plan)
-        records[entries, 0, :3] = centre
-        records[entries, 0, 3] = plan.drawn_blends(level)
-        ids[entries, 0] = np.where(plan.slotted, 0, selection.pages)  # first point
-        copy = base + selection.copy
-        ids[entries, 1] = copy
-        ids[entries, 2] = dataset.page_instance.take(selection.pages)
-        ids[entries, 3] = dataset.stored_page.take(selection.pages)
-        run_slot[entries], run_level[entries] = slot, level
-        selected += np.bincount(copy * levels + level, weights=plan.points_of(level),
-                                minlength=len(selected)).astype(np.int64)
-        # the runs of the plan: its slots in use (and the overview), numbered on
-        used = np.zeros(plan.residency.cache.n_slots + 1, np.int64)
-        used[slot + 1] = 1
+        copies[base:base + len(plan.items), 0, 3] = plan.selection.scale
+        part = _plan_records(plan, base, projection, width, height)
+        selected += np.bincount(part["copy"] * levels + part["level"],
+                                weights=part["points"], minlength=len(selected)).astype(np.int64)
+        # the runs of the plan: its slots in use (and the overview, the wholes), numbered on
+        lowest = WHOLE - len(whole_levels(plan.item.dataset)) + 1
+        used = np.zeros(plan.residency.cache.n_slots - lowest, np.int64)
+        used[part["slot"] - lowest] = 1
         number = np.cumsum(used) - 1
-        group[entries] = groups + number[slot + 1]
+        part["group"] = groups + number[part["slot"] - lowest]
         groups += int(number[-1]) + 1
-        if plan.item.occlusion:
-            occluding.append(index)
-            centres.append(_pixels(centre, projection, width, height))
+        part["band"] = np.full(len(part["copy"]), -1, np.int64)
+        parts.append(part)
+    entries = _joined(parts, ("centre", "blend", "first", "copy", "instance", "stored", "slot",
+                              "level", "group", "band"))
+    n = len(entries["copy"]) if entries else 0
+    records = np.zeros((n, RECORD_TEXELS, 4), np.float32)
+    if not n:
+        return FrameDraws(records, copies, [], copy_base[:-1].tolist(), levels, 0,
+                          selected.reshape(len(copies), levels))
+    occluding = [part for part in parts if "pixels" in part]
     if occluding:  # one sequence of bands over every copy of the items that cull
-        near = np.concatenate([plans[i].selection.near for i in occluding])
-        extent = np.concatenate([plans[i].selection.far for i in occluding]) - near
-        layers = depth_layers(near, np.concatenate(centres), width, height,
-                              tile_size(extent, near, projection, height))
-        if len(occluding) == len(plans):
-            band[:] = layers
+        near = np.concatenate([part["near"] for part in occluding])
+        extent = np.concatenate([part["far"] for part in occluding]) - near
+        layers = depth_layers(near, np.concatenate([part["pixels"] for part in occluding]),
+                              width, height, tile_size(extent, near, projection, height))
+        if len(occluding) == len(parts):
+            entries["band"] = layers.astype(np.int64)
         else:
-            band[np.concatenate([np.arange(starts[i], starts[i + 1]) for i in occluding])] = \
-                layers
+            mask = np.concatenate([np.full(len(part["copy"]), "pixels" in part)
+                                   for part in parts])
+            entries["band"][mask] = layers
+    records[:, 0, :3] = entries["centre"]
+    records[:, 0, 3] = entries["blend"]
+    ids = records[:, 1].view(np.uint32)
+    for column, name in enumerate(("first", "copy", "instance", "stored")):
+        ids[:, column] = entries[name]
     # by band (the untested first), then by run
-    key = (band + 1) * groups + group
+    key = (entries["band"] + 1) * groups + entries["group"]
     order = np.argsort(key.astype(np.uint16) if (MAX_BANDS + 1) * groups < 1 << 16 else key,
                        kind="stable")
     records, key = np.take(records, order, axis=0), key.take(order)
     bounds = np.flatnonzero(np.diff(key, prepend=-1, append=-1))
     first = order[bounds[:-1]]  # each run's first entry, in plan order
+    starts = np.cumsum([0] + [len(part["copy"]) for part in parts])
     plan_of = np.searchsorted(starts, first, side="right") - 1
     runs = [Run(int(plan), int(slot), int(level), int(layer), int(a), int(b - a))
             for plan, slot, level, layer, a, b in zip(
-                plan_of, run_slot[first], run_level[first], band[first], bounds[:-1],
-                bounds[1:])]
-    bands = int(band.max()) + 1 if occluding and len(band) else 0
+                plan_of, entries["slot"][first], entries["level"][first],
+                entries["band"][first], bounds[:-1], bounds[1:])]
+    bands = int(entries["band"].max()) + 1 if occluding else 0
     return FrameDraws(records, copies, runs, copy_base[:-1].tolist(), levels, bands,
                       selected.reshape(len(copies), levels))
 
 
-def _origins_in_view(plan):
+def _plan_records(plan, base, projection, width, height):
+    """What each record of `plan` holds, entries then copies drawn whole, as arrays: the
+    origin's view position (float64), the blend, the first point, the copy (from `base`),
+    the instance and the stored page; its slot, level, points drawn, nearest and farthest
+    depth."""
+    selection, dataset = plan.selection, plan.item.dataset
+    level = plan.drawn_levels()
+    slot = plan.residency.cache.page_slot.take(plan.keys)
+    slot[~plan.slotted] = OVERVIEW
+    if plan.item.occlusion:
+        centre, clip = _origins_in_view(plan, projection)
+        pixels = _pixels_of_clip(clip, width, height)
+    else:
+        centre, pixels = _origins_in_view(plan), None
+    part = dict(centre=centre, blend=plan.drawn_blends(level),
+                first=np.where(plan.slotted, 0, selection.pages), copy=base + selection.copy,
+                instance=dataset.page_instance.take(selection.pages),
+                stored=dataset.stored_page.take(selection.pages), slot=slot, level=level,
+                points=plan.points_of(level), near=selection.near, far=selection.far)
+    if pixels is not None:
+        part["pixels"] = pixels
+    whole = np.flatnonzero(selection.whole >= 0)
+    if not len(whole):
+        return part
+    # a copy drawn whole: one record at its centre, by the identity instance and the stored
+    # page after the file's of its level above the page (stored_page_texels)
+    above = selection.whole[whole]
+    model_views = plan.model_views[whole]
+    n_stored, top = len(dataset.stored_box_min), dataset.n_levels - 1
+    sizes = np.array([len(level.spheres) for level in whole_levels(dataset)])
+    wholes = dict(
+        centre=np.einsum("nij,j->ni", model_views[:, :3, :3], copy_centre(dataset))
+        + model_views[:, :3, 3], blend=np.zeros(len(whole)), first=np.zeros(len(whole), int),
+        copy=base + whole, instance=np.full(len(whole), dataset.n_instances),
+        stored=n_stored + above, slot=WHOLE - above, level=np.full(len(whole), top),
+        points=sizes[above], near=selection.copy_near[whole], far=selection.copy_far[whole])
+    if pixels is not None:
+        wholes["pixels"] = _pixels(wholes["centre"], projection, width, height)
+    return {name: np.concatenate([part[name], wholes[name]]) for name in part}
+
+
+def _joined(parts, names):
+    """The arrays `names` of `parts` (dicts of arrays), each part's after the one before."""
+    if len(parts) == 1:
+        return {name: parts[0][name] for name in names}
+    return {name: np.concatenate([part[name] for part in parts]) for name in names} \
+        if parts else None
+
+
+def _origins_in_view(plan, projection=None):
     """Where the origin of each entry's page lies in view space (float64, (n, 3)): the
     page's origin placed in the data set (by its instance) and turned by its copy's
-    model-view, in float64."""
+    model-view, in float64; with `projection`, also its clip x, y and w ((n, 3))."""
     selection, dataset = plan.selection, plan.item.dataset
     every = _placed_origins(dataset)
-    model_views = plan.model_views
+    rows = plan.model_views[:, :3, :]  # (n_copies, 3, 4)
+    if projection is not None:
+        rows = np.concatenate([rows, projection[[0, 1, 3]] @ plan.model_views], axis=1)
     seen = np.flatnonzero(np.bincount(selection.copy, minlength=len(plan.items)))
     if len(seen) * dataset.n_pages <= 2 * len(selection):  # most pages of each copy seen
         row = np.zeros(len(plan.items), np.int64)
         row[seen] = np.arange(len(seen))
-        # (n_pages, 3) @ (3, 3 n_seen): every page under every copy seen, at once
-        turn = model_views[seen, :3, :3].transpose(2, 0, 1).reshape(3, -1)
-        view = (every @ turn).reshape(dataset.n_pages, len(seen), 3)
-        view += model_views[seen, :3, 3]
-        return np.take(view.reshape(-1, 3), selection.pages * len(seen) + row[selection.copy],
-                       axis=0)
-    turn = np.take(model_views, selection.copy, axis=0)
-    return (np.einsum("nij,nj->ni", turn[:, :3, :3], np.take(every, selection.pages, axis=0))
-            + turn[:, :3, 3])
+        # (n_pages, 4) @ (4, k n_seen): every page under every copy seen, at once
+        turn = rows[seen].transpose(2, 0, 1).reshape(4, -1)
+        placed = every @ turn[:3] + turn[3]
+        out = np.take(placed.reshape(-1, rows.shape[1]),
+                      selection.pages * len(seen) + row[selection.copy], axis=0)
+    else:
+        turn = np.take(rows, selection.copy, axis=0)
+        out = (np.einsum("nij,nj->ni", turn[:, :, :3], np.take(every, selection.pages, axis=0))
+               + turn[:, :, 3])
+    return out if projection is None else (out[:, :3], out[:, 3:])
 
 
 _PLACED = weakref.WeakKeyDictionary()
@@ -650,6 +762,13 @@ def _placed_origins(dataset):
         _PLACED[dataset] = np.einsum("nij,nj->ni", transform[:, :3, :3], origin) + \
             transform[:, :3, 3]
     return _PLACED[dataset]
+
+
+def _pixels_of_clip(clip, width, height):
+    """Where points of clip x, y and w ((n, 3)) lie on the screen, pixels; (n, 2)."""
+    w = clip[:, 2]
+    w = np.where(np.abs(w) > 1e-30, w, 1e-30)
+    return (clip[:, :2] / w[:, None] + 1) * (np.array([width, height]) / 2)
 
 
 def _pixels(view_points, projection, width, height):
@@ -783,12 +902,19 @@ class FrameStats:
 
     def add(self, item):
         """Add an item's statistics to the frame's (all but frame_ms) and keep them."""
+        self.add_all([item])
+
+    def add_all(self, items):
+        """Add the statistics of `items` to the frame's (all but frame_ms) and keep them."""
         for name in _COUNTS:
-            setattr(self, name, getattr(self, name) + getattr(item, name))
-        for level, points in item.points_drawn_per_level.items():
-            self.points_drawn_per_level[level] = self.points_drawn_per_level.get(level, 0) + points
-        self.errors.extend(item.errors)
-        self.items.append(item)
+            setattr(self, name, getattr(self, name) + sum(getattr(item, name)
+                                                          for item in items))
+        for item in items:
+            for level, points in item.points_drawn_per_level.items():
+                self.points_drawn_per_level[level] = (
+                    self.points_drawn_per_level.get(level, 0) + points)
+            self.errors.extend(item.errors)
+        self.items.extend(items)
 
     def as_dict(self):
         """The documented JSON form: levels as strings, in increasing order; items without

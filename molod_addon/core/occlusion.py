@@ -5,13 +5,18 @@ order of the frame's pages (depth bands), and the test the shaders run, modelled
 A frame draws the visible pages of every copy of every data set in one sequence of depth
 bands, nearest first (:func:`depth_layers`): the front layer of every screen tile, then what
 lies a page deeper, and so on. After each band the GPU reduces the depth drawn so far to a
-two-level maximum-depth pyramid (:class:`DepthPyramid`), and the next band is tested against
+maximum-depth pyramid (:class:`DepthPyramid`), and the next band is tested against
 it without reading anything back: first each page's box (in a small pass that writes a flag
 per page, ``shaders/page_test.*.glsl``), then, in the impostor vertex stage, each point's own
 sphere (``shaders/lib/occlusion.glsl``). A page or point whose nearest depth lies behind the
 farthest depth drawn over its whole screen rectangle would fail the depth test in every pixel
 it covers, so it is skipped: the image does not change. A point whose rectangle lies wholly
 off the screen, or whose nearest depth lies beyond the far plane, is skipped too.
+
+Within a band, each page is drawn in :data:`SLICES` slices, front to back, with the pyramid
+reduced again between them, so that the front of a page hides its own back: each page's
+points are held sorted along each axis (:func:`axis_orders`), and the vertex stage takes the
+order along the axis nearest its copy's viewing direction, front part first.
 
 The hierarchy of culling is then: copies against the frustum (on the CPU, each copy's box
 before its pages), pages against the frustum (CPU), pages against the pyramid (GPU), points
@@ -22,22 +27,28 @@ Pure numpy: no ``bpy``, no ``gpu``.
 
 import numpy as np
 
-__all__ = ["DEPTH_TEXEL", "PYRAMID_FACTOR", "MAX_BANDS", "TILE", "POINT_SPAN", "PAGE_SPAN",
-           "DEPTH_MARGIN", "depth_layers", "tile_size", "box_windows",
-           "DepthPyramid"]
+__all__ = ["DEPTH_TEXEL", "PYRAMID_FACTOR", "PYRAMID_LEVELS", "MAX_BANDS", "SLICES", "TILE",
+           "POINT_SPAN", "PAGE_SPAN", "DEPTH_MARGIN", "depth_layers", "tile_size",
+           "axis_orders", "box_windows", "DepthPyramid"]
 
-#: Pixels per side of the finer level of the pyramid: each texel the farthest depth of
-#: DEPTH_TEXEL × DEPTH_TEXEL pixels.
-DEPTH_TEXEL = 4
-#: Texels of the finer level per side of one texel of the coarser (32 pixels).
+#: Pixels per side of the finest level of the pyramid: each texel the farthest depth of
+#: DEPTH_TEXEL × DEPTH_TEXEL pixels (1: the depth itself, so that a point of a pixel or two
+#: is tested against the pixels it covers).
+DEPTH_TEXEL = 1
+#: Texels of a level per side of one texel of the next coarser.
 PYRAMID_FACTOR = 8
-#: Most depth bands (and pyramid reductions) per frame.
-MAX_BANDS = 16
+#: Levels of the pyramid (1, 8 and 64 pixels a texel).
+PYRAMID_LEVELS = 3
+#: Most depth bands per frame.
+MAX_BANDS = 8
+#: Slices of each page within its band, drawn front to back (a pyramid reduction each).
+SLICES = 2
 #: Pixels per side of the screen tiles whose front layer is drawn first, at least.
 TILE = 4
-#: Most texels per side a point's rectangle is tested over (more: drawn untested).
+#: Most texels per side a point's rectangle is tested over, at the finest level where it
+#: covers no more.
 POINT_SPAN = 2
-#: Most texels per side a page's rectangle is tested over at the coarser level.
+#: The same for a page's rectangle (larger: drawn untested).
 PAGE_SPAN = 8
 #: A box counts as hidden only this far (in window depth) behind what is drawn, against the
 #: float32 rounding of the depth the impostor shader writes.
@@ -72,16 +83,17 @@ def depth_layers(near_distance, centre_px, width, height, tile=TILE):
     if len(near_distance) == 0:
         return np.zeros(0, np.uint8)
     columns, rows = -(-width // tile), -(-height // tile)
-    centre_px = np.nan_to_num(np.asarray(centre_px, np.float64), posinf=1e9, neginf=-1e9)
-    x = np.clip(centre_px[:, 0] // tile, 0, columns - 1).astype(np.int64)
-    y = np.clip(centre_px[:, 1] // tile, 0, rows - 1).astype(np.int64)
+    centre_px = np.asarray(centre_px, np.float64)
+    x = np.clip(centre_px[:, 0] * (1 / tile), 0, columns - 1).astype(np.int64)
+    y = np.clip(centre_px[:, 1] * (1 / tile), 0, rows - 1).astype(np.int64)
     cell = y * columns + x
     front = np.full(rows * columns, np.inf)
     np.minimum.at(front, cell, near_distance)
     back = np.full(rows * columns, -np.inf)
     np.maximum.at(back, cell, near_distance)
-    depth = (back - front)[cell] / MAX_BANDS
-    behind = (near_distance - front[cell]) / np.where(depth > 0, depth, 1.0)
+    # MAX_BANDS bands of each tile's depths (one band where they are all the same)
+    inverse = MAX_BANDS / np.maximum(back - front, 1e-300)
+    behind = (near_distance - front.take(cell)) * inverse.take(cell)
     return np.minimum(behind, MAX_BANDS - 1).astype(np.uint8)
 
 
@@ -108,6 +120,31 @@ def tile_size(depth_extent, near_distance, projection, height, samples=4096):
         size = size / np.maximum(np.asarray(near_distance, np.float64)[::step],
                                  1e-6 * depth_extent[::step] + 1e-30)
     return max(TILE, int(2 * np.median(size)))
+
+
+def axis_orders(position):
+    """
+    The points of a page sorted along each axis: what the vertex stage slices a page by,
+    front part first (``shaders/impostor.vert.glsl``).
+
+    Parameters
+    ----------
+    position : ndarray, shape=(k, 3)
+        Å, the page's prototype coordinates.
+
+    Returns
+    -------
+    ndarray, dtype=uint32, shape=(ceil(3 k / 2),)
+        The indices of the points in ascending x, then in ascending y, then in ascending z,
+        two to a word (16 bits each, the first in the low half: a page holds at most 32768
+        points).
+    """
+    position = np.asarray(position, np.float32).reshape(-1, 3)
+    order = np.concatenate([np.argsort(position[:, axis], kind="stable")
+                            for axis in range(3)]).astype(np.uint32)
+    if len(order) % 2:
+        order = np.append(order, np.uint32(0))
+    return order[0::2] | (order[1::2] << np.uint32(16))
 
 
 def box_windows(boxes, model_view, projection, width, height, which=None):
@@ -202,22 +239,22 @@ class DepthPyramid:
     Attributes
     ----------
     levels : list of ndarray
-        The finer level (each texel the farthest depth of DEPTH_TEXEL² pixels) and the
-        coarser (of PYRAMID_FACTOR² texels of the finer).
+        :data:`PYRAMID_LEVELS` levels, finest first: each texel of the first the farthest
+        depth of DEPTH_TEXEL² pixels, of the next the farthest of PYRAMID_FACTOR² texels of
+        the one before.
     """
 
     def __init__(self, depth):
-        depth = np.asarray(depth, np.float32)
-        self.levels = [_max_blocks(depth, DEPTH_TEXEL)]
-        self.levels.append(_max_blocks(self.levels[0], PYRAMID_FACTOR))
+        self.levels = [_max_blocks(np.asarray(depth, np.float32), DEPTH_TEXEL)]
+        while len(self.levels) < PYRAMID_LEVELS:
+            self.levels.append(_max_blocks(self.levels[-1], PYRAMID_FACTOR))
 
     def hidden(self, rectangle, near_depth, testable, span=PAGE_SPAN):
         """
         Which rectangles lie behind everything drawn over them.
 
-        A rectangle is tested over the finer level where it covers at most
-        :data:`POINT_SPAN` texels each way, else over the coarser where it covers at most
-        `span`; a larger one is never hidden.
+        A rectangle is tested over the finest level where it covers fewer than `span`
+        texels each way; one larger than that at the coarsest level is never hidden.
 
         Parameters
         ----------
@@ -234,18 +271,18 @@ class DepthPyramid:
         ndarray, dtype=bool, shape=(k,)
         """
         rectangle = np.asarray(rectangle, np.float64).reshape(-1, 4)
-        fine, coarse = self.levels
+        finest = self.levels[0]
         cells = np.floor(rectangle / DEPTH_TEXEL).astype(np.int64)
-        cells[:, 0::2] = np.clip(cells[:, 0::2], 0, fine.shape[1] - 1)
-        cells[:, 1::2] = np.clip(cells[:, 1::2], 0, fine.shape[0] - 1)
+        cells[:, 0::2] = np.clip(cells[:, 0::2], 0, finest.shape[1] - 1)
+        cells[:, 1::2] = np.clip(cells[:, 1::2], 0, finest.shape[0] - 1)
         farthest = np.ones(len(rectangle), np.float32)
-        for k, (x0, y0, x1, y1) in enumerate(cells):
-            if max(x1 - x0, y1 - y0) < POINT_SPAN:
-                farthest[k] = fine[y0:y1 + 1, x0:x1 + 1].max()
-                continue
-            x0, y0, x1, y1 = (value // PYRAMID_FACTOR for value in (x0, y0, x1, y1))
-            if max(x1 - x0, y1 - y0) < span:
-                farthest[k] = coarse[y0:y1 + 1, x0:x1 + 1].max()
+        for k, box in enumerate(cells):
+            for level in self.levels:
+                x0, y0, x1, y1 = box
+                if max(x1 - x0, y1 - y0) < span:
+                    farthest[k] = level[y0:y1 + 1, x0:x1 + 1].max()
+                    break
+                box = box // PYRAMID_FACTOR
         return (np.asarray(testable, bool)
                 & (np.asarray(near_depth, np.float64) > farthest.astype(np.float64)
                    + DEPTH_MARGIN))

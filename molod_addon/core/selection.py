@@ -21,6 +21,7 @@ import numpy as np
 
 from .frustum import box_in_frustums, box_view_depth, boxes_visible, pixels_per_unit
 from .lod import page_levels
+from .wholes import SPHERE_PIXELS, whole_levels
 
 __all__ = ["PageSelection", "CopySelection", "select_pages", "select_copies"]
 
@@ -66,6 +67,13 @@ class CopySelection:
         View units per Å of each copy's model-view.
     copies_tested : int
         Copies whose pages were tested one by one against the frustum (those it cuts).
+    whole : ndarray, dtype=int64, shape=(n_copies,)
+        The level above the page each copy is drawn at as a whole (:mod:`.wholes`), -1 for
+        one drawn page by page; a copy drawn whole has no entries. Level 0, its pages'
+        coarsest spheres, where every page would take the coarsest level; a coarser one
+        where its error projects within Auto's budget.
+    copy_near, copy_far : ndarray, dtype=float64, shape=(n_copies,)
+        View depth of the nearest (at least 0) and farthest point of each copy's box.
     """
 
     copy: np.ndarray
@@ -76,6 +84,9 @@ class CopySelection:
     far: np.ndarray
     scale: np.ndarray
     copies_tested: int = 0
+    whole: np.ndarray = None
+    copy_near: np.ndarray = None
+    copy_far: np.ndarray = None
 
     def __len__(self):
         return len(self.pages)
@@ -113,10 +124,16 @@ def select_pages(dataset, lod, model_view, projection, output_height, cull=True,
 
 
 def select_copies(dataset, lod, model_views, projection, output_height, cull=True,
-                  framerate_level=0, error_scale=1.0):
+                  framerate_level=0, error_scale=1.0, wholes=False):
     """
     Cull the pages of every copy and choose their levels (the arguments as for
     :func:`select_pages`, with `model_views` of shape (n_copies, 4, 4)).
+
+    Parameters
+    ----------
+    wholes : bool
+        Draw copies as wholes where that is exact (every page would take the coarsest
+        level) or within Auto's budget (one sphere): see :mod:`.wholes`.
 
     Returns
     -------
@@ -127,21 +144,31 @@ def select_copies(dataset, lod, model_views, projection, output_height, cull=Tru
     clips = projection @ model_views
     scale = np.abs(np.linalg.det(model_views[:, :3, :3])) ** (1 / 3)
     geometry = _geometry(dataset)
+    n_copies = len(clips)
     if cull:
         outside, inside = box_in_frustums(geometry.low, geometry.high, clips)
     else:
-        outside, inside = np.zeros(len(clips), bool), np.ones(len(clips), bool)
+        outside, inside = np.zeros(n_copies, bool), np.ones(n_copies, bool)
+    copy_near, copy_far = box_view_depth(geometry.low[None], geometry.high[None], model_views)
+    copy_near, copy_far = np.maximum(copy_near[:, 0], 0.0), copy_far[:, 0]
+    whole = np.full(n_copies, -1, np.int64)
+    if wholes:
+        whole = _wholes(dataset, lod, projection, output_height, ~outside, copy_near,
+                        copy_far, scale, framerate_level, error_scale)
+        inside &= whole < 0
+        outside |= whole >= 0  # (no pages of their own)
     # the pages of each copy: all of one inside, those the hierarchy keeps of one cut
     n_pages = dataset.n_pages
     cut = np.flatnonzero(~inside & ~outside)
     cut_copy, cut_pages, cut_inside = dataset.hierarchy.visible_in(clips[cut])
     cut_copy = cut[cut_copy]
-    counts = np.where(inside, n_pages, 0) + np.bincount(cut_copy, minlength=len(clips))
+    counts = np.where(inside, n_pages, 0) + np.bincount(cut_copy, minlength=n_copies)
     seen = np.flatnonzero(counts)
+    copies = dict(whole=whole, copy_near=copy_near, copy_far=copy_far)
     if not len(seen):
         empty = np.zeros(0, np.int64)
         return CopySelection(empty, empty, empty, np.zeros(0), np.zeros(0), np.zeros(0),
-                             scale, len(cut))
+                             scale, len(cut), **copies)
     copy = np.repeat(np.arange(len(clips)), counts)
     pages = np.empty(len(copy), np.int64)
     tested = np.zeros(len(copy), bool)  # entries whose page box the frustum may cut
@@ -173,7 +200,7 @@ def select_copies(dataset, lod, model_views, projection, output_height, cull=Tru
             keep[entries] = shown
             copy, pages, fine, blend, near, far = (
                 a[keep] for a in (copy, pages, fine, blend, near, far))
-    return CopySelection(copy, pages, fine, blend, near, far, scale, len(cut))
+    return CopySelection(copy, pages, fine, blend, near, far, scale, len(cut), **copies)
 
 
 def copy_levels_agree(low_level, high_level):
@@ -183,6 +210,38 @@ def copy_levels_agree(low_level, high_level):
     return np.asarray(low_level) == np.asarray(high_level)
 
 
+def _levels_at(dataset, lod, projection, output_height, distance, copy_scale, error,
+               framerate_level, error_scale):
+    """:func:`~.lod.page_levels` of pages at `distance` (view units) with `error` (Å, (n,
+    n_levels)) under copies of `copy_scale` (view units per Å)."""
+    pixels = pixels_per_unit(projection, output_height, np.maximum(distance, 1e-6)) * copy_scale
+    return page_levels(lod, dataset.n_levels, distance / copy_scale, pixels,
+                       error * error_scale, framerate_level)
+
+
+def _wholes(dataset, lod, projection, output_height, candidate, near, far, scale,
+            framerate_level, error_scale):
+    """The level above the page each copy (of the `candidate` ones) is drawn at as a whole,
+    -1 where none (:attr:`CopySelection.whole`)."""
+    geometry = _geometry(dataset)
+    n = len(near)
+    top = dataset.n_levels - 1
+    # every page's level lies between these (Auto's levels are monotonic)
+    finest = _levels_at(dataset, lod, projection, output_height, near, scale,
+                        np.broadcast_to(geometry.error_high, (n, dataset.n_levels)),
+                        framerate_level, error_scale)
+    coarsest = _levels_at(dataset, lod, projection, output_height, far, scale,
+                          np.broadcast_to(geometry.error_low, (n, dataset.n_levels)),
+                          framerate_level, error_scale)
+    whole = np.where(candidate & copy_levels_agree(finest, coarsest) & (finest == top), 0, -1)
+    above = whole_levels(dataset)
+    if lod.mode == "AUTO" and len(above) > 1:  # one sphere where it is a few pixels across
+        pixels = pixels_per_unit(projection, output_height, np.maximum(near, 1e-6)) * scale
+        small = (near > 0) & (above[1].error * pixels <= SPHERE_PIXELS * lod.error_pixels)
+        whole = np.where(candidate & small, 1, whole)
+    return whole
+
+
 def _levels(dataset, lod, projection, output_height, copy, pages, near, seen, counts, scale,
             framerate_level, error_scale):
     """The level (float) of each entry: once per copy whose pages agree, else per page."""
@@ -190,10 +249,8 @@ def _levels(dataset, lod, projection, output_height, copy, pages, near, seen, co
     geometry = _geometry(dataset)
 
     def levels_at(distance, copy_scale, error):
-        pixels = pixels_per_unit(projection, output_height,
-                                 np.maximum(distance, 1e-6)) * copy_scale
-        return page_levels(lod, n_levels, distance / copy_scale, pixels, error * error_scale,
-                           framerate_level)
+        return _levels_at(dataset, lod, projection, output_height, distance, copy_scale,
+                          error, framerate_level, error_scale)
 
     starts = np.concatenate([[0], np.cumsum(counts[seen])])[:-1]
     nearest = np.minimum.reduceat(near, starts)

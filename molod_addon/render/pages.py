@@ -13,7 +13,8 @@ Python.
 import numpy as np
 
 from ..core.frame import (BYTES_PER_POINT, Residency, instance_texels, overview_arrays,
-                          page_colours, stored_page_texels)
+                          page_colours, stored_page_texels, whole_arrays)
+from ..core.wholes import whole_levels
 from .gpu_clock import CLOCK
 
 __all__ = ["GpuPage", "Overview", "ResidentPages", "PageStore", "word_texture",
@@ -30,7 +31,8 @@ TABLE_WIDTH = 4096
 class GpuPage:
     """
     One page at one level: the textures of its points and colours and those of the next
-    coarser level (the parents, addressed with the same width).
+    coarser level (the parents, addressed with the same width), and of its points sorted
+    along each axis (:func:`~..core.occlusion.axis_orders`).
 
     Parameters
     ----------
@@ -49,6 +51,7 @@ class GpuPage:
         self.points = _point_texture(arrays.points, self.width)
         self.parents = _point_texture(arrays.parents, self.width)
         self.recolour(arrays.colours, arrays.parent_colours)
+        self.order = word_texture(arrays.order, self.width)
         self.nbytes = arrays.nbytes
 
     def recolour(self, colours, parent_colours):
@@ -87,8 +90,9 @@ class Overview:
 
 class ResidentPages:
     """What the GPU holds of one data set for one set of slot parameters: its
-    :class:`~..core.frame.Residency`, overview and filled slots, and the tables of its
-    instances' rotations and its stored pages' origins and boxes
+    :class:`~..core.frame.Residency`, overview and filled slots, the two pages of a copy
+    drawn whole (:mod:`..core.wholes`: its pages' coarsest spheres, its one sphere), and the
+    tables of its instances' rotations and its stored pages' origins and boxes
     (:func:`~..core.frame.instance_texels`, :func:`~..core.frame.stored_page_texels`)."""
 
     def __init__(self, item):
@@ -97,6 +101,8 @@ class ResidentPages:
         self.overview = Overview(item.dataset, self.colouring)
         self.instances = table_texture(instance_texels(item.dataset))
         self.stored = table_texture(stored_page_texels(item.dataset))
+        self._dataset = item.dataset
+        self._wholes = None  # GpuPages of the levels above the page, made when first drawn
         self.slots = {}
         self.frame = 0  # the store's last frame that used these pages
         self.recoloured = 0  # resident pages whose colours the last upload replaced
@@ -114,6 +120,7 @@ class ResidentPages:
             return
         changed = dataset.changed_chains(self.colouring, colouring)
         self.colouring = colouring
+        self._wholes = None
         slot_page = self.residency.cache.slot_page
         # an instanced data set's slots hold stored pages shared by copies: all are stale
         self._stale.update(slot for slot in self.slots if slot_page[slot] >= 0 and (
@@ -122,9 +129,21 @@ class ResidentPages:
             page for page in range(dataset.n_pages) if dataset.page_has_chains(page, changed)])
 
     @property
+    def wholes(self):
+        """The pages of a copy drawn whole at each level above the page, in the current
+        colouring (:class:`GpuPage` each, :func:`~..core.wholes.whole_levels`)."""
+        if self._wholes is None:
+            self._wholes = [GpuPage(whole_arrays(self._dataset, level, self.colouring))
+                            for level in range(len(whole_levels(self._dataset)))]
+        return self._wholes
+
+    @property
     def nbytes(self):
-        """GPU bytes of the overview and the slots (the small tables left out)."""
-        return self.overview.nbytes + sum(page.nbytes for page in self.slots.values())
+        """GPU bytes of the overview, the wholes and the slots (the small tables left
+        out)."""
+        wholes = sum(page.nbytes for page in self._wholes) if self._wholes else 0
+        return (self.overview.nbytes + wholes
+                + sum(page.nbytes for page in self.slots.values()))
 
     def upload(self, plan):
         """

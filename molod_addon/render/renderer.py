@@ -137,8 +137,7 @@ class Renderer:
         # reading the counters waits for the GPU, so frame_ms is the real cost
         self._count_points(drawn, draws, tables, stats)
         gpu.state.viewport_set(*caller_viewport)
-        for item in item_stats:
-            stats.add(item)
+        stats.add_all(item_stats)
         # items of one file share their pages (duplicates, a lattice): count those once
         shared = {id(prepared.pages): prepared.pages for prepared in drawn}.values()
         stats.gpu_bytes = sum(pages.nbytes for pages in shared)
@@ -222,21 +221,19 @@ class Renderer:
         if error:
             item_stats[0].errors.append(error)
         cache, copy = pages.residency.cache, plan.selection.copy
-        visible = np.bincount(copy, minlength=len(items))
+        visible = plan.pages_visible()
         overflow = np.bincount(copy[~plan.slotted], minlength=len(items))
         # what the copies share goes to the first that draws, and so do failed uploads
         drawing = int(copy[0]) if len(copy) else 0
         uploads[drawing] = max(uploads[drawing] - (len(plan.cache.uploads) - uploaded), 0)
-        for index, stats in enumerate(item_stats):
-            stats.points_total = dataset.points_total
-            stats.pages_total = dataset.n_pages
-            stats.pages_visible = int(visible[index])
-            stats.pages_resident = cache.resident
-            stats.pages_uploaded = int(uploads[index])
-            stats.pages_overflow = int(overflow[index])
-            stats.pages_recoloured = pages.recoloured * (index == drawing)
-            stats.gpu_bytes = pages.nbytes
-            stats.slots = cache.n_slots
+        shared = dict(points_total=dataset.points_total, pages_total=dataset.n_pages,
+                      pages_resident=cache.resident, gpu_bytes=pages.nbytes,
+                      slots=cache.n_slots)
+        for stats, seen, up, over in zip(item_stats, visible.tolist(), uploads.tolist(),
+                                         overflow.tolist()):
+            stats.__dict__.update(shared, pages_visible=seen, pages_uploaded=up,
+                                  pages_overflow=over)
+        item_stats[drawing].pages_recoloured = pages.recoloured
         return DrawnGroup(plan, pages, item_stats)
 
     def _count_points(self, drawn, draws, tables, stats):
@@ -250,13 +247,16 @@ class Renderer:
         for index, prepared in enumerate(drawn):
             if not STYLES[prepared.plan.item.style].draws_spheres:
                 continue
-            base = draws.copy_base[index]
-            for copy, item in enumerate(prepared.stats):
-                selected, lost = draws.selected[base + copy], culled[base + copy]
-                for level in np.flatnonzero(selected).tolist():
-                    item.count_level(level, int(selected[level] - lost[level]))
-                item.points_occluded = int(lost.sum())
-                item.points_selected = int(selected.sum())
+            copies = slice(draws.copy_base[index], draws.copy_base[index] + len(prepared.stats))
+            selected, lost = draws.selected[copies], culled[copies]
+            drawn_points = (selected - lost).tolist()
+            for item, levels, shown, hidden, every in zip(
+                    prepared.stats, drawn_points, (selected > 0).tolist(),
+                    lost.sum(axis=1).tolist(), selected.sum(axis=1).tolist()):
+                for level, points in enumerate(levels):
+                    if shown[level]:
+                        item.count_level(level, points)
+                item.points_occluded, item.points_selected = hidden, every
         if tables.lists is not None:  # the copies the surface's lists drew
             lost = tables.read_culled("surface")
             stats.surface_points = int(draws.selected[tables.lists].sum()

@@ -17,7 +17,7 @@ from ..core._preprocess import RADIUS_MAX, RADIUS_MIN
 from ..core.effects import AO_SAMPLES
 from ..core.frame import COPY_TEXELS, INSTANCE_TEXELS, RECORD_TEXELS, STORED_TEXELS
 from ..core.occlusion import (DEPTH_MARGIN, DEPTH_TEXEL, PAGE_SPAN, POINT_SPAN,
-                              PYRAMID_FACTOR)
+                              PYRAMID_FACTOR, PYRAMID_LEVELS)
 from .pages import TABLE_WIDTH
 from .tables import COUNTER_LANES
 from .uniforms import FRAME_DATA
@@ -65,8 +65,8 @@ _TABLE_DEFINES = {
 #: The tables of a frame (:class:`~.tables.FrameTables`) and of a group's data set
 #: (:class:`~.pages.ResidentPages`), and the pyramid, as the vertex stages sample them.
 _TABLE_SAMPLERS = ((4, "FLOAT_2D", "tRecords"), (5, "FLOAT_2D", "tCopies"),
-                   (6, "FLOAT_2D", "tInstances"), (7, "FLOAT_2D", "tStored"),
-                   (8, "FLOAT_2D", "tFine"), (9, "FLOAT_2D", "tCoarse"))
+                   (6, "FLOAT_2D", "tInstances"), (7, "FLOAT_2D", "tStored")) + tuple(
+    (8 + level, "FLOAT_2D", f"tPyramid{level}") for level in range(PYRAMID_LEVELS))
 #: The counters of the points culled (:attr:`~.tables.FrameTables.culled`).
 _COUNTERS = ("R32UI", "UINT_2D_ATOMIC", "counters", ("READ", "WRITE"))
 
@@ -79,9 +79,10 @@ IMPOSTOR = ProgramSpec(
                ("flat", "VEC4", "vColor")),
     samplers=((0, "FLOAT_2D", "tPoints"), (1, "FLOAT_2D", "tParents"),
               (2, "FLOAT_2D", "tColors"), (3, "FLOAT_2D", "tParentColors"))
-    + _TABLE_SAMPLERS + ((10, "FLOAT_2D", "tFlags"),),
+    + _TABLE_SAMPLERS + ((11, "FLOAT_2D", "tFlags"), (12, "FLOAT_2D", "tOrder")),
     uniform_buffers=((0, FRAME_DATA, "frame"),),
     push_constants=(("INT", "uTexWidth"), ("INT", "uBlendByDistance"), ("INT", "uCount"),
+                    ("INT", "uPoints"), ("INT", "uSlice"), ("INT", "uOrdered"),
                     ("INT", "uRecordOffset"), ("INT", "uCull"), ("INT", "uTestPages"),
                     ("INT", "uTestPoints"), ("INT", "uLevel"), ("INT", "uLevels"),
                     ("INT", "uCounterOffset")),

@@ -1,34 +1,44 @@
 /* Occlusion culling against the depth drawn by earlier bands of the same frame
- * (molod_addon/core/occlusion.py, whose DepthPyramid models this test): `fine` holds the
- * farthest depth of each DEPTH_TEXEL x DEPTH_TEXEL pixels, `coarse` that of each
- * PYRAMID_FACTOR x PYRAMID_FACTOR texels of `fine`. */
+ * (molod_addon/core/occlusion.py, whose DepthPyramid models this test): three levels of a
+ * maximum-depth pyramid, `level0` the farthest depth of each DEPTH_TEXEL x DEPTH_TEXEL pixels,
+ * each next one that of PYRAMID_FACTOR x PYRAMID_FACTOR texels of the one before. */
+
+/* The farthest depth of `level` over texels `cells` (x0, y0, x1, y1). */
+float farthest_over(sampler2D level, ivec4 cells)
+{
+  float farthest = 0.0;
+  for (int y = cells.y; y <= cells.w; y++) {
+    for (int x = cells.x; x <= cells.z; x++) {
+      farthest = max(farthest, texelFetch(level, ivec2(x, y), 0).r);
+    }
+  }
+  return farthest;
+}
 
 /* Whether a screen rectangle (pixels: x0, y0, x1, y1) whose nearest window depth is
- * `near_depth` lies behind everything drawn over all of it: tested over `fine` where it covers
- * at most POINT_SPAN texels each way, else over `coarse` where it covers at most `span`; a
- * larger one is never hidden. */
-bool pyramid_hidden(sampler2D fine, sampler2D coarse, vec4 rect, float near_depth, int span)
+ * `near_depth` lies behind everything drawn over all of it: tested over the finest level
+ * where it covers fewer than `span` texels each way; a larger one is never hidden. */
+bool pyramid_hidden(sampler2D level0, sampler2D level1, sampler2D level2, vec4 rect,
+                    float near_depth, int span)
 {
-  ivec2 size = textureSize(fine, 0);
+  ivec2 size = textureSize(level0, 0);
   ivec4 cells = clamp(ivec4(floor(rect / float(DEPTH_TEXEL))), ivec4(0),
                       ivec4(size - 1, size - 1));
-  float farthest = 0.0;
-  if (max(cells.z - cells.x, cells.w - cells.y) < POINT_SPAN) {
-    for (int y = cells.y; y <= cells.w; y++) {
-      for (int x = cells.x; x <= cells.z; x++) {
-        farthest = max(farthest, texelFetch(fine, ivec2(x, y), 0).r);
-      }
-    }
+  float farthest;
+  if (max(cells.z - cells.x, cells.w - cells.y) < span) {
+    farthest = farthest_over(level0, cells);
   }
   else {
     cells /= PYRAMID_FACTOR;
-    if (max(cells.z - cells.x, cells.w - cells.y) >= span) {
-      return false;
+    if (max(cells.z - cells.x, cells.w - cells.y) < span) {
+      farthest = farthest_over(level1, cells);
     }
-    for (int y = cells.y; y <= cells.w; y++) {
-      for (int x = cells.x; x <= cells.z; x++) {
-        farthest = max(farthest, texelFetch(coarse, ivec2(x, y), 0).r);
+    else {
+      cells /= PYRAMID_FACTOR;
+      if (max(cells.z - cells.x, cells.w - cells.y) >= span) {
+        return false;
       }
+      farthest = farthest_over(level2, cells);
     }
   }
   return near_depth > farthest + DEPTH_MARGIN;

@@ -4,8 +4,8 @@ import pytest
 import numpy as np
 
 from molod_addon.core.dataset import Dataset
-from molod_addon.core.frame import (BYTES_PER_POINT, DrawItem, FrameStats, Residency,
-                                    page_arrays, plan_copies)
+from molod_addon.core.frame import (BYTES_PER_POINT, ORDER_BYTES_PER_POINT, DrawItem,
+                                    FrameStats, Residency, page_arrays, plan_copies)
 from molod_addon.core.lod import LodSettings
 
 # the keys `python -m molod_addon render --stats` documents (docs/command-line.md), in this order
@@ -62,13 +62,16 @@ def test_upload_arrays_hold_the_page_and_its_parents(lod_1f2n):
     counts = item.dataset.counts[0]
     assert arrays.points.shape == (counts[1], 4) and arrays.parents.shape == (counts[2], 4)
     assert arrays.colours.shape == (counts[1],) and arrays.parent_colours.shape == (counts[2],)
-    assert arrays.nbytes == BYTES_PER_POINT * (counts[1] + counts[2])
+    assert arrays.order.shape == (-(-3 * counts[1] // 2),)
+    assert arrays.nbytes == (BYTES_PER_POINT * (counts[1] + counts[2])
+                             + ORDER_BYTES_PER_POINT * counts[1])
 
 
 def test_a_budget_for_two_slots_draws_the_rest_from_the_overview(lod_1f2n_flat):
     item = _item(lod_1f2n_flat)
     dataset = item.dataset
     slot_mb = (BYTES_PER_POINT * (dataset.counts[:, 0].max() + dataset.counts[:, 1].max())
+               + ORDER_BYTES_PER_POINT * dataset.counts[:, 0].max()
                + BYTES_PER_POINT * dataset.n_pages) / 1e6
     item = _item(lod_1f2n_flat, gpu_budget_mb=2 * slot_mb)
     residency = Residency(item)
@@ -135,6 +138,7 @@ def test_duplicates_in_one_frame_keep_each_others_slots(lod_1f2n_flat):
     take a slot the first draws from, or the first would draw the second's page."""
     dataset = Dataset(lod_1f2n_flat)
     slot_mb = (BYTES_PER_POINT * (dataset.counts[:, 0].max() + dataset.counts[:, 1].max())
+               + ORDER_BYTES_PER_POINT * dataset.counts[:, 0].max()
                + BYTES_PER_POINT * dataset.n_pages) / 1e6
     first = _item(lod_1f2n_flat, gpu_budget_mb=2 * slot_mb)
     turned = np.diag([-1.0, 1.0, -1.0, 1.0]) @ first.model_matrix  # its far side faces us

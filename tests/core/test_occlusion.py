@@ -55,12 +55,13 @@ def test_a_box_reaching_the_near_plane_is_never_tested():
 
 def test_a_box_is_hidden_only_behind_depth_drawn_over_all_its_rectangle():
     depth = np.ones((64, 64), np.float32)  # pixels
-    depth[:, :24] = 0.5  # the left 24 columns are covered at depth 0.5, the rest is empty
+    depth[:, :28] = 0.5  # the left 28 columns are covered at depth 0.5, the rest is empty
     pyramid = DepthPyramid(depth)
-    assert [level.shape for level in pyramid.levels] == [(16, 16), (2, 2)]
-    rectangle = np.array([[2, 2, 6, 6],       # over the wall: the finer level
-                          [2, 2, 20, 30],     # over the wall, but testing the coarser level,
-                                              # whose texel reaches the empty part
+    assert [level.shape for level in pyramid.levels] == [(64, 64), (8, 8), (1, 1)]
+    rectangle = np.array([[2, 2, 6, 6],       # over the wall: the finest level
+                          [17, 2, 26, 30],    # over the wall, but wider than PAGE_SPAN
+                                              # pixels: the next level, whose texels reach
+                                              # the empty part
                           [20, 2, 40, 30],    # reaching into the empty part
                           [2, 2, 6, 6],       # over the wall, in front of it
                           [1, 1, 7.9, 7.9],   # just behind it
@@ -75,13 +76,12 @@ def test_a_box_is_hidden_only_behind_depth_drawn_over_all_its_rectangle():
         == [False]
 
 
-def test_the_test_takes_the_finer_level_up_to_two_texels_then_the_coarser_up_to_its_span():
-    depth = np.full((512, 512), 0.5, np.float32)
-    pyramid = DepthPyramid(depth)
+def test_the_test_takes_the_finest_level_where_a_rectangle_spans_fewer_texels_than_it_may():
+    pyramid = DepthPyramid(np.full((1024, 1024), 0.5, np.float32))
     near, testable = np.array([0.9]), np.array([True])
-    # 2 fine texels (8 px): a point's span; 8 coarse texels (256 px): a page's
-    for size, point, page in ((7.9, True, True), (60.0, True, True), (70.0, False, True),
-                              (255.0, False, True), (257.0, False, False)):
+    # texels of 1, 8 and 64 pixels: a point spans fewer than 2, a page fewer than 8
+    for size, point, page in ((1.5, True, True), (60.0, True, True), (130.0, False, True),
+                              (500.0, False, True), (600.0, False, False)):
         rectangle = np.array([[0.0, 0.0, size, size]])
         assert pyramid.hidden(rectangle, near, testable, POINT_SPAN).tolist() == [point]
         assert pyramid.hidden(rectangle, near, testable, PAGE_SPAN).tolist() == [page]

@@ -132,15 +132,15 @@ def test_culled_pages_are_neither_drawn_nor_uploaded(spread_pages):
     stats = frame["stats"]
     assert stats["pages_total"] == 8
     assert stats["pages_visible"] == 2
-    assert stats["pages_uploaded"] == 2 and stats["points_drawn"] == 400
+    # (the far clump's points that the near one hides are culled one by one)
+    assert stats["pages_uploaded"] == 2 and stats["points_selected"] == 400
     # a static camera uploads nothing
     again = scene.render(camera_at(300), narrow, (120, 120))["stats"]
-    assert again["pages_uploaded"] == 0 and again["points_drawn"] == 400
+    assert again["pages_uploaded"] == 0 and again["points_drawn"] == stats["points_drawn"]
     # a wider view of the columns x = 0 and x = 100 uploads only the two new pages
     wide = perspective(np.radians(30), 1.0, 1, 1000)
     moved = scene.render(camera_at(300, x=50), wide, (120, 120))["stats"]
     assert moved["pages_visible"] == 4 and moved["pages_uploaded"] == 2
-    # (points of the far clumps that the near ones hide are culled one by one)
     assert moved["pages_resident"] == 4 and moved["points_selected"] == 800
 
 
@@ -162,7 +162,8 @@ def test_render_level_reuses_slots_and_blend_ends_match_the_levels(tmp_path):
     holder.molod.render_level = 2.0
     coarse = scene.render(view, projection, (160, 160))
     assert coarse["stats"]["pages_uploaded"] == coarse["stats"]["pages_visible"]
-    assert coarse["stats"]["points_drawn_per_level"] == {"2": int(dataset.counts[:, 2].sum())}
+    assert list(coarse["stats"]["points_drawn_per_level"]) == ["2"]
+    assert coarse["stats"]["points_selected"] == int(dataset.counts[:, 2].sum())
     holder.molod.render_level = 1.0
     again = scene.render(view, projection, (160, 160))
     for a, b in ((fine, again), (blended, coarse)):
@@ -391,7 +392,7 @@ def test_occlusion_culling_skips_a_clump_behind_another_objects_sheet_and_change
         assert stats["points_selected"] == 1696 and stats["gpu_waits"] == 0
         hidden, drawn = stats["items"]
         assert hidden["points_drawn"] == 0 and hidden["points_occluded"] == 96
-        assert drawn["points_drawn"] == 1600 and stats["occlusion_passes"] == 2
+        assert drawn["points_drawn"] == 1600 and stats["occlusion_passes"] >= 2
         np.testing.assert_array_equal(frames[name]["colour"], frames["full"]["colour"])
         np.testing.assert_array_equal(frames[name]["depth"], frames["full"]["depth"])
     # seen from behind, the clump is in front and the sheet shows around it

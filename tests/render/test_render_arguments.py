@@ -212,7 +212,9 @@ def test_a_grid_draws_every_copy_and_counts_their_atoms(tmp_path):
                 "--height", "96", "--stats", stats, "--orthographic")
     assert done.returncode == 0, done.stderr
     frame = json.loads(stats.read_text())
-    assert frame["points_total"] == frame["points_drawn"] == 2 * 27
+    # (an atom that the nearer copies hide is culled: counted, not drawn)
+    assert frame["points_total"] == frame["points_selected"] == 2 * 27
+    assert frame["points_drawn"] + frame["points_occluded"] == 2 * 27
     assert len(frame["items"]) == 27
     assert frame["pages_uploaded"] == 1  # the copies share the file's one page
     assert frame["gpu_bytes"] == frame["items"][0]["gpu_bytes"] > 0  # counted once

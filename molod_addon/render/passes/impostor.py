@@ -6,15 +6,18 @@ needs beneath it) as ray-traced spheres into colour, normal and depth.
 The frame's runs (:class:`~...core.frame.FrameDraws`: every copy of a stored page held at one
 level, across the copies of a data set, is one instanced draw) are drawn in their order: the
 items that do not cull by occlusion first, then one sequence of depth bands, nearest first,
-over every copy of every item that does. Before each band after the first, the GPU reduces
-the depth drawn so far to a maximum-depth pyramid, tests each page of the band against it
-(the page test), and the vertex stage skips the points of a page found hidden and each point
-behind the pyramid (:mod:`...core.occlusion`; the image does not change). Nothing is read
-back: the points culled are counted on the GPU and read once the frame is drawn.
+over every copy of every item that does, each band's pages in SLICES slices, front part
+first. Before each band after the first, the GPU reduces the depth drawn so far to a
+maximum-depth pyramid and tests each page of the band against it (the page test); before
+each slice after the first, it reduces the depth again; and the vertex stage skips the
+points of a page found hidden and each point behind the pyramid (:mod:`...core.occlusion`;
+the image does not change). Nothing is read back: the points culled are counted on the GPU
+and read once the frame is drawn.
 """
 
 from itertools import groupby
 
+from ...core.occlusion import SLICES
 from ...core.styles import STYLES
 from .. import shaders
 from .points import RunDraws, reduce_depth, test_pages
@@ -40,17 +43,19 @@ class ImpostorPass:
             for band, in_band in groupby(runs, key=lambda run: run.band):
                 in_band = list(in_band)
                 occluding = band >= 0
-                if occluding and drawn:
-                    fine, coarse = reduce_depth(frame)
-                    test_pages(frame, fine, coarse, in_band)
-                    draws.begin(self._begin(frame))
-                    draws.bind_pyramid(fine, coarse)
-                draws.set_tests(cull=occluding, pages=occluding and drawn,
-                                points=occluding and drawn)
-                for run in in_band:
-                    draws.draw(run)
-                drawn = True
-                stats.occlusion_passes += int(occluding)
+                tested = occluding and drawn  # against the earlier bands' depth
+                for slice in range(SLICES if occluding else 1):
+                    if occluding and drawn:
+                        pyramid = reduce_depth(frame)
+                        if slice == 0:
+                            test_pages(frame, pyramid, in_band)
+                        draws.begin(self._begin(frame))
+                        draws.bind_pyramid(pyramid)
+                    draws.set_tests(cull=occluding, pages=tested, points=occluding and drawn)
+                    for run in in_band:
+                        draws.draw(run, slice, SLICES if occluding else 1)
+                    drawn = True
+                    stats.occlusion_passes += int(occluding)
             stats.draw_calls += draws.calls
             gpu.state.depth_test_set("NONE")
             gpu.state.depth_mask_set(False)

@@ -8,8 +8,8 @@ nothing here reads back.
 
 import numpy as np
 
-from ...core.frame import OVERVIEW
-from ...core.occlusion import DEPTH_TEXEL, PYRAMID_FACTOR
+from ...core.frame import OVERVIEW, WHOLE
+from ...core.occlusion import DEPTH_TEXEL, PYRAMID_FACTOR, PYRAMID_LEVELS
 from .. import shaders
 from ..gpu_clock import CLOCK
 from ..uniforms import FRAME_DATA
@@ -58,20 +58,19 @@ class RunDraws:
         program.uniform_sampler("tRecords", tables.records)
         program.uniform_sampler("tCopies", tables.copies)
         program.uniform_sampler("tFlags", tables.flags)
-        fine, coarse = self._pyramid or (tables.records, tables.records)  # (unread)
-        program.uniform_sampler("tFine", fine)
-        program.uniform_sampler("tCoarse", coarse)
+        for level, texture in enumerate(self._pyramid or (tables.records,) * PYRAMID_LEVELS):
+            program.uniform_sampler(f"tPyramid{level}", texture)  # (unread without it)
         program.image("counters", self._culled)
         program.uniform_int("uLevels", frame.draws.levels)
         program.uniform_int("uCounterOffset", 0)
         self.set_tests(cull=False)
         self._group = None
 
-    def bind_pyramid(self, fine, coarse):
+    def bind_pyramid(self, pyramid):
         """The pyramid the points are tested against (:func:`reduce_depth`)."""
-        self._pyramid = (fine, coarse)
-        self.program.uniform_sampler("tFine", fine)
-        self.program.uniform_sampler("tCoarse", coarse)
+        self._pyramid = pyramid
+        for level, texture in enumerate(pyramid):
+            self.program.uniform_sampler(f"tPyramid{level}", texture)
 
     def set_tests(self, cull, pages=False, points=False):
         """Cull points off the screen and beyond the far plane (`cull`), those of pages the
@@ -80,8 +79,9 @@ class RunDraws:
         self.program.uniform_int("uTestPages", int(pages))
         self.program.uniform_int("uTestPoints", int(points))
 
-    def draw(self, run):
-        """Every point of `run`'s records (a :class:`~...core.frame.Run`)."""
+    def draw(self, run, slice=0, slices=1):
+        """The points of slice `slice` of `slices` of each page of `run`'s records (a
+        :class:`~...core.frame.Run`): with one slice, every point."""
         group = self.frame.groups[run.plan]
         if group is not self._group:
             self._bind_group(group)
@@ -90,12 +90,20 @@ class RunDraws:
             # the coarsest level has no parents: it stands in for its own
             _bind_textures(self.program, overview.width, overview.points, overview.points,
                            overview.colours, overview.colours)
-            count = 1
+            points, ordered = 1, False
         else:
-            gpu_page = group.pages.slots[run.slot]
+            gpu_page = (group.pages.wholes[WHOLE - run.slot] if run.slot <= WHOLE
+                        else group.pages.slots[run.slot])
             _bind_textures(self.program, gpu_page.width, gpu_page.points, gpu_page.parents,
                            gpu_page.colours, gpu_page.parent_colours)
-            count = gpu_page.count
+            self.program.uniform_sampler("tOrder", gpu_page.order)
+            points, ordered = gpu_page.count, True
+        count = -(-points // slices)  # points of a slice
+        if count * slice >= points:
+            return  # (a page of one point has one slice)
+        self.program.uniform_int("uPoints", points)
+        self.program.uniform_int("uSlice", slice)
+        self.program.uniform_int("uOrdered", int(ordered))
         self.program.uniform_int("uLevel", run.level)
         lod = group.plan.item.lod
         if lod.mode == "DISTANCE":  # how many levels above the basic level the run holds
@@ -124,28 +132,27 @@ class RunDraws:
 
 def reduce_depth(frame):
     """
-    The farthest depth drawn so far, reduced on the GPU to the two levels of the pyramid
-    that occlusion culling tests against (:class:`~...core.occlusion.DepthPyramid`): the
-    finer over every DEPTH_TEXEL² pixels, the coarser over every PYRAMID_FACTOR² texels of
-    the finer. Nothing is read back. Leaves its own GPU state.
+    The farthest depth drawn so far, reduced on the GPU to the levels of the pyramid that
+    occlusion culling tests against (:class:`~...core.occlusion.DepthPyramid`): the finest
+    over every DEPTH_TEXEL² pixels, each next over every PYRAMID_FACTOR² texels of the one
+    before. Nothing is read back. Leaves its own GPU state.
 
     Returns
     -------
-    fine, coarse : GPUTexture
-        R32F frame targets.
+    tuple of GPUTexture
+        The levels, finest first: R32F frame targets.
     """
     import gpu
 
-    fine_size = (-(-frame.width // DEPTH_TEXEL), -(-frame.height // DEPTH_TEXEL))
-    coarse_size = (-(-fine_size[0] // PYRAMID_FACTOR), -(-fine_size[1] // PYRAMID_FACTOR))
-    fine = frame.targets.texture("pyramid_fine", fine_size, "R32F")
-    coarse = frame.targets.texture("pyramid_coarse", coarse_size, "R32F")
     program = shaders.program(shaders.DEPTH_REDUCE)
     gpu.state.depth_test_set("NONE")
     gpu.state.depth_mask_set(False)
     gpu.state.blend_set("NONE")
-    for source, target, size, factor in ((frame.targets["depth"], fine, fine_size, DEPTH_TEXEL),
-                                         (fine, coarse, coarse_size, PYRAMID_FACTOR)):
+    source, size, factor, levels = frame.targets["depth"], (frame.width, frame.height), \
+        DEPTH_TEXEL, []
+    for level in range(PYRAMID_LEVELS):
+        size = (-(-size[0] // factor), -(-size[1] // factor))
+        target = frame.targets.texture(f"pyramid_{level}", size, "R32F")
         with _frame_buffer(frame, target).bind():
             gpu.state.viewport_set(0, 0, *size)
             program.bind()
@@ -153,10 +160,12 @@ def reduce_depth(frame):
             program.uniform_int("uFactor", factor)
             with CLOCK.call():
                 frame.resources.fullscreen_triangle.draw(program)
-    return fine, coarse
+        levels.append(target)
+        source, factor = target, PYRAMID_FACTOR
+    return tuple(levels)
 
 
-def test_pages(frame, fine, coarse, runs):
+def test_pages(frame, pyramid, runs):
     """
     The page test of the records of `runs` (those of one band) against the pyramid of the
     bands before it: each record's flag (:attr:`~..tables.FrameTables.flags`) says whether
@@ -179,8 +188,8 @@ def test_pages(frame, fine, coarse, runs):
                                                                       frame.frame_data))
         program.uniform_sampler("tRecords", tables.records)
         program.uniform_sampler("tCopies", tables.copies)
-        program.uniform_sampler("tFine", fine)
-        program.uniform_sampler("tCoarse", coarse)
+        for level, texture in enumerate(pyramid):
+            program.uniform_sampler(f"tPyramid{level}", texture)
         program.uniform_int("uFlagsSize", (flags.width, flags.height))
         for plan in sorted({run.plan for run in runs}):
             mine = [run for run in runs if run.plan == plan]

@@ -114,7 +114,7 @@ class SurfacePass:
                 program.image(name, image)
             program.uniform_int("uCapacity", capacity)
             draws = RunDraws(program, frame, frame.tables.surface_culled)
-            draws.bind_pyramid(*spheres)
+            draws.bind_pyramid(spheres)
             for run in runs:
                 item = frame.groups[run.plan].plan.item
                 # a point's influence sphere in its radii, as the frame's nearest depth

@@ -1,0 +1,116 @@
+"""
+A copy of a data set drawn as a whole, by one record instead of one per page: the levels
+above the page (:func:`whole_levels`).
+
+* **Level 0, its pages' coarsest spheres**: every page's one sphere of the coarsest level,
+  placed where the copy's instances put it, as one page. A copy whose pages would all take
+  the coarsest level (Auto's level at its nearest point with its pages' largest errors is
+  the coarsest: :func:`~.selection.select_copies`) draws exactly these spheres page by page,
+  so drawing them as a whole changes nothing but the cost: one record, no choice per page.
+* **Level 1, one sphere around it**: the sphere around every coarsest sphere of the copy.
+  A copy takes it where the sphere's diameter projects to at most :data:`SPHERE_PIXELS`
+  times Auto's budget at its nearest point: a copy a few pixels across shows as a disc of
+  its outer size whatever it holds, and is one point instead of its pages' thousands.
+  (That is a screen-space rule, not Auto's error: the sphere's error, its diameter, is the
+  copy's size.)
+
+Each is placed relative to the copy's centre (:func:`copy_centre`), whose view position the
+CPU works out in float64 as it does for a page's origin. Pure numpy: no ``bpy``, no ``gpu``.
+"""
+
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._preprocess import RADIUS_MAX, pack_points, unpack_points
+
+__all__ = ["WholeLevel", "whole_levels", "copy_centre", "SPHERE_PIXELS"]
+
+#: A copy whose sphere's diameter projects to at most this many times Auto's budget (in
+#: pixels) is drawn as that sphere.
+SPHERE_PIXELS = 4.0
+
+
+@dataclass(frozen=True)
+class WholeLevel:
+    """
+    One level above the page.
+
+    Attributes
+    ----------
+    spheres : ndarray, dtype=uint32, shape=(k, 4)
+        Packed points relative to :func:`copy_centre` (each its own parent).
+    groups : ndarray, dtype=int64, shape=(n_pages,)
+        The sphere each page's coarsest sphere belongs to (what gives its colour).
+    error : float
+        Å: the largest distance of a point of its spheres from an atom (0 for level 0,
+        whose spheres are the pages' own; the diameter of the one sphere).
+    low, high : ndarray, dtype=float64, shape=(3,)
+        The box around its spheres, relative to :func:`copy_centre`, Å.
+    """
+
+    spheres: np.ndarray
+    groups: np.ndarray
+    error: float
+    low: np.ndarray
+    high: np.ndarray
+
+
+def copy_centre(dataset):
+    """The centre of the box around every page of `dataset`, float64, (3,), Å: where a whole
+    copy's points are drawn relative to."""
+    return _shapes(dataset)[0]
+
+
+def whole_levels(dataset):
+    """The levels above the page of `dataset` (:class:`WholeLevel` each: level 0 its pages'
+    coarsest spheres, level 1 one sphere, where a radius code can hold it); made once per
+    data set."""
+    return _shapes(dataset)[1]
+
+
+def _levels_above(dataset):
+    """The centre and the :class:`WholeLevel` list of `dataset`."""
+    low, high = dataset.box_min.min(axis=0), dataset.box_max.max(axis=0)
+    centre = (low.astype(np.float64) + high.astype(np.float64)) / 2
+    spheres = dataset.top_spheres()
+    position, radius, _, _ = unpack_points(spheres)
+    transform = dataset.page_transform(np.arange(dataset.n_pages))
+    placed = (np.einsum("nij,nj->ni", transform[:, :3, :3], position.astype(np.float64))
+              + transform[:, :3, 3] - centre)
+    radius = radius.astype(np.float64)
+    page_spheres = spheres.copy()
+    page_spheres[:, :3] = placed.astype("<f4").view(np.uint32)
+    page_spheres[:, 3] &= np.uint32(0xFFFF)  # the radius; parent 0 (no blend), no heir
+    pages = np.arange(dataset.n_pages)
+    levels = [WholeLevel(page_spheres, pages, 0.0, (placed - radius[:, None]).min(axis=0),
+                         (placed + radius[:, None]).max(axis=0))]
+    levels.append(_group_spheres(placed, radius, np.zeros(dataset.n_pages, np.int64), 1))
+    return centre, [level for level in levels if level.error < np.inf]
+
+
+def _group_spheres(placed, radius, groups, n_groups):
+    """The spheres around the coarsest spheres (`placed`, `radius`) of each group: at the
+    centre of their box, enclosing them all."""
+    low = np.full((n_groups, 3), np.inf)
+    high = np.full((n_groups, 3), -np.inf)
+    np.minimum.at(low, groups, placed - radius[:, None])
+    np.maximum.at(high, groups, placed + radius[:, None])
+    centre = (low + high) / 2
+    reach = np.zeros(n_groups)
+    np.maximum.at(reach, groups, np.linalg.norm(placed - centre[groups], axis=1) + radius)
+    if reach.max() > RADIUS_MAX:  # no radius code holds it
+        return WholeLevel(np.zeros((0, 4), np.uint32), groups, np.inf, low.min(0), high.max(0))
+    spheres = pack_points(centre, reach, np.zeros(n_groups, np.int64), np.zeros(n_groups, bool))
+    return WholeLevel(spheres, groups, float(2 * reach.max()),
+                      (centre - reach[:, None]).min(axis=0), (centre + reach[:, None]).max(axis=0))
+
+
+_SHAPES = weakref.WeakKeyDictionary()
+
+
+def _shapes(dataset):
+    if dataset not in _SHAPES:
+        _SHAPES[dataset] = _levels_above(dataset)
+    return _SHAPES[dataset]
