@@ -235,10 +235,12 @@ def _wholes(dataset, lod, projection, output_height, candidate, near, far, scale
                           framerate_level, error_scale)
     whole = np.where(candidate & copy_levels_agree(finest, coarsest) & (finest == top), 0, -1)
     above = whole_levels(dataset)
-    if lod.mode == "AUTO" and len(above) > 1:  # one sphere where it is a few pixels across
+    if lod.mode == "AUTO" and len(above) > 1:  # a few spheres where they are a few pixels
         pixels = pixels_per_unit(projection, output_height, np.maximum(near, 1e-6)) * scale
-        small = (near > 0) & (above[1].error * pixels <= SPHERE_PIXELS * lod.error_pixels)
-        whole = np.where(candidate & small, 1, whole)
+        for level in range(1, len(above)):  # the coarsest that is small enough wins
+            small = (near > 0) & (above[level].error * pixels
+                                  <= SPHERE_PIXELS * lod.error_pixels)
+            whole = np.where(candidate & small, level, whole)
     return whole
 
 

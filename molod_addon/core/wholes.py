@@ -7,12 +7,16 @@ above the page (:func:`whole_levels`).
   the coarsest level (Auto's level at its nearest point with its pages' largest errors is
   the coarsest: :func:`~.selection.select_copies`) draws exactly these spheres page by page,
   so drawing them as a whole changes nothing but the cost: one record, no choice per page.
-* **Level 1, one sphere around it**: the sphere around every coarsest sphere of the copy.
-  A copy takes it where the sphere's diameter projects to at most :data:`SPHERE_PIXELS`
-  times Auto's budget at its nearest point: a copy a few pixels across shows as a disc of
-  its outer size whatever it holds, and is one point instead of its pages' thousands.
-  (That is a screen-space rule, not Auto's error: the sphere's error, its diameter, is the
-  copy's size.)
+* **Level 1, a few spheres**: the copy's box cut into :data:`GROUP_CELLS` cells a side,
+  one sphere around the coarsest spheres of the pages whose centres lie in each cell (1M4X:
+  56 spheres for 1,680 pages).
+* **Level 2, one sphere around it**: the sphere around every coarsest sphere of the copy.
+
+A copy takes the coarsest of levels 1 and 2 whose spheres' largest diameter projects to at
+most :data:`SPHERE_PIXELS` times Auto's budget at its nearest point: a copy a few pixels
+across shows as a few discs of its outer size whatever it holds, and is a few points instead
+of its pages' thousands. (That is a screen-space rule, not Auto's error: a sphere's error,
+its diameter, is the size of what it stands for.)
 
 Each is placed relative to the copy's centre (:func:`copy_centre`), whose view position the
 CPU works out in float64 as it does for a page's origin. Pure numpy: no ``bpy``, no ``gpu``.
@@ -25,11 +29,13 @@ import numpy as np
 
 from ._preprocess import RADIUS_MAX, pack_points, unpack_points
 
-__all__ = ["WholeLevel", "whole_levels", "copy_centre", "SPHERE_PIXELS"]
+__all__ = ["WholeLevel", "whole_levels", "copy_centre", "SPHERE_PIXELS", "GROUP_CELLS"]
 
-#: A copy whose sphere's diameter projects to at most this many times Auto's budget (in
-#: pixels) is drawn as that sphere.
+#: A copy whose spheres of a level above the page project to at most this many times Auto's
+#: budget (in pixels) across is drawn at that level.
 SPHERE_PIXELS = 4.0
+#: Cells per side of a copy's box whose pages level 1 above the page groups into a sphere.
+GROUP_CELLS = 4
 
 
 @dataclass(frozen=True)
@@ -45,7 +51,7 @@ class WholeLevel:
         The sphere each page's coarsest sphere belongs to (what gives its colour).
     error : float
         Å: the largest distance of a point of its spheres from an atom (0 for level 0,
-        whose spheres are the pages' own; the diameter of the one sphere).
+        whose spheres are the pages' own; the largest diameter of its spheres above).
     low, high : ndarray, dtype=float64, shape=(3,)
         The box around its spheres, relative to :func:`copy_centre`, Å.
     """
@@ -65,8 +71,8 @@ def copy_centre(dataset):
 
 def whole_levels(dataset):
     """The levels above the page of `dataset` (:class:`WholeLevel` each: level 0 its pages'
-    coarsest spheres, level 1 one sphere, where a radius code can hold it); made once per
-    data set."""
+    coarsest spheres, then a few spheres and one sphere, where a radius code can hold them);
+    made once per data set."""
     return _shapes(dataset)[1]
 
 
@@ -86,8 +92,20 @@ def _levels_above(dataset):
     pages = np.arange(dataset.n_pages)
     levels = [WholeLevel(page_spheres, pages, 0.0, (placed - radius[:, None]).min(axis=0),
                          (placed + radius[:, None]).max(axis=0))]
+    levels.append(_group_spheres(placed, radius, *_cells(placed, GROUP_CELLS)))
     levels.append(_group_spheres(placed, radius, np.zeros(dataset.n_pages, np.int64), 1))
     return centre, [level for level in levels if level.error < np.inf]
+
+
+def _cells(placed, cells):
+    """The cell of a `cells`³ grid over the box of `placed` ((n, 3)) each point lies in,
+    numbered over the cells that hold one (int64, (n,)), and how many cells do."""
+    low, high = placed.min(axis=0), placed.max(axis=0)
+    index = np.clip(((placed - low) / np.maximum(high - low, 1e-9) * cells).astype(np.int64),
+                    0, cells - 1)
+    used, groups = np.unique((index[:, 0] * cells + index[:, 1]) * cells + index[:, 2],
+                             return_inverse=True)
+    return groups.astype(np.int64), len(used)
 
 
 def _group_spheres(placed, radius, groups, n_groups):
