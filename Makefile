@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 BUILD := build
 
-.PHONY: demo test test-fast bench-preprocess bench-render bench-surface bench-effects bench-colour bench-levels bench-stability bench-scale extension gui-test clean
+.PHONY: demo test test-fast bench-preprocess bench-render bench-surface bench-effects bench-colour bench-levels bench-stability bench-scale bench-gpu extension gui-test clean
 
 $(STAMP): requirements.txt
 	rm -rf $(VENV)
@@ -81,6 +81,12 @@ bench-stability: $(STAMP)
 # difference) and lattices of 1M4X up to a billion atoms (--grid); CSV + PNG in bench/results.
 bench-scale: $(STAMP)
 	$(PY) bench/bench_scale.py --out bench/results
+
+# The viewport path's frames per second on a GPU (1920x1080): 1sva, 1M4X and the 64-copy
+# lattice of 1M4X, spheres and surface, with plan_ms and gpu_waits; gpu.csv in bench/results.
+# On llvmpipe, `$(PY) bench/bench_gpu.py --quick` only checks that it runs.
+bench-gpu: $(STAMP)
+	$(PY) bench/bench_gpu.py --out bench/results
 
 # Installable Blender extension zips, one per platform, in build/extension (wheels cached in
 # build/wheels; the first run downloads them from PyPI). Validated with Blender's own tool.

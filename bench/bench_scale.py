@@ -11,20 +11,24 @@ billion atoms.
    flattened file's full and close views): frame time (the warm frame's), points
    drawn, GPU bytes, peak memory, and the instanced image against the flattened one (SSIM,
    silhouette IoU, mean depth difference in Å).
-3. A lattice of N × N × N Empties of instanced 1M4X (``--grid N``, N = 1, 2, 4: up to
-   1,042,191,360 atoms) at 480×270: frame time, points drawn, GPU bytes and peak memory in
-   a full view of every copy, a view from inside the lattice and a close view of one
-   capsid.
+3. A lattice of N × N × N Empties of instanced 1M4X (``--grid N``, N = 1, 2, 4, 8, 16: up to
+   66,700,247,040 atoms) at 256×144 (``--lattice-size``; 1920×1080 is the issue's size, but
+   its references take hours on llvmpipe): in the full view of every copy frame time,
+   plan_ms, gpu_waits, points drawn and per pixel, draw calls, and SSIM against a converged
+   reference (level 0, every point, 4×4 supersampled for N = 1 and 2×2 beyond, where it
+   renders within ``--reference-timeout``); for the 64-copy lattice also a view from inside
+   it and a close view of one capsid. ``scale_lattice_summary.csv``: the log-log slopes of
+   frame time and plan_ms against atoms, and the 64-copy frame over one capsid's.
 4. Culling in those three views of the 64-copy lattice (their cameras from part 3): the time
    of finding each Empty's pages in view through the hierarchy of page boxes
    (:class:`~molod_addon.core.frustum.BoxHierarchy`) against testing every page box, and the
    boxes each tests, summed over the 64 Empties (107,520 pages).
 
 Writes ``scale_builds.csv``, ``scale_renders.csv``, ``scale_lattice.csv``,
-``scale_culling.csv`` and ``scale.png`` to ``--out``; builds are cached in
-``build/bench/scale``. Run with ``make bench-scale`` (``--parts`` runs some of the four).
-Frame times on this shared machine (Mesa llvmpipe, 2 cores) are noisy: compare within one
-run; points drawn and memory are the costs to read.
+``scale_lattice_summary.csv``, ``scale_culling.csv`` and ``scale.png`` to ``--out``; builds
+are cached in ``build/bench/scale``. Run with ``make bench-scale`` (``--parts`` runs some of
+the four). Frame times on this shared machine (Mesa llvmpipe, 2 cores) are noisy: compare
+within one run; points drawn and memory are the costs to read.
 """
 
 import argparse
@@ -41,15 +45,21 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests"), str(ROOT / "bench")]
 
 from bench_preprocess import measure  # noqa: E402
 from bench_scenes import DATA, read_csv, write_csv  # noqa: E402
-from image_metrics import compare  # noqa: E402
+from image_metrics import compare, ssim  # noqa: E402
 from preprocess import __version__  # noqa: E402
 from references import reference_camera  # noqa: E402
 
 ASSEMBLIES = [("1sva", "1sva.cif.gz"), ("1M4X", "1M4X.cif")]
 SIZE = (960, 540)
-#: The lattices' images: at 960×540 a frame of 64 copies takes some 20 minutes on llvmpipe.
-LATTICE_SIZE = (480, 270)
-GRIDS = (1, 2, 4)
+#: The lattices' images: 1920×1080 is the issue's size, but its converged references (level 0,
+#: supersampled) take hours on a 2-core llvmpipe machine, so the default is smaller.
+LATTICE_SIZE = (256, 144)
+GRIDS = (1, 2, 4, 8, 16)
+#: The references' supersampling by N: the issue asks 4×4 for N ≤ 2, but that of N = 2 (8
+#: copies, level 0) did not finish in 10 minutes on this shared machine, so 2×2 from N = 2.
+REFERENCE_SUPERSAMPLING = {1: 4}
+#: Longest a lattice's converged reference may render, s (beyond: no SSIM, and said so).
+REFERENCE_TIMEOUT_S = 600
 PARTS = ("builds", "renders", "lattice", "culling")
 
 # Opening a .lod as the renderer does, in a fresh interpreter: seconds and resident MB.
@@ -70,6 +80,12 @@ def main():
     parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
     parser.add_argument("--parts", default=",".join(PARTS),
                         help=f"which to run, of {', '.join(PARTS)} (builds are reused)")
+    parser.add_argument("--grids", default=",".join(map(str, GRIDS)),
+                        help="the lattices' N (N×N×N copies), comma-separated")
+    parser.add_argument("--lattice-size", default="x".join(map(str, LATTICE_SIZE)),
+                        help="the lattices' image size, WIDTHxHEIGHT (the issue asks 1920x1080)")
+    parser.add_argument("--reference-timeout", type=float, default=REFERENCE_TIMEOUT_S,
+                        help="longest a lattice's converged reference may render, s")
     parser.add_argument("--chart-only", action="store_true")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
@@ -79,8 +95,14 @@ def main():
         cache.mkdir(parents=True, exist_ok=True)
         files = {}
         builds = []
+        # the lattice and culling parts need only instanced 1M4X (the flattened one takes
+        # half an hour to build)
+        wanted = ({(name, kind) for name, _ in ASSEMBLIES for kind in ("instanced", "flattened")}
+                  if {"builds", "renders"} & set(parts) else {("1M4X", "instanced")})
         for name, source in ASSEMBLIES:
             for kind in ("instanced", "flattened"):
+                if (name, kind) not in wanted:
+                    continue
                 path, row = _build(cache, name, source, kind)
                 files[name, kind] = path
                 builds.append(row)
@@ -91,8 +113,12 @@ def main():
                 row for name, _ in ASSEMBLIES for row in _renders(
                     cache, name, files[name, "instanced"], files[name, "flattened"])])
         if "lattice" in parts:
-            write_csv(args.out / "scale_lattice.csv",
-                      _lattice(cache, files["1M4X", "instanced"]))
+            rows = _lattice(cache, files["1M4X", "instanced"],
+                            [int(n) for n in args.grids.split(",")],
+                            tuple(int(n) for n in args.lattice_size.split("x")),
+                            args.reference_timeout)
+            write_csv(args.out / "scale_lattice.csv", rows)
+            write_csv(args.out / "scale_lattice_summary.csv", [_lattice_summary(rows)])
         if "culling" in parts:
             write_csv(args.out / "scale_culling.csv",
                       _culling(cache, files["1M4X", "instanced"]))
@@ -122,16 +148,20 @@ def _build(cache, name, source, kind):
     return path, row
 
 
-def _render_row(path, stem, options):
-    """Render `path` with `options` twice in one process: the warm frame's time (the cold
-    one's too), the last frame's statistics and the peak memory."""
+def _render_row(path, stem, options, repeat=2):
+    """Render `path` with `options` `repeat` times in one process: the warm frames' median
+    time (the cold one's too), their median plan_ms, the last frame's statistics and the
+    peak memory."""
     command = [sys.executable, "-m", "molod_addon", "render", path, "-o", f"{stem}.png",
                "--stats", f"{stem}.json", "--depth-out", f"{stem}.npy", "--transparent",
-               "--colour", "chain", "--repeat", "2", *options]
+               "--colour", "chain", "--repeat", str(repeat), *options]
     done = measure(command)
     stats = json.loads(Path(f"{stem}.json").read_text())
-    row = {"frame_ms": stats["frame_ms_all"][1],
-           "cold_frame_ms": stats["frame_ms_all"][0], "points_total": stats["points_total"],
+    row = {"frame_ms": statistics.median(stats["frame_ms_all"][1:]),
+           "cold_frame_ms": stats["frame_ms_all"][0],
+           "plan_ms": statistics.median(stats["plan_ms_all"][1:]),
+           "gpu_waits": stats["gpu_waits"], "draw_calls": stats["draw_calls"],
+           "points_total": stats["points_total"],
            "points_drawn": stats["points_drawn"], "pages_visible": stats["pages_visible"],
            "gpu_mb": stats["gpu_bytes"] / 1e6,
            "peak_mb": done["peak_rss_main_mb"]}
@@ -165,26 +195,83 @@ def _picture(stem):
     return image, np.load(f"{stem}.npy")
 
 
-def _lattice(cache, instanced):
-    """Instanced 1M4X in lattices of 1, 8 and 64 copies: full, inside and close views."""
+def _lattice(cache, instanced, grids=GRIDS, size=LATTICE_SIZE,
+             reference_timeout=REFERENCE_TIMEOUT_S):
+    """Instanced 1M4X in lattices of N³ copies (N in `grids`) at `size`: the full view of
+    every copy (and, for the 64-copy lattice, a view from inside it and a close view of one
+    capsid). Each row: frame time (the warm frame's), plan_ms, gpu_waits, points drawn and
+    per pixel, draw calls, and the SSIM of the full view against a converged reference
+    (:func:`_reference`)."""
     rows = []
     low, high = (np.array(v) for v in json.loads(subprocess.run(
         [sys.executable, "-m", "preprocess", "info", instanced, "--json"], capture_output=True,
         text=True, check=True).stdout)["bounds"].values())
-    for grid in GRIDS:
-        views = {"full": ["--view", "full"], "close": ["--view", "close"]}
-        if grid > 1:
-            views["inside"] = ["--camera-from", _inside_camera(cache, grid, low, high)]
+    for grid in grids:
+        views = {"full": ["--view", "full"]}
+        if grid == 4:
+            views["inside"] = ["--camera-from", _inside_camera(cache, grid, low, high, size)]
+            views["close"] = ["--view", "close"]
         for view, options in views.items():
             stem = cache / f"lattice-{grid}-{view}"
             row, stats = _render_row(instanced, stem, [
-                "--grid", str(grid), "--width", str(LATTICE_SIZE[0]),
-                "--height", str(LATTICE_SIZE[1]), *options])
-            row = {"grid": grid, "copies": grid ** 3, "view": view, **row,
+                "--grid", str(grid), "--width", str(size[0]), "--height", str(size[1]),
+                *options], repeat=3)
+            row = {"grid": grid, "copies": grid ** 3, "view": view, "width": size[0],
+                   "height": size[1], **row,
+                   "points_per_pixel": row["points_drawn"] / (size[0] * size[1]),
                    "points_drawn_per_level": json.dumps(stats["points_drawn_per_level"])}
+            if view == "full":
+                row.update(_reference(instanced, grid, stem, reference_timeout))
             print(f"bench: {row}", file=sys.stderr)
             rows.append(row)
     return rows
+
+
+def _lattice_summary(rows):
+    """The log-log slope of the full view's frame time (and plan_ms) against atoms, and the
+    64-copy lattice's frame against one capsid's (the issue's goal: at most 3×, at most 8
+    points per pixel)."""
+    full = {int(row["grid"]): row for row in rows if row["view"] == "full"}
+    atoms = np.log([float(full[n]["points_total"]) for n in sorted(full)])
+    summary = {"grids": " ".join(map(str, sorted(full)))}
+    for key in ("frame_ms", "plan_ms"):
+        values = np.log([max(float(full[n][key]), 1e-3) for n in sorted(full)])
+        summary[f"{key}_slope"] = float(np.polyfit(atoms, values, 1)[0]) if len(full) > 1 else ""
+    if 1 in full and 4 in full:
+        summary["frame_64_over_1"] = float(full[4]["frame_ms"]) / float(full[1]["frame_ms"])
+        summary["points_per_pixel_64"] = float(full[4]["points_per_pixel"])
+    if 4 in full and 16 in full:
+        summary["frame_4096_over_64"] = float(full[16]["frame_ms"]) / float(full[4]["frame_ms"])
+    return summary
+
+
+def _reference(instanced, grid, stem, timeout):
+    """The SSIM of the frame written at `stem` against level 0, every point on the GPU,
+    supersampled as :data:`REFERENCE_SUPERSAMPLING` says, from the same camera; empty where
+    that reference takes longer than `timeout` seconds."""
+    camera = Path(f"{stem}-camera.json")
+    camera.write_text(json.dumps(json.loads(Path(f"{stem}.json").read_text())["camera"]))
+    supersampling = REFERENCE_SUPERSAMPLING.get(grid, 2)
+    reference = Path(f"{stem}-reference")
+    command = [sys.executable, "-m", "molod_addon", "render", instanced, "-o",
+               f"{reference}.png", "--stats", f"{reference}.json", "--transparent",
+               "--colour", "chain", "--grid", str(grid), "--camera-from", str(camera),
+               "--lod", "0", "--supersampling", str(supersampling), "--gpu-budget-mb", "2000"]
+    row = {"reference": f"level 0, {supersampling}x{supersampling} supersampled"}
+    made = Path(f"{reference}.png")
+    if made.is_file() and made.stat().st_mtime > Path(instanced).stat().st_mtime:
+        pass  # the same camera and file: the reference of an earlier run
+    else:
+        try:
+            subprocess.run(command, capture_output=True, text=True, check=True,
+                           timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return dict(row, ssim="", reference=row["reference"]
+                        + f": not rendered within {timeout:.0f} s")
+    import matplotlib.image
+
+    image, expected = (matplotlib.image.imread(f"{path}.png") for path in (stem, reference))
+    return dict(row, ssim=ssim(image, expected))
 
 
 def _culling(cache, instanced, grid=4, repeats=7):
@@ -236,7 +323,7 @@ def _tested(hierarchy, clip):
     return hierarchy.tested
 
 
-def _inside_camera(cache, grid, low, high):
+def _inside_camera(cache, grid, low, high, size):
     """A camera between the lattice's copies, at the middle of its first octant's gap,
     looking along the lattice's diagonal (Blender units; a 60° view)."""
     from molod_addon.core.units import BLENDER_UNITS_PER_ANGSTROM as SCALE
@@ -250,8 +337,8 @@ def _inside_camera(cache, grid, low, high):
     far = float(np.linalg.norm(spacing) * grid * SCALE)
     path = cache / f"lattice-{grid}-inside-camera.json"
     path.write_text(json.dumps({"view": view.tolist(), "projection": perspective(
-        np.radians(60), LATTICE_SIZE[0] / LATTICE_SIZE[1], 1e-3 * far, far).tolist(),
-        "size": list(LATTICE_SIZE)}))
+        np.radians(60), size[0] / size[1], 1e-3 * far, far).tolist(),
+        "size": list(size)}))
     return path
 
 
@@ -274,8 +361,13 @@ def chart(out):
                        label=f"{view}: frame time (s)")
         ax_time.loglog(atoms, [float(r["points_drawn"]) / 1e7 for r in rows], marker=marker,
                        linestyle=":", label=f"{view}: points drawn / 10⁷")
+        if view == "full" and rows and "plan_ms" in rows[0]:
+            ax_time.loglog(atoms, [float(r["plan_ms"]) / 1000 for r in rows], marker=marker,
+                           linestyle="--", label="full: plan_ms (s)")
+    size = f"{lattice[0].get('width', 480)}×{lattice[0].get('height', 270)}" if lattice else ""
+    copies = ", ".join(sorted({r["copies"] for r in lattice}, key=int))
     ax_time.set(xlabel="atoms in the scene", title="1M4X assembly 1, instanced, in lattices\n"
-                "of 1, 8 and 64 copies (llvmpipe, 480×270)")
+                f"of {copies} copies (llvmpipe, {size})")
     ax_time.legend(fontsize=8)
     labels = [f"{r['structure']}\n{r['kind']}" for r in builds]
     x = np.arange(len(builds))
