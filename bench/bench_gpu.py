@@ -62,7 +62,8 @@ def main():
                        height=size[1], **_frames(lod, grid, camera, size, style, args))
             print(f"bench: {row}", file=sys.stderr)
             rows.append(row)
-    write_csv(args.out / "gpu.csv", rows)
+            write_csv(args.out / "gpu.csv", rows)  # (each row as it comes: a run cut short
+                                                   # keeps what it measured)
 
 
 def _full_view(lod, grid, size, cache):
