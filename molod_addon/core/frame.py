@@ -339,7 +339,8 @@ def plan_copies(items, residency, view, projection, output_height, frame_seconds
     if lod.mode == "FRAMERATE" and frame_seconds is not None:
         residency.framerate.update(frame_seconds, now, lod.target_fps, lod.framerate_floor)
     selection = select_copies(dataset, lod, model_views, projection, output_height, item.cull,
-                              residency.framerate.level, item.error_scale, wholes=True)
+                              residency.framerate.level, item.error_scale, wholes=True,
+                              hidden=dataset.hidden_pages(item.chain_style))
     keys = Residency.keys(dataset, selection.pages, selection.fine, item.colouring)
     n_keys = len(residency.cache.page_slot)
     # each key once, as important as its nearest entry; an instanced file's key holds its

@@ -124,7 +124,7 @@ def select_pages(dataset, lod, model_view, projection, output_height, cull=True,
 
 
 def select_copies(dataset, lod, model_views, projection, output_height, cull=True,
-                  framerate_level=0, error_scale=1.0, wholes=False):
+                  framerate_level=0, error_scale=1.0, wholes=False, hidden=None):
     """
     Cull the pages of every copy and choose their levels (the arguments as for
     :func:`select_pages`, with `model_views` of shape (n_copies, 4, 4)).
@@ -134,6 +134,10 @@ def select_copies(dataset, lod, model_views, projection, output_height, cull=Tru
     wholes : bool
         Draw copies as wholes where that is exact (every page would take the coarsest
         level) or within Auto's budget (one sphere): see :mod:`.wholes`.
+    hidden : ndarray of bool, shape=(n_pages,), optional
+        Pages left out before anything is planned of them (a hidden ingredient's:
+        :meth:`.dataset.Dataset.hidden_pages`). A copy is then never drawn whole, as its
+        wholes hold the hidden pages' spheres too.
 
     Returns
     -------
@@ -152,7 +156,7 @@ def select_copies(dataset, lod, model_views, projection, output_height, cull=Tru
     copy_near, copy_far = box_view_depth(geometry.low[None], geometry.high[None], model_views)
     copy_near, copy_far = np.maximum(copy_near[:, 0], 0.0), copy_far[:, 0]
     whole = np.full(n_copies, -1, np.int64)
-    if wholes:
+    if wholes and hidden is None:
         whole = _wholes(dataset, lod, projection, output_height, ~outside, copy_near,
                         copy_far, scale, framerate_level, error_scale)
         inside &= whole < 0
@@ -175,6 +179,15 @@ def select_copies(dataset, lod, model_views, projection, output_height, cull=Tru
     wholly = np.repeat(inside, counts)
     pages[wholly] = np.tile(np.arange(n_pages), int(inside.sum()))
     pages[~wholly], tested[~wholly] = cut_pages, ~cut_inside  # (both by copy)
+    if hidden is not None:
+        shown = ~hidden[pages]
+        copy, pages, tested = copy[shown], pages[shown], tested[shown]
+        counts = np.bincount(copy, minlength=n_copies)
+        seen = np.flatnonzero(counts)
+        if not len(seen):
+            empty = np.zeros(0, np.int64)
+            return CopySelection(empty, empty, empty, np.zeros(0), np.zeros(0), np.zeros(0),
+                                 scale, len(cut), **copies)
     # the depth of every page's atoms under each copy seen, then of the entries
     row = np.zeros(len(clips), np.int64)
     row[seen] = np.arange(len(seen))
