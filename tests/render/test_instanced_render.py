@@ -26,6 +26,9 @@ def _both(lod_1f2n, lod_1f2n_flat, colour, level):
 
 @pytest.mark.parametrize("colour", ["ELEMENT", "CHAIN"])
 def test_instanced_and_flattened_files_draw_the_same_atoms(lod_1f2n, lod_1f2n_flat, colour):
+    from molod_addon.blender.scene import release_renderer
+
+    release_renderer("render")  # a fresh GPU cache: what it uploads is counted below
     instanced, flattened = _both(lod_1f2n, lod_1f2n_flat, colour, 0)
     covered = flattened["colour"][..., 3] > 0
     assert covered.mean() > 0.25  # the capsid fills much of the view
@@ -36,9 +39,8 @@ def test_instanced_and_flattened_files_draw_the_same_atoms(lod_1f2n, lod_1f2n_fl
     assert np.percentile(depth_error, 99.9) < 0.01  # Å
     one, every = instanced["stats"], flattened["stats"]
     assert one["points_total"] == every["points_total"] == 283_800
-    # the instanced file holds one copy on the GPU (four by chain: their palette colours),
-    # uploaded or recoloured from the last test's
-    assert one["pages_uploaded"] + one["pages_recoloured"] == (4 if colour == "CHAIN" else 1)
+    # the instanced file uploads one copy to the GPU (four by chain: their palette colours)
+    assert one["pages_uploaded"] == (4 if colour == "CHAIN" else 1)
     assert one["gpu_bytes"] * 10 < every["gpu_bytes"]
 
 
