@@ -24,10 +24,13 @@ billion atoms.
    (:class:`~molod_addon.core.frustum.BoxHierarchy`) against testing every page box, and the
    boxes each tests, summed over the 64 Empties (107,520 pages).
 
+5. A crowd of 10 × 10 × 10 PetWorld virions (1.35·10¹⁰ atoms, one instanced file): its full
+   view and a view from inside, as the lattices' rows.
+
 Writes ``scale_builds.csv``, ``scale_renders.csv``, ``scale_lattice.csv``,
-``scale_lattice_summary.csv``, ``scale_culling.csv`` and ``scale.png`` to ``--out``; builds
-are cached in ``build/bench/scale``. Run with ``make bench-scale`` (``--parts`` runs some of
-the four). Frame times on this shared machine (Mesa llvmpipe, 2 cores) are noisy: compare
+``scale_lattice_summary.csv``, ``scale_culling.csv``, ``scale_crowd.csv`` and ``scale.png``
+to ``--out``; builds are cached in ``build/bench/scale``. Run with ``make bench-scale``
+(``--parts`` runs some of the five). Frame times on this shared machine (Mesa llvmpipe, 2 cores) are noisy: compare
 within one run; points drawn and memory are the costs to read.
 """
 
@@ -60,7 +63,9 @@ GRIDS = (1, 2, 4, 8, 16)
 REFERENCE_SUPERSAMPLING = {1: 4}
 #: Longest a lattice's converged reference may render, s (beyond: no SSIM, and said so).
 REFERENCE_TIMEOUT_S = 600
-PARTS = ("builds", "renders", "lattice", "culling")
+PARTS = ("builds", "renders", "lattice", "culling", "crowd")
+#: The crowd of part 5: PetWorld's virion, N × N × N of it.
+VIRION, CROWD_GRID = "petworld-sarscov2.bcif", 10
 
 # Opening a .lod as the renderer does, in a fresh interpreter: seconds and resident MB.
 OPEN_SNIPPET = """
@@ -122,6 +127,10 @@ def main():
         if "culling" in parts:
             write_csv(args.out / "scale_culling.csv",
                       _culling(cache, files["1M4X", "instanced"]))
+        if "crowd" in parts:
+            virion, _ = _build(cache, "virion", VIRION, "instanced")
+            write_csv(args.out / "scale_crowd.csv", _crowd(
+                cache, virion, tuple(int(n) for n in args.lattice_size.split("x"))))
     chart(args.out)
 
 
@@ -227,6 +236,30 @@ def _lattice(cache, instanced, grids=GRIDS, size=LATTICE_SIZE,
     return rows
 
 
+def _crowd(cache, virion, size, grid=CROWD_GRID):
+    """A crowd of `grid`³ virions (Empties of the one instanced file, as Blender's own
+    instancing places them too) at `size`: the full view and a view from inside it, each
+    row as a lattice's."""
+    rows = []
+    low, high = (np.array(v) for v in json.loads(subprocess.run(
+        [sys.executable, "-m", "preprocess", "info", virion, "--json"], capture_output=True,
+        text=True, check=True).stdout)["bounds"].values())
+    views = {"full": ["--view", "full"],
+             "inside": ["--camera-from",
+                        _inside_camera(cache, grid, low, high, size, name="crowd")]}
+    for view, options in views.items():
+        stem = cache / f"crowd-{grid}-{view}"
+        row, stats = _render_row(virion, stem, [
+            "--grid", str(grid), "--width", str(size[0]), "--height", str(size[1]),
+            *options], repeat=3)
+        row = {"virions": grid ** 3, "view": view, "width": size[0], "height": size[1], **row,
+               "points_per_pixel": row["points_drawn"] / (size[0] * size[1]),
+               "points_drawn_per_level": json.dumps(stats["points_drawn_per_level"])}
+        print(f"bench: {row}", file=sys.stderr)
+        rows.append(row)
+    return rows
+
+
 def _lattice_summary(rows):
     """The log-log slope of the full view's frame time (and plan_ms) against atoms, and the
     64-copy lattice's frame against one capsid's (the issue's goal: at most 3×, at most 8
@@ -323,7 +356,7 @@ def _tested(hierarchy, clip):
     return hierarchy.tested
 
 
-def _inside_camera(cache, grid, low, high, size):
+def _inside_camera(cache, grid, low, high, size, name="lattice"):
     """A camera between the lattice's copies, at the middle of its first octant's gap,
     looking along the lattice's diagonal (Blender units; a 60° view)."""
     from molod_addon.core.units import BLENDER_UNITS_PER_ANGSTROM as SCALE
@@ -335,7 +368,7 @@ def _inside_camera(cache, grid, low, high, size):
     target = eye + spacing * SCALE
     view = look_at(eye, target, up=(0.0, 1.0, 0.0))
     far = float(np.linalg.norm(spacing) * grid * SCALE)
-    path = cache / f"lattice-{grid}-inside-camera.json"
+    path = cache / f"{name}-{grid}-inside-camera.json"
     path.write_text(json.dumps({"view": view.tolist(), "projection": perspective(
         np.radians(60), size[0] / size[1], 1e-3 * far, far).tolist(),
         "size": list(size)}))
