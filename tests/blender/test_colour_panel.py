@@ -1,11 +1,12 @@
 """The Colour panel's settings in the bpy wheel: chain groups listed from the .lod (an
-assembly's copies grouped by the deposited chain), kept in a saved .blend with the scheme,
+assembly's copies grouped by the deposited chain, an ensemble's by ingredient), kept in a saved .blend with the scheme,
 the coarse rule and each group's visibility and colour, listed again for a file that lost
 them; and what the panel says a coarse point's colour means."""
 
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from blender_scene import Scene, atoms_lod
 
@@ -145,3 +146,30 @@ def test_the_colour_panel_and_its_chain_list_draw_what_exists(lod_1f2n):
                                                      0, obj.molod, "chain_group_index")
     assert ("label", "A  ×60") in drawn
     assert bpy.ops.molod.chain_visibility.poll()
+
+
+@pytest.mark.slow  # the virion's build
+def test_an_ensemble_lists_its_ingredients_with_copies_and_atoms(lod_virion):
+    import bpy
+
+    from molod_addon.blender import colour_panel, ui
+    from molod_addon.blender.scene import open_dataset
+
+    from conftest import INGREDIENTS
+
+    Scene()
+    bpy.ops.molod.open_lod(filepath=str(lod_virion))
+    obj = bpy.context.active_object
+    assert [(g.name, g.copies) for g in obj.molod.chain_groups] == [
+        (name, copies) for name, _, _, copies in INGREDIENTS]
+    obj.molod.colour_scheme = "INGREDIENT"
+    obj.molod.chain_group_index = 3  # S
+    drawn = []
+    ui.MOLOD_PT_colour.draw(SimpleNamespace(layout=_Layout(drawn)),
+                            SimpleNamespace(active_object=obj))
+    assert ("label", "Ingredients: 8, 696 copies") in drawn
+    assert ("label", "S: 30 × 85,354 atoms") in drawn
+    assert ("label", "the mean ingredient colour of its atoms") in drawn
+    obj.molod.chain_groups["S"].show = False
+    assert colour_panel.colour_lines(obj.molod, open_dataset(obj.molod.lod_path))[-2:] == [
+        ("1 of 8 ingredients hidden", "HIDE_ON"), ("(30 copies)", "BLANK1")]
