@@ -929,9 +929,10 @@ class FrameStats:
         return values
 
 
-#: What a frame has as a whole rather than per item: its time, its CPU time and waits, and
-#: its surface lists.
-FRAME_KEYS = ("frame_ms", "plan_ms", "gpu_waits") + tuple(
+#: What a frame has as a whole rather than per item: its time, its CPU time and waits, its
+#: draw calls and occlusion passes (a group of copies is drawn together), and its surface
+#: lists.
+FRAME_KEYS = ("frame_ms", "plan_ms", "gpu_waits", "draw_calls", "occlusion_passes") + tuple(
     f.name for f in fields(FrameStats) if f.name.startswith("surface_"))
 #: What the items' statistics add up to in the frame's.
 _COUNTS = tuple(f.name for f in fields(FrameStats) if f.type is int and f.name not in FRAME_KEYS)

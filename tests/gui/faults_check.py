@@ -498,9 +498,10 @@ def tiny_budget():
           raised is None and tiny.get("pages_visible", 0) > 0
           and tiny.get("pages_overflow") == tiny.get("pages_visible")
           and set(tiny.get("points_drawn_per_level", {})) == {top}
-          and tiny.get("points_drawn") == tiny.get("pages_visible")
+          and tiny.get("points_selected") == tiny.get("pages_visible")
           and tiny.get("slots") == 0 and not errors and len(draws_since(mark)) >= 2,
-          f"{raised or ''}budget 0.001 MB: drawn {tiny.get('points_drawn')} points "
+          f"{raised or ''}budget 0.001 MB: {tiny.get('points_selected')} points selected, "
+          f"drawn {tiny.get('points_drawn')} (the rest hidden behind them) "
           f"({_level_text(tiny) if tiny else '-'}; level {top} is the coarsest), pages visible "
           f"{tiny.get('pages_visible')}, over the budget {tiny.get('pages_overflow')}, slots "
           f"{tiny.get('slots')}, GPU {tiny.get('gpu_bytes', 0) / 1e3:.1f} kB, uploaded "

@@ -132,10 +132,13 @@ def frame_stats(copies, label):
                "points_total": sum(s["points_total"] for s in stats.values()),
                "points_drawn": sum(s["points_drawn"] for s in stats.values()),
                "copies_drawn": sum(1 for s in stats.values() if s["points_drawn"]),
+               # selected, but every point behind nearer copies (culled on the GPU)
+               "copies_hidden": sum(1 for s in stats.values()
+                                    if s["points_selected"] and not s["points_drawn"]),
                "levels": sorted({int(level) for s in stats.values()
                                  for level in s["points_drawn_per_level"]}),
                "gpu_mb": round(max(s["gpu_bytes"] for s in stats.values()) / 1e6, 2),
-               "draw_calls": sum(s.get("draw_calls", 0) for s in stats.values()),
+               "draw_calls": next(iter(stats.values()))["draw_calls"],  # the frame's
                "memory_mb": peak_memory_mb()}
     RESULT["stats"].append(summary)
     save()
@@ -147,9 +150,11 @@ def full_view(obj, copies):
     centre, radius = (low + high) / 2, np.linalg.norm(high - low) / 2
     look(centre, (-0.45, 0.8, -0.4), 2.4 * radius)
     stats, full = yield from frame_stats(copies, "the lattice's full view")
-    check("full view: every copy counts its atoms (1.04 billion) and is drawn",
-          full["points_total"] == GRID ** 3 * COPIES_ATOMS and full["copies_drawn"] == len(copies),
-          f"{full['points_total']:,} atoms in {len(copies)} Empties; {full['copies_drawn']} drawn; "
+    check("full view: every copy counts its atoms (1.04 billion) and is drawn or hidden",
+          full["points_total"] == GRID ** 3 * COPIES_ATOMS and full["copies_drawn"] > 0
+          and full["copies_drawn"] + full["copies_hidden"] == len(copies),
+          f"{full['points_total']:,} atoms in {len(copies)} Empties; {full['copies_drawn']} drawn, "
+          f"{full['copies_hidden']} hidden behind nearer copies; "
           f"{full['points_drawn']:,} points at levels {full['levels']}; "
           f"{full['draw_calls']} draw calls; {full['seconds']} s")
     check("full view: coarse levels only, from GPU pages held once for all 64 copies",
