@@ -3,7 +3,9 @@
 in the ``bpy`` module, as ``blender -b`` would, and write the image and what the frame did.
 
 The data set is an Empty at scale 0.01 (1 Blender unit = 100 Å); the camera frames it whole
-(``--view full``) or one region of its near side (``--view close``), or is given exactly by
+(``--view full``), sees it whole from :data:`FAR_VIEW_DISTANCE` times as far (``--view far``:
+where its atoms are smaller than a pixel and coarse levels are drawn) or one region of its
+near side (``--view close``), or is given exactly by
 ``--camera-from`` (a JSON with ``view``, ``projection`` and ``size``, such as the ``camera``
 of an earlier ``--stats`` file).
 """
@@ -25,6 +27,8 @@ from .core.placement import MAX_GRID
 from .core.settings import FSTOP_RANGE, SETTINGS
 from .core.units import BLENDER_UNITS_PER_ANGSTROM as WORLD_SCALE
 _VIEW_DIRECTION = np.array([0.45, -0.75, 0.48])  # from the data set towards the camera
+#: ``--view far``: the full view's camera this many times as far from the data set's centre.
+FAR_VIEW_DISTANCE = 4.0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -74,7 +78,9 @@ def parse_arguments(argv=None):
     render.add_argument("--height", type=int, default=1080)
     render.add_argument("--lod", default="auto",
                         help="auto, distance, framerate, or a level such as 2 or 2.5")
-    render.add_argument("--view", choices=("full", "close"), default="full")
+    render.add_argument("--view", choices=("full", "far", "close"), default="full",
+                        help="the whole data set, the whole from 4 times as far, or a "
+                             "close-up of its near side (default full)")
     render.add_argument("--orthographic", action="store_true")
     render.add_argument("--camera-from", type=Path, help="JSON with view, projection, size")
     render.add_argument("--grid", type=int, default=1, metavar="N",
@@ -482,9 +488,11 @@ def _add_camera(scene, dataset, view, orthographic, size, grid=1):
     data = bpy.data.cameras.new("molod camera")
     aspect = size[0] / size[1]
     half_fov = data.angle / 2 if aspect >= 1 else math.atan(math.tan(data.angle / 2) * aspect)
-    if view == "full":
+    if view in ("full", "far"):
         target = centre
         distance = radius / math.sin(half_fov) * 1.02
+        if view == "far":
+            distance *= FAR_VIEW_DISTANCE
     else:
         # the nearest page along the view direction, seen from a few page sizes away
         page_centre = (dataset.box_min + dataset.box_max) / 2
@@ -495,7 +503,7 @@ def _add_camera(scene, dataset, view, orthographic, size, grid=1):
     location = target + direction * distance
     data.clip_start = max(distance - 2.2 * radius, 1e-3 * distance) * WORLD_SCALE
     # a close-up ends a few page sizes behind its region, as a user sets the clip end
-    depth = 2.2 * radius if view == "full" else 0.6 * extent
+    depth = 0.6 * extent if view == "close" else 2.2 * radius
     data.clip_end = (distance + depth) * WORLD_SCALE
     if orthographic:
         data.type = "ORTHO"

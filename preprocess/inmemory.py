@@ -16,8 +16,9 @@ from .clustering import clustered_pages
 from .instancing import placed_bounds
 from .lodfile import (ATOM_FIELDS, INSTANCE_DTYPE, OPTIONAL_ATOM_FIELDS, VERSION_INSTANCED,
                       LodWriter, atom_fields_crc, instance_table_crc)
-from .lodparts import (N_LEVELS, b_factor_table, check_positions, entity_table, file_metadata,
-                       page_summary, page_table)
+from .lodparts import (N_LEVELS, READ_OPTIONAL_FIELDS, b_factor_table, check_positions,
+                       displacement_section, entity_table, file_metadata, page_summary,
+                       page_table, visibility_table)
 from .octree import build_pages
 from .pointcode import unpack_points
 from .structure import Atoms
@@ -115,12 +116,17 @@ def _build(output, atoms, page_starts, page_depth, source, options, report, read
     """
     pages = _clustered(atoms, page_starts, options, report, output)
     report("writing", 0, 1)
-    fields = _atom_fields(atoms)
-    table = page_table([page_summary(page) for page in pages], page_depth,
-                       _atom_crcs(fields, page_starts))
-    metadata = file_metadata(len(atoms), _atom_tables(atoms), table, source, options, read)
+    # the visibility comes from the pages' clustering, the other fields from the atoms
+    fields = dict(_atom_fields(atoms),
+                  visibility=np.concatenate([page["visibility"] for page in pages]))
+    summaries = [page_summary(page) for page in pages]
+    table = page_table(summaries, page_depth, _atom_crcs(fields, page_starts))
+    displacement, displacement_table = displacement_section(summaries)
+    metadata = file_metadata(len(atoms), dict(_atom_tables(atoms), visibility=visibility_table()),
+                             table, source, options, read)
+    metadata["displacement"] = displacement_table
     extra = {} if extra_sections is None else extra_sections(metadata, pages)
-    _write(output, table, pages, fields, metadata, extra)
+    _write(output, table, pages, fields, metadata, {"displacement": displacement, **extra})
     report("done", 1, 1)
     return metadata
 
@@ -188,9 +194,10 @@ def _atom_crcs(fields, page_starts):
 
 def _atom_fields(atoms):
     """The per-atom sections of `atoms`: those of :data:`.lodfile.ATOM_FIELDS` and the
-    optional ones the atoms have (residue names, entities, B-factors)."""
+    optional ones the atoms have (residue names, entities, B-factors; the visibility is the
+    clustering's)."""
     return {name: getattr(atoms, name).astype(dtype) for name, dtype in
-            (*ATOM_FIELDS.items(), *OPTIONAL_ATOM_FIELDS.items())
+            (*ATOM_FIELDS.items(), *((n, OPTIONAL_ATOM_FIELDS[n]) for n in READ_OPTIONAL_FIELDS))
             if getattr(atoms, name) is not None}
 
 

@@ -23,7 +23,13 @@ One dendrogram per page (fastcluster's stored-data ``linkage_vector``, no n² ma
   the largest value over the page bounds the Hausdorff distance (Å) between the union of the
   atoms and the union of the level's spheres, for any radius R: every atom lies within that
   distance of its own sphere and every point of a sphere within it of any one of its atoms.
-  It is computed from the R of the rule in use. The mean is the typical displacement.
+  It is computed from the R of the rule in use. The mean is the typical deviation.
+* Each level records, too, its mean displacement: the mean over the atoms of ``|p_i - c|``, how
+  far an atom's centre lies from its sphere's. It predicts the picture: seen from where an atom
+  is under about 0.3 px across, the level whose displacement is a third of a pixel looks as
+  close to the converged picture of the atoms as the atoms do at one sample per pixel, on
+  every structure measured, where the largest error varies twofold (Auto counts it so,
+  ``molod_addon/core/lod.py``; docs/benchmarks.md, "Which error predicts the picture").
 """
 
 from dataclasses import dataclass
@@ -64,6 +70,8 @@ class Level:
         down to level 0; later stages colour a point by it.
     error_max, error_mean : float
         Largest and mean ``|p_i - c| + |R - r_i|`` over the page's atoms, Å.
+    displacement_mean : float
+        Mean ``|p_i - c|`` over the page's atoms, Å.
     """
 
     position: np.ndarray
@@ -73,6 +81,7 @@ class Level:
     atom: np.ndarray
     error_max: float
     error_mean: float
+    displacement_mean: float
 
 
 def page_levels(position, radius, method="centroid", cutoffs=CUTOFFS,
@@ -119,9 +128,10 @@ def page_levels(position, radius, method="centroid", cutoffs=CUTOFFS,
 
 
 def _spheres(labels, position, radius, rule="eq3.2"):
-    """Centre, radius and (largest, mean) error of each cluster of every level, from the
-    cluster of each atom per level (`labels`, (n_levels, n)): the atoms themselves at level
-    0, the clusters' radii by `rule`, the last level one sphere around everything below it."""
+    """Centre, radius and (largest error, mean error, mean displacement) of each cluster of
+    every level, from the cluster of each atom per level (`labels`, (n_levels, n)): the atoms
+    themselves at level 0, the clusters' radii by `rule`, the last level one sphere around
+    everything below it."""
     centres, radii, errors = [], [], []
     for level, label in enumerate(labels):
         centre = _means(label, position)
@@ -137,7 +147,7 @@ def _spheres(labels, position, radius, rule="eq3.2"):
         error = distance + np.abs(sphere[label] - radius)
         centres.append(centre)
         radii.append(sphere)
-        errors.append((float(error.max()), float(error.mean())))
+        errors.append((float(error.max()), float(error.mean()), float(distance.mean())))
     return centres, radii, errors
 
 

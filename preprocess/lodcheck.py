@@ -21,7 +21,8 @@ from .pointcode import MAX_PARENT_ID, unpack_points
 
 __all__ = ["FileDefect", "SCHEMA", "OPTIONAL_PARAMETERS", "OPTIONAL_SCHEMA", "INSTANCED_SCHEMA",
            "MAX_LEVELS", "MAX_INSTANCES", "check_metadata", "check_sections", "check_page_table",
-           "check_page_level", "check_points_in_box", "check_atom_fields", "check_instances"]
+           "check_page_level", "check_points_in_box", "check_atom_fields", "check_displacement",
+           "check_instances"]
 
 #: The most levels a file may have (the build writes 7).
 MAX_LEVELS = 32
@@ -61,12 +62,17 @@ SCHEMA = {
 OPTIONAL_PARAMETERS = {"radius_rule": str}
 #: The optional metadata tables, checked like :data:`SCHEMA` where a file has them. Each comes
 #: with one optional per-atom section (:data:`.lodfile.OPTIONAL_ATOM_FIELDS`): residue names
-#: (indexed by ``residue_name``), entities (by ``entity``) and the B-factors' percentiles
-#: (Å², of the ``b_factor`` section). Files built before they existed have none of them.
+#: (indexed by ``residue_name``), entities (by ``entity``), the B-factors' percentiles
+#: (Å², of the ``b_factor`` section) and how the ``visibility`` section was measured (the
+#: directions and the grid's cell in Å, :mod:`.visibility`; molod preprocess 0.5). Files
+#: built before they existed have none of them. The ``displacement`` table comes with the
+#: per-page section of that name (:data:`.lodfile.OPTIONAL_PAGE_SECTIONS`): its CRC-32.
 OPTIONAL_SCHEMA = {
     "residue_names": [str],
     "entities": [{"id": str, "description": str}],
     "b_factor": {"p5": _NUMBER, "p95": _NUMBER, "min": _NUMBER, "max": _NUMBER},
+    "visibility": {"directions": int, "cell_angstrom": _NUMBER},
+    "displacement": {"crc": int},
 }
 #: The fields of an instanced file (version 2), checked like :data:`SCHEMA`: each prototype's
 #: page range, atoms, chains and instances, and the instances' count and atoms (every copy's).
@@ -139,6 +145,9 @@ def check_metadata(metadata, version=1):
     for key in ("residue_names", "entities"):  # codes of two bytes
         if len(metadata.get(key, ())) > _U2_TABLE:
             raise FileDefect(f"{len(metadata[key])} {key} (at most {_U2_TABLE})")
+    if "visibility" in metadata and not (metadata["visibility"]["directions"] >= 1
+                                         and metadata["visibility"]["cell_angstrom"] > 0):
+        raise FileDefect("visibility: no directions, or a cell that is not positive")
     if "b_factor" in metadata and not (metadata["b_factor"]["min"] <= metadata["b_factor"]["p5"]
                                        <= metadata["b_factor"]["p95"]
                                        <= metadata["b_factor"]["max"]):
@@ -348,6 +357,31 @@ def check_atom_fields(fields, n_elements, n_chains, n_residue_names=0, n_entitie
             raise FileDefect(f"{name} index out of range")
     if "b_factor" in fields and not np.isfinite(fields["b_factor"]).all():
         raise FileDefect("b_factor not finite")
+
+
+def check_displacement(values, error_mean):
+    """
+    Check the ``displacement`` section: every page's mean displacement at every level finite,
+    not negative, 0 at level 0 (the atoms are their own spheres) and at most the level's mean
+    error (which adds to each atom's displacement the difference of its radius and its
+    sphere's): what Auto counts cannot say a level is farther from its atoms than it is.
+
+    Parameters
+    ----------
+    values : ndarray, dtype=float32, shape=(n_pages, n_levels), Å
+    error_mean : ndarray, dtype=float32, shape=(n_pages, n_levels), Å
+        The page table's ``error_mean`` (checked by :func:`check_page_table`).
+
+    Raises
+    ------
+    FileDefect
+    """
+    if not (np.isfinite(values).all() and (values >= 0).all()):
+        raise FileDefect("a mean displacement is negative or not finite")
+    if values.shape[1] and (values[:, 0] != 0).any():
+        raise FileDefect("a mean displacement at level 0 is not 0")
+    if (values > error_mean * (1 + 1e-5) + 1e-6).any():
+        raise FileDefect("a mean displacement is larger than its level's mean error")
 
 
 def check_instances(metadata, pages, instances, chains):

@@ -10,11 +10,16 @@ Layout (all little-endian, every section aligned to 64 bytes)::
     element, chain, residue
                per atom (level 0, page after page): element code (u1), chain index (u4),
                residue number (i4)
-    residue_name, entity, b_factor
+    residue_name, entity, b_factor, visibility
                optional, per atom as above: residue name code (u2, into the metadata's
                ``residue_names``), entity index (u2, into ``entities``), B-factor (f4, Å²;
-               its percentiles in ``b_factor``); a file has each exactly when its metadata
-               has that table
+               its percentiles in ``b_factor``), the share of the atom seen from outside its
+               page (u1, 0..255 for 0..1, :mod:`.visibility`; how in ``visibility``); a file
+               has each exactly when its metadata has that table
+    displacement
+               optional, per page and level (f4, Å, (pages, levels)): the mean distance of
+               the page's atoms from their sphere's centre, what Auto counts (files built by
+               molod preprocess 0.5 on; the metadata's ``displacement`` gives its CRC-32)
     instances, instance_chains
                version 2 (instanced) only: one record per instance (:data:`INSTANCE_DTYPE`:
                its prototype and transform) and the assembly chain of each instance's chains
@@ -44,13 +49,14 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError, LodFormatError
-from .lodcheck import (FileDefect, check_atom_fields, check_instances, check_metadata,
-                       check_page_level, check_page_table, check_points_in_box,
+from .lodcheck import (FileDefect, check_atom_fields, check_displacement, check_instances,
+                       check_metadata, check_page_level, check_page_table, check_points_in_box,
                        check_sections)
 
 __all__ = ["MAGIC", "VERSION_FLAT", "VERSION_INSTANCED", "ATOM_FIELDS",
-           "OPTIONAL_ATOM_FIELDS", "OPTIONAL_TABLES", "INSTANCE_DTYPE", "page_dtype",
-           "optional_fields", "instance_table_crc", "checked_output", "LodWriter", "LodFile"]
+           "OPTIONAL_ATOM_FIELDS", "OPTIONAL_TABLES", "OPTIONAL_PAGE_SECTIONS", "INSTANCE_DTYPE",
+           "page_dtype", "optional_fields", "instance_table_crc", "checked_output", "LodWriter",
+           "LodFile"]
 
 MAGIC = b"MOLODLOD"
 #: Files of atoms as placed, and instanced files; molod reads both.
@@ -67,9 +73,12 @@ ATOM_FIELDS = {"element": np.dtype("u1"), "chain": np.dtype("<u4"), "residue": n
 #: Optional per-atom sections, their dtypes and the metadata table each comes with (a file
 #: has the section exactly when its metadata has the table; see :data:`.lodcheck.OPTIONAL_SCHEMA`).
 OPTIONAL_ATOM_FIELDS = {"residue_name": np.dtype("<u2"), "entity": np.dtype("<u2"),
-                        "b_factor": np.dtype("<f4")}
+                        "b_factor": np.dtype("<f4"), "visibility": np.dtype("u1")}
 OPTIONAL_TABLES = {"residue_name": "residue_names", "entity": "entities",
-                   "b_factor": "b_factor"}
+                   "b_factor": "b_factor", "visibility": "visibility"}
+#: Optional sections of one value per page and level, each with a metadata table of the same
+#: name (its CRC-32: the page table's CRC does not cover it).
+OPTIONAL_PAGE_SECTIONS = {"displacement": np.dtype("<f4")}
 _ATOM_INDEX_DTYPE = np.dtype("<u2")
 
 
@@ -267,6 +276,9 @@ class LodFile:
         built before them.
     instances : ndarray of :data:`INSTANCE_DTYPE`, shape=(k,), or None
         The instance table of a version 2 file; None for version 1.
+    displacement : ndarray, dtype=float32, shape=(n_pages, n_levels), or None
+        The mean displacement of each page's atoms at each level (Å); None for files built
+        before molod preprocess 0.5.
     instance_chains : ndarray, dtype=uint32, or None
         The assembly chain of each instance's chains, instance after instance.
     prototype_pages : ndarray, dtype=int64, shape=(n_prototypes, 2), or None
@@ -317,7 +329,7 @@ class LodFile:
             self.n_levels = len(self.metadata["levels"])
             expected = _expected_sections(self.metadata, page_dtype(self.n_levels))
             check_sections(self.metadata["sections"], expected, _HEADER_SIZE, meta_offset,
-                           OPTIONAL_TABLES)
+                           {**OPTIONAL_TABLES, **{name: name for name in OPTIONAL_PAGE_SECTIONS}})
         except FileDefect as defect:
             raise LodFormatError(f"{self.path}: corrupt metadata ({defect})") from None
         self._sections = {name: (self.metadata["sections"][name]["offset"], dtype, shape)
@@ -329,6 +341,9 @@ class LodFile:
             check_page_table(self.pages, self.metadata)
         except FileDefect as defect:
             raise LodFormatError(f"{self.path}: corrupt page table ({defect})") from None
+        self.displacement = None
+        if "displacement" in self.metadata:
+            self._open_displacement()
         self._verified = np.zeros((len(self.pages), self.n_levels), bool)
         self._atoms_verified = np.zeros(len(self.pages), bool)
         #: The optional per-atom fields the file has (:data:`OPTIONAL_ATOM_FIELDS`).
@@ -338,6 +353,18 @@ class LodFile:
         self._page_chains = np.full(len(self.pages), len(self.metadata["chain_names"]))
         if version == VERSION_INSTANCED:
             self._open_instances()
+
+    def _open_displacement(self):
+        """Read the ``displacement`` section and check it: its CRC, and finite values
+        (:func:`.lodcheck.check_displacement`)."""
+        values = self._rows("displacement", 0, len(self.pages))
+        if zlib.crc32(values.tobytes()) != self.metadata["displacement"]["crc"]:
+            raise LodFormatError(f"{self.path}: corrupt displacement (checksum mismatch)")
+        try:
+            check_displacement(values, self.pages["error_mean"])
+        except FileDefect as defect:
+            raise LodFormatError(f"{self.path}: corrupt displacement ({defect})") from None
+        self.displacement = values
 
     def _open_instances(self):
         metadata = self.metadata
@@ -515,6 +542,9 @@ def _expected_sections(metadata, page_record):
         sections[name] = (dtype, (metadata["atoms"],))
     for name in optional_fields(metadata):
         sections[name] = (OPTIONAL_ATOM_FIELDS[name], (metadata["atoms"],))
+    for name, dtype in OPTIONAL_PAGE_SECTIONS.items():
+        if name in metadata:
+            sections[name] = (dtype, (metadata["pages"], len(metadata["levels"])))
     if "instances" in metadata:
         count = metadata["instances"]["count"]
         chains = sum(len(p["chains"]) * p["instances"] for p in metadata["prototypes"])

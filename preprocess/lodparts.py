@@ -2,7 +2,8 @@
 What every way of building a ``.lod`` file shares: the options a build is given
 (:class:`BuildOptions`), one page's levels packed as they are stored (:func:`pack_page`), the
 page table (:func:`page_summary`, :func:`page_table`), the metadata (:func:`file_metadata`,
-:func:`entity_table`, :func:`b_factor_table`, :func:`atom_bounds`, :func:`described_file`) and
+:func:`entity_table`, :func:`b_factor_table`, :func:`visibility_table`, :func:`atom_bounds`,
+:func:`described_file`) and
 the check every build makes of its atoms before it computes anything
 (:func:`check_positions`).
 
@@ -24,19 +25,25 @@ from .errors import InputError
 from .formats import MAX_ASSEMBLY_ATOMS, MAX_COORDINATE
 from .instancing import round_outward
 from .levels import CUTOFFS, DEFAULT_RADIUS_RULE, METHODS, RADIUS_RULES, page_levels
-from .lodfile import VERSION_FLAT, page_dtype, page_level_crc
+from .lodfile import OPTIONAL_ATOM_FIELDS, VERSION_FLAT, page_dtype, page_level_crc
 from .octree import MAX_ATOMS_PER_PAGE
 from .pointcode import RADIUS_MAX, RADIUS_MIN, pack_points, unpack_points
+from .visibility import CELL_ANGSTROM, DIRECTIONS, visible_fraction
 
 __all__ = ["DEFAULT_METHOD", "N_LEVELS", "BuildOptions", "pack_page", "page_summary",
-           "page_table", "file_metadata", "entity_table", "b_factor_table", "atom_bounds",
-           "described_file", "file_sha256", "check_positions"]
+           "page_table", "displacement_section", "file_metadata", "entity_table", "b_factor_table", "visibility_table",
+           "atom_bounds", "described_file", "file_sha256", "check_positions",
+           "MEASURED_FIELDS", "READ_OPTIONAL_FIELDS"]
 
 #: Linkage used unless asked otherwise; chosen from `make bench-preprocess`
 #: (docs/benchmarks.md).
 DEFAULT_METHOD = "centroid"
 #: Levels of every page: the atoms, one per cut of :data:`.levels.CUTOFFS`, one sphere.
 N_LEVELS = len(CUTOFFS) + 2
+#: The optional per-atom fields a build measures as it clusters each page
+#: (:func:`pack_page`), which every file built since has; the others come with the atoms read.
+MEASURED_FIELDS = ("visibility",)
+READ_OPTIONAL_FIELDS = tuple(name for name in OPTIONAL_ATOM_FIELDS if name not in MEASURED_FIELDS)
 
 
 @dataclass(frozen=True)
@@ -105,7 +112,9 @@ class BuildOptions:
 def pack_page(page_position, page_radius, method, radius_rule):
     """
     Levels of one page, packed as they are stored: a dict of per-level lists (``points``,
-    ``atom``, ``crc``, ``level_box_min``, ``level_box_max``, ``error_max``, ``error_mean``).
+    ``atom``, ``crc``, ``level_box_min``, ``level_box_max``, ``error_max``, ``error_mean``,
+    ``displacement_mean``) and the ``visibility`` of its atoms (u1, 0..255 for the share seen from outside the page,
+    :func:`.visibility.visible_fraction`).
 
     `page_position` (float32, shape (n, 3), Å) and `page_radius` (float32, shape (n,), Å)
     are the page's atoms; the local workers and the Dask tasks both call this, so that the
@@ -131,6 +140,8 @@ def pack_page(page_position, page_radius, method, radius_rule):
         "level_box_min": box_min, "level_box_max": box_max,
         "error_max": [level.error_max for level in levels],
         "error_mean": [level.error_mean for level in levels],
+        "displacement_mean": [level.displacement_mean for level in levels],
+        "visibility": np.rint(255 * visible_fraction(page_position, page_radius)).astype("u1"),
     }
 
 
@@ -139,10 +150,21 @@ _LEVEL_COLUMNS = ("error_max", "error_mean", "crc", "level_box_min", "level_box_
 
 
 def page_summary(page):
-    """What the page table needs of a :func:`pack_page` result: the point count of each
-    level and the per-level columns, without the points."""
+    """What the page table and the ``displacement`` section need of a :func:`pack_page`
+    result: the point count of each level and the per-level columns, without the points."""
     return {"count": [len(points) for points in page["points"]],
-            **{name: page[name] for name in _LEVEL_COLUMNS}}
+            **{name: page[name] for name in (*_LEVEL_COLUMNS, "displacement_mean")}}
+
+
+def displacement_section(pages):
+    """
+    The ``displacement`` section of clustered pages (their :func:`page_summary`): the mean
+    displacement of each page's atoms at each level (Å, f4, (pages, levels)), and the
+    metadata's ``displacement`` table that comes with it (its CRC-32).
+    """
+    values = np.array([page["displacement_mean"] for page in pages], "<f4").reshape(
+        -1, N_LEVELS)
+    return values, {"crc": zlib.crc32(values.tobytes())}
 
 
 def page_table(pages, page_depth, atom_crc):
@@ -228,6 +250,12 @@ def entity_table(entities):
 def b_factor_table(p5, p95, low, high):
     """The metadata's ``b_factor``: 5th and 95th percentiles, least and greatest (Å²)."""
     return {"p5": float(p5), "p95": float(p95), "min": float(low), "max": float(high)}
+
+
+def visibility_table():
+    """The metadata's ``visibility``: how the ``visibility`` section was measured (the
+    directions of :data:`.visibility.DIRECTIONS`, each both ways, and the grid's cell, Å)."""
+    return {"directions": 2 * len(DIRECTIONS), "cell_angstrom": CELL_ANGSTROM}
 
 
 def atom_bounds(low, high):

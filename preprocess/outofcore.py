@@ -31,6 +31,7 @@ same atoms (tested).
 """
 
 import os
+import zlib
 from contextlib import ExitStack, closing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,8 +41,9 @@ import numpy as np
 from .clustering import check_scheduler, clustered_pages
 from .errors import InputError
 from .lodfile import ATOM_FIELDS, OPTIONAL_ATOM_FIELDS, LodWriter, atom_fields_crc
-from .lodparts import (N_LEVELS, b_factor_table, check_positions, entity_table,
-                       file_metadata, page_summary, page_table)
+from .lodparts import (N_LEVELS, READ_OPTIONAL_FIELDS, b_factor_table, check_positions,
+                       displacement_section, entity_table, file_metadata, page_summary,
+                       page_table, visibility_table)
 from .octree import build_pages
 from .temporaries import Held, remove_stale_temporaries
 
@@ -122,7 +124,7 @@ class _Spilled:
     low: np.ndarray = field(default_factory=lambda: np.full(3, np.inf, np.float32))
     high: np.ndarray = field(default_factory=lambda: np.full(3, -np.inf, np.float32))
     tables: dict = field(default_factory=lambda: {name: {} for name in _TABLES})
-    present: dict = field(default_factory=lambda: dict.fromkeys(OPTIONAL_ATOM_FIELDS, True))
+    present: dict = field(default_factory=lambda: dict.fromkeys(READ_OPTIONAL_FIELDS, True))
 
 
 def build_from_chunks(chunks, output, source, in_core_atoms, options, progress=None, read=None,
@@ -171,7 +173,7 @@ def build_from_chunks(chunks, output, source, in_core_atoms, options, progress=N
         if spilled.count == 0:
             raise InputError(f"{source.get('name') or output}: contains no atoms")
         tables, codes = _final_tables(spilled, table_order or {})
-        fields = [*ATOM_FIELDS, *(name for name in OPTIONAL_ATOM_FIELDS
+        fields = [*ATOM_FIELDS, *(name for name in READ_OPTIONAL_FIELDS
                                   if spilled.present[name])]
         report("dividing into pages", 0, spilled.count)
         paging = _Paging(folder, fields, codes, report, spilled.count)
@@ -179,15 +181,19 @@ def build_from_chunks(chunks, output, source, in_core_atoms, options, progress=N
             _divide(spilled, options.max_atoms_per_page,
                     max(in_core_atoms, options.max_atoms_per_page), paging)
         page_starts = np.array(paging.starts + [spilled.count], np.int64)
-        summaries, spill_rows = _cluster(folder, page_starts, options, report, output)
+        summaries, spill_rows, visibility_crcs = _cluster(folder, page_starts, options, report,
+                                                          output, paging.atom_crcs)
         report("writing", 0, 1)
-        table = page_table(summaries, np.array(paging.depths, np.uint8),
-                            np.array(paging.atom_crcs, np.uint32))
+        table = page_table(summaries, np.array(paging.depths, np.uint8), visibility_crcs)
         if "b_factor" in fields:
             tables["b_factor"] = _b_factor_table(folder / "paged.b_factor", spilled.count)
+        tables["visibility"] = visibility_table()
+        fields.append("visibility")  # the last of the file's atom fields, as in memory
         metadata = file_metadata(spilled.count, tables, table, source, options,
                                  None if read is None else read())
-        _write(output, folder, table, spill_rows, fields, spilled.count, metadata)
+        displacement, metadata["displacement"] = displacement_section(summaries)
+        _write(output, folder, table, spill_rows, fields, spilled.count, metadata,
+               displacement)
     except OSError as error:  # a full disk, a file that cannot be read: one line
         raise InputError(f"{output}: out-of-core build stopped: {error.strerror or error}"
                          f" ({error.filename or folder})") from None
@@ -219,7 +225,7 @@ def _spill(chunks, folder, name):
                 lookup = np.array([known.setdefault(_entry(entry), len(known))
                                    for entry in names], np.uint32)
                 records[column] = lookup[getattr(chunk, column)]
-            for optional in OPTIONAL_ATOM_FIELDS:
+            for optional in READ_OPTIONAL_FIELDS:
                 present = getattr(chunk, optional) is not None
                 spilled.present[optional] &= present
                 if present and optional == "b_factor":
@@ -366,11 +372,12 @@ def _divide(spilled, max_atoms_per_page, in_core_atoms, paging):
         path.unlink()
 
 
-def _cluster(folder, page_starts, options, report, output):
+def _cluster(folder, page_starts, options, report, output, atom_crcs):
     """
     Stage 3: cluster every page from the paged files, appending each page's points and
-    representative atoms to ``level-L.points`` and ``level-L.atom`` as it comes back
-    (`output`: the ``.lod``, as an error names it).
+    representative atoms to ``level-L.points`` and ``level-L.atom`` as it comes back, and
+    writing its atoms' visibility in page order to ``paged.visibility`` (`output`: the
+    ``.lod``, as an error names it).
 
     Returns
     -------
@@ -378,16 +385,21 @@ def _cluster(folder, page_starts, options, report, output):
         :func:`.lodparts.page_summary` of each page, in page order.
     spill_rows : ndarray, dtype=int64, shape=(pages, levels)
         The first row of each page's points in each level's files.
+    atom_crcs : ndarray, dtype=uint32, shape=(pages,)
+        Each page's atom CRC: `atom_crcs` (those of the fields read) continued over its
+        visibility, the last field (:func:`.lodfile.atom_fields_crc`).
     """
     n_pages = len(page_starts) - 1
     summaries = [None] * n_pages
     spill_rows = np.zeros((n_pages, N_LEVELS), np.int64)
+    crcs = np.array(atom_crcs, np.uint32)
     rows = np.zeros(N_LEVELS, np.int64)
     with ExitStack() as stack:
         points = [stack.enter_context(open(folder / f"level-{level}.points", "wb"))
                   for level in range(N_LEVELS)]
         atoms = [stack.enter_context(open(folder / f"level-{level}.atom", "wb"))
                  for level in range(N_LEVELS)]
+        visibility = stack.enter_context(open(folder / "paged.visibility", "wb"))
         clustered = stack.enter_context(closing(clustered_pages(
             PagedAtoms(folder, page_starts), page_starts, options, report, output)))
         for index, page in clustered:
@@ -397,10 +409,13 @@ def _cluster(folder, page_starts, options, report, output):
                 points[level].write(memoryview(page["points"][level]).cast("B"))
                 atoms[level].write(memoryview(page["atom"][level]).cast("B"))
                 rows[level] += len(page["atom"][level])
-    return summaries, spill_rows
+            visibility.seek(int(page_starts[index]))  # pages may come back in any order
+            visibility.write(memoryview(page["visibility"]).cast("B"))
+            crcs[index] = zlib.crc32(page["visibility"].tobytes(), int(crcs[index]))
+    return summaries, spill_rows, crcs
 
 
-def _write(output, folder, table, spill_rows, fields, n_atoms, metadata):
+def _write(output, folder, table, spill_rows, fields, n_atoms, metadata, displacement):
     """Stage 4: the ``.lod`` from the spill files, section by section in the order of
     :func:`.inmemory._write`, a page (or a chunk of atoms) at a time."""
     counts = table["count"].astype(np.int64)
@@ -418,6 +433,7 @@ def _write(output, folder, table, spill_rows, fields, n_atoms, metadata):
             dtype = _field_dtype(name)
             writer.write_section_chunks(name, dtype, (n_atoms,),
                                         _chunks(folder / f"paged.{name}", dtype, n_atoms))
+        writer.write_section("displacement", displacement)
         writer.finish(metadata)
 
 

@@ -1,4 +1,6 @@
-/* Ray-traced sphere: exact depth, view-space normal, Lambert + rim shading. */
+/* Ray-traced sphere: exact depth, view-space normal, Lambert + rim shading averaged over what
+ * one pixel covers of the atoms the sphere stands for (shade_footprint: a coarse point's atoms
+ * are taken to be ATOM_RADIUS Å in radius, an atom is its own sphere). */
 
 void main()
 {
@@ -20,6 +22,10 @@ void main()
   gl_FragDepth = depth;
 
   vec3 normal = (hit - vCentre) / vRadius;
-  outColor = vec4(shade(vColor.rgb, normal, direction), 1.0);
+  /* pixels per view unit at the sphere's depth; uScale is view units per A */
+  float pixels_per_unit = 0.5 * frame.viewport.w * frame.projection[1][1]
+                          / (frame.projection[3][3] == 0.0 ? max(-vCentre.z, 1e-20) : 1.0);
+  float atom_px = min(vRadius, ATOM_RADIUS * uScale) * pixels_per_unit;
+  outColor = vec4(shade_footprint(vColor.rgb, normal, direction, atom_px), 1.0);
   outNormal = vec4(normal * 0.5 + 0.5, 1.0);
 }

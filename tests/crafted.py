@@ -69,6 +69,16 @@ class Crafted:
             self.rows("instances", np.dtype(INSTANCE_DTYPE)),
             self.rows("instance_chains", np.dtype("<u4")))
 
+    def as_before_0_5(self):
+        """The file as molod preprocess < 0.5 wrote it: no ``visibility`` or ``displacement``
+        section or table, the pages' atom CRCs without the visibility (the bytes stay,
+        unreferenced)."""
+        for name in ("visibility", "displacement"):
+            del self.metadata["sections"][name], self.metadata[name]
+        for page in range(len(self.pages)):
+            self.recompute_atoms(page)
+        return self
+
     def write(self, blob=None):
         start = self.pages_offset
         self.data[start:start + self.pages.nbytes] = self.pages.tobytes()

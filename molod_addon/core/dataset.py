@@ -14,8 +14,15 @@ from . import palette
 from ._preprocess import LodFile, as_matrices, transformed_boxes
 from .colouring import SCHEME_NEEDS, SCHEMES, Colouring, chain_groups
 from .frustum import BoxHierarchy
+from .lod import level_errors
 
-__all__ = ["Dataset"]
+__all__ = ["Dataset", "SEEN_FLOOR"]
+
+#: What an atom hidden from every direction counts for in a coarse point's mean colour, against
+#: 1 more for one seen whole (``visibility``): measured on 1sva against converged pictures
+#: where Auto draws each level (docs/benchmarks.md, "Colour of coarse levels"): 0.1 is nearer
+#: than 0 (the seen atoms alone) and than counting every atom alike.
+SEEN_FLOOR = 0.1
 
 
 #: The first molod preprocess that stored residue names, entities and B-factors.
@@ -70,8 +77,10 @@ class Dataset:
     counts : ndarray, dtype=int64, shape=(n_pages, n_levels)
         Points per page and level.
     error : ndarray, dtype=float32, shape=(n_pages, n_levels)
-        Largest deviation of each level's spheres from their atoms (Å): the Hausdorff
-        distance between an atom's ball and its sphere, at most; see :mod:`preprocess.levels`.
+        The error Auto counts for each level (Å, :func:`.lod.level_errors`): three times the
+        mean displacement of its atoms from their spheres' centres, or, in files built before
+        molod preprocess 0.5, the largest deviation of its spheres from their atoms (the
+        Hausdorff bound; see :mod:`preprocess.levels`).
     """
 
     def __init__(self, path):
@@ -84,7 +93,7 @@ class Dataset:
         self._place_pages(pages)
         self.n_pages = len(self.stored_page)
         self.counts = pages["count"].astype(np.int64)[self.stored_page]
-        self.error = pages["error_max"][self.stored_page]
+        self.error = level_errors(pages["error_max"], self._lod.displacement)[self.stored_page]
         self._element_colours = palette.element_colours(self.metadata["element_symbols"])
         self._residue_colours = palette.residue_colours(self.metadata.get("residue_names", ()))
         self._gone = False
@@ -346,9 +355,12 @@ class Dataset:
         An atom takes its scheme's colour, or its chain group's colour of the user's; a coarse
         point (a cluster) takes, by the MAJORITY rule, the colour most of its shown atoms
         have (ties go to its representative atom's), by the MEAN rule their mean colour in
-        linear light; by B-factor, the colour of its shown atoms' mean B-factor (where most
-        of them are not in a colour of the user's). A point is hidden (alpha 0) when most of
-        its atoms are in hidden chain groups.
+        linear light as they are seen: each atom counts by :data:`SEEN_FLOOR` plus the share
+        of it seen from outside its page (the file's ``visibility``; equally in files built
+        before it), so that a cluster shows the colour of its surface rather than of the
+        atoms buried under it; by B-factor, the colour of its shown atoms' mean B-factor,
+        counted the same way (where most of them are not in a colour of the user's). A point
+        is hidden (alpha 0) when most of its atoms are in hidden chain groups.
 
         Parameters
         ----------
@@ -392,13 +404,15 @@ class Dataset:
         cluster = self._atom_clusters(page, level)
         n_points = int(self.counts[page, level])
         kept = slice(None) if shown is None else shown
+        seen = None if "visibility" not in fields else (
+            SEEN_FLOOR + fields["visibility"][kept] / 255.0)
         preferred = atom_words[self._lod.representative_atoms(int(self.stored_page[page]),
                                                               level)]
         if scheme == "BFACTOR":
             words = self._bfactor_clusters(fields["b_factor"], own, cluster, kept, n_points,
-                                           preferred)
+                                           preferred, seen)
         elif colouring.coarse == "MEAN":
-            words = palette.mean_colours(atom_words[kept], cluster[kept], n_points)
+            words = palette.mean_colours(atom_words[kept], cluster[kept], n_points, seen)
         else:
             words = palette.majority_colours(atom_words[kept], cluster[kept], n_points,
                                              preferred)
@@ -479,15 +493,18 @@ class Dataset:
             return self._residue_colours[fields["residue_name"]]
         return palette.entity_colours(fields["entity"])
 
-    def _bfactor_clusters(self, b_factor, own, cluster, kept, n_points, preferred):
-        """By B-factor, the colour of each cluster's mean B-factor over its shown atoms,
-        or, where most of those are in a colour of the user's, the most frequent of those."""
+    def _bfactor_clusters(self, b_factor, own, cluster, kept, n_points, preferred, seen=None):
+        """By B-factor, the colour of each cluster's mean B-factor over its shown atoms
+        (each counted by `seen`, float (shown atoms,), or equally), or, where most of those
+        are in a colour of the user's, the most frequent of those."""
         b_factor, cluster_kept = b_factor[kept].astype(np.float64), cluster[kept]
         free = np.ones(len(cluster_kept), bool) if own is None else own[kept] == 0
-        count = np.bincount(cluster_kept[free], minlength=n_points)
-        total = np.bincount(cluster_kept[free], b_factor[free], minlength=n_points)
+        weight = np.ones(len(cluster_kept)) if seen is None else seen
+        count = np.bincount(cluster_kept[free], weight[free], minlength=n_points)
+        total = np.bincount(cluster_kept[free], b_factor[free] * weight[free],
+                            minlength=n_points)
         low, high = self.bfactor_range
-        words = palette.bfactor_colours(total / np.maximum(count, 1), low, high)
+        words = palette.bfactor_colours(total / np.where(count > 0, count, 1), low, high)
         if own is None:
             return words
         owned = ~free

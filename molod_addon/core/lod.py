@@ -8,12 +8,14 @@ for the page, its fraction is how far the page has blended towards ``L + 1``. No
 Modes
 -----
 AUTO
-    Per page, the coarsest level whose recorded error (the largest deviation of a sphere from
-    its atoms) projects to at most ``error_pixels`` on screen at the page's nearest point. A
-    page blends towards the next level only while that level's error is within the last
-    quarter of the budget, so pages blend as the camera moves and a page stays exactly at a
-    level until the next one nearly fits. This is how "model no more than a scene needs" is
-    met.
+    Per page, the coarsest level whose error (:func:`level_errors`: three times the mean
+    displacement of its atoms from their spheres' centres, calibrated against converged
+    pictures; the largest deviation of a sphere from its atoms in files built before the
+    displacement was stored) projects to at most ``error_pixels`` on screen at the page's
+    nearest point. A page blends towards the next level only while that level's error is
+    within the last quarter of the budget, so pages blend as the camera moves and a page
+    stays exactly at a level until the next one nearly fits. This is how "model no more than
+    a scene needs" is met.
 MANUAL
     One render level (a float, at least the basic level) for every page.
 DISTANCE
@@ -40,7 +42,7 @@ import numpy as np
 from .settings import setting
 
 __all__ = ["MODES", "LodSettings", "FrameRateLevel", "FrameRateState", "page_levels",
-           "auto_levels", "BLEND_START", "FRAME_WINDOW_SECONDS", "FRAME_WINDOW_FRAMES",
+           "auto_levels", "level_errors", "DISPLACEMENT_ERROR_SCALE", "BLEND_START", "FRAME_WINDOW_SECONDS", "FRAME_WINDOW_FRAMES",
            "FRAME_HOLD_SECONDS", "FRAME_WINDOW_MAX_SECONDS", "FRAME_CONFIDENCE"]
 
 MODES = ("AUTO", "MANUAL", "DISTANCE", "FRAMERATE")
@@ -118,6 +120,42 @@ def page_levels(settings, n_levels, near_distance, pixels_per_angstrom, error, f
     else:  # (a floor set finer than the level dropped to holds at once)
         level = np.full(n, float(min(framerate_level, max(settings.framerate_floor, basic))))
     return np.clip(level, basic, top)
+
+
+#: AUTO counts a level's mean displacement (the mean distance of its atoms from their
+#: sphere's centre, Å) this many times as its error. Measured (``make bench-levels``,
+#: docs/benchmarks.md "Which error predicts the picture"): seen from ever farther, level 1's
+#: picture becomes as close to the converged one as level 0's at one sample per pixel (within
+#: 0.01 SSIM over the molecule) where a pixel spans 2.5-2.6 Å, which is 3.0 times its mean
+#: displacement on 1sva and 4v5a and 2.8 times on the demo capsid; the largest deviation
+#: (``error_max``, 2.9, 3.4 and 6.4 Å there) is 0.89, 0.76 and 0.40 times it, so no one scale
+#: of it fits. Levels 2 and 3 become as close as level 1 and 2 where a pixel spans 1.5-3
+#: times their displacement: counted three times, they are used later than they could be.
+DISPLACEMENT_ERROR_SCALE = 3.0
+
+
+def level_errors(error_max, displacement=None):
+    """
+    The error AUTO counts for each page and level.
+
+    Parameters
+    ----------
+    error_max : ndarray, shape=(n_pages, n_levels)
+        The largest deviation of each level's spheres from their atoms (the Hausdorff bound
+        of :mod:`preprocess.levels`), Å.
+    displacement : ndarray, shape=(n_pages, n_levels), optional
+        The mean distance of each level's atoms from their sphere's centre, Å; files built
+        before molod preprocess 0.5 do not have it.
+
+    Returns
+    -------
+    ndarray, dtype=float32, shape=(n_pages, n_levels)
+        :data:`DISPLACEMENT_ERROR_SCALE` times `displacement`, or `error_max` without it (so
+        that older files draw as they did), Å.
+    """
+    if displacement is None:
+        return np.asarray(error_max, np.float32)
+    return (DISPLACEMENT_ERROR_SCALE * np.asarray(displacement, np.float64)).astype(np.float32)
 
 
 #: AUTO: a page blends towards the next level once the budget exceeds this fraction of

@@ -127,7 +127,7 @@ def _channels(colours):
     return np.stack([(colours >> shift) & 0xFF for shift in (0, 8, 16, 24)], 1)
 
 
-def mean_colours(colours, group, n_groups=None):
+def mean_colours(colours, group, n_groups=None, weight=None):
     """
     Mean of packed colours per group (in linear light, as the words hold it).
 
@@ -138,6 +138,8 @@ def mean_colours(colours, group, n_groups=None):
         0 .. `n_groups` - 1.
     n_groups : int, optional
         Groups (default: one more than the largest); a group without colours gets 0.
+    weight : ndarray, dtype=float, shape=(n,), optional
+        How much each colour counts (> 0); equally without it.
 
     Returns
     -------
@@ -146,9 +148,11 @@ def mean_colours(colours, group, n_groups=None):
     group = np.asarray(group, np.int64)
     n_groups = int(group.max()) + 1 if n_groups is None else int(n_groups)
     channels = _channels(np.asarray(colours, np.uint32))
-    count = np.maximum(np.bincount(group, minlength=n_groups), 1)
-    mean = np.stack([np.bincount(group, channels[:, c], minlength=n_groups)
-                     for c in range(4)], 1) / count[:, None]
+    if weight is None:
+        weight = np.ones(len(group))
+    total = np.bincount(group, weight, minlength=n_groups)
+    mean = np.stack([np.bincount(group, channels[:, c] * weight, minlength=n_groups)
+                     for c in range(4)], 1) / np.where(total > 0, total, 1)[:, None]
     byte = np.rint(mean).astype(np.uint32)
     return byte[:, 0] | (byte[:, 1] << 8) | (byte[:, 2] << 16) | (byte[:, 3] << 24)
 

@@ -18,6 +18,7 @@ from ..core.effects import AO_SAMPLES
 from ..core.frame import COPY_TEXELS, INSTANCE_TEXELS, RECORD_TEXELS, STORED_TEXELS
 from ..core.occlusion import (DEPTH_MARGIN, DEPTH_TEXEL, PAGE_SPAN, POINT_SPAN,
                               PYRAMID_FACTOR, PYRAMID_LEVELS)
+from ..core.shading import shading_defines
 from .pages import TABLE_WIDTH
 from .tables import COUNTER_LANES
 from .uniforms import FRAME_DATA
@@ -91,7 +92,7 @@ IMPOSTOR = ProgramSpec(
     # the radius code of preprocess.pointcode, so that the shader decodes what was encoded
     defines={"RADIUS_LOG_MIN": f"{math.log(RADIUS_MIN):.9g}",
              "RADIUS_LOG_STEP": f"{(math.log(RADIUS_MAX) - math.log(RADIUS_MIN)) / 65535:.9g}",
-             **_TABLE_DEFINES},
+             **_TABLE_DEFINES, **shading_defines()},
     writes_depth=True,
 )
 
@@ -140,7 +141,8 @@ SURFACE = ProgramSpec(
     images=((0, "R32UI", "UINT_2D_ATOMIC", "heads", ("READ", "WRITE")),
             (1, "RGBA32UI", "UINT_2D", "nodeLinks", ("READ",)),
             (2, "RGBA32F", "FLOAT_2D", "nodeCentres", ("READ",))),
-    defines={"NODE_WIDTH": str(SURFACE_NODE_WIDTH), "MAX_LIST": str(SURFACE_MAX_LIST)},
+    defines={"NODE_WIDTH": str(SURFACE_NODE_WIDTH), "MAX_LIST": str(SURFACE_MAX_LIST),
+             **shading_defines()},
     writes_depth=True,
 )
 

@@ -41,7 +41,24 @@ float window_depth(vec3 view_point)
 /* Lambert + rim light of a point of `colour` with view-space `normal`, seen along `direction`. */
 vec3 shade(vec3 colour, vec3 normal, vec3 direction)
 {
-  float lambert = max(dot(normal, normalize(vec3(-0.35, 0.45, 1.0))), 0.0);
+  float lambert = max(dot(normal, LIGHT_DIRECTION), 0.0);
   float rim = pow(clamp(1.0 - dot(normal, -direction), 0.0, 1.0), 3.0);
-  return colour * (0.3 + 0.7 * lambert) + 0.12 * rim;
+  return colour * (LIGHT_AMBIENT + LIGHT_DIFFUSE * lambert) + LIGHT_RIM * rim;
+}
+
+/* shade() as one pixel sees a sphere whose surface stands for atoms of `atom_px` pixels'
+ * radius on screen. Where atoms are smaller than a pixel, the pixel averages the light over
+ * their discs, so the light falls on the mean normal of what the pixel covers: the normal
+ * moves towards the mean over a disc, 2/3 of the way to the viewer, by the share of an atom's
+ * disc that one pixel covers, 1 / (pi atom_px^2) (at most 1); the rim light moves towards its
+ * mean over a disc, RIM_DISC_MEAN. An atom many pixels wide is shaded as shade() does
+ * (core/shading.py is the same light on the CPU). */
+vec3 shade_footprint(vec3 colour, vec3 normal, vec3 direction, float atom_px)
+{
+  float averaged = min(1.0, 1.0 / (3.14159265 * max(atom_px * atom_px, 1e-12)));
+  vec3 mean_normal = mix(normal, direction * (-2.0 / 3.0), averaged);
+  float lambert = max(dot(mean_normal, LIGHT_DIRECTION), 0.0);
+  float rim = mix(pow(clamp(1.0 - dot(normal, -direction), 0.0, 1.0), 3.0), RIM_DISC_MEAN,
+                  averaged);
+  return colour * (LIGHT_AMBIENT + LIGHT_DIFFUSE * lambert) + LIGHT_RIM * rim;
 }

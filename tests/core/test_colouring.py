@@ -7,7 +7,7 @@ import pytest
 
 from molod_addon.core import palette
 from molod_addon.core.colouring import ChainStyle, Colouring, chain_groups
-from molod_addon.core.dataset import Dataset
+from molod_addon.core.dataset import SEEN_FLOOR, Dataset
 from molod_addon.core.frame import DrawItem
 from preprocess.build import build_lod, build_lod_from_atoms
 from preprocess.elements import VDW_RADIUS
@@ -43,6 +43,11 @@ def _lod(path, element=("C", "C", "O", "N"), chain=(0, 0, 1, 1), residue_name=No
     return Dataset(path)
 
 
+def _seen(dataset):
+    """How much each of the first three atoms counts in a coarse point's mean."""
+    return SEEN_FLOOR + LodFile(dataset.path).atom_fields(0)["visibility"][:3] / 255.0
+
+
 def _cluster(dataset, level=1):
     """The level's point the first three atoms form (the first page's atoms in file order)."""
     clusters = dataset._atom_clusters(0, level)
@@ -55,7 +60,12 @@ def test_a_cluster_takes_the_element_most_of_its_atoms_have_or_their_mean(tmp_pa
     carbon, oxygen = palette.element_colours(["C", "O"])
     point = _cluster(dataset)
     assert dataset.colours(0, 1, Colouring("ELEMENT", "MAJORITY"))[point] == carbon
-    mean = palette.mean_colours(np.array([carbon, carbon, oxygen]), np.zeros(3, int))[0]
+    # the mean counts each atom by how much of it is seen (three atoms 0.8 Å apart hide
+    # much of one another)
+    seen = _seen(dataset)
+    assert seen.min() < seen.max()
+    mean = palette.mean_colours(np.array([carbon, carbon, oxygen]), np.zeros(3, int),
+                                weight=seen)[0]
     assert dataset.colours(0, 1, Colouring("ELEMENT", "MEAN"))[point] == mean
     assert dataset.colours(0, 0, "ELEMENT").tolist()[:3] == [carbon, carbon, oxygen]
 
@@ -83,9 +93,10 @@ def test_bfactor_colours_run_blue_white_red_between_the_percentiles(tmp_path):
     blue, white, red = palette.pack_rgba8(palette.BFACTOR_RGB)
     assert palette.bfactor_colours([low - 5, (low + high) / 2, high + 5], low, high).tolist() == [
         blue, white, red]
-    # a cluster has the colour of its atoms' mean B-factor, whatever the rule
+    # a cluster has the colour of its atoms' mean B-factor as they are seen, whatever the rule
     point = _cluster(dataset)
-    expected = palette.bfactor_colours([30.0], low, high)[0]
+    expected = palette.bfactor_colours([np.average(b_factor[:3], weights=_seen(dataset))],
+                                       low, high)[0]
     for rule in ("MAJORITY", "MEAN"):
         assert dataset.colours(0, 1, Colouring("BFACTOR", rule))[point] == expected
 
@@ -107,9 +118,9 @@ def test_residue_and_entity_schemes_colour_by_their_tables(tmp_path):
     assert dataset.colours(0, 1, majority["ENTITY"])[point] == palette.entity_colours(0)
     assert dataset.colours(0, 1, majority["RESIDUE"])[point] == (
         palette.residue_colours(["ALA"])[0])
-    # the default rule, the mean: two thirds entity 1's colour, one third entity 2's
+    # the default rule, the mean: entity 1's colour and entity 2's as much as each is seen
     assert dataset.colours(0, 1, "ENTITY")[point] == palette.mean_colours(
-        palette.entity_colours([0, 0, 1]), np.zeros(3, int))[0]
+        palette.entity_colours([0, 0, 1]), np.zeros(3, int), weight=_seen(dataset))[0]
 
 
 def test_hidden_chains_hide_the_clusters_they_are_most_of(tmp_path):
@@ -159,7 +170,10 @@ def test_assembly_copies_group_by_the_deposited_chain():
 
 
 def test_a_file_without_the_optional_fields_offers_element_and_chain(tmp_path):
-    dataset = _lod(tmp_path / "old.lod")  # as files were built before: no optional fields
+    # as files were built before: no optional fields (and no visibility, molod < 0.5)
+    _lod(tmp_path / "new.lod")
+    Crafted(tmp_path / "new.lod", tmp_path / "old.lod").as_before_0_5().write()
+    dataset = Dataset(tmp_path / "old.lod")
     lod = LodFile(tmp_path / "old.lod")
     assert lod.optional_fields == () and lod.verify() == []
     assert set(lod.metadata["sections"]) == {"pages", "element", "chain", "residue"} | {
@@ -167,9 +181,12 @@ def test_a_file_without_the_optional_fields_offers_element_and_chain(tmp_path):
     assert dataset.colour_schemes == ("ELEMENT", "CHAIN")
     with pytest.raises(ValueError, match="has no residue names"):
         dataset.colours(0, 0, "RESIDUE")
-    # the renderer draws such a data set by element
+    # the renderer draws such a data set by element, a cluster in its atoms' mean colour
     item = DrawItem(dataset, np.eye(4), colour_scheme="RESIDUE")
     assert item.colouring.scheme == "ELEMENT"
+    carbon, oxygen = palette.element_colours(["C", "O"])
+    assert dataset.colours(0, 1, "ELEMENT")[_cluster(dataset)] == palette.mean_colours(
+        np.array([carbon, carbon, oxygen]), np.zeros(3, int))[0]
 
 
 def test_realize_leaves_hidden_chains_out(tmp_path):

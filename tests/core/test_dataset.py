@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from molod_addon.core.colouring import Colouring
-from molod_addon.core.dataset import Dataset
+from molod_addon.core.dataset import SEEN_FLOOR, Dataset
 from molod_addon.core.errors import LodFormatError
 from molod_addon.core.palette import chain_colours, element_colours
 
@@ -16,13 +16,16 @@ def _rgb(packed):
 def test_coarse_levels_by_the_mean_rule_keep_the_atoms_mean_element_colour(lod_1f2n):
     dataset = Dataset(lod_1f2n)
     page = int(np.argmax(dataset.counts[:, 0]))
-    atoms = _rgb(dataset.colours(page, 0, "ELEMENT")).mean(axis=0)
+    # each atom counts by how much of it is seen from outside the page
+    seen = SEEN_FLOOR + dataset._lod.atom_fields(page)["visibility"] / 255.0
+    atoms = np.average(_rgb(dataset.colours(page, 0, "ELEMENT")), axis=0, weights=seen)
     mean = Colouring("ELEMENT", "MEAN")
     for level in (1, 2, 4, dataset.n_levels - 1):
-        # each point stands for its atoms: weighting point colours by atom count gives back
-        # the mean colour of the page's atoms (to the rounding of 8-bit channels)
+        # each point stands for its atoms as they are seen: weighting point colours by their
+        # atoms' weights gives back the seen mean colour of the page's atoms (to the rounding
+        # of 8-bit channels)
         cluster = dataset._atom_clusters(page, level)
-        weight = np.bincount(cluster)
+        weight = np.bincount(cluster, seen)
         points = _rgb(dataset.colours(page, level, mean))
         assert np.abs((points * weight[:, None]).sum(0) / weight.sum() - atoms).max() < 0.6
 

@@ -24,6 +24,7 @@ from cli_run import run
 from crafted import Crafted
 from conftest import ROOT, data_file
 
+
 @pytest.fixture(scope="module")
 def small_lod(tmp_path_factory):
     """1f2n's deposited model (4,730 atoms) in pages of at most 1,000 atoms."""

@@ -11,7 +11,7 @@ from preprocess.lodfile import ATOM_FIELDS, LodFile, atom_fields_crc
 from preprocess.structure import read_structure
 
 from conftest import data_file
-from test_lod_hostile import Crafted
+from crafted import Crafted
 
 
 @pytest.fixture(scope="module")
@@ -30,9 +30,10 @@ def _all_fields(lod):
 def test_the_optional_fields_come_back_as_the_structure_has_them(optional_lod):
     atoms = read_structure(data_file("1f2n.cif"))
     lod = LodFile(optional_lod)
-    assert lod.optional_fields == ("residue_name", "entity", "b_factor")
+    assert lod.optional_fields == ("residue_name", "entity", "b_factor", "visibility")
     metadata = lod.metadata
-    for name, dtype in (("residue_name", "<u2"), ("entity", "<u2"), ("b_factor", "<f4")):
+    for name, dtype in (("residue_name", "<u2"), ("entity", "<u2"), ("b_factor", "<f4"),
+                        ("visibility", "|u1")):
         assert metadata["sections"][name]["dtype"] == dtype
         assert metadata["sections"][name]["shape"] == [len(atoms)]
     assert metadata["entities"] == [{"id": "1", "description": "CAPSID PROTEIN"},
