@@ -10,6 +10,7 @@ import os
 import subprocess
 import sys
 import time
+import zlib
 
 import numpy as np
 import pytest
@@ -109,6 +110,18 @@ def _section_outside(crafted):
     return crafted.write()
 
 
+def _displacement(page, level, value):
+    """A page's mean displacement changed, its CRC recomputed: what Auto counts, lying."""
+    def craft(crafted):
+        def change(rows):
+            rows[page, level] = value(crafted) if callable(value) else value
+        crafted.change_rows("displacement", np.dtype("<f4"), change)
+        crafted.metadata["displacement"]["crc"] = zlib.crc32(
+            crafted.rows("displacement", np.dtype("<f4")).tobytes())
+        return crafted.write()
+    return craft
+
+
 @pytest.mark.parametrize("craft, problem", [
     (_deeply_nested, "corrupt metadata (nested too deeply)"),
     (lambda c: c.write(b"\xff\xfe not json"), "corrupt metadata (not JSON)"),
@@ -145,6 +158,16 @@ def _section_outside(crafted):
     (_no_elements, "corrupt metadata (no element symbols or no chain names"),
     (_set("levels", 2, "error_mean", value=-0.5),
      "corrupt metadata (level 2: errors not 0 <= mean <= max)"),
+    (_displacement(1, 2, float("nan")),
+     "corrupt displacement (a mean displacement is negative or not finite)"),
+    (_displacement(0, 0, 0.5), "corrupt displacement (a mean displacement at level 0 is not 0)"),
+    # a level said to lie nearer its atoms than its mean error allows (Auto would draw it)
+    (_displacement(2, 3, lambda c: 2 * float(c.pages["error_mean"][2, 3]) + 1),
+     "corrupt displacement (a mean displacement is larger than its level's mean error)"),
+    (lambda c: c.write() if c.metadata["displacement"].update(crc=1) is None else None,
+     "corrupt displacement (checksum mismatch)"),
+    (_set("visibility", "cell_angstrom", value=0),
+     "corrupt metadata (visibility: no directions, or a cell that is not positive)"),
 ])
 def test_crafted_metadata_and_page_tables_are_refused_on_opening(crafted, craft, problem):
     path = craft(crafted)
