@@ -9,7 +9,7 @@ K1 = 0.01, K2 = 0.03.
 
 import numpy as np
 
-__all__ = ["ssim", "psnr", "silhouette_iou", "mean_depth_error", "compare"]
+__all__ = ["ssim", "near_covered", "psnr", "silhouette_iou", "mean_depth_error", "compare"]
 
 
 def _gaussian_filter(image, sigma=1.5, radius=5):
@@ -26,8 +26,9 @@ def luminance(rgb):
     return rgb[..., :3] @ np.array([0.2126, 0.7152, 0.0722])
 
 
-def ssim(a, b):
-    """Mean SSIM of two images (h, w, >=3) with values in 0..1."""
+def ssim(a, b, where=None):
+    """Mean SSIM of two images (h, w, >=3) with values in 0..1; over the pixels `where`
+    (bool, (h, w)) is True, or all of them."""
     x, y = luminance(a.astype(np.float64)), luminance(b.astype(np.float64))
     c1, c2 = 0.01**2, 0.03**2
     mx, my = _gaussian_filter(x), _gaussian_filter(y)
@@ -35,7 +36,20 @@ def ssim(a, b):
     syy = _gaussian_filter(y * y) - my * my
     sxy = _gaussian_filter(x * y) - mx * my
     index = ((2 * mx * my + c1) * (2 * sxy + c2)) / ((mx * mx + my * my + c1) * (sxx + syy + c2))
-    return float(index.mean())
+    return float(index.mean() if where is None else index[where].mean())
+
+
+def near_covered(alpha_a, alpha_b, radius=5):
+    """The pixels within `radius` px (SSIM's window) of one covered (alpha > 0) in either
+    image: where a picture of a molecule differs, without the empty film around it."""
+    covered = (alpha_a > 0) | (alpha_b > 0)
+    near = covered.copy()
+    for axis in (0, 1):
+        grown = near.copy()
+        for step in range(1, radius + 1):
+            grown |= np.roll(near, step, axis) | np.roll(near, -step, axis)
+        near = grown
+    return near
 
 
 def psnr(a, b):

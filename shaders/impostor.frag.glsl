@@ -22,10 +22,10 @@ void main()
   gl_FragDepth = depth;
 
   vec3 normal = (hit - vCentre) / vRadius;
-  /* pixels per view unit at the sphere's depth; uScale is view units per A */
+  /* pixels per view unit at the sphere's depth */
   float pixels_per_unit = 0.5 * frame.viewport.w * frame.projection[1][1]
                           / (frame.projection[3][3] == 0.0 ? max(-vCentre.z, 1e-20) : 1.0);
-  float atom_px = min(vRadius, ATOM_RADIUS * uScale) * pixels_per_unit;
+  float atom_px = vAtomRadius * pixels_per_unit;
   outColor = vec4(shade_footprint(vColor.rgb, normal, direction, atom_px), 1.0);
   outNormal = vec4(normal * 0.5 + 0.5, 1.0);
 }

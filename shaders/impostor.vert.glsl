@@ -117,7 +117,15 @@ void main()
     blend = clamp(clamp((distance - band.x) / band.y, 0.0, 1.0) - frame.level_offset, 0.0, 1.0);
   }
   vec3 centre = mix(local, parent_local, blend);
-  float r = (heir ? mix(radius, parent_radius, blend) : radius * (1.0 - blend)) * scale;
+  /* the other children keep their size as they move in (at most the parent's by the end,
+   * where the heir's sphere hides them): shrinking them to nothing left holes midway, a blend
+   * of 0.5 drew a picture farther from the converged one than either level (docs/benchmarks.md,
+   * "Coarse levels where Auto draws them") */
+  float r = (heir ? mix(radius, parent_radius, blend)
+                  : mix(radius, min(radius, parent_radius), blend)) * scale;
+  /* the atoms this sphere stands for, for the light of what a pixel covers of them
+   * (shade_footprint): an atom is its own sphere, a coarse point's are ATOM_RADIUS A */
+  vAtomRadius = min(r, ATOM_RADIUS * scale);
 #ifdef SURFACE_LISTS
   /* the surface's lists: the point's kernel, drawn as its sphere of influence */
   vKernelRadius = r;

@@ -77,7 +77,7 @@ IMPOSTOR = ProgramSpec(
     fragment=("lib/shading.glsl", "impostor.frag.glsl"),
     vertex_in=((0, "VEC2", "aCorner"),),
     interface=(("flat", "VEC3", "vCentre"), ("flat", "FLOAT", "vRadius"),
-               ("flat", "VEC4", "vColor")),
+               ("flat", "VEC4", "vColor"), ("flat", "FLOAT", "vAtomRadius")),
     samplers=((0, "FLOAT_2D", "tPoints"), (1, "FLOAT_2D", "tParents"),
               (2, "FLOAT_2D", "tColors"), (3, "FLOAT_2D", "tParentColors"))
     + _TABLE_SAMPLERS + ((11, "FLOAT_2D", "tFlags"), (12, "FLOAT_2D", "tOrder")),

@@ -279,7 +279,8 @@ def test_two_objects_of_one_file_in_different_colours_keep_their_pages(spread_pa
 def test_a_fractional_level_draws_children_moving_into_their_parent(tmp_path, blend):
     """Two atoms 1 Å apart form one level-1 cluster. At render level t the heir moves a
     fraction t towards the cluster centre and grows towards its radius; the other child
-    moves as far and shrinks. The silhouette edges along x must be where that puts them."""
+    moves as far and keeps its radius (at most the cluster's), so that a blend leaves no
+    holes. The silhouette edges along x must be where that puts them."""
     from preprocess.pointcode import unpack_points
 
     path = atoms_lod(tmp_path / "pair.lod", [[-0.5, 0, 0], [0.5, 0, 0]])
@@ -287,7 +288,8 @@ def test_a_fractional_level_draws_children_moving_into_their_parent(tmp_path, bl
     position, radius, _, heir = unpack_points(dataset.points(0, 0))
     parent_position, parent_radius, _, _ = unpack_points(dataset.points(0, 1))
     centre = (1 - blend) * position[:, 0] + blend * parent_position[0, 0]
-    size = np.where(heir, (1 - blend) * radius + blend * parent_radius[0], (1 - blend) * radius)
+    size = np.where(heir, (1 - blend) * radius + blend * parent_radius[0],
+                    (1 - blend) * radius + blend * np.minimum(radius, parent_radius[0]))
     left, right = (centre - size).min(), (centre + size).max()
 
     scene = Scene()

@@ -1,0 +1,63 @@
+"""Coarse levels look like their atoms where Auto draws them: against a converged picture
+(level 0, every point, 4×4 samples per pixel), the frame Auto draws from coarse levels is as
+close as the atoms drawn at one sample per pixel, on a real structure."""
+
+import sys
+
+import numpy as np
+
+from molod_addon.core.dataset import Dataset
+
+from blender_scene import Scene, camera_at, perspective
+from conftest import ROOT
+
+sys.path.insert(0, str(ROOT / "bench"))
+from image_metrics import near_covered, ssim  # noqa: E402
+
+SIZE = (160, 120)
+FOV = np.radians(30)
+
+
+def _frames(scene, holder, distance, near, far):
+    """(converged reference, level 0 at 1 spp, Auto at 1 spp) from `distance` Å above the
+    data set's centre, as (colour, stats) pairs."""
+    view = camera_at(*distance)
+    projection = perspective(FOV, SIZE[0] / SIZE[1], near, far)
+    frames = {}
+    for name, mode, samples, occlusion in (("reference", "MANUAL", 4, False),
+                                           ("atoms", "MANUAL", 1, True),
+                                           ("auto", "AUTO", 1, True)):
+        holder.molod.lod_mode, holder.molod.render_level = mode, 0.0
+        holder.molod.occlusion_culling = occlusion
+        scene.scene.molod.supersampling = samples
+        frame = scene.render(view, projection, SIZE)
+        frames[name] = (frame["colour"], frame["stats"])
+    return frames
+
+
+def test_auto_draws_coarse_levels_as_close_to_the_converged_picture_as_the_atoms(lod_1f2n):
+    """1f2n assembly 1 at 160×120 from 1.5, 2 and 4 times its radius (0.38, 0.28 and 0.14 px
+    per Å): Auto blends level 0 into level 1, draws level 1, then level 2; each of its
+    pictures is within 0.01 SSIM (near the capsid) of the atoms' at one sample per pixel, for
+    under 0.75 of their points (after occlusion culling) where it draws a whole coarse
+    level."""
+    dataset = Dataset(lod_1f2n)
+    low, high = dataset.box_min.min(axis=0), dataset.box_max.max(axis=0)
+    centre, radius = (low + high) / 2, float(np.linalg.norm(high - low) / 2)
+    scene = Scene()
+    holder = scene.add(lod_1f2n)
+    coarsest = []
+    for factor in (1.5, 2, 4):
+        distance = factor * radius
+        frames = _frames(scene, holder, (centre[2] + distance, centre[0], centre[1]),
+                         distance - 1.2 * radius, distance + 1.2 * radius)
+        reference = frames["reference"][0]
+        score = {name: ssim(colour, reference, near_covered(colour[..., 3], reference[..., 3]))
+                 for name, (colour, _) in frames.items() if name != "reference"}
+        drawn = {int(level): count
+                 for level, count in frames["auto"][1]["points_drawn_per_level"].items()}
+        assert score["auto"] >= score["atoms"] - 0.01, (factor, drawn, score)
+        coarsest.append(max(drawn))
+        if min(drawn) >= 1:  # a whole coarse level: far fewer points
+            assert frames["auto"][1]["points_drawn"] < 0.75 * frames["atoms"][1]["points_drawn"]
+    assert coarsest == [1, 1, 2]
