@@ -15,10 +15,10 @@ import numpy as np
 from .clustering import clustered_pages
 from .instancing import placed_bounds
 from .lodfile import (ATOM_FIELDS, INSTANCE_DTYPE, OPTIONAL_ATOM_FIELDS, VERSION_INSTANCED,
-                      LodWriter, atom_fields_crc, instance_table_crc)
+                      VISIBILITY_CRC, LodWriter, atom_fields_crc, instance_table_crc)
 from .lodparts import (N_LEVELS, READ_OPTIONAL_FIELDS, b_factor_table, check_positions,
                        displacement_section, entity_table, file_metadata, page_summary,
-                       page_table, visibility_table)
+                       page_table, visibility_crc, visibility_table)
 from .octree import build_pages
 from .pointcode import unpack_points
 from .structure import Atoms
@@ -122,11 +122,14 @@ def _build(output, atoms, page_starts, page_depth, source, options, report, read
     summaries = [page_summary(page) for page in pages]
     table = page_table(summaries, page_depth, _atom_crcs(fields, page_starts))
     displacement, displacement_table = displacement_section(summaries)
-    metadata = file_metadata(len(atoms), dict(_atom_tables(atoms), visibility=visibility_table()),
+    visibility_crcs = np.array([visibility_crc(page["visibility"]) for page in pages], "<u4")
+    metadata = file_metadata(len(atoms), dict(_atom_tables(atoms),
+                                              visibility=visibility_table(visibility_crcs)),
                              table, source, options, read)
     metadata["displacement"] = displacement_table
     extra = {} if extra_sections is None else extra_sections(metadata, pages)
-    _write(output, table, pages, fields, metadata, {"displacement": displacement, **extra})
+    _write(output, table, pages, fields, metadata,
+           {VISIBILITY_CRC: visibility_crcs, "displacement": displacement, **extra})
     report("done", 1, 1)
     return metadata
 

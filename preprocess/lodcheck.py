@@ -64,14 +64,15 @@ OPTIONAL_PARAMETERS = {"radius_rule": str}
 #: with one optional per-atom section (:data:`.lodfile.OPTIONAL_ATOM_FIELDS`): residue names
 #: (indexed by ``residue_name``), entities (by ``entity``), the B-factors' percentiles
 #: (Å², of the ``b_factor`` section) and how the ``visibility`` section was measured (the
-#: directions and the grid's cell in Å, :mod:`.visibility`; molod preprocess 0.5). Files
+#: directions and the grid's cell in Å, :mod:`.visibility`, and the CRC-32 of the per-page
+#: CRCs of the ``visibility_crc`` section that comes with it; molod preprocess 0.5). Files
 #: built before they existed have none of them. The ``displacement`` table comes with the
 #: per-page section of that name (:data:`.lodfile.OPTIONAL_PAGE_SECTIONS`): its CRC-32.
 OPTIONAL_SCHEMA = {
     "residue_names": [str],
     "entities": [{"id": str, "description": str}],
     "b_factor": {"p5": _NUMBER, "p95": _NUMBER, "min": _NUMBER, "max": _NUMBER},
-    "visibility": {"directions": int, "cell_angstrom": _NUMBER},
+    "visibility": {"directions": int, "cell_angstrom": _NUMBER, "crc": int},
     "displacement": {"crc": int},
 }
 #: The fields of an instanced file (version 2), checked like :data:`SCHEMA`: each prototype's

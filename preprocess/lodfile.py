@@ -16,6 +16,10 @@ Layout (all little-endian, every section aligned to 64 bytes)::
                its percentiles in ``b_factor``), the share of the atom seen from outside its
                page (u1, 0..255 for 0..1, :mod:`.visibility`; how in ``visibility``); a file
                has each exactly when its metadata has that table
+    visibility_crc
+               with ``visibility``: the CRC-32 of each page's visibility (u4 per page; the
+               metadata's ``visibility`` table gives this section's CRC-32), which the atom
+               CRC leaves out so that older readers check the fields they know
     displacement
                optional, per page and level (f4, Å, (pages, levels)): the mean distance of
                the page's atoms from their sphere's centre, what Auto counts (files built by
@@ -54,7 +58,8 @@ from .lodcheck import (FileDefect, check_atom_fields, check_displacement, check_
                        check_sections)
 
 __all__ = ["MAGIC", "VERSION_FLAT", "VERSION_INSTANCED", "ATOM_FIELDS",
-           "OPTIONAL_ATOM_FIELDS", "OPTIONAL_TABLES", "OPTIONAL_PAGE_SECTIONS", "INSTANCE_DTYPE",
+           "OPTIONAL_ATOM_FIELDS", "OPTIONAL_TABLES", "OPTIONAL_PAGE_SECTIONS", "VISIBILITY_CRC",
+           "INSTANCE_DTYPE",
            "page_dtype", "optional_fields", "instance_table_crc", "checked_output", "LodWriter",
            "LodFile"]
 
@@ -79,6 +84,9 @@ OPTIONAL_TABLES = {"residue_name": "residue_names", "entity": "entities",
 #: Optional sections of one value per page and level, each with a metadata table of the same
 #: name (its CRC-32: the page table's CRC does not cover it).
 OPTIONAL_PAGE_SECTIONS = {"displacement": np.dtype("<f4")}
+#: The CRC-32 of each page's ``visibility`` (u4, (pages,)), a section that comes with that
+#: field; the metadata's ``visibility`` table holds the CRC-32 of this section.
+VISIBILITY_CRC = "visibility_crc"
 _ATOM_INDEX_DTYPE = np.dtype("<u2")
 
 
@@ -116,10 +124,13 @@ def instance_table_crc(instances, chains):
 
 def atom_fields_crc(fields):
     """CRC-32 of one page's atom fields: those of :data:`ATOM_FIELDS`, then those of
-    :data:`OPTIONAL_ATOM_FIELDS` that `fields` has, each in its table's order. Without
-    optional fields it is the CRC files have always had."""
+    :data:`OPTIONAL_ATOM_FIELDS` that `fields` has, each in its table's order, but the
+    ``visibility`` (which has its own, ``visibility_crc``: a reader from before it checks the
+    atom CRC over the fields it knows, and must find it). Without optional fields it is the
+    CRC files have always had."""
     crc = 0
-    for name in (*ATOM_FIELDS, *(n for n in OPTIONAL_ATOM_FIELDS if n in fields)):
+    for name in (*ATOM_FIELDS, *(n for n in OPTIONAL_ATOM_FIELDS
+                                 if n in fields and n != "visibility")):
         crc = zlib.crc32(np.ascontiguousarray(fields[name]).tobytes(), crc)
     return crc
 
@@ -329,7 +340,8 @@ class LodFile:
             self.n_levels = len(self.metadata["levels"])
             expected = _expected_sections(self.metadata, page_dtype(self.n_levels))
             check_sections(self.metadata["sections"], expected, _HEADER_SIZE, meta_offset,
-                           {**OPTIONAL_TABLES, **{name: name for name in OPTIONAL_PAGE_SECTIONS}})
+                           {**OPTIONAL_TABLES, VISIBILITY_CRC: "visibility",
+                            **{name: name for name in OPTIONAL_PAGE_SECTIONS}})
         except FileDefect as defect:
             raise LodFormatError(f"{self.path}: corrupt metadata ({defect})") from None
         self._sections = {name: (self.metadata["sections"][name]["offset"], dtype, shape)
@@ -344,6 +356,11 @@ class LodFile:
         self.displacement = None
         if "displacement" in self.metadata:
             self._open_displacement()
+        self._visibility_crcs = None
+        if "visibility" in self.metadata:
+            self._visibility_crcs = self._rows(VISIBILITY_CRC, 0, len(self.pages))
+            if zlib.crc32(self._visibility_crcs.tobytes()) != self.metadata["visibility"]["crc"]:
+                raise LodFormatError(f"{self.path}: corrupt visibility (checksum mismatch)")
         self._verified = np.zeros((len(self.pages), self.n_levels), bool)
         self._atoms_verified = np.zeros(len(self.pages), bool)
         #: The optional per-atom fields the file has (:data:`OPTIONAL_ATOM_FIELDS`).
@@ -419,7 +436,9 @@ class LodFile:
         fields = {name: self._rows(name, start, count)
                   for name in (*ATOM_FIELDS, *self.optional_fields)}
         if not self._atoms_verified[page]:
-            if atom_fields_crc(fields) != record["atom_crc"]:
+            if atom_fields_crc(fields) != record["atom_crc"] or (
+                    "visibility" in fields and zlib.crc32(fields["visibility"].tobytes())
+                    != self._visibility_crcs[page]):
                 raise LodFormatError(f"{self.path}: page {page} is corrupt (atom fields)")
             try:
                 check_atom_fields(fields, len(self.metadata["element_symbols"]),
@@ -542,6 +561,8 @@ def _expected_sections(metadata, page_record):
         sections[name] = (dtype, (metadata["atoms"],))
     for name in optional_fields(metadata):
         sections[name] = (OPTIONAL_ATOM_FIELDS[name], (metadata["atoms"],))
+    if "visibility" in metadata:
+        sections[VISIBILITY_CRC] = (np.dtype("<u4"), (metadata["pages"],))
     for name, dtype in OPTIONAL_PAGE_SECTIONS.items():
         if name in metadata:
             sections[name] = (dtype, (metadata["pages"], len(metadata["levels"])))

@@ -32,6 +32,7 @@ from .visibility import CELL_ANGSTROM, DIRECTIONS, visible_fraction
 
 __all__ = ["DEFAULT_METHOD", "N_LEVELS", "BuildOptions", "pack_page", "page_summary",
            "page_table", "displacement_section", "file_metadata", "entity_table", "b_factor_table", "visibility_table",
+           "visibility_crc",
            "atom_bounds", "described_file", "file_sha256", "check_positions",
            "MEASURED_FIELDS", "READ_OPTIONAL_FIELDS"]
 
@@ -252,10 +253,18 @@ def b_factor_table(p5, p95, low, high):
     return {"p5": float(p5), "p95": float(p95), "min": float(low), "max": float(high)}
 
 
-def visibility_table():
+def visibility_table(page_crcs):
     """The metadata's ``visibility``: how the ``visibility`` section was measured (the
-    directions of :data:`.visibility.DIRECTIONS`, each both ways, and the grid's cell, Å)."""
-    return {"directions": 2 * len(DIRECTIONS), "cell_angstrom": CELL_ANGSTROM}
+    directions of :data:`.visibility.DIRECTIONS`, each both ways, and the grid's cell, Å),
+    and the CRC-32 of the ``visibility_crc`` section, `page_crcs` (uint32, (pages,): each
+    page's :func:`visibility_crc`)."""
+    return {"directions": 2 * len(DIRECTIONS), "cell_angstrom": CELL_ANGSTROM,
+            "crc": zlib.crc32(np.asarray(page_crcs, "<u4").tobytes())}
+
+
+def visibility_crc(visibility):
+    """The CRC-32 of one page's ``visibility`` (u1, (atoms,)), as ``visibility_crc`` holds it."""
+    return zlib.crc32(np.ascontiguousarray(visibility, "u1").tobytes())
 
 
 def atom_bounds(low, high):

@@ -31,7 +31,6 @@ same atoms (tested).
 """
 
 import os
-import zlib
 from contextlib import ExitStack, closing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,10 +39,11 @@ import numpy as np
 
 from .clustering import check_scheduler, clustered_pages
 from .errors import InputError
-from .lodfile import ATOM_FIELDS, OPTIONAL_ATOM_FIELDS, LodWriter, atom_fields_crc
+from .lodfile import (ATOM_FIELDS, OPTIONAL_ATOM_FIELDS, VISIBILITY_CRC, LodWriter,
+                      atom_fields_crc)
 from .lodparts import (N_LEVELS, READ_OPTIONAL_FIELDS, b_factor_table, check_positions,
                        displacement_section, entity_table, file_metadata, page_summary,
-                       page_table, visibility_table)
+                       page_table, visibility_crc, visibility_table)
 from .octree import build_pages
 from .temporaries import Held, remove_stale_temporaries
 
@@ -182,18 +182,19 @@ def build_from_chunks(chunks, output, source, in_core_atoms, options, progress=N
                     max(in_core_atoms, options.max_atoms_per_page), paging)
         page_starts = np.array(paging.starts + [spilled.count], np.int64)
         summaries, spill_rows, visibility_crcs = _cluster(folder, page_starts, options, report,
-                                                          output, paging.atom_crcs)
+                                                          output)
         report("writing", 0, 1)
-        table = page_table(summaries, np.array(paging.depths, np.uint8), visibility_crcs)
+        table = page_table(summaries, np.array(paging.depths, np.uint8),
+                           np.array(paging.atom_crcs, np.uint32))
         if "b_factor" in fields:
             tables["b_factor"] = _b_factor_table(folder / "paged.b_factor", spilled.count)
-        tables["visibility"] = visibility_table()
+        tables["visibility"] = visibility_table(visibility_crcs)
         fields.append("visibility")  # the last of the file's atom fields, as in memory
         metadata = file_metadata(spilled.count, tables, table, source, options,
                                  None if read is None else read())
         displacement, metadata["displacement"] = displacement_section(summaries)
         _write(output, folder, table, spill_rows, fields, spilled.count, metadata,
-               displacement)
+               {VISIBILITY_CRC: visibility_crcs, "displacement": displacement})
     except OSError as error:  # a full disk, a file that cannot be read: one line
         raise InputError(f"{output}: out-of-core build stopped: {error.strerror or error}"
                          f" ({error.filename or folder})") from None
@@ -372,7 +373,7 @@ def _divide(spilled, max_atoms_per_page, in_core_atoms, paging):
         path.unlink()
 
 
-def _cluster(folder, page_starts, options, report, output, atom_crcs):
+def _cluster(folder, page_starts, options, report, output):
     """
     Stage 3: cluster every page from the paged files, appending each page's points and
     representative atoms to ``level-L.points`` and ``level-L.atom`` as it comes back, and
@@ -385,14 +386,13 @@ def _cluster(folder, page_starts, options, report, output, atom_crcs):
         :func:`.lodparts.page_summary` of each page, in page order.
     spill_rows : ndarray, dtype=int64, shape=(pages, levels)
         The first row of each page's points in each level's files.
-    atom_crcs : ndarray, dtype=uint32, shape=(pages,)
-        Each page's atom CRC: `atom_crcs` (those of the fields read) continued over its
-        visibility, the last field (:func:`.lodfile.atom_fields_crc`).
+    visibility_crcs : ndarray, dtype=uint32, shape=(pages,)
+        Each page's :func:`.lodparts.visibility_crc`.
     """
     n_pages = len(page_starts) - 1
     summaries = [None] * n_pages
     spill_rows = np.zeros((n_pages, N_LEVELS), np.int64)
-    crcs = np.array(atom_crcs, np.uint32)
+    crcs = np.zeros(n_pages, "<u4")
     rows = np.zeros(N_LEVELS, np.int64)
     with ExitStack() as stack:
         points = [stack.enter_context(open(folder / f"level-{level}.points", "wb"))
@@ -411,11 +411,11 @@ def _cluster(folder, page_starts, options, report, output, atom_crcs):
                 rows[level] += len(page["atom"][level])
             visibility.seek(int(page_starts[index]))  # pages may come back in any order
             visibility.write(memoryview(page["visibility"]).cast("B"))
-            crcs[index] = zlib.crc32(page["visibility"].tobytes(), int(crcs[index]))
+            crcs[index] = visibility_crc(page["visibility"])
     return summaries, spill_rows, crcs
 
 
-def _write(output, folder, table, spill_rows, fields, n_atoms, metadata, displacement):
+def _write(output, folder, table, spill_rows, fields, n_atoms, metadata, page_sections):
     """Stage 4: the ``.lod`` from the spill files, section by section in the order of
     :func:`.inmemory._write`, a page (or a chunk of atoms) at a time."""
     counts = table["count"].astype(np.int64)
@@ -433,7 +433,8 @@ def _write(output, folder, table, spill_rows, fields, n_atoms, metadata, displac
             dtype = _field_dtype(name)
             writer.write_section_chunks(name, dtype, (n_atoms,),
                                         _chunks(folder / f"paged.{name}", dtype, n_atoms))
-        writer.write_section("displacement", displacement)
+        for name, values in page_sections.items():
+            writer.write_section(name, values)
         writer.finish(metadata)
 
 

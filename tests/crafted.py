@@ -70,11 +70,12 @@ class Crafted:
             self.rows("instance_chains", np.dtype("<u4")))
 
     def as_before_0_5(self):
-        """The file as molod preprocess < 0.5 wrote it: no ``visibility`` or ``displacement``
-        section or table, the pages' atom CRCs without the visibility (the bytes stay,
-        unreferenced)."""
+        """The file as molod preprocess < 0.5 wrote it: no ``visibility``, ``visibility_crc``
+        or ``displacement`` section or table (the bytes stay, unreferenced)."""
+        for name in ("visibility", "visibility_crc", "displacement"):
+            del self.metadata["sections"][name]
         for name in ("visibility", "displacement"):
-            del self.metadata["sections"][name], self.metadata[name]
+            del self.metadata[name]
         for page in range(len(self.pages)):
             self.recompute_atoms(page)
         return self

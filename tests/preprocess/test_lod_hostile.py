@@ -166,6 +166,7 @@ def _displacement(page, level, value):
      "corrupt displacement (a mean displacement is larger than its level's mean error)"),
     (lambda c: c.write() if c.metadata["displacement"].update(crc=1) is None else None,
      "corrupt displacement (checksum mismatch)"),
+    (_set("visibility", "crc", value=1), "corrupt visibility (checksum mismatch)"),
     (_set("visibility", "cell_angstrom", value=0),
      "corrupt metadata (visibility: no directions, or a cell that is not positive)"),
 ])
@@ -221,6 +222,8 @@ def _field_out_of_range(field, dtype, value):
      "page 3 is corrupt (element index out of range)"),
     (_field_out_of_range("chain", "<u4", lambda m: 2**32 - 1),
      "page 3 is corrupt (chain index out of range)"),
+    # a page's visibility changed: the atom CRC leaves it out, its own CRC finds it
+    (_field_out_of_range("visibility", "u1", lambda m: 7), "page 3 is corrupt (atom fields)"),
 ])
 def test_crafted_pages_are_refused_when_read(crafted, craft, problem):
     path, (page, level) = craft(crafted)

@@ -2,6 +2,8 @@
 every format, read back as written, covered by the page's atom CRC, checked against their
 tables; and files without them open as they always did."""
 
+import zlib
+
 import numpy as np
 import pytest
 
@@ -80,6 +82,19 @@ def test_the_atom_crc_covers_the_optional_fields_and_not_otherwise(optional_lod,
     damaged = LodFile(crafted.write())
     with pytest.raises(LodFormatError, match=r"page 0 is corrupt \(atom fields\)$"):
         damaged.atom_fields(0)
+
+
+def test_a_reader_from_before_the_visibility_finds_the_atom_crcs_it_knows(optional_lod):
+    # molod preprocess 0.4 checks the atom CRC over the fields it knows, in this order; the
+    # visibility (0.5) has its own per-page CRC, so that such a reader reads new files
+    lod = LodFile(optional_lod)
+    assert "visibility" in lod.optional_fields
+    for page in range(len(lod)):
+        fields = lod.atom_fields(page)
+        crc = 0
+        for name in (*ATOM_FIELDS, "residue_name", "entity", "b_factor"):
+            crc = zlib.crc32(np.ascontiguousarray(fields[name]).tobytes(), crc)
+        assert crc == lod.pages["atom_crc"][page]
 
 
 def _field(name, dtype, value):
