@@ -67,9 +67,13 @@ bench-colour: $(STAMP)
 
 # The radius of a coarse point: each --radius-rule on 1sva assembly 1, levels 1-4, by volume
 # IoU against the atoms and SSIM / silhouette IoU against the converged reference (1920x1080),
-# and the effect of level 1's 4096-atom blocks; CSV + PNG in bench/results.
+# and the effect of level 1's 4096-atom blocks; then every fixed level, Auto and Distance of
+# 1sva, 4V5A and 1M4X against the converged reference as the view moves back (480x270; the
+# .lod files in build/bench: python -m preprocess build ... --assembly 1); CSV + PNG in
+# bench/results.
 bench-levels: $(STAMP)
 	$(PY) bench/bench_levels.py --out bench/results
+	$(PY) bench/bench_auto_levels.py --out bench/results
 
 # Stability where methods fail: popping along a dolly and an orbit of 1sva and 1M4X (Auto and
 # Distance against level 0), each clustering method's failures on real pages, Distance with

@@ -45,9 +45,13 @@ sys.path.insert(0, str(ROOT / "tests"))
 import references  # noqa: E402
 from bench_scenes import write_csv  # noqa: E402
 from image_metrics import near_covered, ssim  # noqa: E402
+from preprocess.build import build_lod  # noqa: E402
 from preprocess.lodfile import LodFile  # noqa: E402
 
-STRUCTURES = ("1sva", "4v5a", "1M4X")
+DATA = ROOT.parent / "shared" / "data"
+#: The structures, each built (assembly 1) into ``build/bench/NAME-assembly1.lod`` if missing.
+SOURCES = {"1sva": DATA / "1sva.cif.gz", "4v5a": DATA / "4v5a.cif.gz", "1M4X": DATA / "1M4X.cif"}
+STRUCTURES = tuple(SOURCES)
 SIZE = (480, 270)
 DISTANCES = (0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0)
 LEVELS = (0, 1, 2, 3, 4)
@@ -83,6 +87,8 @@ def main():
     rows, metric_rows = [], []
     for name in args.structures:
         lod = args.lods / f"{name}-assembly1.lod"
+        if not lod.is_file() and args.lods == BENCH:
+            build_lod(SOURCES[name], lod, assembly="1", jobs=2)
         if not lod.is_file():
             sys.exit(f"bench: {lod} is missing (python -m preprocess build ... --assembly 1)")
         reference_lod = (args.reference_lods or args.lods) / lod.name

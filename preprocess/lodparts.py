@@ -31,8 +31,8 @@ from .pointcode import RADIUS_MAX, RADIUS_MIN, pack_points, unpack_points
 from .visibility import CELL_ANGSTROM, DIRECTIONS, visible_fraction
 
 __all__ = ["DEFAULT_METHOD", "N_LEVELS", "BuildOptions", "pack_page", "page_summary",
-           "page_table", "displacement_section", "file_metadata", "entity_table", "b_factor_table", "visibility_table",
-           "visibility_crc",
+           "page_table", "displacement_section", "file_metadata", "entity_table",
+           "b_factor_table", "visibility_table", "visibility_crc",
            "atom_bounds", "described_file", "file_sha256", "check_positions",
            "MEASURED_FIELDS", "READ_OPTIONAL_FIELDS"]
 
@@ -114,8 +114,8 @@ def pack_page(page_position, page_radius, method, radius_rule):
     """
     Levels of one page, packed as they are stored: a dict of per-level lists (``points``,
     ``atom``, ``crc``, ``level_box_min``, ``level_box_max``, ``error_max``, ``error_mean``,
-    ``displacement_mean``) and the ``visibility`` of its atoms (u1, 0..255 for the share seen from outside the page,
-    :func:`.visibility.visible_fraction`).
+    ``displacement_mean``) and the ``visibility`` of its atoms (u1, 0..255 for the share
+    seen from outside the page, :func:`.visibility.visible_fraction`).
 
     `page_position` (float32, shape (n, 3), Å) and `page_radius` (float32, shape (n,), Å)
     are the page's atoms; the local workers and the Dask tasks both call this, so that the

@@ -42,7 +42,8 @@ import numpy as np
 from .settings import setting
 
 __all__ = ["MODES", "LodSettings", "FrameRateLevel", "FrameRateState", "page_levels",
-           "auto_levels", "level_errors", "DISPLACEMENT_ERROR_SCALE", "BLEND_START", "FRAME_WINDOW_SECONDS", "FRAME_WINDOW_FRAMES",
+           "auto_levels", "level_errors", "DISPLACEMENT_ERROR_SCALE", "BLEND_START",
+           "FRAME_WINDOW_SECONDS", "FRAME_WINDOW_FRAMES",
            "FRAME_HOLD_SECONDS", "FRAME_WINDOW_MAX_SECONDS", "FRAME_CONFIDENCE"]
 
 MODES = ("AUTO", "MANUAL", "DISTANCE", "FRAMERATE")
