@@ -13,7 +13,7 @@ atoms rather than the light and shade of one large sphere (measured in docs/benc
 import numpy as np
 
 __all__ = ["LIGHT_DIRECTION", "AMBIENT", "DIFFUSE", "RIM", "ATOM_RADIUS_ANGSTROM",
-           "footprint_share", "shade", "disc_mean_light", "shading_defines"]
+           "footprint_share", "shade", "shading_defines"]
 
 #: Towards the light, in view space (unit length).
 LIGHT_DIRECTION = np.array([-0.35, 0.45, 1.0]) / np.linalg.norm([-0.35, 0.45, 1.0])
@@ -73,17 +73,6 @@ def shade(colour, normal, view=(0.0, 0.0, 1.0), atom_px=np.inf):
     rim = np.clip(1.0 - normal @ view, 0.0, 1.0)[..., None] ** 3
     rim = rim + share * (_RIM_DISC_MEAN - rim)
     return colour * (AMBIENT + DIFFUSE * lambert) + RIM * rim
-
-
-def disc_mean_light(view=(0.0, 0.0, 1.0)):
-    """
-    The light of a sphere of colour 1 averaged over its disc, as a pixel sees a sphere that
-    stands for atoms smaller than itself: AMBIENT + DIFFUSE · (2/3) v·l + RIM · 0.1 (0.707
-    for a viewer on the view axis).
-    """
-    view = np.asarray(view, np.float64)
-    return float(AMBIENT + DIFFUSE * max(2.0 / 3.0 * view @ LIGHT_DIRECTION, 0.0)
-                 + RIM * _RIM_DISC_MEAN)
 
 
 def shading_defines():

@@ -6,9 +6,10 @@ import sys
 
 import numpy as np
 
+from molod_addon.core import palette, shading
 from molod_addon.core.dataset import Dataset
 
-from blender_scene import Scene, camera_at, perspective
+from blender_scene import Scene, atoms_lod, camera_at, perspective
 from conftest import ROOT
 
 sys.path.insert(0, str(ROOT / "bench"))
@@ -61,3 +62,16 @@ def test_auto_draws_coarse_levels_as_close_to_the_converged_picture_as_the_atoms
         if min(drawn) >= 1:  # a whole coarse level: far fewer points
             assert frames["auto"][1]["points_drawn"] < 0.75 * frames["atoms"][1]["points_drawn"]
     assert coarsest == [1, 1, 2]
+
+
+def test_the_shaders_light_is_the_cpus(tmp_path):
+    """core/shading.py says what the impostor shader draws: the middle of one carbon atom
+    25 px across, lit face on, has the colour ``shade`` gives its normal (0, 0, 1)."""
+    scene = Scene()
+    scene.add(atoms_lod(tmp_path / "one.lod", [[0, 0, 0]]))
+    size = (200, 160)
+    frame = scene.render(camera_at(20.0), perspective(np.radians(30), 1.25, 0.5, 100), size)
+    word = palette.element_colours(["C"])[0]
+    carbon = np.array([(word >> shift) & 0xFF for shift in (0, 8, 16)]) / 255.0
+    expected = shading.shade(carbon, np.array([0.0, 0.0, 1.0]), atom_px=25.0)
+    np.testing.assert_allclose(frame["colour"][80, 100, :3], expected, atol=2e-3)
