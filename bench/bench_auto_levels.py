@@ -43,7 +43,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT / "tests"))
 
 import references  # noqa: E402
-from bench_scenes import write_csv  # noqa: E402
+from bench_scenes import read_csv, write_csv  # noqa: E402
 from image_metrics import near_covered, ssim  # noqa: E402
 from preprocess.build import build_lod  # noqa: E402
 from preprocess.lodfile import LodFile  # noqa: E402
@@ -79,11 +79,24 @@ def main():
                         help="folder of the .lod files the references and the camera are "
                              "rendered from (default --lods; level 0 is the atoms in any)")
     parser.add_argument("--tag", default="", help="suffix of the files written")
+    parser.add_argument("--analyse", nargs="+", metavar="TAG",
+                        help="render nothing: the thresholds, summary and chart of the "
+                             "levels_auto-TAG.csv files in --out together, written as --tag's")
     parser.add_argument("--repeat", type=int, default=3, help="frames per render (the "
                         "first uploads; the median of the others is the frame time)")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     suffix = f"-{args.tag}" if args.tag else ""
+    if args.analyse:
+        rows = [_numbers(row) for tag in args.analyse
+                for row in read_csv(args.out / f"levels_auto-{tag}.csv")]
+        names = list(dict.fromkeys(row["structure"] for row in rows))
+        metric_rows = [r for name in names
+                       for r in thresholds(name, [row for row in rows if row["structure"] == name])]
+        write_csv(args.out / f"levels_metric{suffix}.csv", metric_rows)
+        summary(metric_rows, rows, args.out / f"levels_metric{suffix}.json")
+        chart(rows, args.out / f"levels_auto{suffix}.png")
+        return
     rows, metric_rows = [], []
     for name in args.structures:
         lod = args.lods / f"{name}-assembly1.lod"
@@ -97,8 +110,23 @@ def main():
         metric_rows += thresholds(name, mine)
     write_csv(args.out / f"levels_auto{suffix}.csv", rows)
     write_csv(args.out / f"levels_metric{suffix}.csv", metric_rows)
-    summary(metric_rows)
+    summary(metric_rows, rows, args.out / f"levels_metric{suffix}.json")
     chart(rows, args.out / f"levels_auto{suffix}.png")
+
+
+def _numbers(row):
+    """A row read back from CSV with its numbers as numbers (empty cells left out)."""
+    out = {}
+    for key, value in row.items():
+        if value == "" or key in ("structure", "variant", "levels_drawn"):
+            if value != "":
+                out[key] = value
+            continue
+        try:
+            out[key] = float(value)
+        except ValueError:
+            out[key] = value
+    return out
 
 
 def structure_rows(name, lod, reference_lod, args):
@@ -199,14 +227,36 @@ def thresholds(name, rows):
     return out
 
 
-def summary(metric_rows):
-    """Each metric's projected size where a level becomes as close as level 0, and its
-    spread (largest over smallest) over the structures and levels that reach it."""
-    for key in ("error_max_at_threshold_px", "displacement_at_threshold_px"):
+def summary(metric_rows, rows, path):
+    """Per metric: its projected size where a level becomes as close as level 0, and the
+    spread of those sizes (largest over smallest) over the structures and levels that reach
+    it, per level over the structures, and the rank correlation (Spearman) of the projected
+    metric with the SSIM a level loses against level 0, over every structure, distance and
+    level above 0. Printed and written to `path` (JSON)."""
+    from scipy.stats import spearmanr
+
+    out = {}
+    for metric in ("error_max", "displacement"):
+        key = f"{metric}_at_threshold_px"
         values = [r[key] for r in metric_rows if key in r]
-        if values:
-            print(f"bench: {key}: {np.round(values, 3).tolist()} spread "
-                  f"{max(values) / min(values):.2f}", file=sys.stderr)
+        if not values:
+            continue
+        levels = sorted({int(r["level"]) for r in metric_rows if key in r})
+        by_level = {level: [r[key] for r in metric_rows if key in r and r["level"] == level]
+                    for level in levels}
+        scored = [r for r in rows if f"{metric}_px" in r and r["variant"] != "0"]
+        atoms = {(r["structure"], r["distance"]): r[THRESHOLD_SSIM]
+                 for r in rows if r["variant"] == "0"}
+        loss = [atoms[(r["structure"], r["distance"])] - r[THRESHOLD_SSIM] for r in scored]
+        out[metric] = {
+            "at_threshold_px": values,
+            "spread": max(values) / min(values),
+            "spread_per_level": {level: max(v) / min(v) for level, v in by_level.items()},
+            "spearman_with_ssim_loss": float(spearmanr([r[f"{metric}_px"] for r in scored],
+                                                       loss)[0]),
+        }
+        print(f"bench: {metric}: {out[metric]}", file=sys.stderr)
+    path.write_text(json.dumps(out, indent=1))
 
 
 def chart(rows, path):
