@@ -278,6 +278,9 @@ def chart(rows, path):
         top.set(xscale="log", xlabel="distance (× full view)",
                 ylabel="SSIM vs converged, near the molecule",
                 title=f"{name}, element colours, {SIZE[0]}×{SIZE[1]}")
+        distances = sorted({r["distance"] for r in mine})
+        top.set_xticks(distances, [f"{d:g}" for d in distances])
+        top.minorticks_off()
         top.grid(alpha=0.3)
         top.legend(fontsize=7)
         for distance, marker in ((1.0, "o"), (4.0, "^")):
