@@ -82,6 +82,7 @@ def main():
     parser.add_argument("--analyse", nargs="+", metavar="TAG",
                         help="render nothing: the thresholds, summary and chart of the "
                              "levels_auto-TAG.csv files in --out together, written as --tag's")
+    parser.add_argument("--size", type=int, nargs=2, default=list(SIZE), metavar=("W", "H"))
     parser.add_argument("--repeat", type=int, default=3, help="frames per render (the "
                         "first uploads; the median of the others is the frame time)")
     args = parser.parse_args()
@@ -131,10 +132,11 @@ def _numbers(row):
 
 def structure_rows(name, lod, reference_lod, args):
     """The rows of one structure: every distance and variant."""
-    scratch = BENCH / "auto-levels" / (args.tag or "current") / name
+    sized = name if tuple(args.size) == SIZE else f"{name}-{args.size[0]}x{args.size[1]}"
+    scratch = BENCH / "auto-levels" / (args.tag or "current") / sized
     scratch.mkdir(parents=True, exist_ok=True)
     references.ROOT = args.reference_root or args.root
-    full = json.loads(references.reference_camera(reference_lod, "full", SIZE,
+    full = json.loads(references.reference_camera(reference_lod, "full", args.size,
                                                   scratch).read_text())
     errors = level_errors(lod)
     rows = []
@@ -148,7 +150,7 @@ def structure_rows(name, lod, reference_lod, args):
             reference_lod, camera_path, scratch, colour="element", samples=(1, 4),
             cache=BENCH / "auto-levels" / "references")
         references.ROOT = args.root
-        pixels_per_angstrom = 0.5 * SIZE[1] * camera["projection"][1][1] / (
+        pixels_per_angstrom = 0.5 * args.size[1] * camera["projection"][1][1] / (
             -camera["view"][2][3] * ANGSTROM_PER_UNIT)
         for variant in VARIANTS:
             image, _, stats = references.render_reused(
@@ -277,7 +279,7 @@ def chart(rows, path):
                      label=f"level {variant}" if variant.isdigit() else variant)
         top.set(xscale="log", xlabel="distance (× full view)",
                 ylabel="SSIM vs converged, near the molecule",
-                title=f"{name}, element colours, {SIZE[0]}×{SIZE[1]}")
+                title=f"{name}, element colours")
         distances = sorted({r["distance"] for r in mine})
         top.set_xticks(distances, [f"{d:g}" for d in distances])
         top.minorticks_off()
