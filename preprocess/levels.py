@@ -25,11 +25,8 @@ One dendrogram per page (fastcluster's stored-data ``linkage_vector``, no n² ma
   distance of its own sphere and every point of a sphere within it of any one of its atoms.
   It is computed from the R of the rule in use. The mean is the typical deviation.
 * Each level records, too, its mean displacement: the mean over the atoms of ``|p_i - c|``, how
-  far an atom's centre lies from its sphere's. It predicts the picture: seen from where an atom
-  is under about 0.3 px across, the level whose displacement is a third of a pixel looks as
-  close to the converged picture of the atoms as the atoms do at one sample per pixel, on
-  every structure measured, where the largest error varies twofold (Auto counts it so,
-  ``molod_addon/core/lod.py``; docs/benchmarks.md, "Which error predicts the picture").
+  far an atom's centre lies from its sphere's: what Auto counts (``molod_addon/core/lod.py``;
+  docs/benchmarks.md, "Coarse levels where Auto draws them").
 """
 
 from dataclasses import dataclass

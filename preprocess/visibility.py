@@ -1,7 +1,7 @@
 """
 How much of each atom of a page is seen from outside the page: what a coarse point's colour is
 weighted by, so that a cluster shows the colour of the atoms one sees rather than of those
-buried under them (docs/benchmarks.md, "Colour of coarse levels").
+buried under them (docs/benchmarks.md, "Coarse levels where Auto draws them").
 
 The atoms are seen along 14 directions (the 3 axes and the 4 body diagonals, both ways) in
 parallel projection on a grid of :data:`CELL_ANGSTROM`: an atom's share of a direction is the

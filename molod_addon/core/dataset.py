@@ -19,9 +19,10 @@ from .lod import level_errors
 __all__ = ["Dataset", "SEEN_FLOOR"]
 
 #: What an atom hidden from every direction counts for in a coarse point's mean colour, against
-#: 1 more for one seen whole (``visibility``): measured on 1sva against converged pictures
-#: where Auto draws each level (docs/benchmarks.md, "Colour of coarse levels"): 0.1 is nearer
-#: than 0 (the seen atoms alone) and than counting every atom alike.
+#: 1 more for one seen whole (``visibility``), so that buried atoms still count a little.
+#: Measured on 1sva against converged pictures (docs/benchmarks.md, "Coarse levels where
+#: Auto draws them"): against counting every atom alike, level 1 comes 0.07 SSIM nearer at the
+#: 1080p far view's scale and 0.01 where Auto draws it, but 0.04 farther at 4 times that.
 SEEN_FLOOR = 0.1
 
 

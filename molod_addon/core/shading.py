@@ -6,8 +6,9 @@ A sphere is lit by Lambert with an ambient floor plus a rim light. Seen from far
 the atoms a sphere stands for are smaller than a pixel, a pixel averages that light over their
 discs: the shaders move the normal towards its mean over a disc by the share of an atom's disc
 one pixel covers (:func:`footprint_share`), so a coarse point shows the mean light of its
-atoms rather than the light and shade of one large sphere (measured in docs/benchmarks.md,
-"Shading of coarse points"). Pure numpy: no ``bpy``, no ``gpu``.
+atoms rather than the light and shade of one large sphere (on 1sva, 0.06-0.14 SSIM nearer the
+converged picture where Auto draws levels 1 and 2: docs/benchmarks.md, "Coarse levels where
+Auto draws them"). Pure numpy: no ``bpy``, no ``gpu``.
 """
 
 import numpy as np
