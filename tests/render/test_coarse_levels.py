@@ -2,7 +2,9 @@
 (level 0, every point, 4×4 samples per pixel), the frame Auto draws from coarse levels is as
 close as the atoms drawn at one sample per pixel, on a real structure."""
 
+import shutil
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -36,17 +38,20 @@ def _frames(scene, holder, distance, near, far):
     return frames
 
 
-def test_auto_draws_coarse_levels_as_close_to_the_converged_picture_as_the_atoms(lod_1f2n):
+def test_auto_draws_coarse_levels_as_close_to_the_converged_picture_as_the_atoms(lod_1f2n,
+                                                                                 tmp_path):
     """1f2n assembly 1 at 160×120 from 1.5, 2 and 4 times its radius (0.38, 0.28 and 0.14 px
     per Å): Auto blends level 0 into level 1, draws level 1, then level 2; each of its
     pictures is within 0.01 SSIM (near the capsid) of the atoms' at one sample per pixel, for
     under 0.75 of their points (after occlusion culling) where it draws a whole coarse
     level."""
-    dataset = Dataset(lod_1f2n)
+    # a copy of its own, so that the session's other tests find 1f2n as they left it
+    lod = Path(shutil.copy(lod_1f2n, tmp_path / lod_1f2n.name))
+    dataset = Dataset(lod)
     low, high = dataset.box_min.min(axis=0), dataset.box_max.max(axis=0)
     centre, radius = (low + high) / 2, float(np.linalg.norm(high - low) / 2)
     scene = Scene()
-    holder = scene.add(lod_1f2n)
+    holder = scene.add(lod)
     coarsest = []
     for factor in (1.5, 2, 4):
         distance = factor * radius
