@@ -125,13 +125,13 @@ def page_levels(settings, n_levels, near_distance, pixels_per_angstrom, error, f
 
 #: AUTO counts a level's mean displacement (the mean distance of its atoms from their
 #: sphere's centre, Å) this many times as its error. Measured (``make bench-levels``,
-#: docs/benchmarks.md "Which error predicts the picture"): seen from ever farther, level 1's
-#: picture becomes as close to the converged one as level 0's at one sample per pixel (within
-#: 0.01 SSIM over the molecule) where a pixel spans 2.5-2.6 Å, which is 3.0 times its mean
-#: displacement on 1sva and 4v5a and 2.8 times on the demo capsid; the largest deviation
-#: (``error_max``, 2.9, 3.4 and 6.4 Å there) is 0.89, 0.76 and 0.40 times it, so no one scale
-#: of it fits. Levels 2 and 3 become as close as level 1 and 2 where a pixel spans 1.5-3
-#: times their displacement: counted three times, they are used later than they could be.
+#: docs/benchmarks.md "Coarse levels where Auto draws them"): seen from ever farther, level 1
+#: comes within 0.01 SSIM of level 0 against the converged picture (near the molecule) where
+#: its mean displacement projects to 0.34 px (1sva) and 0.43 px (4V5A), so at 1 px Auto takes
+#: it at 0.33 px; levels 2-4 become as close at 0.63-2.5 px, so they are taken later than they
+#: could be. ``error_max`` predicts the picture about as well (rank correlation 0.748 against
+#: 0.751) but put level 1's switch at 1.16-1.66 px and took the coarser ones at 2.5-8.9 times
+#: the distance where they become as close.
 DISPLACEMENT_ERROR_SCALE = 3.0
 
 
