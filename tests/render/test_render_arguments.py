@@ -218,3 +218,17 @@ def test_a_grid_draws_every_copy_and_counts_their_atoms(tmp_path):
     assert len(frame["items"]) == 27
     assert frame["pages_uploaded"] == 1  # the copies share the file's one page
     assert frame["gpu_bytes"] == frame["items"][0]["gpu_bytes"] > 0  # counted once
+
+
+def test_the_far_view_sees_the_whole_from_four_times_as_far(tmp_path, one_atom):
+    distances = {}
+    for view in ("full", "far"):
+        stats = tmp_path / f"{view}.json"
+        done = _run(one_atom, "-o", tmp_path / f"{view}.png", "--view", view, "--width", "64",
+                    "--height", "48", "--stats", stats)
+        assert done.returncode == 0, done.stderr
+        camera = json.loads(stats.read_text())["camera"]
+        # the atom is at the origin: the camera's distance is its view translation's length
+        distances[view] = float(np.linalg.norm(np.array(camera["view"])[:3, 3]))
+        assert json.loads(stats.read_text())["points_drawn"] == 1  # in view, not clipped
+    assert distances["far"] == pytest.approx(4 * distances["full"], rel=1e-3)
