@@ -10,6 +10,7 @@ import os
 import subprocess
 import sys
 import time
+import zlib
 
 import numpy as np
 import pytest
@@ -23,6 +24,7 @@ from preprocess.structure import Atoms
 from cli_run import run
 from crafted import Crafted
 from conftest import ROOT, data_file
+
 
 @pytest.fixture(scope="module")
 def small_lod(tmp_path_factory):
@@ -108,6 +110,18 @@ def _section_outside(crafted):
     return crafted.write()
 
 
+def _displacement(page, level, value):
+    """A page's mean displacement changed, its CRC recomputed: what Auto counts, lying."""
+    def craft(crafted):
+        def change(rows):
+            rows[page, level] = value(crafted) if callable(value) else value
+        crafted.change_rows("displacement", np.dtype("<f4"), change)
+        crafted.metadata["displacement"]["crc"] = zlib.crc32(
+            crafted.rows("displacement", np.dtype("<f4")).tobytes())
+        return crafted.write()
+    return craft
+
+
 @pytest.mark.parametrize("craft, problem", [
     (_deeply_nested, "corrupt metadata (nested too deeply)"),
     (lambda c: c.write(b"\xff\xfe not json"), "corrupt metadata (not JSON)"),
@@ -144,6 +158,17 @@ def _section_outside(crafted):
     (_no_elements, "corrupt metadata (no element symbols or no chain names"),
     (_set("levels", 2, "error_mean", value=-0.5),
      "corrupt metadata (level 2: errors not 0 <= mean <= max)"),
+    (_displacement(1, 2, float("nan")),
+     "corrupt displacement (a mean displacement is negative or not finite)"),
+    (_displacement(0, 0, 0.5), "corrupt displacement (a mean displacement at level 0 is not 0)"),
+    # a level said to lie nearer its atoms than its mean error allows (Auto would draw it)
+    (_displacement(2, 3, lambda c: 2 * float(c.pages["error_mean"][2, 3]) + 1),
+     "corrupt displacement (a mean displacement is larger than its level's mean error)"),
+    (lambda c: c.write() if c.metadata["displacement"].update(crc=1) is None else None,
+     "corrupt displacement (checksum mismatch)"),
+    (_set("visibility", "crc", value=1), "corrupt visibility (checksum mismatch)"),
+    (_set("visibility", "cell_angstrom", value=0),
+     "corrupt metadata (visibility: no directions, or a cell that is not positive)"),
 ])
 def test_crafted_metadata_and_page_tables_are_refused_on_opening(crafted, craft, problem):
     path = craft(crafted)
@@ -197,6 +222,8 @@ def _field_out_of_range(field, dtype, value):
      "page 3 is corrupt (element index out of range)"),
     (_field_out_of_range("chain", "<u4", lambda m: 2**32 - 1),
      "page 3 is corrupt (chain index out of range)"),
+    # a page's visibility changed: the atom CRC leaves it out, its own CRC finds it
+    (_field_out_of_range("visibility", "u1", lambda m: 7), "page 3 is corrupt (atom fields)"),
 ])
 def test_crafted_pages_are_refused_when_read(crafted, craft, problem):
     path, (page, level) = craft(crafted)

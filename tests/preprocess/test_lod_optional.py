@@ -2,6 +2,8 @@
 every format, read back as written, covered by the page's atom CRC, checked against their
 tables; and files without them open as they always did."""
 
+import zlib
+
 import numpy as np
 import pytest
 
@@ -11,7 +13,7 @@ from preprocess.lodfile import ATOM_FIELDS, LodFile, atom_fields_crc
 from preprocess.structure import read_structure
 
 from conftest import data_file
-from test_lod_hostile import Crafted
+from crafted import Crafted
 
 
 @pytest.fixture(scope="module")
@@ -30,9 +32,10 @@ def _all_fields(lod):
 def test_the_optional_fields_come_back_as_the_structure_has_them(optional_lod):
     atoms = read_structure(data_file("1f2n.cif"))
     lod = LodFile(optional_lod)
-    assert lod.optional_fields == ("residue_name", "entity", "b_factor")
+    assert lod.optional_fields == ("residue_name", "entity", "b_factor", "visibility")
     metadata = lod.metadata
-    for name, dtype in (("residue_name", "<u2"), ("entity", "<u2"), ("b_factor", "<f4")):
+    for name, dtype in (("residue_name", "<u2"), ("entity", "<u2"), ("b_factor", "<f4"),
+                        ("visibility", "|u1")):
         assert metadata["sections"][name]["dtype"] == dtype
         assert metadata["sections"][name]["shape"] == [len(atoms)]
     assert metadata["entities"] == [{"id": "1", "description": "CAPSID PROTEIN"},
@@ -79,6 +82,19 @@ def test_the_atom_crc_covers_the_optional_fields_and_not_otherwise(optional_lod,
     damaged = LodFile(crafted.write())
     with pytest.raises(LodFormatError, match=r"page 0 is corrupt \(atom fields\)$"):
         damaged.atom_fields(0)
+
+
+def test_a_reader_from_before_the_visibility_finds_the_atom_crcs_it_knows(optional_lod):
+    # molod preprocess 0.4 checks the atom CRC over the fields it knows, in this order; the
+    # visibility (0.5) has its own per-page CRC, so that such a reader reads new files
+    lod = LodFile(optional_lod)
+    assert "visibility" in lod.optional_fields
+    for page in range(len(lod)):
+        fields = lod.atom_fields(page)
+        crc = 0
+        for name in (*ATOM_FIELDS, "residue_name", "entity", "b_factor"):
+            crc = zlib.crc32(np.ascontiguousarray(fields[name]).tobytes(), crc)
+        assert crc == lod.pages["atom_crc"][page]
 
 
 def _field(name, dtype, value):
