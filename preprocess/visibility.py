@@ -62,14 +62,14 @@ def visible_fraction(position, radius, cell=CELL_ANGSTROM):
         atom, key, height = _covered_cells(position @ across / cell, position @ up / cell,
                                            radius / cell, span)
         height *= cell
-        depth = (position @ axis)[atom]
+        depth = (position @ axis).astype(np.float32)[atom]
         n_cells = int(key.max()) + 1 if len(key) else 0
         if n_cells > 4 * len(key):  # a sparse page: number the cells it covers
             _, key = np.unique(key, return_inverse=True)
             n_cells = int(key.max()) + 1
         for nearness in (depth + height, height - depth):
             # per cell, the surface nearest a viewer far along +axis (then -axis) is seen
-            nearest = np.full(n_cells, -np.inf)
+            nearest = np.full(n_cells, -np.inf, np.float32)
             np.maximum.at(nearest, key, nearness)
             seen += np.bincount(atom[nearness == nearest[key]], minlength=n)
         cells += 2 * np.bincount(atom, minlength=n)
@@ -97,11 +97,11 @@ def _covered_cells(a, b, radius, span):
 
     Returns
     -------
-    atom : ndarray, dtype=int64, shape=(k,)
+    atom : ndarray, dtype=int32, shape=(k,)
         The atom of each covered cell.
     key : ndarray, dtype=int64, shape=(k,)
         The cell's number on the grid (0 .. its cells - 1).
-    height : ndarray, dtype=float64, shape=(k,)
+    height : ndarray, dtype=float32, shape=(k,)
         The sphere's height over the cell's centre, in cells.
     """
     offset_a, offset_b = (values.ravel() for values in np.meshgrid(
@@ -115,10 +115,12 @@ def _covered_cells(a, b, radius, span):
         cell_b = np.floor(b[part])[:, None] + offset_b
         off_axis = (cell_a + 0.5 - a[part, None]) ** 2 + (cell_b + 0.5 - b[part, None]) ** 2
         inside = off_axis < radius[part, None] ** 2
-        atoms.append(start + np.nonzero(inside)[0])
+        # int32 atoms and float32 heights: half the memory of a page's covered cells, which
+        # is what the out-of-core build's peak holds per page
+        atoms.append((start + np.nonzero(inside)[0]).astype(np.int32))
         keys.append(((cell_a[inside] - low_a) * width + (cell_b[inside] - low_b)).astype(
             np.int64))
-        heights.append(np.sqrt((radius[part, None] ** 2 - off_axis)[inside]))
+        heights.append(np.sqrt((radius[part, None] ** 2 - off_axis)[inside]).astype(np.float32))
     return np.concatenate(atoms), np.concatenate(keys), np.concatenate(heights)
 
 
