@@ -857,7 +857,7 @@ def reload_scripts():
     handlers = molod_app_handlers()
     menu = import_menu_entries()
     kept = settings_of(name) == settings
-    expected = {"load_pre": 1, "load_post": 1, "save_pre": 1, "save_post": 1}
+    expected = {"load_pre": 1, "load_post": 1, "save_pre": 1, "save_post": 1, "render_pre": 1}
     if new_module:
         orphan_text = (f"the viewport module is a new object; the old one's last_stats "
                        f"holds {sorted(old_stats)} (an orphan handler would fill it), the new "

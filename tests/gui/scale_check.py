@@ -249,10 +249,7 @@ def main():
     yield from realize_instances(obj)
     area, _, space = view3d()
     space.show_region_ui = True
-    for region in area.regions:
-        if region.type == "UI":
-            region.active_panel_category = "molod"
-    bpy.context.view_layer.objects.active = obj
+    bpy.context.view_layer.objects.active = obj  # (the lines measured are molod's own)
     yield from redraw()
     base.sidebar_labels_fit(obj)
     note(f"timings: {RESULT['timings']}")

@@ -1152,7 +1152,7 @@ def frame_rate_feedback(obj):
          f"frames in 5 s, then {baseline} in 3 s")
     set_view(**V0)
     yield from redraw()
-    mode, target = obj.molod.lod_mode, obj.molod.target_fps
+    mode, target, floor = obj.molod.lod_mode, obj.molod.target_fps, obj.molod.framerate_floor
     lines = []
 
     def watch(until, timeout):
@@ -1182,7 +1182,10 @@ def frame_rate_feedback(obj):
               f"level {getattr(state, 'level', None)} after {acted_frames} frames drawn in "
               f"{acted_s:.1f} s with no redraw asked for; the sidebar's lines: "
               + " | ".join(lines))
-        # a target met by far (a far view is cheaper): it settles, the redraws stop
+        # a target met by far (a far view is cheaper): it settles, the redraws stop; its
+        # floor where it is, so that it settles too where a loaded machine misses the target
+        # (then at the floor, out of reach)
+        obj.molod.framerate_floor = state.level
         obj.molod.target_fps = 1.0
         set_view(*far)
         state = yield from watch(lambda s: not s.adapting, 30)
@@ -1201,7 +1204,8 @@ def frame_rate_feedback(obj):
               f"unchanged view in Auto mode drew {baseline} in 3 s); lines since: "
               + " | ".join(lines[settled_lines - 1:]))
     finally:
-        obj.molod.lod_mode, obj.molod.target_fps = mode, target
+        obj.molod.lod_mode, obj.molod.target_fps, obj.molod.framerate_floor = (
+            mode, target, floor)
     RESULT["frame_rate_lines"] = lines
     save()
     yield from redraw()
