@@ -44,8 +44,7 @@ _FLAGGED = tuple(setting for setting in SETTINGS if setting.flag)
 #: Settings whose flag may be left out, and what is drawn then (every other flag defaults
 #: to its setting's default).
 _LEFT_OUT = {"distance_threshold": "the distance to the data set's centre",
-             "distance_tolerance": "a quarter of the data set's radius",
-             "ao_radius": "no ambient occlusion; giving it turns ambient occlusion on"}
+             "distance_tolerance": "a quarter of the data set's radius"}
 #: What the command line adds to a setting's help.
 _NOTES = {"target_fps": "it adapts over frames, so use it with --repeat"}
 
@@ -348,8 +347,7 @@ def _set_depth_of_field(args, scene):
 
 def _set_scene(args, scene):
     """The command line's settings of the scene (supersampling, the largest blur, ambient
-    occlusion, which ``--ao-radius`` turns on, and edges)."""
-    scene.molod.ambient_occlusion = args.ao_radius is not None
+    occlusion and edges, on unless ``--no-ao`` and ``--no-edges`` turn them off)."""
     _copy_settings(args, scene.molod, "SCENE")
 
 

@@ -3,7 +3,9 @@
  * would continue to (its slope, so that a sloping surface has no jumps): one farther than that
  * (or empty film) puts this pixel on an outline if it lies within the line's width there,
  * which grows with the jump; a nearer one puts it in a halo that fades with the distance to
- * it. Jumps below uDepthJump draw nothing, those from 4 uDepthJump the full width. Writes the
+ * it. Jumps below the threshold (the larger of uDepthJump and uJumpPixels pixel footprints at
+ * this pixel's depth: a far view outlines its parts, not each atom under a pixel) draw
+ * nothing, those from 4 times it the full width. Writes the
  * darkening in every channel and alpha 1, which multiplies the colour. Empty film: 1. */
 
 /* Surfaces steeper than this (depth per lateral distance, 63°) count as jumps: the rims of
@@ -32,6 +34,7 @@ void main()
   float pixel_size = (uPerspective != 0 ? depth : 1.0) / uPixelsPerUnit;
   vec2 gradient = vec2(slope(pixel, ivec2(1, 0), depth, vec2(size), MAX_SLOPE * pixel_size),
                        slope(pixel, ivec2(0, 1), depth, vec2(size), MAX_SLOPE * pixel_size));
+  float threshold = max(uDepthJump, uJumpPixels * pixel_size);
   float line = 0.0;
   float halo = 0.0;
   int reach = int(ceil(max(uOutlineWidth, uHaloWidth)));
@@ -46,7 +49,7 @@ void main()
       }
       float jump = view_depth(sample_pixel, vec2(size)) -
                    (depth + dot(gradient, vec2(dx, dy)));
-      float share = clamp((abs(jump) - uDepthJump) / (3.0 * uDepthJump), 0.0, 1.0);
+      float share = clamp((abs(jump) - threshold) / (3.0 * threshold), 0.0, 1.0);
       if (jump > 0.0) {
         /* the pixels nearest the jump are covered first, one more per width pixel */
         line = max(line, clamp(uOutlineWidth * share - distance + 1.0, 0.0, 1.0));

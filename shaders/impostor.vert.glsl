@@ -106,7 +106,8 @@ void main()
     gl_Position = vec4(2.0, 2.0, 2.0, 1.0);
     return;
   }
-  vColor.a = 1.0;
+  /* the copy's shade (core/palette.py copy_tint): copies side by side differ */
+  vColor = vec4(vColor.rgb * uTint, 1.0);
 
   vec3 c = rotation * centre + place.xyz;
   vCentre = c;

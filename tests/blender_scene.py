@@ -55,9 +55,18 @@ def camera_at(z, x=0.0, y=0.0):
 
 
 class Scene:
-    """A fresh Blender scene with the molod extension registered."""
+    """
+    A fresh Blender scene with the molod extension registered.
 
-    def __init__(self):
+    Parameters
+    ----------
+    plain : bool
+        Ambient occlusion and edges off and data sets coloured by element, as the tests of
+        exact pixels and colours need (a fresh scene has both effects on and colours by chain
+        in the shade of each copy). False: the defaults a user gets.
+    """
+
+    def __init__(self, plain=True):
         import bpy
 
         from molod_addon import register
@@ -71,6 +80,9 @@ class Scene:
         camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
         self.scene.collection.objects.link(camera)
         self.scene.camera = camera
+        self.plain = plain
+        if plain:
+            self.scene.molod.ambient_occlusion = self.scene.molod.edges = False
 
     @property
     def scene(self):
@@ -87,6 +99,8 @@ class Scene:
         holder.location = location
         self.scene.collection.objects.link(holder)
         holder.molod.lod_path = str(lod_path)
+        if self.plain:
+            settings = {"colour_scheme": "ELEMENT", **settings}
         for key, value in settings.items():
             setattr(holder.molod, key, value)
         return holder

@@ -18,6 +18,7 @@ from ..core.dof import DepthOfField
 from ..core.effects import AmbientOcclusion, Edges
 from ..core.errors import LodFormatError
 from ..core.frame import DrawItem
+from ..core.palette import copy_tint
 from ..core.placement import lattice_indices, lattice_offsets
 from ..core.units import BLENDER_UNITS_PER_ANGSTROM
 from ..render import shaders
@@ -171,11 +172,20 @@ def scene_items(depsgraph, report, visible=None):
         if key not in made:  # once per object, however many instances it has
             made[key] = _item_at_origin(original, settings, unopened)
         if made[key] is not None:
-            items.append(replace(made[key], model_matrix=np.array(
-                instance.matrix_world) @ made[key].model_matrix))
+            items.append(_placed(made[key], np.array(instance.matrix_world)))
     for error, objects in unopened.items():
         report(external_data.unopened_line(objects, error))
     return items
+
+
+def _placed(item, matrix_world):
+    """`item` (at its object's origin) where `matrix_world` puts it; by chain, in the shade of
+    its cell (:func:`~..core.palette.copy_tint`), so that copies side by side differ."""
+    model_matrix = matrix_world @ item.model_matrix
+    tint = item.tint
+    if item.colouring.scheme == "CHAIN":
+        tint = copy_tint(model_matrix, *item.dataset.atom_bounds())
+    return replace(item, model_matrix=model_matrix, tint=tint)
 
 
 def _item_at_origin(original, settings, unopened):

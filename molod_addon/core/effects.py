@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 __all__ = ["AmbientOcclusion", "Edges", "AO_SAMPLES", "AO_MAX_RADIUS_PIXELS",
-           "EDGE_MAX_WIDTH"]
+           "EDGE_MAX_WIDTH", "EDGE_JUMP_PIXELS", "EDGE_FULL_HEIGHT"]
 
 #: Samples per pixel of the obscurance estimate (before the blur).
 AO_SAMPLES = 16
@@ -22,6 +22,16 @@ AO_SAMPLES = 16
 AO_MAX_RADIUS_PIXELS = 128.0
 #: The widest outline or halo, in output pixels (the pass reads a disc this wide).
 EDGE_MAX_WIDTH = 16.0
+#: The smallest depth jump that draws a line, in pixel footprints (the width of an output
+#: pixel at the jump's depth): where atoms are under a pixel, the steps between neighbouring
+#: atoms are not lines, only the jumps between parts many pixels deep are. A 640×360 frame of
+#: the whole 1sva capsid (≈1.7 Å a pixel) otherwise outlines nearly every atom
+#: (``make bench-look``, docs/benchmarks.md).
+EDGE_JUMP_PIXELS = 4.0
+#: The output height (rows) at which outlines and halos have their set widths; shorter images
+#: draw them thinner in proportion, no thinner than a pixel (a line 2 px wide in a 360-row
+#: image is as wide as 6 px in a 1080-row one).
+EDGE_FULL_HEIGHT = 1080
 
 
 def _check_finite(owner, **values):
@@ -78,7 +88,10 @@ class Edges:
         w(Δ) = outline_width · clamp((Δ − d) / (3 d), 0, 1),    d = `depth_jump`,
 
     nothing below a jump of d (the depth steps between touching atoms, a sloping surface), the
-    full width from 4 d (and where the neighbour is empty background). A pixel that lies behind
+    full width from 4 d (and where the neighbour is empty background). d is the larger of
+    `depth_jump` and :data:`EDGE_JUMP_PIXELS` pixel footprints at the pixel's depth, so that a
+    far view, whose atoms are under a pixel, outlines its parts and not each atom. The widths
+    hold at :data:`EDGE_FULL_HEIGHT` rows (:meth:`widths_at`). A pixel that lies behind
     a nearer silhouette within `halo_width` pixels is darkened by the halo, fading with the
     distance to the silhouette and growing with the jump in the same way: halos separate a part
     from what lies behind it. Halos are drawn over geometry only, not over empty film (where
@@ -114,3 +127,20 @@ class Edges:
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"edges: the {name.replace('_', ' ')} must be within 0..1 "
                                  f"(got {getattr(self, name):g})")
+
+    def widths_at(self, height):
+        """
+        The outline's and the halo's widths (output pixels) in an image `height` rows tall:
+        the set widths from :data:`EDGE_FULL_HEIGHT` rows up, thinner in proportion below,
+        but no thinner than one pixel (or the set width where that is less).
+
+        Examples
+        --------
+        >>> Edges(depth_jump=2.0, outline_width=2.0, halo_width=4.0).widths_at(360)
+        (1.0, 1.3333333333333333)
+        >>> Edges(depth_jump=2.0, outline_width=2.0, halo_width=4.0).widths_at(2160)
+        (2.0, 4.0)
+        """
+        scale = min(1.0, height / EDGE_FULL_HEIGHT)
+        return tuple(max(min(width, 1.0), width * scale)
+                     for width in (self.outline_width, self.halo_width))

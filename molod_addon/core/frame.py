@@ -67,12 +67,15 @@ class DrawItem:
         spheres, or the Gaussian surface of the points drawn (:mod:`.surface`).
     sharpness : float
         SURFACE: the Gaussian's sharpness s (> 0; larger is closer to the spheres).
+    tint : tuple of 3 float
+        Linear-light factors on every colour drawn: the shade of this copy of the data set
+        (:func:`.palette.copy_tint`), so that copies side by side differ.
     """
 
     dataset: object
     model_matrix: np.ndarray
     lod: LodSettings = LodSettings()
-    colour_scheme: str = "ELEMENT"
+    colour_scheme: str = "CHAIN"
     coarse_colour: str = DEFAULT_COARSE
     chain_style: ChainStyle = ChainStyle()
     gpu_budget_mb: float = 2048.0
@@ -82,6 +85,7 @@ class DrawItem:
     name: str = ""
     style: str = DEFAULT_STYLE
     sharpness: float = DEFAULT_SHARPNESS
+    tint: tuple = (1.0, 1.0, 1.0)
 
     def __post_init__(self):
         if self.style not in STYLES:

@@ -18,7 +18,7 @@ import numpy as np
 
 __all__ = ["element_colours", "chain_colours", "entity_colours", "residue_colours",
            "bfactor_colours", "pack_rgba8", "unpack_srgb8", "mean_colours",
-           "majority_colours", "BFACTOR_RGB", "OTHER_RESIDUE_RGB"]
+           "majority_colours", "copy_tint", "BFACTOR_RGB", "OTHER_RESIDUE_RGB", "COPY_TINTS"]
 
 # Jmol CPK colours (sRGB, 0-255) of the elements most common in biomolecules.
 _ELEMENT_RGB = {
@@ -52,6 +52,49 @@ _RESIDUE_RGB.update({prefix + base: rgb for base, rgb in _NUCLEOTIDE_RGB.items()
 OTHER_RESIDUE_RGB = (128, 128, 128)
 #: Low, middle and high B-factor colours (sRGB).
 BFACTOR_RGB = np.array([(33, 102, 172), (247, 247, 247), (178, 24, 43)], np.float64)
+
+
+#: The shades copies of a data set take (linear-light factors on the scheme's colours), by
+#: their place in a lattice of cells the data set's size: the parity of each axis' cell picks
+#: one of 8, so that the copies on either side of one along every axis differ. Each is the
+#: white of no change half-way towards a chain hue (the 8th, the source's cell, unchanged) and
+#: darker by up to a third: copies that differ in hue and in lightness (ΔE of neighbouring
+#: capsids in ``make bench-look``, docs/benchmarks.md).
+COPY_TINTS = np.array([(1.0, 1.0, 1.0), (0.62, 0.78, 1.0), (1.0, 0.78, 0.55),
+                       (0.72, 0.95, 0.66), (0.95, 0.62, 0.62), (0.82, 0.72, 1.0),
+                       (0.66, 0.93, 0.95), (1.0, 0.9, 0.6)]) * np.array(
+    [1.0, 0.8, 0.9, 0.7, 0.85, 0.75, 0.95, 0.68])[:, None]
+
+
+def copy_tint(model_matrix, low, high):
+    """
+    The shade of one copy of a data set (:data:`COPY_TINTS`): by the cell its origin lies in
+    (in its own axes, cells of its atoms' size, so that a ``--grid`` lattice's neighbours
+    differ), the same on every machine and in every frame while it stays in its cell.
+
+    Parameters
+    ----------
+    model_matrix : array_like, shape=(4, 4)
+        The copy's object space (Å) to world.
+    low, high : array_like, shape=(3,)
+        The data set's atom bounds (Å).
+
+    Returns
+    -------
+    tuple of 3 float
+        Linear-light factors on its colours.
+
+    Examples
+    --------
+    >>> m = np.eye(4); m[0, 3] = 100.0
+    >>> copy_tint(np.eye(4), [0, 0, 0], [100, 100, 100]) != copy_tint(m, [0, 0, 0], [100] * 3)
+    True
+    """
+    model = np.asarray(model_matrix, np.float64)
+    origin = np.linalg.solve(model[:3, :3], model[:3, 3])  # the origin in its own axes, Å
+    size = np.maximum(np.asarray(high, np.float64) - np.asarray(low, np.float64), 1e-6)
+    cell = np.rint(origin / size).astype(np.int64) % 2
+    return tuple(float(c) for c in COPY_TINTS[int(cell[0] + 2 * cell[1] + 4 * cell[2])])
 
 
 def pack_rgba8(rgb):

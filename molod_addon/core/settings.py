@@ -162,7 +162,7 @@ SETTINGS = (
         "GPU memory for this data set's pages; pages beyond it are drawn coarsely", unit="MB",
         minimum=0.0, maximum=_BUDGET_MAX_MB, flag="--gpu-budget-mb"),
     _data_set(
-        "colour_scheme", "ENUM", "ELEMENT", "Colour",
+        "colour_scheme", "ENUM", "CHAIN", "Colour",
         "What the colours show. Residue, Molecule and B-factor need a .lod built with them "
         "(imports since they were stored)",
         items=(("ELEMENT", "Element", "CPK colours by element (Jmol's)"),
@@ -259,9 +259,9 @@ SETTINGS = (
         "Lower: a shallower sharp zone and stronger blur, as on a camera", unit="",
         minimum=FSTOP_RANGE[0], maximum=FSTOP_RANGE[1], belongs_to=(("viewport_dof", True),)),
     _scene(
-        "ambient_occlusion", "BOOL", False, "Ambient occlusion",
+        "ambient_occlusion", "BOOL", True, "Ambient occlusion",
         "Darken clefts, pockets and the inside of assemblies by how much nearby geometry hides "
-        "them"),
+        "them", flag="--no-ao"),
     _scene(
         "ao_radius", "FLOAT", 8.0, "Radius (Å)",
         "How far away geometry still casts shade: a few Å shades between atoms, tens of Å "
@@ -272,9 +272,9 @@ SETTINGS = (
         minimum=0.0, maximum=4.0, belongs_to=(("ambient_occlusion", True),),
         flag="--ao-intensity"),
     _scene(
-        "edges", "BOOL", False, "Edges",
+        "edges", "BOOL", True, "Edges",
         "Outline where depth jumps and darken what lies just behind silhouettes, to separate "
-        "overlapping parts", flag="--edges"),
+        "overlapping parts", flag="--no-edges"),
     _scene(
         "edge_depth_jump", "FLOAT", 2.0, "Depth jump (Å)",
         "Depth steps smaller than this draw no line; lines reach their full width at four "
@@ -282,7 +282,8 @@ SETTINGS = (
         flag="--edge-depth-jump"),
     _scene(
         "outline_width", "FLOAT", 2.0, "Outline (px)",
-        "Width of the outlines at the largest depth jumps", unit="px", minimum=0.0,
+        "Width of the outlines at the largest depth jumps, in a 1080-row image (shorter "
+        "ones draw them thinner, down to a pixel)", unit="px", minimum=0.0,
         maximum=EDGE_MAX_WIDTH, belongs_to=(("edges", True),), flag="--outline-width"),
     _scene(
         "outline_strength", "FLOAT", 0.8, "Outline strength", "How dark the outlines are",
@@ -290,7 +291,8 @@ SETTINGS = (
         flag="--outline-strength", slider=True),
     _scene(
         "halo_width", "FLOAT", 4.0, "Halo (px)",
-        "Width of the shade cast onto what lies behind a silhouette", unit="px", minimum=0.0,
+        "Width of the shade cast onto what lies behind a silhouette, in a 1080-row image "
+        "(shorter ones draw it thinner, down to a pixel)", unit="px", minimum=0.0,
         maximum=EDGE_MAX_WIDTH, belongs_to=(("edges", True),), flag="--halo-width"),
     _scene(
         "halo_strength", "FLOAT", 0.4, "Halo strength", "How dark the halos are", unit="",

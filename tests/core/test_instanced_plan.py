@@ -14,9 +14,11 @@ from blender_scene import look_at, perspective
 
 def _copies(path, **settings):
     """The data set at `path`, a draw item of it with `settings`, the centres of its copies'
-    boxes and the middle of its atoms (Å)."""
+    boxes and the middle of its atoms (Å). By element unless `settings` say otherwise: its
+    copies look alike and share slots (by chain, each copy's chains have their own colours)."""
     dataset = Dataset(path)
     low, high = dataset.atom_bounds()
+    settings = {"colour_scheme": "ELEMENT", **settings}
     return (dataset, DrawItem(dataset, np.eye(4), **settings),
             (dataset.box_min + dataset.box_max) / 2, (low + high) / 2)
 

@@ -4,6 +4,7 @@ The edges pass: outlines at depth jumps and halos behind silhouettes
 Runs when the frame asks for them.
 """
 
+from ...core.effects import EDGE_JUMP_PIXELS
 from .. import shaders
 from .screen import draw_over, set_view_uniforms
 
@@ -20,13 +21,15 @@ class EdgesPass:
                                  or edges.halo_width * edges.halo_strength):
             return
         s = frame.supersampling
+        outline_width, halo_width = edges.widths_at(frame.height // s)
         program = shaders.program(shaders.EDGES)
         program.bind()
         program.uniform_sampler("tDepth", frame.targets["depth"])
         set_view_uniforms(program, frame)
         program.uniform_float("uDepthJump", float(edges.depth_jump))
-        program.uniform_float("uOutlineWidth", float(edges.outline_width * s))
+        program.uniform_float("uJumpPixels", float(EDGE_JUMP_PIXELS * s))
+        program.uniform_float("uOutlineWidth", float(outline_width * s))
         program.uniform_float("uOutlineStrength", float(edges.outline_strength))
-        program.uniform_float("uHaloWidth", float(edges.halo_width * s))
+        program.uniform_float("uHaloWidth", float(halo_width * s))
         program.uniform_float("uHaloStrength", float(edges.halo_strength))
         draw_over(frame, frame.targets["colour"], program, "MULTIPLY")

@@ -148,6 +148,7 @@ class PageDraw:
         self._ubo = self.resources.uniform_buffer("frame", self.frame_data)
         program.uniform_block("frame", self._ubo)
         program.uniform_float("uScale", plan.selection.scale)
+        program.uniform_float("uTint", tuple(float(c) for c in plan.item.tint))
         program.uniform_int("uBlendByDistance", int(lod.mode == "DISTANCE"))
         program.uniform_int("uUseBlocks", 0)
         program.uniform_sampler("tBlocks", no_blocks)
