@@ -313,5 +313,6 @@ def screen_effects(scene):
         edges = Edges(depth_jump=settings.edge_depth_jump * angstrom,
                       outline_width=settings.outline_width,
                       outline_strength=settings.outline_strength,
-                      halo_width=settings.halo_width, halo_strength=settings.halo_strength)
+                      halo_width=settings.halo_width, halo_strength=settings.halo_strength,
+                      jump_pixels=settings.edge_jump_pixels)
     return {"ambient_occlusion": occlusion, "edges": edges}

@@ -89,7 +89,7 @@ class Edges:
 
     nothing below a jump of d (the depth steps between touching atoms, a sloping surface), the
     full width from 4 d (and where the neighbour is empty background). d is the larger of
-    `depth_jump` and :data:`EDGE_JUMP_PIXELS` pixel footprints at the pixel's depth, so that a
+    `depth_jump` and `jump_pixels` pixel footprints at the pixel's depth, so that a
     far view, whose atoms are under a pixel, outlines its parts and not each atom. The widths
     hold at :data:`EDGE_FULL_HEIGHT` rows (:meth:`widths_at`). A pixel that lies behind
     a nearer silhouette within `halo_width` pixels is darkened by the halo, fading with the
@@ -105,6 +105,9 @@ class Edges:
         Output pixels, 0 (none) .. :data:`EDGE_MAX_WIDTH`.
     outline_strength, halo_strength : float
         0..1: the darkening at the full width.
+    jump_pixels : float
+        The smallest jump that draws, in output pixel footprints at its depth (>= 0; 0: the
+        jump in world units alone).
     """
 
     depth_jump: float
@@ -112,11 +115,14 @@ class Edges:
     outline_strength: float = 0.8
     halo_width: float = 0.0
     halo_strength: float = 0.5
+    jump_pixels: float = EDGE_JUMP_PIXELS
 
     def __post_init__(self):
         _check_finite("edges", depth_jump=self.depth_jump, outline_width=self.outline_width,
                       outline_strength=self.outline_strength, halo_width=self.halo_width,
-                      halo_strength=self.halo_strength)
+                      halo_strength=self.halo_strength, jump_pixels=self.jump_pixels)
+        if not self.jump_pixels >= 0:
+            raise ValueError(f"edges: the jump in pixels must be >= 0 (got {self.jump_pixels:g})")
         if not self.depth_jump > 0:
             raise ValueError(f"edges: the depth jump must be > 0 (got {self.depth_jump:g})")
         for name in ("outline_width", "halo_width"):

@@ -20,7 +20,7 @@ from typing import Optional
 
 from .colouring import DEFAULT_COARSE
 from .dof import MAX_COC_LIMIT
-from .effects import EDGE_MAX_WIDTH
+from .effects import EDGE_JUMP_PIXELS, EDGE_MAX_WIDTH
 from .styles import DEFAULT_STYLE, STYLES
 from .surface import DEFAULT_SHARPNESS
 
@@ -280,6 +280,12 @@ SETTINGS = (
         "Depth steps smaller than this draw no line; lines reach their full width at four "
         "times it", unit="Å", minimum=0.01, maximum=1e4, belongs_to=(("edges", True),),
         flag="--edge-depth-jump"),
+    _scene(
+        "edge_jump_pixels", "FLOAT", EDGE_JUMP_PIXELS, "Depth jump (px)",
+        "Depth steps smaller than this many pixel widths (at their depth) draw no line either: "
+        "a far view, whose atoms are under a pixel, outlines its parts and not each atom",
+        unit="px", minimum=0.0, maximum=64.0, belongs_to=(("edges", True),),
+        flag="--edge-jump-pixels"),
     _scene(
         "outline_width", "FLOAT", 2.0, "Outline (px)",
         "Width of the outlines at the largest depth jumps, in a 1080-row image (shorter "

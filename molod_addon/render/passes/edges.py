@@ -4,7 +4,6 @@ The edges pass: outlines at depth jumps and halos behind silhouettes
 Runs when the frame asks for them.
 """
 
-from ...core.effects import EDGE_JUMP_PIXELS
 from .. import shaders
 from .screen import draw_over, set_view_uniforms
 
@@ -27,7 +26,7 @@ class EdgesPass:
         program.uniform_sampler("tDepth", frame.targets["depth"])
         set_view_uniforms(program, frame)
         program.uniform_float("uDepthJump", float(edges.depth_jump))
-        program.uniform_float("uJumpPixels", float(EDGE_JUMP_PIXELS * s))
+        program.uniform_float("uJumpPixels", float(edges.jump_pixels * s))
         program.uniform_float("uOutlineWidth", float(outline_width * s))
         program.uniform_float("uOutlineStrength", float(edges.outline_strength))
         program.uniform_float("uHaloWidth", float(halo_width * s))
