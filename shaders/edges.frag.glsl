@@ -1,4 +1,5 @@
-/* Outlines and halos at depth jumps (molod_addon/core/effects.py, thesis §4.4.2). Every
+/* Outlines and halos at depth jumps (molod_addon/core/effects.py, thesis §4.4.2), and the
+ * depth cue. Every
  * neighbour within the wider of the two widths is compared with where this pixel's surface
  * would continue to (its slope, so that a sloping surface has no jumps): one farther than that
  * (or empty film) puts this pixel on an outline if it lies within the line's width there,
@@ -59,5 +60,9 @@ void main()
       }
     }
   }
-  outColor = vec4(vec3((1.0 - uOutlineStrength * line) * (1.0 - uHaloStrength * halo)), 1.0);
+  /* the depth cue: darker towards the far end of what is drawn (uCueDepths: near, far) */
+  float cue = 1.0 - uDepthCue * clamp((depth - uCueDepths.x) / (uCueDepths.y - uCueDepths.x),
+                                      0.0, 1.0);
+  outColor = vec4(vec3((1.0 - uOutlineStrength * line) * (1.0 - uHaloStrength * halo) * cue),
+                  1.0);
 }

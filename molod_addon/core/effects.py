@@ -12,8 +12,13 @@ Pure Python: no ``bpy``, no ``gpu``.
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from .frustum import box_view_depth
+
 __all__ = ["AmbientOcclusion", "Edges", "AO_SAMPLES", "AO_MAX_RADIUS_PIXELS",
-           "EDGE_MAX_WIDTH", "EDGE_JUMP_PIXELS", "EDGE_FULL_HEIGHT"]
+           "EDGE_MAX_WIDTH", "EDGE_JUMP_PIXELS", "EDGE_FULL_HEIGHT", "DEPTH_CUE",
+           "drawn_depth_range"]
 
 #: Samples per pixel of the obscurance estimate (before the blur).
 AO_SAMPLES = 16
@@ -27,11 +32,15 @@ EDGE_MAX_WIDTH = 16.0
 #: atoms are not lines, only the jumps between parts many pixels deep are. A 640×360 frame of
 #: the whole 1sva capsid (≈1.7 Å a pixel) otherwise outlines nearly every atom
 #: (``make bench-look``, docs/benchmarks.md).
-EDGE_JUMP_PIXELS = 4.0
+EDGE_JUMP_PIXELS = 8.0
 #: The output height (rows) at which outlines and halos have their set widths; shorter images
 #: draw them thinner in proportion, no thinner than a pixel (a line 2 px wide in a 360-row
 #: image is as wide as 6 px in a 1080-row one).
 EDGE_FULL_HEIGHT = 1080
+#: The default depth cue: what lies at the far end of what is drawn is this much darker than
+#: what lies at its near end (linearly between). In a lattice of 64 capsids it tells the near
+#: copies from the far ones (``make bench-look``); a single capsid's far rim is shaded a little.
+DEPTH_CUE = 0.4
 
 
 def _check_finite(owner, **values):
@@ -108,6 +117,9 @@ class Edges:
     jump_pixels : float
         The smallest jump that draws, in output pixel footprints at its depth (>= 0; 0: the
         jump in world units alone).
+    depth_cue : float
+        0..1: the darkening of what lies at the far end of the depth drawn
+        (:func:`drawn_depth_range`) against its near end, linear in depth between them.
     """
 
     depth_jump: float
@@ -116,11 +128,13 @@ class Edges:
     halo_width: float = 0.0
     halo_strength: float = 0.5
     jump_pixels: float = EDGE_JUMP_PIXELS
+    depth_cue: float = 0.0
 
     def __post_init__(self):
         _check_finite("edges", depth_jump=self.depth_jump, outline_width=self.outline_width,
                       outline_strength=self.outline_strength, halo_width=self.halo_width,
-                      halo_strength=self.halo_strength, jump_pixels=self.jump_pixels)
+                      halo_strength=self.halo_strength, jump_pixels=self.jump_pixels,
+                      depth_cue=self.depth_cue)
         if not self.jump_pixels >= 0:
             raise ValueError(f"edges: the jump in pixels must be >= 0 (got {self.jump_pixels:g})")
         if not self.depth_jump > 0:
@@ -129,7 +143,7 @@ class Edges:
             if not 0 <= getattr(self, name) <= EDGE_MAX_WIDTH:
                 raise ValueError(f"edges: the {name.replace('_', ' ')} must be within "
                                  f"0..{EDGE_MAX_WIDTH:g} pixels (got {getattr(self, name):g})")
-        for name in ("outline_strength", "halo_strength"):
+        for name in ("outline_strength", "halo_strength", "depth_cue"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"edges: the {name.replace('_', ' ')} must be within 0..1 "
                                  f"(got {getattr(self, name):g})")
@@ -150,3 +164,23 @@ class Edges:
         scale = min(1.0, height / EDGE_FULL_HEIGHT)
         return tuple(max(min(width, 1.0), width * scale)
                      for width in (self.outline_width, self.halo_width))
+
+
+def drawn_depth_range(plans):
+    """
+    The view depths (view units) between which what `plans` (:class:`~.frame.ItemPlan`) draw
+    lies: the nearest and farthest corner of their visible pages' boxes (loose: a box
+    encloses its atoms), the near end no nearer than the camera. None where nothing is drawn.
+    """
+    near, far = [], []
+    for plan in plans:
+        pages = plan.selection.pages
+        if len(pages):
+            dataset = plan.item.dataset
+            low, high = box_view_depth(dataset.box_min[pages], dataset.box_max[pages],
+                                       plan.model_view)
+            near.append(low.min())
+            far.append(high.max())
+    if not near:
+        return None
+    return max(float(min(near)), 0.0), float(max(far))

@@ -20,7 +20,7 @@ from typing import Optional
 
 from .colouring import DEFAULT_COARSE
 from .dof import MAX_COC_LIMIT
-from .effects import EDGE_JUMP_PIXELS, EDGE_MAX_WIDTH
+from .effects import DEPTH_CUE, EDGE_JUMP_PIXELS, EDGE_MAX_WIDTH
 from .styles import DEFAULT_STYLE, STYLES
 from .surface import DEFAULT_SHARPNESS
 
@@ -295,6 +295,11 @@ SETTINGS = (
         "outline_strength", "FLOAT", 0.8, "Outline strength", "How dark the outlines are",
         unit="", minimum=0.0, maximum=1.0, belongs_to=(("edges", True),),
         flag="--outline-strength", slider=True),
+    _scene(
+        "depth_cue", "FLOAT", DEPTH_CUE, "Depth cue",
+        "How much darker the far end of what is drawn is than its near end: tells near "
+        "copies from far ones in a crowded scene (0: none)", unit="", minimum=0.0,
+        maximum=1.0, belongs_to=(("edges", True),), flag="--depth-cue", slider=True),
     _scene(
         "halo_width", "FLOAT", 4.0, "Halo (px)",
         "Width of the shade cast onto what lies behind a silhouette, in a 1080-row image "

@@ -201,7 +201,8 @@ EDGES = ProgramSpec(
     push_constants=(("MAT4", "uInverseProjection"), ("FLOAT", "uPixelsPerUnit"),
                     ("INT", "uPerspective"), ("FLOAT", "uDepthJump"), ("FLOAT", "uJumpPixels"),
                     ("FLOAT", "uOutlineWidth"), ("FLOAT", "uOutlineStrength"),
-                    ("FLOAT", "uHaloWidth"), ("FLOAT", "uHaloStrength")),
+                    ("FLOAT", "uHaloWidth"), ("FLOAT", "uHaloStrength"),
+                    ("FLOAT", "uDepthCue"), ("VEC2", "uCueDepths")),
     fragment_out=((0, "VEC4", "outColor"),),
 )
 
