@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 BUILD := build
 
-.PHONY: demo test test-fast bench-preprocess bench-render bench-surface bench-effects bench-colour bench-levels bench-stability bench-scale extension gui-test clean
+.PHONY: demo test test-fast bench-preprocess bench-render bench-surface bench-effects bench-colour bench-levels bench-stability bench-scale bench-look extension gui-test clean
 
 $(STAMP): requirements.txt
 	rm -rf $(VENV)
@@ -13,7 +13,9 @@ $(STAMP): requirements.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
 	touch $@
 
-# make demo                       the embedded synthetic capsid (~1M atoms, offline)
+# make demo                       the embedded synthetic capsid (~1M atoms, offline), by
+#                                 chain with AO and edges (the defaults): spheres and surface
+#                                 side by side in build/demo.png
 # make demo FILE=x.cif ASSEMBLY=1  any supported structure file
 demo: $(STAMP)
 	@mkdir -p $(BUILD)
@@ -22,8 +24,10 @@ ifdef FILE
 else
 	$(PY) -m preprocess demo -o $(BUILD)/demo.lod
 endif
-	$(PY) -m molod_addon render $(BUILD)/demo.lod -o $(BUILD)/demo.png --width 1280 --height 720 --colour chain --stats $(BUILD)/demo.json
-	@echo "demo: the level-of-detail file is $(BUILD)/demo.lod, the picture $(abspath $(BUILD)/demo.png)"
+	$(PY) -m molod_addon render $(BUILD)/demo.lod -o $(BUILD)/demo-spheres.png --width 640 --height 720 --style spheres --stats $(BUILD)/demo.json
+	$(PY) -m molod_addon render $(BUILD)/demo.lod -o $(BUILD)/demo-surface.png --width 640 --height 720 --style surface
+	$(PY) tools/side_by_side.py $(BUILD)/demo-spheres.png $(BUILD)/demo-surface.png -o $(BUILD)/demo.png
+	@echo "demo: the level-of-detail file is $(BUILD)/demo.lod, the picture $(abspath $(BUILD)/demo.png) (spheres left, surface right)"
 
 # The whole suite, with the 25 slowest tests listed at the end.
 test: $(STAMP)
@@ -76,6 +80,14 @@ bench-levels: $(STAMP)
 # thresholds outside the data and Frame rate under a noisy timer; CSV + PNG in bench/results.
 bench-stability: $(STAMP)
 	$(PY) bench/bench_stability.py --out bench/results
+
+# The first picture's defaults: frame time and look (edge darkening, contrast, chroma) of
+# the old defaults, each effect alone, by chain, and the new defaults on 1sva and 1M4X at
+# 640x360 and 960x540 (1sva also 1920x1080) and the 64-copy lattice of 1M4X at 640x360;
+# the edges as they were against now; CSV + PNG in bench/results, the README's figure in
+# docs/images/first-picture.png. About 15 min on 2 cores (--no-lattice: 8 min).
+bench-look: $(STAMP)
+	$(PY) bench/bench_look.py --out bench/results
 
 # Instanced against flattened assemblies (build, size, memory, frame time, the image
 # difference) and lattices of 1M4X up to a billion atoms (--grid); CSV + PNG in bench/results.

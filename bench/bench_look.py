@@ -12,7 +12,7 @@ rows: ``--edge-jump-pixels 0`` and widths scaled up by 1080 / height) against th
 Per variant and size (640×360 and 960×540; 1sva also 1920×1080): the frame time (median of
 the warm frames of ``--repeat 3``; the lattice one frame, as it takes minutes), and what the
 picture shows: the share of the molecule's pixels the edges darken by over 10 % (against the
-same render with ``--no-edges``), the RMS contrast of luminance over the molecule (std / mean)
+same render with ``--no-edges``, the depth cue off in both), the RMS contrast of luminance over the molecule (std / mean)
 and the mean CIELAB chroma (how far it is from one grey or one mauve).
 
 Writes ``look.csv``, ``look.png`` (charts) and ``look_pictures.png`` (before and after) to
@@ -109,17 +109,19 @@ def measure(name, lod, cache, sizes, grid=1, repeat=3, variants=VARIANTS):
             print(f"bench: look {rows[-1]}", file=sys.stderr)
         pictures[size] = images
         if "new defaults (chain, AO, edges)" in images and grid == 1:
-            new = images["new defaults (chain, AO, edges)"]
+            # the edges alone: the depth cue, drawn by the same pass, off in all three
+            new, _ = render(lod, cache / f"{tag}-edges.png", size, ["--depth-cue", "0"], 1,
+                            grid)
             plain, _ = render(lod, cache / f"{tag}-noedges.png", size, ["--no-edges"], 1, grid)
-            old, ms = render(lod, cache / f"{tag}-oldedges.png", size, old_edges(size[1]),
-                             repeat, grid)
+            old, ms = render(lod, cache / f"{tag}-oldedges.png", size,
+                             old_edges(size[1]) + ["--depth-cue", "0"], repeat, grid)
             for variant, image in (("edges now", new), ("edges as they were", old)):
                 rows.append({"structure": name, "width": size[0], "height": size[1],
                              "variant": variant,
                              "frame_ms": round(ms, 1) if image is old else "",
                              **looks(image, plain)})
                 print(f"bench: look {rows[-1]}", file=sys.stderr)
-            images["edges as they were"] = old
+            images["edges as they were"], images["edges now"] = old, new
     return rows, pictures
 
 
@@ -177,7 +179,7 @@ def picture(pictures, pictures_m4x, lattice, path, figure_path):
     _quantized(grid, path)
     _quantized(grid, figure_path)
     edges = np.concatenate([_over_grey(pictures[(640, 360)][k]) for k in
-                            ("edges as they were", after)], axis=1)
+                            ("edges as they were", "edges now")], axis=1)
     _quantized(edges, path.with_name("look_edges.png"))
 
 
