@@ -123,7 +123,6 @@ def test_the_command_line_renders_every_setting_at_exactly_its_bounds(tmp_path, 
         if s.flag and s.kind == "BOOL":  # a switch's flag turns it from its default
             expected = (not s.default) if s in switched else s.default
             assert getattr(drawn[s.holder], s.name) is expected, s.name
-    assert bpy.context.scene.molod.ambient_occlusion  # --ao-radius turns it on
     assert (holder.molod.style, holder.molod.colour_scheme, holder.molod.debug_overlay) == (
         "SURFACE", "CHAIN", "LEVEL")
 

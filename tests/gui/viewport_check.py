@@ -972,6 +972,8 @@ def effects(obj):
     _, _, space = view3d()
     settings = bpy.context.scene.molod
     note(f"effects: the view's perspective is {space.region_3d.view_perspective}")
+    # the plain frame: ambient occlusion and edges are on by default
+    settings.ambient_occlusion = settings.edges = False
     yield from redraw(capture={"molod"}, frames=2)
     plain = Frames.captured.get("molod_colour")
     if plain is None:
@@ -993,6 +995,7 @@ def effects(obj):
             yield from screenshot(f"effects-{name}")
             for key in changes:
                 settings.property_unset(key)
+            settings.ambient_occlusion = settings.edges = False
     finally:
         for key in ("ambient_occlusion", "edges", "viewport_dof"):
             settings.property_unset(key)

@@ -16,10 +16,13 @@ from conftest import ROOT
 SIZE = ("--width", "128", "--height", "96")
 
 
-def _render(lod, folder, name, *args):
+def _render(lod, folder, name, *args, ao=False, edges=False):
+    """The command line's render of `lod` with `args`, ambient occlusion and edges (on by
+    default) only where asked for."""
     path = folder / f"{name}.png"
+    switches = ([] if ao else ["--no-ao"]) + ([] if edges else ["--no-edges"])
     done = subprocess.run([sys.executable, "-m", "molod_addon", "render", lod, "-o", path,
-                           *SIZE, "--transparent", *map(str, args)],
+                           *SIZE, "--transparent", *switches, *map(str, args)],
                           cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr
@@ -65,7 +68,7 @@ def test_the_narrowest_aperture_is_as_sharp_as_no_depth_of_field(lod_1f2n, tmp_p
 
 def test_an_occlusion_radius_far_beyond_the_molecule_shades_without_going_black(
         lod_1f2n, tmp_path, sharp):
-    shaded = _render(lod_1f2n, tmp_path, "huge", "--ao-radius", "1e4")
+    shaded = _render(lod_1f2n, tmp_path, "huge", "--ao-radius", "1e4", ao=True)
     ratio = _brightness(shaded) / _brightness(sharp)
     # the sampled disc is limited to 128 px, which here spans the whole capsid: it shades as
     # that radius does (the capsid's large-scale hollows, lightly), never to black
@@ -76,15 +79,15 @@ def test_an_occlusion_radius_far_beyond_the_molecule_shades_without_going_black(
 def test_occlusion_and_edges_work_in_an_orthographic_view(lod_1f2n, tmp_path):
     plain = _render(lod_1f2n, tmp_path, "ortho", "--orthographic")
     shaded = _render(lod_1f2n, tmp_path, "ortho-shaded", "--orthographic", "--ao-radius",
-                     "20", "--edges")
+                     "20", ao=True, edges=True)
     assert _brightness(shaded) < 0.9 * _brightness(plain)
     np.testing.assert_array_equal(shaded[..., 3], plain[..., 3])
 
 
 def test_every_effect_on_transparent_film_keeps_the_silhouette_and_the_empty_film(
         lod_1f2n, tmp_path, sharp):
-    image = _render(lod_1f2n, tmp_path, "all", "--ao-radius", "10", "--edges",
-                    "--dof-focus", "400", "--dof-fstop", "0.5")
+    image = _render(lod_1f2n, tmp_path, "all", "--ao-radius", "10", "--dof-focus", "400",
+                    "--dof-fstop", "0.5", ao=True, edges=True)
     assert np.isfinite(image).all() and 0 <= image.min() and image.max() <= 1
     assert image[0, 0, 3] == 0 and image[-1, -1, 3] == 0  # the corners stay empty
     assert _partial(image) > _partial(sharp)

@@ -79,11 +79,11 @@ def _refused(done, folder, message):
     (["--ao-radius", "0"], "--ao-radius must be within 0.1..10000 (got 0)"),
     (["--ao-radius", "nan"], "--ao-radius must be within 0.1..10000 (got nan)"),
     (["--ao-radius", "8", "--ao-intensity", "5"], "--ao-intensity must be within 0..4 (got 5)"),
-    (["--edges", "--edge-depth-jump", "0"], "--edge-depth-jump must be within 0.01..10000 "
+    (["--edge-depth-jump", "0"], "--edge-depth-jump must be within 0.01..10000 "
                                             "(got 0)"),
-    (["--edges", "--outline-width", "17"], "--outline-width must be within 0..16 (got 17)"),
-    (["--edges", "--halo-width", "-1"], "--halo-width must be within 0..16 (got -1)"),
-    (["--edges", "--halo-strength", "2"], "--halo-strength must be within 0..1 (got 2)"),
+    (["--outline-width", "17"], "--outline-width must be within 0..16 (got 17)"),
+    (["--halo-width", "-1"], "--halo-width must be within 0..16 (got -1)"),
+    (["--halo-strength", "2"], "--halo-strength must be within 0..1 (got 2)"),
 ])
 def test_an_argument_out_of_range_is_refused_in_one_line(tmp_path, one_atom, arguments,
                                                          message):
