@@ -314,5 +314,6 @@ def screen_effects(scene):
                       outline_width=settings.outline_width,
                       outline_strength=settings.outline_strength,
                       halo_width=settings.halo_width, halo_strength=settings.halo_strength,
-                      jump_pixels=settings.edge_jump_pixels, depth_cue=settings.depth_cue)
+                      jump_pixels=settings.edge_jump_pixels, depth_cue=settings.depth_cue,
+                      full_height=settings.edge_full_height)
     return {"ambient_occlusion": occlusion, "edges": edges}

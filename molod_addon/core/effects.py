@@ -100,7 +100,7 @@ class Edges:
     full width from 4 d (and where the neighbour is empty background). d is the larger of
     `depth_jump` and `jump_pixels` pixel footprints at the pixel's depth, so that a
     far view, whose atoms are under a pixel, outlines its parts and not each atom. The widths
-    hold at :data:`EDGE_FULL_HEIGHT` rows (:meth:`widths_at`). A pixel that lies behind
+    hold at `full_height` rows (:meth:`widths_at`). A pixel that lies behind
     a nearer silhouette within `halo_width` pixels is darkened by the halo, fading with the
     distance to the silhouette and growing with the jump in the same way: halos separate a part
     from what lies behind it. Halos are drawn over geometry only, not over empty film (where
@@ -117,6 +117,8 @@ class Edges:
     jump_pixels : float
         The smallest jump that draws, in output pixel footprints at its depth (>= 0; 0: the
         jump in world units alone).
+    full_height : int
+        The output height (rows, >= 1) at which the widths hold (:meth:`widths_at`).
     depth_cue : float
         0..1: the darkening of what lies at the far end of the depth drawn
         (:func:`drawn_depth_range`) against its near end, linear in depth between them.
@@ -129,12 +131,16 @@ class Edges:
     halo_strength: float = 0.5
     jump_pixels: float = EDGE_JUMP_PIXELS
     depth_cue: float = 0.0
+    full_height: int = EDGE_FULL_HEIGHT
 
     def __post_init__(self):
         _check_finite("edges", depth_jump=self.depth_jump, outline_width=self.outline_width,
                       outline_strength=self.outline_strength, halo_width=self.halo_width,
                       halo_strength=self.halo_strength, jump_pixels=self.jump_pixels,
                       depth_cue=self.depth_cue)
+        if not self.full_height >= 1:
+            raise ValueError(f"edges: the full widths' height must be >= 1 row "
+                             f"(got {self.full_height})")
         if not self.jump_pixels >= 0:
             raise ValueError(f"edges: the jump in pixels must be >= 0 (got {self.jump_pixels:g})")
         if not self.depth_jump > 0:
@@ -151,7 +157,7 @@ class Edges:
     def widths_at(self, height):
         """
         The outline's and the halo's widths (output pixels) in an image `height` rows tall:
-        the set widths from :data:`EDGE_FULL_HEIGHT` rows up, thinner in proportion below,
+        the set widths from `full_height` rows up, thinner in proportion below,
         but no thinner than one pixel (or the set width where that is less).
 
         Examples
@@ -161,7 +167,7 @@ class Edges:
         >>> Edges(depth_jump=2.0, outline_width=2.0, halo_width=4.0).widths_at(2160)
         (2.0, 4.0)
         """
-        scale = min(1.0, height / EDGE_FULL_HEIGHT)
+        scale = min(1.0, height / self.full_height)
         return tuple(max(min(width, 1.0), width * scale)
                      for width in (self.outline_width, self.halo_width))
 

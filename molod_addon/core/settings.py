@@ -20,7 +20,7 @@ from typing import Optional
 
 from .colouring import DEFAULT_COARSE
 from .dof import MAX_COC_LIMIT
-from .effects import DEPTH_CUE, EDGE_JUMP_PIXELS, EDGE_MAX_WIDTH
+from .effects import DEPTH_CUE, EDGE_FULL_HEIGHT, EDGE_JUMP_PIXELS, EDGE_MAX_WIDTH
 from .styles import DEFAULT_STYLE, STYLES
 from .surface import DEFAULT_SHARPNESS
 
@@ -288,8 +288,8 @@ SETTINGS = (
         flag="--edge-jump-pixels"),
     _scene(
         "outline_width", "FLOAT", 2.0, "Outline (px)",
-        "Width of the outlines at the largest depth jumps, in a 1080-row image (shorter "
-        "ones draw them thinner, down to a pixel)", unit="px", minimum=0.0,
+        "Width of the outlines at the largest depth jumps (in an image of Full widths at "
+        "rows; shorter ones draw them thinner)", unit="px", minimum=0.0,
         maximum=EDGE_MAX_WIDTH, belongs_to=(("edges", True),), flag="--outline-width"),
     _scene(
         "outline_strength", "FLOAT", 0.8, "Outline strength", "How dark the outlines are",
@@ -302,13 +302,19 @@ SETTINGS = (
         maximum=1.0, belongs_to=(("edges", True),), flag="--depth-cue", slider=True),
     _scene(
         "halo_width", "FLOAT", 4.0, "Halo (px)",
-        "Width of the shade cast onto what lies behind a silhouette, in a 1080-row image "
-        "(shorter ones draw it thinner, down to a pixel)", unit="px", minimum=0.0,
+        "Width of the shade cast onto what lies behind a silhouette (in an image of Full "
+        "widths at rows; shorter ones draw it thinner)", unit="px", minimum=0.0,
         maximum=EDGE_MAX_WIDTH, belongs_to=(("edges", True),), flag="--halo-width"),
     _scene(
         "halo_strength", "FLOAT", 0.4, "Halo strength", "How dark the halos are", unit="",
         minimum=0.0, maximum=1.0, belongs_to=(("edges", True),), flag="--halo-strength",
         slider=True),
+    _scene(
+        "edge_full_height", "INT", EDGE_FULL_HEIGHT, "Full widths at (rows)",
+        "The image height at which outlines and halos have their widths; shorter images draw "
+        "them thinner in proportion, down to a pixel, so that small renders stay clean",
+        unit="", minimum=1, maximum=16384, belongs_to=(("edges", True),),
+        flag="--edge-full-height"),
 )
 
 _BY_NAME = {setting.name: setting for setting in SETTINGS}

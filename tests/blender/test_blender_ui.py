@@ -427,6 +427,7 @@ def test_realize_of_an_instanced_file_places_one_prototype_at_every_copy(lod_1f2
 
     scene, holder = _level_2_scene(lod_1f2n)
     holder.molod.basic_level, holder.molod.render_level = 0, 0.0  # every atom
+    holder.molod.colour_scheme = "ELEMENT"  # its copies look alike (by chain: 4 classes)
     scene.scene.camera.location = (0, 0, 12)  # the whole capsid in view
     _render_size(scene.scene, 160, 120)
     drawn = _rendered_by_camera(scene)

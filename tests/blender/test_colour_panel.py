@@ -69,8 +69,9 @@ def test_the_panel_says_what_a_coarse_point_means_and_why_a_scheme_is_missing(tm
     bpy.ops.molod.open_lod(filepath=str(path))
     settings = bpy.context.active_object.molod
     dataset = molod_scene.open_dataset(settings.lod_path)
+    # a fresh data set is coloured by chain
     assert [text for text, _ in colour_lines(settings, dataset)] == [
-        "A coarse point shows", "the mean element colour of its atoms"]
+        "A coarse point shows", "the mean chain colour of its atoms"]
     settings.coarse_colour = "MAJORITY"
     settings.colour_scheme = "BFACTOR"  # the file's atoms came from a script: no B-factors
     assert [text for text, _ in colour_lines(settings, dataset)] == [

@@ -212,7 +212,8 @@ def test_the_effects_panel_greys_what_is_off_and_shows_the_focus_distance_when_c
     distance = [on("viewport_dof_distance")] if focus == "DISTANCE" else []
     assert drawn == [
         "ambient_occlusion", on("ao_radius"), on("ao_intensity"),
-        "edges", *map(on, ["edge_depth_jump", "outline_width", "outline_strength slider",
-                           "halo_width", "halo_strength slider"]),
+        "edges", *map(on, ["edge_depth_jump", "edge_jump_pixels", "outline_width",
+                           "outline_strength slider", "depth_cue slider", "halo_width",
+                           "halo_strength slider", "edge_full_height"]),
         "viewport_dof", on("viewport_dof_focus"), *distance, on("viewport_dof_fstop"),
         "dof_max_coc"]

@@ -37,6 +37,11 @@ def _render(lod, distance, style="SPHERES", **effects):
     """The frame of `lod` seen from `distance` Å along +z, with scene settings `effects`."""
     scene = Scene()
     scene.add(lod, scale=SCALE, style=style)
+    if effects.get("edges"):
+        # the lines by the jump in Å and the widths as set at this size, without the depth
+        # cue: what these tests measure (tests/render/test_first_picture.py: the defaults)
+        effects = {"edge_jump_pixels": 0.0, "edge_full_height": SIZE[1], "depth_cue": 0.0,
+                   **effects}
     for name, value in effects.items():
         setattr(scene.scene.molod, name, value)
     return scene.render(camera_at(distance * SCALE), PROJECTION, SIZE)
