@@ -159,7 +159,7 @@ def _quantized(image, path):
     from PIL import Image
 
     rgb = Image.fromarray(np.uint8(np.clip(image, 0, 1) * 255 + 0.5))
-    rgb.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(
+    rgb.quantize(colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(
         path, optimize=True)
 
 
@@ -174,8 +174,9 @@ def picture(pictures, pictures_m4x, lattice, path, figure_path):
     columns = [pictures[(640, 360)], pictures_m4x[(640, 360)]]
     if lattice:
         columns.append(lattice[(640, 360)])
-    grid = np.concatenate([np.concatenate([_over_grey(c[k]) for c in columns], axis=1)
-                           for k in (before, after)], axis=0)
+    # the middle 440 of each frame's 640 columns: the structures, little empty film
+    grid = np.concatenate([np.concatenate([_over_grey(c[k])[:, 100:540] for c in columns],
+                                          axis=1) for k in (before, after)], axis=0)
     _quantized(grid, path)
     _quantized(grid, figure_path)
     edges = np.concatenate([_over_grey(pictures[(640, 360)][k]) for k in
