@@ -725,7 +725,7 @@ def undo_redo():
     if after_redo:
         # two data sets of one .lod with different colour schemes: does an unchanged view
         # upload nothing? (a note, not a check)
-        bpy.data.objects[name].molod.colour_scheme = "CHAIN"
+        bpy.data.objects[name].molod.colour_scheme = "ELEMENT"  # the other: by chain
         mark = Draws.total
         for _ in range(3):
             yield from redraw()
@@ -734,7 +734,7 @@ def undo_redo():
         check("two data sets of one .lod in different colours upload nothing in an "
               "unchanged view",
               not any(n for frame in uploads for n in frame.values()),
-              f"'{OBJECT_NAME}' by element, '{name}' by chain: pages uploaded in the last two "
+              f"'{OBJECT_NAME}' by chain, '{name}' by element: pages uploaded in the last two "
               f"frames {uploads}")
         bpy.data.objects.remove(bpy.data.objects[name])
     yield from redraw()
@@ -955,7 +955,7 @@ def render_f12():
 def save_reopen():
     name = OBJECT_NAME
     obj = bpy.data.objects[name]
-    obj.molod.colour_scheme = "CHAIN"
+    obj.molod.colour_scheme = "ELEMENT"  # not the default (by chain): saved and read back
     obj.molod.error_pixels = 2.5
     obj.molod.gpu_budget_mb = 512.0
     obj.location = (0.25, 0.0, 0.0)

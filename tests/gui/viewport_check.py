@@ -444,7 +444,7 @@ def orbit(obj):
         return again
 
     # a fresh page cache (a new GPU budget rebuilds the slots; a new colour scheme would only
-    # recolour the resident pages), close to the capsid, by chain
+    # recolour the resident pages), close to the capsid, by chain (the default)
     set_view(**CLOSE)
     obj.molod.colour_scheme = "CHAIN"
     obj.molod.gpu_budget_mb = 2000.0
