@@ -56,10 +56,10 @@ BFACTOR_RGB = np.array([(33, 102, 172), (247, 247, 247), (178, 24, 43)], np.floa
 
 #: The shades copies of a data set take (linear-light factors on the scheme's colours), by
 #: their place in a lattice of cells the data set's size: the parity of each axis' cell picks
-#: one of 8, so that the copies on either side of one along every axis differ. Each is the
-#: white of no change half-way towards a chain hue (the 8th, the source's cell, unchanged) and
-#: darker by up to a third: copies that differ in hue and in lightness (ΔE of neighbouring
-#: capsids in ``make bench-look``, docs/benchmarks.md).
+#: one of 8, so that the copies on either side of one along every axis differ. Each but the
+#: first (the source's cell, unchanged) is the white of no change half-way towards a hue, and
+#: darker by up to a third: copies differ in hue and in lightness (two 1f2n capsids side by
+#: side by ΔE*ab > 10, tests/render/test_first_picture.py).
 COPY_TINTS = np.array([(1.0, 1.0, 1.0), (0.62, 0.78, 1.0), (1.0, 0.78, 0.55),
                        (0.72, 0.95, 0.66), (0.95, 0.62, 0.62), (0.82, 0.72, 1.0),
                        (0.66, 0.93, 0.95), (1.0, 0.9, 0.6)]) * np.array(
