@@ -191,30 +191,35 @@ def chart(out):
     import matplotlib.pyplot as plt
 
     rows = read_csv(out / "look.csv")
-    figure, axes = plt.subplots(1, 3, figsize=(18, 5))
-    costs = [r for r in rows if r["variant"] in VARIANTS and r["frame_ms"]]
-    labels = [f"{r['structure']} {r['width']}×{r['height']}\n{r['variant']}" for r in costs]
-    axes[0].barh(range(len(costs)), [float(r["frame_ms"]) for r in costs])
-    axes[0].set_yticks(range(len(costs)), labels, fontsize=5)
-    axes[0].set_xscale("log")
-    axes[0].set_xlabel("frame time, ms (llvmpipe, 2 cores)")
-    axes[0].set_title("cost of each default")
+    figure, axes = plt.subplots(1, 3, figsize=(20, 5.5))
+    groups = list(dict.fromkeys(f"{r['structure']}\n{r['width']}×{r['height']}" for r in rows))
+    width = 0.8 / len(VARIANTS)
+    for k, variant in enumerate(VARIANTS):
+        found = {f"{r['structure']}\n{r['width']}×{r['height']}": r for r in rows
+                 if r["variant"] == variant}
+        x = [g for g, group in enumerate(groups) if group in found]
+        for axis, key in ((axes[0], "frame_ms"), (axes[2], "rms_contrast")):
+            axis.bar(np.array(x) + (k - len(VARIANTS) / 2 + 0.5) * width,
+                     [float(found[groups[g]][key]) for g in x], width, label=variant)
+    for axis, label, title in ((axes[0], "frame time, ms (llvmpipe, 2 shared cores)",
+                                "cost of each default"),
+                               (axes[2], "RMS contrast of luminance over the molecule",
+                                "what the picture shows")):
+        axis.set_xticks(range(len(groups)), groups, fontsize=8)
+        axis.set_ylabel(label)
+        axis.set_title(title)
+    axes[0].set_yscale("log")
+    axes[0].legend(fontsize=7)
     share = [r for r in rows if r.get("edge_darkened_share")]
     labels = [f"{r['structure']} {r['width']}×{r['height']} {r['variant']}" for r in share]
-    axes[1].barh(range(len(share)), [float(r["edge_darkened_share"]) for r in share])
-    axes[1].set_yticks(range(len(share)), labels, fontsize=7)
+    axes[1].barh(range(len(share)), [float(r["edge_darkened_share"]) for r in share],
+                 color=["tab:green" if r["variant"] == "edges now" else "tab:red"
+                        for r in share])
+    axes[1].set_yticks(range(len(share)), labels, fontsize=8)
     axes[1].set_xlabel("share of molecule pixels the edges darken by > 10 %")
     axes[1].set_title("edges on small renders")
-    for key, marker in (("rms_contrast", "o"), ("chroma", "s")):
-        values = [float(r[key]) for r in costs]
-        axes[2].plot(values, range(len(costs)), marker, label=key)
-    axes[2].set_yticks(range(len(costs)), [r["variant"][:24] + " " + r["structure"][:4]
-                                           for r in costs], fontsize=5)
-    axes[2].set_xscale("log")
-    axes[2].legend()
-    axes[2].set_title("what the picture shows (RMS contrast, CIELAB chroma)")
     figure.tight_layout()
-    figure.savefig(out / "look.png", dpi=110)
+    figure.savefig(out / "look.png", dpi=100)
 
 
 if __name__ == "__main__":
