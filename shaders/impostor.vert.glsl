@@ -194,7 +194,10 @@ void main()
     skip();
     return;
   }
-  vColor.a = 1.0;
+  /* the copy's shade (core/palette.py copy_tint, packed in its copy's second texel by
+   * core/frame.py frame_draws): copies side by side differ */
+  vec3 tint = unpackUnorm4x8(floatBitsToUint(table_texel(tCopies, copy * COPY_TEXELS + 1).w)).rgb;
+  vColor = vec4(vColor.rgb * tint, 1.0);
   /* keep the strip between the clip planes: the fragment shader writes the true depth */
   gl_Position = vec4(ndc.xy, clamp(ndc.z, -0.999999, 0.999999), 1.0);
 }

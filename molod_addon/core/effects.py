@@ -12,8 +12,13 @@ Pure Python: no ``bpy``, no ``gpu``.
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from .frustum import box_view_depth
+
 __all__ = ["AmbientOcclusion", "Edges", "AO_SAMPLES", "AO_MAX_RADIUS_PIXELS",
-           "EDGE_MAX_WIDTH"]
+           "EDGE_MAX_WIDTH", "EDGE_JUMP_PIXELS", "EDGE_FULL_HEIGHT", "DEPTH_CUE",
+           "drawn_depth_range"]
 
 #: Samples per pixel of the obscurance estimate (before the blur).
 AO_SAMPLES = 16
@@ -22,6 +27,20 @@ AO_SAMPLES = 16
 AO_MAX_RADIUS_PIXELS = 128.0
 #: The widest outline or halo, in output pixels (the pass reads a disc this wide).
 EDGE_MAX_WIDTH = 16.0
+#: The smallest depth jump that draws a line, in pixel footprints (the width of an output
+#: pixel at the jump's depth): where atoms are under a pixel, the steps between neighbouring
+#: atoms are not lines, only the jumps between parts many pixels deep are. A 640×360 frame of
+#: the whole 1sva capsid (≈1.7 Å a pixel) otherwise outlines nearly every atom
+#: (``make bench-look``, docs/benchmarks.md).
+EDGE_JUMP_PIXELS = 8.0
+#: The output height (rows) at which outlines and halos have their set widths; shorter images
+#: draw them thinner in proportion, no thinner than a pixel (a line 2 px wide in a 360-row
+#: image is as wide as 6 px in a 1080-row one).
+EDGE_FULL_HEIGHT = 1080
+#: The default depth cue: what lies at the far end of what is drawn is this much darker than
+#: what lies at its near end (linearly between). In a lattice of 64 capsids it tells the near
+#: copies from the far ones (``make bench-look``); a single capsid's far rim is shaded a little.
+DEPTH_CUE = 0.4
 
 
 def _check_finite(owner, **values):
@@ -78,7 +97,10 @@ class Edges:
         w(Δ) = outline_width · clamp((Δ − d) / (3 d), 0, 1),    d = `depth_jump`,
 
     nothing below a jump of d (the depth steps between touching atoms, a sloping surface), the
-    full width from 4 d (and where the neighbour is empty background). A pixel that lies behind
+    full width from 4 d (and where the neighbour is empty background). d is the larger of
+    `depth_jump` and `jump_pixels` pixel footprints at the pixel's depth, so that a
+    far view, whose atoms are under a pixel, outlines its parts and not each atom. The widths
+    hold at `full_height` rows (:meth:`widths_at`). A pixel that lies behind
     a nearer silhouette within `halo_width` pixels is darkened by the halo, fading with the
     distance to the silhouette and growing with the jump in the same way: halos separate a part
     from what lies behind it. Halos are drawn over geometry only, not over empty film (where
@@ -92,6 +114,14 @@ class Edges:
         Output pixels, 0 (none) .. :data:`EDGE_MAX_WIDTH`.
     outline_strength, halo_strength : float
         0..1: the darkening at the full width.
+    jump_pixels : float
+        The smallest jump that draws, in output pixel footprints at its depth (>= 0; 0: the
+        jump in world units alone).
+    full_height : int
+        The output height (rows, >= 1) at which the widths hold (:meth:`widths_at`).
+    depth_cue : float
+        0..1: the darkening of what lies at the far end of the depth drawn
+        (:func:`drawn_depth_range`) against its near end, linear in depth between them.
     """
 
     depth_jump: float
@@ -99,18 +129,64 @@ class Edges:
     outline_strength: float = 0.8
     halo_width: float = 0.0
     halo_strength: float = 0.5
+    jump_pixels: float = EDGE_JUMP_PIXELS
+    depth_cue: float = 0.0
+    full_height: int = EDGE_FULL_HEIGHT
 
     def __post_init__(self):
         _check_finite("edges", depth_jump=self.depth_jump, outline_width=self.outline_width,
                       outline_strength=self.outline_strength, halo_width=self.halo_width,
-                      halo_strength=self.halo_strength)
+                      halo_strength=self.halo_strength, jump_pixels=self.jump_pixels,
+                      depth_cue=self.depth_cue)
+        if not self.full_height >= 1:
+            raise ValueError(f"edges: the full widths' height must be >= 1 row "
+                             f"(got {self.full_height})")
+        if not self.jump_pixels >= 0:
+            raise ValueError(f"edges: the jump in pixels must be >= 0 (got {self.jump_pixels:g})")
         if not self.depth_jump > 0:
             raise ValueError(f"edges: the depth jump must be > 0 (got {self.depth_jump:g})")
         for name in ("outline_width", "halo_width"):
             if not 0 <= getattr(self, name) <= EDGE_MAX_WIDTH:
                 raise ValueError(f"edges: the {name.replace('_', ' ')} must be within "
                                  f"0..{EDGE_MAX_WIDTH:g} pixels (got {getattr(self, name):g})")
-        for name in ("outline_strength", "halo_strength"):
+        for name in ("outline_strength", "halo_strength", "depth_cue"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"edges: the {name.replace('_', ' ')} must be within 0..1 "
                                  f"(got {getattr(self, name):g})")
+
+    def widths_at(self, height):
+        """
+        The outline's and the halo's widths (output pixels) in an image `height` rows tall:
+        the set widths from `full_height` rows up, thinner in proportion below,
+        but no thinner than one pixel (or the set width where that is less).
+
+        Examples
+        --------
+        >>> Edges(depth_jump=2.0, outline_width=2.0, halo_width=4.0).widths_at(360)
+        (1.0, 1.3333333333333333)
+        >>> Edges(depth_jump=2.0, outline_width=2.0, halo_width=4.0).widths_at(2160)
+        (2.0, 4.0)
+        """
+        scale = min(1.0, height / self.full_height)
+        return tuple(max(min(width, 1.0), width * scale)
+                     for width in (self.outline_width, self.halo_width))
+
+
+def drawn_depth_range(plans):
+    """
+    The view depths (view units) between which what `plans` (:class:`~.frame.ItemPlan`) draw
+    lies: the nearest and farthest corner of their visible pages' boxes (loose: a box
+    encloses its atoms), the near end no nearer than the camera. None where nothing is drawn.
+    """
+    near, far = [], []
+    for plan in plans:
+        pages = plan.selection.pages
+        if len(pages):
+            dataset = plan.item.dataset
+            low, high = box_view_depth(dataset.box_min[pages], dataset.box_max[pages],
+                                       plan.model_view)
+            near.append(low.min())
+            far.append(high.max())
+    if not near:
+        return None
+    return max(float(min(near)), 0.0), float(max(far))

@@ -80,12 +80,15 @@ class DrawItem:
         spheres, or the Gaussian surface of the points drawn (:mod:`.surface`).
     sharpness : float
         SURFACE: the Gaussian's sharpness s (> 0; larger is closer to the spheres).
+    tint : tuple of 3 float
+        Linear-light factors on every colour drawn: the shade of this copy of the data set
+        (:func:`.palette.copy_tint`), so that copies side by side differ.
     """
 
     dataset: object
     model_matrix: np.ndarray
     lod: LodSettings = LodSettings()
-    colour_scheme: str = "ELEMENT"
+    colour_scheme: str = "CHAIN"
     coarse_colour: str = DEFAULT_COARSE
     chain_style: ChainStyle = ChainStyle()
     gpu_budget_mb: float = 2048.0
@@ -95,6 +98,7 @@ class DrawItem:
     name: str = ""
     style: str = DEFAULT_STYLE
     sharpness: float = DEFAULT_SHARPNESS
+    tint: tuple = (1.0, 1.0, 1.0)
 
     def __post_init__(self):
         if self.style not in STYLES:
@@ -551,8 +555,8 @@ class FrameDraws:
         instance and of its stored page.
     copies : ndarray, dtype=float32, shape=(n_copies, COPY_TEXELS, 4)
         Per copy of the frame (the items of every plan, in order): its model-view's
-        rotation and scale, column by column in xyz, and in the first texel's w the view
-        units per Å.
+        rotation and scale, column by column in xyz, in the first texel's w the view units
+        per Å, in the second's the bits of its :attr:`DrawItem.tint` packed as RGBA8.
     runs : list of Run
     copy_base : list of int
         The index in :attr:`copies` of each plan's first copy.
@@ -599,6 +603,14 @@ class Run:
     n: int
 
 
+def _packed_tints(items):
+    """The items' tints as RGBA8 words (red lowest, as GLSL's unpackUnorm4x8 reads them),
+    each word's bits as a float32."""
+    tints = np.array([item.tint for item in items], np.float64).reshape(-1, 3)
+    byte = np.rint(np.clip(tints, 0.0, 1.0) * 255).astype(np.uint32)
+    return (byte[:, 0] | (byte[:, 1] << 8) | (byte[:, 2] << 16)).view(np.float32)
+
+
 def frame_draws(plans, projection, width, height):
     """
     The frame's :class:`FrameDraws`: every entry of `plans` (:class:`CopiesPlan`) drawn
@@ -623,6 +635,7 @@ def frame_draws(plans, projection, width, height):
         copies[base:base + len(plan.items), :, :3] = np.swapaxes(
             plan.model_views[:, :3, :3], 1, 2)
         copies[base:base + len(plan.items), 0, 3] = plan.selection.scale
+        copies[base:base + len(plan.items), 1, 3] = _packed_tints(plan.items)
         part = _plan_records(plan, base, projection, width, height)
         selected += np.bincount(part["copy"] * levels + part["level"],
                                 weights=part["points"], minlength=len(selected)).astype(np.int64)

@@ -230,9 +230,10 @@ EDGES = ProgramSpec(
     **_FULLSCREEN,
     samplers=((0, "FLOAT_2D", "tDepth"),),
     push_constants=(("MAT4", "uInverseProjection"), ("FLOAT", "uPixelsPerUnit"),
-                    ("INT", "uPerspective"), ("FLOAT", "uDepthJump"),
+                    ("INT", "uPerspective"), ("FLOAT", "uDepthJump"), ("FLOAT", "uJumpPixels"),
                     ("FLOAT", "uOutlineWidth"), ("FLOAT", "uOutlineStrength"),
-                    ("FLOAT", "uHaloWidth"), ("FLOAT", "uHaloStrength")),
+                    ("FLOAT", "uHaloWidth"), ("FLOAT", "uHaloStrength"),
+                    ("FLOAT", "uDepthCue"), ("VEC2", "uCueDepths")),
     fragment_out=((0, "VEC4", "outColor"),),
 )
 

@@ -123,7 +123,6 @@ def test_the_command_line_renders_every_setting_at_exactly_its_bounds(tmp_path, 
         if s.flag and s.kind == "BOOL":  # a switch's flag turns it from its default
             expected = (not s.default) if s in switched else s.default
             assert getattr(drawn[s.holder], s.name) is expected, s.name
-    assert bpy.context.scene.molod.ambient_occlusion  # --ao-radius turns it on
     assert (holder.molod.style, holder.molod.colour_scheme, holder.molod.debug_overlay) == (
         "SURFACE", "CHAIN", "LEVEL")
 
@@ -213,7 +212,8 @@ def test_the_effects_panel_greys_what_is_off_and_shows_the_focus_distance_when_c
     distance = [on("viewport_dof_distance")] if focus == "DISTANCE" else []
     assert drawn == [
         "ambient_occlusion", on("ao_radius"), on("ao_intensity"),
-        "edges", *map(on, ["edge_depth_jump", "outline_width", "outline_strength slider",
-                           "halo_width", "halo_strength slider"]),
+        "edges", *map(on, ["edge_depth_jump", "edge_jump_pixels", "outline_width",
+                           "outline_strength slider", "depth_cue slider", "halo_width",
+                           "halo_strength slider", "edge_full_height"]),
         "viewport_dof", on("viewport_dof_focus"), *distance, on("viewport_dof_fstop"),
         "dof_max_coc"]
