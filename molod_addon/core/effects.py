@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .frustum import box_view_depth
 
 __all__ = ["AmbientOcclusion", "Edges", "AO_SAMPLES", "AO_MAX_RADIUS_PIXELS",
            "EDGE_MAX_WIDTH", "EDGE_JUMP_PIXELS", "EDGE_FULL_HEIGHT", "DEPTH_CUE",
@@ -174,19 +173,21 @@ class Edges:
 
 def drawn_depth_range(plans):
     """
-    The view depths (view units) between which what `plans` (:class:`~.frame.ItemPlan`) draw
-    lies: the nearest and farthest corner of their visible pages' boxes (loose: a box
-    encloses its atoms), the near end no nearer than the camera. None where nothing is drawn.
+    The view depths (view units) between which what `plans` (:class:`~.frame.CopiesPlan`)
+    draw lies: the nearest and farthest point of their visible pages' atoms, and of the
+    copies drawn whole (loose: a box encloses its atoms), the near end no nearer than the
+    camera. None where nothing is drawn.
     """
     near, far = [], []
     for plan in plans:
-        pages = plan.selection.pages
-        if len(pages):
-            dataset = plan.item.dataset
-            low, high = box_view_depth(dataset.box_min[pages], dataset.box_max[pages],
-                                       plan.model_view)
-            near.append(low.min())
-            far.append(high.max())
+        selection = plan.selection
+        whole = selection.whole >= 0 if selection.whole is not None else np.zeros(0, bool)
+        for low, high in ((selection.near, selection.far),
+                          (selection.copy_near[whole], selection.copy_far[whole])
+                          if whole.any() else (np.zeros(0), np.zeros(0))):
+            if len(low):
+                near.append(low.min())
+                far.append(high.max())
     if not near:
         return None
     return max(float(min(near)), 0.0), float(max(far))

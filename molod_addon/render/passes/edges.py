@@ -20,7 +20,7 @@ class EdgesPass:
         if edges is None or not (edges.outline_width * edges.outline_strength
                                  or edges.halo_width * edges.halo_strength or edges.depth_cue):
             return
-        depths = drawn_depth_range(drawn.plan for drawn in frame.items) or (0.0, 1.0)
+        depths = drawn_depth_range(group.plan for group in frame.groups) or (0.0, 1.0)
         s = frame.supersampling
         outline_width, halo_width = edges.widths_at(frame.height // s)
         program = shaders.program(shaders.EDGES)
