@@ -45,6 +45,8 @@ def _draw_boxes(drawn, projection):
     plan = drawn.plan
     dataset, cache = plan.item.dataset, plan.residency.cache
     pages = plan.selection.pages
+    if not len(pages):  # every copy drawn whole (or none seen): no page boxes to draw
+        return
     if plan.item.overlay == "AGE":
         age = cache.age()[plan.keys].astype(np.float64)
         t = np.clip(np.where(age < 0, 1.0, age / 60.0), 0.0, 1.0)  # 0 = just drawn
