@@ -533,6 +533,11 @@ def composite(obj):
     set_view(**V0)
     shots = {}
     captures = {}
+    # the palette's own colours on screen: without the effects that shade them (on by
+    # default; effects() checks those)
+    settings = bpy.context.scene.molod
+    effects = settings.ambient_occlusion, settings.edges
+    settings.ambient_occlusion = settings.edges = False
     for name, show_molecule, show_cube in (("viewport", True, True),
                                            ("molecule-only", True, False),
                                            ("cube-only", False, True),
@@ -562,6 +567,7 @@ def composite(obj):
         linear_shot = Frames.shot.copy()
     finally:
         renderer.draw = original
+        settings.ambient_occlusion, settings.edges = effects
     obj.hide_set(False)
     cube.hide_set(False)
     _, region, _ = view3d()
