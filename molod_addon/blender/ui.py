@@ -38,22 +38,21 @@ class MOLOD_PT_data_sets(bpy.types.Panel):
         settings = obj.molod
         path = external_data.lod_file(obj)
         try:
-            summary, unopened = molod_scene.open_dataset(path).summary(), None
+            summary = molod_scene.open_dataset(path).summary()
         except LodFormatError as error:
-            summary, unopened = [], str(error)  # shown below the path
-        column = layout.column(align=True)
-        for line in summary:
-            column.label(text=line)
-        if unopened is None:  # a path field shows only its middle: where, and a button
+            _draw_unopened(layout, obj, path, str(error))
+        else:
+            column = layout.column(align=True)
+            for line in summary:
+                column.label(text=line)
+            # where the file is, and a button to its folder: a path field in the narrow
+            # sidebar shows only the path's middle
             row = column.row()
             row.label(text=lod_place(path))
             row.operator("wm.path_open", text="", icon="FILEBROWSER",
                          emboss=False).filepath = os.path.dirname(path)
-        if unopened is not None:
-            _draw_unopened(layout, obj, path, unopened)
-        else:
             for message in viewport.last_errors:
-                if message.startswith(path):  # the path is shown above: the problem alone
+                if message.startswith(path):  # the place is shown above: the problem alone
                     layout.label(text=message[len(path):].lstrip(": ").capitalize(),
                                  icon="ERROR")
             _draw_outside_the_blend(layout, obj, path)
@@ -62,14 +61,14 @@ class MOLOD_PT_data_sets(bpy.types.Panel):
 
 
 def _draw_unopened(layout, obj, path, error):
-    """Why the active data set's file does not open (the path is shown above), what it was
-    built from, and Rebuild."""
+    """Why the active data set's file does not open, its path (to point it at the file
+    elsewhere), what it was built from, and Rebuild."""
     box = layout.box()
     column = box.column(align=True)
     problem = "The .lod file is missing" if not os.path.exists(path) else (
         error[len(path):].lstrip(": ").capitalize())
     column.label(text=problem, icon="ERROR")
-    box.prop(obj.molod, "lod_path", text="")  # to point the data set at the file elsewhere
+    box.prop(obj.molod, "lod_path", text="")
     source = obj.molod.source
     if not source.kept:
         column.label(text="No structure file is kept to rebuild it")
