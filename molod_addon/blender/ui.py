@@ -35,7 +35,6 @@ class MOLOD_PT_data_sets(bpy.types.Panel):
         if obj is None or not obj.molod.lod_path:
             layout.label(text="Select a data set (an Empty with a .lod)")
             return
-        settings = obj.molod
         path = external_data.lod_file(obj)
         try:
             summary = molod_scene.open_dataset(path).summary()
