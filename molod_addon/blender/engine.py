@@ -113,6 +113,12 @@ class MolodRenderEngine(bpy.types.RenderEngine):
         if "Depth" in layer.passes:
             layer.passes["Depth"].rect = depth.reshape(-1, 1)
         self.end_result(result)
+        if not bpy.app.background:
+            # F12 in a window renders as a job, in a GPU context of its own: free the GPU
+            # objects made there while it is current (framebuffers are not shared between
+            # contexts; freed later from the window's, at F3 or quitting, they crashed
+            # Blender). Background renders keep them for the next frame.
+            molod_scene.release_renderer("render")
 
 
 def as_rendered(items, framerate_in_renders):
