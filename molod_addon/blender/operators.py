@@ -163,6 +163,15 @@ def user_cache_dir():
     return Path(bpy.utils.user_resource("CONFIG", path="molod/cache", create=True))
 
 
+def _active_data_set(operator, context):
+    """The poll of operators on the active data set: whether there is one, else why not."""
+    obj = context.active_object
+    if obj is not None and obj.molod.lod_path:
+        return True
+    operator.poll_message_set("Make a data set (an Empty with a .lod) active")
+    return False
+
+
 class _BuildingOperator:
     """
     What the import and Rebuild share: their :class:`~..core.import_job.ImportJob` (in
@@ -464,13 +473,7 @@ class MOLOD_OT_rebuild_lod(_BuildingOperator, bpy.types.Operator):
     bl_options = {"UNDO"}
     doing = "rebuild"
 
-    @classmethod
-    def poll(cls, context):
-        obj = context.active_object
-        if obj is not None and obj.molod.lod_path:
-            return True
-        cls.poll_message_set("Make a data set (an Empty with a .lod) active")
-        return False
+    poll = classmethod(_active_data_set)
 
     def execute(self, context):
         try:
@@ -697,13 +700,7 @@ class MOLOD_OT_place_lattice(bpy.types.Operator):
         description="Copies along each axis; the lattice holds this number cubed, the data "
                     "set itself at its first corner")
 
-    @classmethod
-    def poll(cls, context):
-        obj = context.active_object
-        if obj is not None and obj.molod.lod_path:
-            return True
-        cls.poll_message_set("Make a data set (an Empty with a .lod) active")
-        return False
+    poll = classmethod(_active_data_set)
 
     def execute(self, context):
         source = context.active_object

@@ -31,6 +31,21 @@ def _source(scene, tmp_path):
     return collection, holder
 
 
+def _collection_instances(scene, collection):
+    """An Empty instancing `collection` at each of :data:`PLACES`; the Empties."""
+    import bpy
+
+    instancers = []
+    for index, place in enumerate(PLACES):
+        instancer = bpy.data.objects.new(f"virion {index}", None)
+        instancer.instance_type = "COLLECTION"
+        instancer.instance_collection = collection
+        instancer.location = place
+        scene.scene.collection.objects.link(instancer)
+        instancers.append(instancer)
+    return instancers
+
+
 def _pixel(place):
     """Where a point (Å) lands in the image: (row from the top, column)."""
     clip = PROJECTION @ VIEW @ np.append(place, 1.0)
@@ -53,12 +68,7 @@ def test_collection_instances_are_each_a_copy_and_the_source_is_not_drawn(tmp_pa
 
     scene = Scene()
     collection, _ = _source(scene, tmp_path)
-    for index, place in enumerate(PLACES):
-        instancer = bpy.data.objects.new(f"virion {index}", None)
-        instancer.instance_type = "COLLECTION"
-        instancer.instance_collection = collection
-        instancer.location = place
-        scene.scene.collection.objects.link(instancer)
+    _collection_instances(scene, collection)
     frame = scene.render(VIEW, PROJECTION, SIZE)
     assert frame["stats"]["points_total"] == len(PLACES) * len(BLOB)
     at, between = _copies_seen(frame, PLACES)
@@ -73,14 +83,7 @@ def test_the_3d_views_draw_collection_instances_and_hide_them_with_their_instanc
 
     scene = Scene()
     collection, _ = _source(scene, tmp_path)
-    instancers = []
-    for index, place in enumerate(PLACES):
-        instancer = bpy.data.objects.new(f"virion {index}", None)
-        instancer.instance_type = "COLLECTION"
-        instancer.instance_collection = collection
-        instancer.location = place
-        scene.scene.collection.objects.link(instancer)
-        instancers.append(instancer)
+    instancers = _collection_instances(scene, collection)
     depsgraph = bpy.context.evaluated_depsgraph_get()
     items = scene_items(depsgraph, print, visible=lambda obj: obj.visible_get())
     assert sorted(np.round(item.model_matrix[:3, 3], 3).tolist() for item in items) == (
