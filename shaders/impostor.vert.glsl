@@ -5,7 +5,9 @@
  * One draw places every entry of a run (core/frame.py frame_draws: the copies of a stored page
  * held at one level, of every copy of a data set): instance i draws the point at place
  * uSlice * uCount + i % uCount of record uRecordOffset + i / uCount (lib/records.glsl: its
- * origin's view position, its blend, its first point, copy, instance and stored page), where
+ * origin's view position, its blend, its first point, copy, instance and stored page); in a
+ * run of blocks' records (uBlockPages > 0, core/blocks.py), of page (i / uCount) % uBlockPages
+ * of the block of record uRecordOffset + i / (uCount * uBlockPages); where
  * uCount is the points of a slice: with uOrdered, the place is in the page's order along the
  * axis nearest the copy's viewing direction (tOrder, front first: core/occlusion.py
  * axis_orders), so that slice 0 holds the page's front part; else it is the point itself.
@@ -65,7 +67,8 @@ void cull(int copy)
 void main()
 {
   int instance = gpu_InstanceIndex;
-  int record = uRecordOffset + instance / uCount;
+  int pages_per_record = max(uBlockPages, 1);
+  int record = uRecordOffset + instance / (uCount * pages_per_record);
   int place_in_order = uSlice * uCount + instance % uCount;
   if (place_in_order >= uPoints) {
     skip(); /* past the page's last point, in its last slice */
@@ -74,13 +77,33 @@ void main()
   uvec4 ids = floatBitsToUint(table_texel(tRecords, record * RECORD_TEXELS + 1));
   int copy = int(ids.y);
   if (uTestPages != 0 && table_texel(tFlags, record).r < 0.5) {
-    cull(copy); /* its page's box lies behind what the earlier bands drew */
+    cull(copy); /* its page's (or block's) box lies behind what the earlier bands drew */
     return;
   }
   vec4 place = table_texel(tRecords, record * RECORD_TEXELS);
+  vec3 origin_view = place.xyz;
+  int first = int(ids.x);
+  int page_instance = int(ids.z);
+  if (uBlockPages > 0) {
+    /* a block's record: this point's page is place (i / uCount) % uBlockPages of the
+     * block, placed by its instance at its offset from the block's reference (a small
+     * float32 vector, turned by the copy) */
+    int at = block_of(ids.z) * BLOCK_TEXELS + 2 + 2 * ((instance / uCount) % uBlockPages);
+    vec4 entry = table_texel(tBlocks, at);
+    uint entry_instance = floatBitsToUint(entry.w);
+    if (entry_instance == 0xFFFFFFFFu) {
+      skip(); /* past the block's last page */
+      return;
+    }
+    page_instance = int(entry_instance);
+    origin_view += copy_rotation(tCopies, copy) * entry.xyz;
+    if (uOverview != 0) {
+      first = int(floatBitsToUint(table_texel(tBlocks, at + 1).x)); /* the overview's page */
+    }
+  }
   vec3 origin = table_texel(tStored, int(ids.w) * STORED_TEXELS).xyz;
   float scale = table_texel(tCopies, copy * COPY_TEXELS).w; /* view units per A */
-  mat3 rotation = placement(tCopies, tInstances, copy, int(ids.z));
+  mat3 rotation = placement(tCopies, tInstances, copy, page_instance);
   int index = place_in_order;
   if (uOrdered != 0) {
     /* view depth grows along `towards` in the prototype's coordinates: the page's order along
@@ -93,7 +116,7 @@ void main()
     uint pair = floatBitsToUint(texelFetch(tOrder, texel_of(at / 2), 0).r); /* 16 bits each */
     index = int((at % 2 == 0 ? pair : pair >> 16) & 0xFFFFu);
   }
-  index += int(ids.x);
+  index += first;
   vec4 point = texelFetch(tPoints, texel_of(index), 0);
   uint bits = floatBitsToUint(point.w);
   int parent_index = int((bits >> 16) & 0x7FFFu);
@@ -112,7 +135,7 @@ void main()
 
   float blend = place.w;
   if (uBlendByDistance == 1) {
-    float distance = length(rotation * local + place.xyz) / scale;
+    float distance = length(rotation * local + origin_view) / scale;
     vec2 band = frame.distance_band;
     blend = clamp(clamp((distance - band.x) / band.y, 0.0, 1.0) - frame.level_offset, 0.0, 1.0);
   }
@@ -131,7 +154,7 @@ void main()
   vKernelRadius = r;
   r *= uInfluenceScale;
 #endif
-  vec3 c = rotation * centre + place.xyz;
+  vec3 c = rotation * centre + origin_view;
   vCentre = c;
   vRadius = r;
   mat4 p = frame.projection;

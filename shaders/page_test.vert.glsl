@@ -1,7 +1,7 @@
 /* The page test of occlusion culling (molod_addon/core/occlusion.py): one point per record of a
  * band (uRecordOffset + gpu_InstanceIndex), drawn into its texel of the flags target (uFlagsSize
  * texels, TABLE_WIDTH wide): 0 where the box around every level of its page, placed by its
- * copy and instance, lies behind the depth drawn by the earlier bands over its whole screen
+ * copy and instance (or the box around a block's pages, placed by its copy), lies behind the depth drawn by the earlier bands over its whole screen
  * rectangle (or wholly off the screen, or beyond the far plane), else 1. The impostor vertex
  * stage then skips every point of a page flagged 0. */
 
@@ -10,11 +10,21 @@ void main()
   int record = uRecordOffset + gpu_InstanceIndex;
   vec4 place = table_texel(tRecords, record * RECORD_TEXELS);
   uvec4 ids = floatBitsToUint(table_texel(tRecords, record * RECORD_TEXELS + 1));
-  int stored = int(ids.w) * STORED_TEXELS;
-  vec3 origin = table_texel(tStored, stored).xyz;
-  vec3 low = table_texel(tStored, stored + 1).xyz - origin;
-  vec3 high = table_texel(tStored, stored + 2).xyz - origin;
-  mat3 rotation = placement(tCopies, tInstances, int(ids.y), int(ids.z));
+  vec3 low, high;
+  mat3 rotation;
+  if (is_block(ids.z)) { /* the box around the block's pages, relative to its reference */
+    int at = block_of(ids.z) * BLOCK_TEXELS;
+    low = table_texel(tBlocks, at).xyz;
+    high = table_texel(tBlocks, at + 1).xyz;
+    rotation = copy_rotation(tCopies, int(ids.y));
+  }
+  else {
+    int stored = int(ids.w) * STORED_TEXELS;
+    vec3 origin = table_texel(tStored, stored).xyz;
+    low = table_texel(tStored, stored + 1).xyz - origin;
+    high = table_texel(tStored, stored + 2).xyz - origin;
+    rotation = placement(tCopies, tInstances, int(ids.y), int(ids.z));
+  }
   mat4 p = frame.projection;
   vec2 size = frame.viewport.zw;
   vec4 rect = vec4(1e30, 1e30, -1e30, -1e30);

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from . import palette
+from .blocks import BLOCK_BIT, BLOCK_PAGES, page_blocks
 from .colouring import DEFAULT_COARSE, ChainStyle, Colouring
 from .frustum import box_view_depth
 from .lod import FrameRateLevel, LodSettings
@@ -229,6 +230,8 @@ class CopiesPlan:
     slotted : ndarray, dtype=bool, shape=(n,)
         Entries drawn from their slots; the others are drawn at the coarsest level, from
         the overview (over the budget, or their upload failed; see :meth:`retire`).
+    blocks : PageBlocks or None
+        The blocks the selection's block entries stand for (:mod:`.blocks`).
     """
 
     items: list
@@ -238,6 +241,7 @@ class CopiesPlan:
     cache: CachePlan
     keys: np.ndarray
     slotted: np.ndarray
+    blocks: object = None
 
     @property
     def item(self):
@@ -246,19 +250,35 @@ class CopiesPlan:
 
     @property
     def drawn(self):
-        """The pages of the entries drawn from slots (int64)."""
-        return self.selection.pages[self.slotted]
+        """The pages of the entries drawn from slots, those of a block's each (int64)."""
+        return self._pages_of_entries(self.slotted)
 
     @property
     def overflow(self):
-        """The pages of the entries drawn from the overview (int64)."""
-        return self.selection.pages[~self.slotted]
+        """The pages of the entries drawn from the overview, those of a block's each
+        (int64)."""
+        return self._pages_of_entries(~self.slotted)
+
+    def _pages_of_entries(self, mask):
+        """The pages the entries of `mask` (bool, (n,)) stand for (int64)."""
+        selection = self.selection
+        single = mask & (selection.block < 0)
+        pages = selection.pages[single]
+        if self.blocks is None or not (mask & ~single).any():
+            return pages
+        block_pages, _ = self.blocks.page_entries(selection.block[mask & ~single])
+        return np.concatenate([pages, block_pages])
+
+    def entry_pages(self):
+        """How many pages each entry stands for: int64, (n,)."""
+        return self.selection.pages_of(self.blocks)
 
     def pages_visible(self):
-        """Pages each copy draws: its entries, or all of a copy drawn whole; int64,
-        (n_copies,)."""
+        """Pages each copy draws: its entries' (a block's pages each), or all of a copy drawn
+        whole; int64, (n_copies,)."""
         selection, n_pages = self.selection, self.item.dataset.n_pages
-        return (np.bincount(selection.copy, minlength=len(self.items))
+        return (np.bincount(selection.copy, weights=self.entry_pages(),
+                            minlength=len(self.items)).astype(np.int64)
                 + n_pages * (selection.whole >= 0))
 
     def nearest_entry(self, key):
@@ -303,9 +323,11 @@ class CopiesPlan:
         return np.where(levels == self.selection.fine, self.selection.blend, 0.0)
 
     def points_of(self, levels):
-        """Points of each entry drawn at `levels`: int64, (n,)."""
+        """Points of each entry drawn at `levels` (a block's, of all its pages): int64,
+        (n,)."""
         counts = self.item.dataset.counts
-        return counts.ravel().take(self.selection.pages * counts.shape[1] + levels)
+        return (counts.ravel().take(self.selection.pages * counts.shape[1] + levels)
+                * self.entry_pages())
 
 
 def plan_copies(items, residency, view, projection, output_height, frame_seconds=None,
@@ -342,9 +364,11 @@ def plan_copies(items, residency, view, projection, output_height, frame_seconds
         [np.asarray(copy.model_matrix, np.float64) for copy in items]).reshape(-1, 4, 4)
     if lod.mode == "FRAMERATE" and frame_seconds is not None:
         residency.framerate.update(frame_seconds, now, lod.target_fps, lod.framerate_floor)
+    hidden = dataset.hidden_pages(item.chain_style)
+    blocks = _blocks_for(item) if hidden is None else None
     selection = select_copies(dataset, lod, model_views, projection, output_height, item.cull,
                               residency.framerate.level, item.error_scale, wholes=True,
-                              hidden=dataset.hidden_pages(item.chain_style))
+                              hidden=hidden, blocks=blocks)
     keys = Residency.keys(dataset, selection.pages, selection.fine, item.colouring)
     n_keys = len(residency.cache.page_slot)
     # each key once, as important as its nearest entry; an instanced file's key holds its
@@ -362,7 +386,19 @@ def plan_copies(items, residency, view, projection, output_height, frame_seconds
     cache = residency.cache.plan(wanted, levels, frame)
     drawn = np.zeros(n_keys, bool)
     drawn[cache.drawn] = True
-    return CopiesPlan(items, residency, model_views, selection, cache, keys, drawn[keys])
+    return CopiesPlan(items, residency, model_views, selection, cache, keys, drawn[keys],
+                      blocks)
+
+
+def _blocks_for(item):
+    """The :class:`~.blocks.PageBlocks` `item`'s copies are planned by where they lie wholly
+    inside the frustum, or None: an instanced data set's, but for the overlay of page boxes
+    (which shows pages) and DISTANCE mode (whose levels are each page's own)."""
+    dataset = item.dataset
+    if not dataset.instanced or item.overlay != "NONE" or item.lod.mode == "DISTANCE":
+        return None
+    classes, _ = dataset.chain_classes(item.colouring)
+    return page_blocks(dataset, classes, _placed_origins(dataset))
 
 
 def nearest_depth(plan):
@@ -387,12 +423,17 @@ def nearest_depth(plan):
             nearest = min(nearest, float(near.min()))
     if not len(selection):
         return nearest
-    seen = np.flatnonzero(np.bincount(selection.copy, minlength=len(plan.items)))
-    row = np.zeros(len(plan.items), np.int64)
-    row[seen] = np.arange(len(seen))
-    # the boxes where the pages are placed (a copy's encloses it: never farther than it)
-    near, _ = box_view_depth(dataset.box_min, dataset.box_max, plan.model_views[seen])
-    near = near[row[selection.copy], selection.pages]
+    # the boxes where the pages are placed (a copy's encloses it: never farther than it),
+    # or the blocks', under each entry's copy
+    blocked = selection.block >= 0
+    low = dataset.box_min[selection.pages].astype(np.float64)
+    high = dataset.box_max[selection.pages].astype(np.float64)
+    if blocked.any():
+        low[blocked] = plan.blocks.low[selection.block[blocked]]
+        high[blocked] = plan.blocks.high[selection.block[blocked]]
+    rows = plan.model_views[selection.copy, 2]  # the view depth is -(row . (p, 1))
+    near = (-(np.einsum("ni,ni->n", (low + high) / 2, rows[:, :3]) + rows[:, 3])
+            - np.einsum("ni,ni->n", (high - low) / 2, np.abs(rows[:, :3])))
     if reach != 1.0:  # each box grown by a margin on every side, nearer by it times |axis|
         pages = selection.pages
         margin = (reach - 1) * (dataset.box_max[pages] - dataset.box_min[pages]).min(axis=1) / 2
@@ -593,6 +634,9 @@ class Run:
     band : int
         Its depth band, -1 for items that do not cull by occlusion.
     first, n : int
+    block_pages : int
+        0 where each record is a page's, else :data:`~.blocks.BLOCK_PAGES`: each is a
+        block's, whose pages the vertex stage walks.
     """
 
     plan: int
@@ -601,6 +645,7 @@ class Run:
     band: int
     first: int
     n: int
+    block_pages: int = 0
 
 
 def _packed_tints(items):
@@ -639,17 +684,19 @@ def frame_draws(plans, projection, width, height):
         part = _plan_records(plan, base, projection, width, height)
         selected += np.bincount(part["copy"] * levels + part["level"],
                                 weights=part["points"], minlength=len(selected)).astype(np.int64)
-        # the runs of the plan: its slots in use (and the overview, the wholes), numbered on
+        # the runs of the plan: its slots in use (and the overview, the wholes), of pages
+        # and of blocks, numbered on
         lowest = WHOLE - len(whole_levels(plan.item.dataset)) + 1
-        used = np.zeros(plan.residency.cache.n_slots - lowest, np.int64)
-        used[part["slot"] - lowest] = 1
+        run_of = 2 * (part["slot"] - lowest) + part["blocked"]
+        used = np.zeros(2 * (plan.residency.cache.n_slots - lowest), np.int64)
+        used[run_of] = 1
         number = np.cumsum(used) - 1
-        part["group"] = groups + number[part["slot"] - lowest]
+        part["group"] = groups + number[run_of]
         groups += int(number[-1]) + 1
         part["band"] = np.full(len(part["copy"]), -1, np.int64)
         parts.append(part)
     entries = _joined(parts, ("centre", "blend", "first", "copy", "instance", "stored", "slot",
-                              "level", "group", "band"))
+                              "level", "group", "band", "blocked"))
     n = len(entries["copy"]) if entries else 0
     records = np.zeros((n, RECORD_TEXELS, 4), np.float32)
     if not n:
@@ -681,10 +728,11 @@ def frame_draws(plans, projection, width, height):
     first = order[bounds[:-1]]  # each run's first entry, in plan order
     starts = np.cumsum([0] + [len(part["copy"]) for part in parts])
     plan_of = np.searchsorted(starts, first, side="right") - 1
-    runs = [Run(int(plan), int(slot), int(level), int(layer), int(a), int(b - a))
-            for plan, slot, level, layer, a, b in zip(
+    runs = [Run(int(plan), int(slot), int(level), int(layer), int(a), int(b - a),
+                BLOCK_PAGES * int(blocked))
+            for plan, slot, level, layer, a, b, blocked in zip(
                 plan_of, entries["slot"][first], entries["level"][first],
-                entries["band"][first], bounds[:-1], bounds[1:])]
+                entries["band"][first], bounds[:-1], bounds[1:], entries["blocked"][first])]
     bands = int(entries["band"].max()) + 1 if occluding else 0
     return FrameDraws(records, copies, runs, copy_base[:-1].tolist(), levels, bands,
                       selected.reshape(len(copies), levels))
@@ -692,9 +740,10 @@ def frame_draws(plans, projection, width, height):
 
 def _plan_records(plan, base, projection, width, height):
     """What each record of `plan` holds, entries then copies drawn whole, as arrays: the
-    origin's view position (float64), the blend, the first point, the copy (from `base`),
-    the instance and the stored page; its slot, level, points drawn, nearest and farthest
-    depth."""
+    view position (float64) of the origin of its page (or of its block's reference), the
+    blend, the first point, the copy (from `base`), the instance (or the block with
+    :data:`~.blocks.BLOCK_BIT` set) and the stored page; its slot, level, points drawn,
+    nearest and farthest depth, and whether it is a block's."""
     selection, dataset = plan.selection, plan.item.dataset
     level = plan.drawn_levels()
     slot = plan.residency.cache.page_slot.take(plan.keys)
@@ -704,11 +753,15 @@ def _plan_records(plan, base, projection, width, height):
         pixels = _pixels_of_clip(clip, width, height)
     else:
         centre, pixels = _origins_in_view(plan), None
+    blocked = selection.block >= 0
+    instance = dataset.page_instance.take(selection.pages)
+    instance[blocked] = BLOCK_BIT | selection.block[blocked]
     part = dict(centre=centre, blend=plan.drawn_blends(level),
-                first=np.where(plan.slotted, 0, selection.pages), copy=base + selection.copy,
-                instance=dataset.page_instance.take(selection.pages),
+                first=np.where(plan.slotted | blocked, 0, selection.pages),
+                copy=base + selection.copy, instance=instance,
                 stored=dataset.stored_page.take(selection.pages), slot=slot, level=level,
-                points=plan.points_of(level), near=selection.near, far=selection.far)
+                points=plan.points_of(level), near=selection.near, far=selection.far,
+                blocked=blocked.astype(np.int64))
     if pixels is not None:
         part["pixels"] = pixels
     whole = np.flatnonzero(selection.whole >= 0)
@@ -725,7 +778,8 @@ def _plan_records(plan, base, projection, width, height):
         + model_views[:, :3, 3], blend=np.zeros(len(whole)), first=np.zeros(len(whole), int),
         copy=base + whole, instance=np.full(len(whole), dataset.n_instances),
         stored=n_stored + above, slot=WHOLE - above, level=np.full(len(whole), top),
-        points=sizes[above], near=selection.copy_near[whole], far=selection.copy_far[whole])
+        points=sizes[above], near=selection.copy_near[whole], far=selection.copy_far[whole],
+        blocked=np.zeros(len(whole), np.int64))
     if pixels is not None:
         wholes["pixels"] = _pixels(wholes["centre"], projection, width, height)
     return {name: np.concatenate([part[name], wholes[name]]) for name in part}
@@ -740,28 +794,39 @@ def _joined(parts, names):
 
 
 def _origins_in_view(plan, projection=None):
-    """Where the origin of each entry's page lies in view space (float64, (n, 3)): the
-    page's origin placed in the data set (by its instance) and turned by its copy's
-    model-view, in float64; with `projection`, also its clip x, y and w ((n, 3))."""
+    """Where the origin of each entry's page (or its block's reference) lies in view space
+    (float64, (n, 3)): the page's origin placed in the data set (by its instance) and turned
+    by its copy's model-view, in float64; with `projection`, also its clip x, y and w
+    ((n, 3))."""
     selection, dataset = plan.selection, plan.item.dataset
     every = _placed_origins(dataset)
     rows = plan.model_views[:, :3, :]  # (n_copies, 3, 4)
     if projection is not None:
         rows = np.concatenate([rows, projection[[0, 1, 3]] @ plan.model_views], axis=1)
-    seen = np.flatnonzero(np.bincount(selection.copy, minlength=len(plan.items)))
-    if len(seen) * dataset.n_pages <= 2 * len(selection):  # most pages of each copy seen
+    out = np.empty((len(selection), rows.shape[1]))
+    blocked = selection.block >= 0
+    pages, copy = selection.pages[~blocked], selection.copy[~blocked]
+    seen = np.flatnonzero(np.bincount(copy, minlength=len(plan.items)))
+    if len(seen) * dataset.n_pages <= 2 * len(pages):  # most pages of each copy seen
         row = np.zeros(len(plan.items), np.int64)
         row[seen] = np.arange(len(seen))
         # (n_pages, 4) @ (4, k n_seen): every page under every copy seen, at once
         turn = rows[seen].transpose(2, 0, 1).reshape(4, -1)
         placed = every @ turn[:3] + turn[3]
-        out = np.take(placed.reshape(-1, rows.shape[1]),
-                      selection.pages * len(seen) + row[selection.copy], axis=0)
+        out[~blocked] = np.take(placed.reshape(-1, rows.shape[1]),
+                                pages * len(seen) + row[copy], axis=0)
     else:
-        turn = np.take(rows, selection.copy, axis=0)
-        out = (np.einsum("nij,nj->ni", turn[:, :, :3], np.take(every, selection.pages, axis=0))
-               + turn[:, :, 3])
+        out[~blocked] = _turned(rows, copy, np.take(every, pages, axis=0))
+    if blocked.any():
+        out[blocked] = _turned(rows, selection.copy[blocked],
+                               plan.blocks.reference[selection.block[blocked]])
     return out if projection is None else (out[:, :3], out[:, 3:])
+
+
+def _turned(rows, copy, points):
+    """`points` ((n, 3), Å) under the rows (n_copies, k, 4) of each one's `copy`: (n, k)."""
+    turn = np.take(rows, copy, axis=0)
+    return np.einsum("nij,nj->ni", turn[:, :, :3], points) + turn[:, :, 3]
 
 
 _PLACED = weakref.WeakKeyDictionary()

@@ -7,7 +7,8 @@ M @ p``) and work on all pages at once. No ``bpy``, no ``gpu``.
 
 import numpy as np
 
-__all__ = ["frustum_planes", "boxes_visible", "box_in_frustums", "BoxHierarchy", "box_corners",
+__all__ = ["frustum_planes", "boxes_visible", "box_in_frustums", "boxes_in_frustums",
+           "BoxHierarchy", "box_corners",
            "box_view_depth", "pixels_per_unit", "with_near_plane", "FAN_OUT"]
 
 #: Children per node of a :class:`BoxHierarchy`.
@@ -82,6 +83,28 @@ def box_in_frustums(box_min, box_max, clip_matrices):
     low, high = np.asarray(box_min, np.float64), np.asarray(box_max, np.float64)
     centre = planes[..., :3] @ ((low + high) / 2) + planes[..., 3]
     reach = np.abs(planes[..., :3]) @ ((high - low) / 2)
+    return np.any(centre + reach < 0, axis=1), np.all(centre - reach >= 0, axis=1)
+
+
+def boxes_in_frustums(box_min, box_max, clip_matrices):
+    """
+    Where each of several boxes lies against the frusta of several clip matrices (the test
+    of a copy's blocks of pages, :mod:`.blocks`).
+
+    Parameters
+    ----------
+    box_min, box_max : ndarray, shape=(n, 3)
+    clip_matrices : ndarray, shape=(m, 4, 4)
+
+    Returns
+    -------
+    outside, inside : ndarray, dtype=bool, shape=(m, n)
+        As :func:`box_in_frustums`, for each box under each matrix.
+    """
+    planes = frustum_planes(np.asarray(clip_matrices, np.float64).reshape(-1, 4, 4))
+    low, high = np.asarray(box_min, np.float64), np.asarray(box_max, np.float64)
+    centre = planes[..., :3] @ ((low + high) / 2).T + planes[..., 3:]  # (m, 6, n)
+    reach = np.abs(planes[..., :3]) @ ((high - low) / 2).T
     return np.any(centre + reach < 0, axis=1), np.all(centre - reach >= 0, axis=1)
 
 

@@ -19,7 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .frustum import box_in_frustums, box_view_depth, boxes_visible, pixels_per_unit
+from .blocks import BLOCK_DEPTH_RATIO
+from .frustum import (box_in_frustums, box_view_depth, boxes_in_frustums, boxes_visible,
+                      pixels_per_unit)
 from .lod import page_levels
 from .wholes import SPHERE_PIXELS, whole_levels
 
@@ -74,6 +76,10 @@ class CopySelection:
         where its error projects within Auto's budget.
     copy_near, copy_far : ndarray, dtype=float64, shape=(n_copies,)
         View depth of the nearest (at least 0) and farthest point of each copy's box.
+    block : ndarray, dtype=int64, shape=(n,)
+        The block (:mod:`.blocks`) an entry stands for, -1 for one page: the entries of
+        pages come first, copy after copy, then those of blocks, whose `pages` is the
+        block's key page and `near`, `far` the depths of its atoms' box.
     """
 
     copy: np.ndarray
@@ -87,9 +93,16 @@ class CopySelection:
     whole: np.ndarray = None
     copy_near: np.ndarray = None
     copy_far: np.ndarray = None
+    block: np.ndarray = None
 
     def __len__(self):
         return len(self.pages)
+
+    def pages_of(self, blocks):
+        """How many pages each entry stands for (1, or its block's count): int64, (n,)."""
+        if blocks is None or self.block is None:
+            return np.ones(len(self.pages), np.int64)
+        return np.where(self.block >= 0, blocks.count.take(np.maximum(self.block, 0)), 1)
 
 
 def select_pages(dataset, lod, model_view, projection, output_height, cull=True,
@@ -124,7 +137,7 @@ def select_pages(dataset, lod, model_view, projection, output_height, cull=True,
 
 
 def select_copies(dataset, lod, model_views, projection, output_height, cull=True,
-                  framerate_level=0, error_scale=1.0, wholes=False, hidden=None):
+                  framerate_level=0, error_scale=1.0, wholes=False, hidden=None, blocks=None):
     """
     Cull the pages of every copy and choose their levels (the arguments as for
     :func:`select_pages`, with `model_views` of shape (n_copies, 4, 4)).
@@ -138,6 +151,9 @@ def select_copies(dataset, lod, model_views, projection, output_height, cull=Tru
         Pages left out before anything is planned of them (a hidden ingredient's:
         :meth:`.dataset.Dataset.hidden_pages`). A copy is then never drawn whole, as its
         wholes hold the hidden pages' spheres too.
+    blocks : PageBlocks, optional
+        Plan each copy wholly inside the frustum block by block (:mod:`.blocks`; not with
+        `hidden`, nor in DISTANCE mode, whose levels are the pages' own).
 
     Returns
     -------
@@ -161,35 +177,93 @@ def select_copies(dataset, lod, model_views, projection, output_height, cull=Tru
                         copy_far, scale, framerate_level, error_scale)
         inside &= whole < 0
         outside |= whole >= 0  # (no pages of their own)
-    # the pages of each copy: all of one inside, those the hierarchy keeps of one cut
-    n_pages = dataset.n_pages
     cut = np.flatnonzero(~inside & ~outside)
-    cut_copy, cut_pages, cut_inside = dataset.hierarchy.visible_in(clips[cut])
-    cut_copy = cut[cut_copy]
-    counts = np.where(inside, n_pages, 0) + np.bincount(cut_copy, minlength=n_copies)
-    seen = np.flatnonzero(counts)
+    copies_tested = len(cut)
+    if blocks is not None and hidden is None and lod.mode != "DISTANCE":
+        block_part, expanded = _block_entries(dataset, lod, blocks, projection, output_height,
+                                              model_views, clips, np.flatnonzero(~outside),
+                                              scale, framerate_level, error_scale)
+        inside, cut = np.zeros(n_copies, bool), cut[:0]
+    else:
+        empty = np.zeros(0, np.int64)
+        block_part, expanded = None, (empty, empty, np.zeros(0, bool))
+    page_part = _page_entries(dataset, lod, projection, output_height, model_views, clips,
+                              inside, cut, expanded, scale, framerate_level, error_scale,
+                              hidden)
     copies = dict(whole=whole, copy_near=copy_near, copy_far=copy_far)
-    if not len(seen):
+    parts = [part for part in (page_part, block_part) if part is not None]
+    if not parts:
         empty = np.zeros(0, np.int64)
         return CopySelection(empty, empty, empty, np.zeros(0), np.zeros(0), np.zeros(0),
-                             scale, len(cut), **copies)
-    copy = np.repeat(np.arange(len(clips)), counts)
+                             scale, copies_tested, block=empty, **copies)
+    joined = [np.concatenate(arrays) for arrays in zip(*parts)]
+    return CopySelection(*joined[:6], scale, copies_tested, block=joined[6], **copies)
+
+
+def _block_entries(dataset, lod, blocks, projection, output_height, model_views, clips,
+                   copies, scale, framerate_level, error_scale):
+    """
+    The entries of the blocks of `copies` (int64: those not outside the frustum, nor drawn
+    whole) that are not outside the frustum and whose depth extent is within
+    :data:`~.blocks.BLOCK_DEPTH_RATIO` of their nearest depth, as the arrays of a
+    :class:`CopySelection` (copy, key page, fine, blend, near, far, block), or None; and the
+    pages of the other blocks not outside it, to be planned page by page: (copy, page,
+    whether the frustum may cut its box), by copy.
+    """
+    outside, inside = boxes_in_frustums(blocks.low, blocks.high, clips[copies])
+    near, far = box_view_depth(blocks.atoms_low, blocks.atoms_high, model_views[copies])
+    # (a block the frustum cuts is drawn whole too: the vertex stage culls what lies off
+    # the screen, and the page by page test would cost more than it saves)
+    compact = ~outside & (near > 0) & (far - near <= BLOCK_DEPTH_RATIO * near)
+    row, block = np.nonzero(~compact & ~outside)
+    pages, index = blocks.page_entries(block)
+    expanded = (copies[row].take(index), pages, ~inside[row, block].take(index))
+    row, block = np.nonzero(compact)
+    if not len(block):
+        return None, expanded
+    copy, near, far = copies[row], near[row, block], far[row, block]
+    key_page = blocks.key_page[block]
+    level = _levels_at(dataset, lod, projection, output_height, near, scale[copy],
+                       dataset.error[key_page], framerate_level, error_scale)
+    top = dataset.n_levels - 1
+    fine = np.minimum(np.floor(level).astype(np.int64), top)
+    blend = np.where(fine < top, level - fine, 0.0)
+    return (copy, key_page, fine, blend, near, far, block), expanded
+
+
+def _page_entries(dataset, lod, projection, output_height, model_views, clips, inside, cut,
+                  expanded, scale, framerate_level, error_scale, hidden):
+    """The entries of single pages, copy after copy: every page of a copy `inside` (bool,
+    (n_copies,)), those the hierarchy keeps of a copy the frustum cuts (`cut`, its
+    indices) and the `expanded` pages (copy, page, tested, by copy) of blocks planned page
+    by page;
+    as the arrays of a :class:`CopySelection` (copy, page, fine, blend, near, far, block),
+    or None."""
+    n_pages, n_copies = dataset.n_pages, len(clips)
+    geometry = _geometry(dataset)
+    cut_copy, cut_pages, cut_inside = dataset.hierarchy.visible_in(clips[cut])
+    cut_copy = cut[cut_copy]
+    expanded_copy, expanded_pages, expanded_tested = expanded
+    cut_counts = np.bincount(cut_copy, minlength=n_copies)
+    counts = (np.where(inside, n_pages, 0) + cut_counts
+              + np.bincount(expanded_copy, minlength=n_copies))
+    copy = np.repeat(np.arange(n_copies), counts)
     pages = np.empty(len(copy), np.int64)
     tested = np.zeros(len(copy), bool)  # entries whose page box the frustum may cut
-    wholly = np.repeat(inside, counts)
-    pages[wholly] = np.tile(np.arange(n_pages), int(inside.sum()))
-    pages[~wholly], tested[~wholly] = cut_pages, ~cut_inside  # (both by copy)
+    # (a copy is inside, cut or planned by blocks: its entries come from one of them)
+    source = np.repeat(np.where(inside, 0, np.where(cut_counts > 0, 1, 2)), counts)
+    pages[source == 0] = np.tile(np.arange(n_pages), int(inside.sum()))
+    pages[source == 1], tested[source == 1] = cut_pages, ~cut_inside  # (both by copy)
+    pages[source == 2], tested[source == 2] = expanded_pages, expanded_tested
     if hidden is not None:
         shown = ~hidden[pages]
         copy, pages, tested = copy[shown], pages[shown], tested[shown]
         counts = np.bincount(copy, minlength=n_copies)
-        seen = np.flatnonzero(counts)
-        if not len(seen):
-            empty = np.zeros(0, np.int64)
-            return CopySelection(empty, empty, empty, np.zeros(0), np.zeros(0), np.zeros(0),
-                                 scale, len(cut), **copies)
+    seen = np.flatnonzero(counts)
+    if not len(seen):
+        return None
     # the depth of every page's atoms under each copy seen, then of the entries
-    row = np.zeros(len(clips), np.int64)
+    row = np.zeros(n_copies, np.int64)
     row[seen] = np.arange(len(seen))
     near, far = box_view_depth(geometry.atoms_low, geometry.atoms_high, model_views[seen])
     index = row[copy] * n_pages + pages
@@ -213,7 +287,7 @@ def select_copies(dataset, lod, model_views, projection, output_height, cull=Tru
             keep[entries] = shown
             copy, pages, fine, blend, near, far = (
                 a[keep] for a in (copy, pages, fine, blend, near, far))
-    return CopySelection(copy, pages, fine, blend, near, far, scale, len(cut), **copies)
+    return copy, pages, fine, blend, near, far, np.full(len(pages), -1, np.int64)
 
 
 def copy_levels_agree(low_level, high_level):

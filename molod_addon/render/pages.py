@@ -12,6 +12,7 @@ Python.
 
 import numpy as np
 
+from ..core.blocks import block_texels
 from ..core.frame import (BYTES_PER_POINT, Residency, instance_texels, overview_arrays,
                           page_colours, stored_page_texels, whole_arrays)
 from ..core.wholes import whole_levels
@@ -103,6 +104,7 @@ class ResidentPages:
         self.stored = table_texture(stored_page_texels(item.dataset))
         self._dataset = item.dataset
         self._wholes = None  # GpuPages of the levels above the page, made when first drawn
+        self._block_tables = {}  # the table of each PageBlocks drawn (by id), when first drawn
         self.slots = {}
         self.frame = 0  # the store's last frame that used these pages
         self.recoloured = 0  # resident pages whose colours the last upload replaced
@@ -136,6 +138,17 @@ class ResidentPages:
             self._wholes = [GpuPage(whole_arrays(self._dataset, level, self.colouring))
                             for level in range(len(whole_levels(self._dataset)))]
         return self._wholes
+
+    def block_table(self, blocks):
+        """The table of `blocks` (:func:`~..core.blocks.block_texels`), made when first
+        drawn; the stored pages' table (which is then not read) where `blocks` is None."""
+        if blocks is None:
+            return self.stored
+        if id(blocks) not in self._block_tables:
+            # (the blocks are kept with their table: an id stays theirs while they live)
+            self._block_tables[id(blocks)] = (blocks, table_texture(
+                block_texels(blocks, self._dataset.page_instance)))
+        return self._block_tables[id(blocks)][1]
 
     @property
     def nbytes(self):

@@ -222,7 +222,8 @@ class Renderer:
             item_stats[0].errors.append(error)
         cache, copy = pages.residency.cache, plan.selection.copy
         visible = plan.pages_visible()
-        overflow = np.bincount(copy[~plan.slotted], minlength=len(items))
+        overflow = np.bincount(copy[~plan.slotted], weights=plan.entry_pages()[~plan.slotted],
+                               minlength=len(items)).astype(np.int64)
         # what the copies share goes to the first that draws, and so do failed uploads
         drawing = int(copy[0]) if len(copy) else 0
         uploads[drawing] = max(uploads[drawing] - (len(plan.cache.uploads) - uploaded), 0)

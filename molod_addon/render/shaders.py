@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..core._preprocess import RADIUS_MAX, RADIUS_MIN
 from ..core.effects import AO_SAMPLES
+from ..core.blocks import BLOCK_TEXELS
 from ..core.frame import COPY_TEXELS, INSTANCE_TEXELS, RECORD_TEXELS, STORED_TEXELS
 from ..core.occlusion import (DEPTH_MARGIN, DEPTH_TEXEL, PAGE_SPAN, POINT_SPAN,
                               PYRAMID_FACTOR, PYRAMID_LEVELS)
@@ -59,15 +60,18 @@ _FULLSCREEN = dict(vertex=("fullscreen.vert.glsl",), vertex_in=((0, "VEC2", "aPo
 _TABLE_DEFINES = {
     "TABLE_WIDTH": str(TABLE_WIDTH), "RECORD_TEXELS": str(RECORD_TEXELS),
     "COPY_TEXELS": str(COPY_TEXELS), "INSTANCE_TEXELS": str(INSTANCE_TEXELS),
-    "STORED_TEXELS": str(STORED_TEXELS), "DEPTH_TEXEL": str(DEPTH_TEXEL),
+    "STORED_TEXELS": str(STORED_TEXELS), "BLOCK_TEXELS": str(BLOCK_TEXELS),
+    "DEPTH_TEXEL": str(DEPTH_TEXEL),
     "PYRAMID_FACTOR": str(PYRAMID_FACTOR), "POINT_SPAN": str(POINT_SPAN),
     "PAGE_SPAN": str(PAGE_SPAN), "DEPTH_MARGIN": f"{DEPTH_MARGIN:.9g}",
     "COUNTER_LANES": str(COUNTER_LANES)}
 #: The tables of a frame (:class:`~.tables.FrameTables`) and of a group's data set
-#: (:class:`~.pages.ResidentPages`), and the pyramid, as the vertex stages sample them.
+#: (:class:`~.pages.ResidentPages`: instances, stored pages, blocks), and the pyramid, as the
+#: vertex stages sample them.
 _TABLE_SAMPLERS = ((4, "FLOAT_2D", "tRecords"), (5, "FLOAT_2D", "tCopies"),
                    (6, "FLOAT_2D", "tInstances"), (7, "FLOAT_2D", "tStored")) + tuple(
-    (8 + level, "FLOAT_2D", f"tPyramid{level}") for level in range(PYRAMID_LEVELS))
+    (8 + level, "FLOAT_2D", f"tPyramid{level}") for level in range(PYRAMID_LEVELS)) + (
+    (13, "FLOAT_2D", "tBlocks"),)
 #: The counters of the points culled (:attr:`~.tables.FrameTables.culled`).
 _COUNTERS = ("R32UI", "UINT_2D_ATOMIC", "counters", ("READ", "WRITE"))
 
@@ -86,7 +90,7 @@ IMPOSTOR = ProgramSpec(
                     ("INT", "uPoints"), ("INT", "uSlice"), ("INT", "uOrdered"),
                     ("INT", "uRecordOffset"), ("INT", "uCull"), ("INT", "uTestPages"),
                     ("INT", "uTestPoints"), ("INT", "uLevel"), ("INT", "uLevels"),
-                    ("INT", "uCounterOffset")),
+                    ("INT", "uCounterOffset"), ("INT", "uBlockPages"), ("INT", "uOverview")),
     images=((0,) + _COUNTERS,),
     fragment_out=_GBUFFER_OUT,
     # the radius code of preprocess.pointcode, so that the shader decodes what was encoded

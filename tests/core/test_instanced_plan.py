@@ -79,7 +79,9 @@ def test_copies_coloured_by_chain_share_slots_by_their_palette_colours(lod_1f2n)
     assert dataset.chain_classes("ELEMENT")[1] == 1
     plan = plan_copies([item], Residency(item), look_at(middle + [0, 1500.0, 0], middle),
                      perspective(np.radians(30), 1.0, 10.0, 5e3), 512)
-    assert len(plan.selection.pages) == 60 and len(plan.cache.uploads) == 4
+    assert sorted(plan.drawn.tolist()) == list(range(60)) and len(plan.cache.uploads) == 4
+    # (from 1,500 Å, the copies of each class are one block, 4 records in all)
+    assert len(plan.selection) == 4 and plan.pages_visible().tolist() == [60]
     first, fifth = (dataset.colours(page, 0, "CHAIN") for page in (0, 4))
     assert np.array_equal(first, fifth)  # copies 0 and 4: colours 0-2 and 12-14 = 0-2
     assert not np.array_equal(first, dataset.colours(1, 0, "CHAIN"))

@@ -26,7 +26,9 @@ class RunDraws:
     pass's, or the surface lists'): sets the frame's tables and data, then per run the
     textures of its slot (or of the overview) and its group's tables, and draws every point
     of its records in one instanced draw. Textures, images and uniform buffers are bound to
-    units that other programs rebind: :meth:`begin` binds them again.
+    units that other programs rebind: :meth:`begin` binds them again. An integer uniform
+    keeps its value in its program (it is the program's state, not a unit's): it is set only
+    when it changes.
 
     Parameters
     ----------
@@ -47,10 +49,19 @@ class RunDraws:
         self.frame_data = frame.frame_data.copy()  # (its DISTANCE members change per run)
         self.calls = 0
         self._pyramid = None
+        self.program, self._ints = None, {}
         self.begin(program)
+
+    def _int(self, name, value):
+        """Set the integer uniform `name` of the bound program where it changes."""
+        if self._ints.get(name) != value:
+            self.program.uniform_int(name, value)
+            self._ints[name] = value
 
     def begin(self, program):
         """Bind the frame's tables, data and pyramid to `program` (bound) again."""
+        if program is not self.program:
+            self._ints = {}
         self.program = program
         frame, tables = self.frame, self.frame.tables
         self._ubo = frame.resources.uniform_buffer("frame", self.frame_data)
@@ -61,8 +72,8 @@ class RunDraws:
         for level, texture in enumerate(self._pyramid or (tables.records,) * PYRAMID_LEVELS):
             program.uniform_sampler(f"tPyramid{level}", texture)  # (unread without it)
         program.image("counters", self._culled)
-        program.uniform_int("uLevels", frame.draws.levels)
-        program.uniform_int("uCounterOffset", 0)
+        self._int("uLevels", frame.draws.levels)
+        self._int("uCounterOffset", 0)
         self.set_tests(cull=False)
         self._group = None
 
@@ -75,9 +86,9 @@ class RunDraws:
     def set_tests(self, cull, pages=False, points=False):
         """Cull points off the screen and beyond the far plane (`cull`), those of pages the
         page test hid (`pages`), and those behind the pyramid (`points`)."""
-        self.program.uniform_int("uCull", int(cull))
-        self.program.uniform_int("uTestPages", int(pages))
-        self.program.uniform_int("uTestPoints", int(points))
+        self._int("uCull", int(cull))
+        self._int("uTestPages", int(pages))
+        self._int("uTestPoints", int(points))
 
     def draw(self, run, slice=0, slices=1):
         """The points of slice `slice` of `slices` of each page of `run`'s records (a
@@ -88,36 +99,41 @@ class RunDraws:
         if run.slot == OVERVIEW:
             overview = group.pages.overview
             # the coarsest level has no parents: it stands in for its own
-            _bind_textures(self.program, overview.width, overview.points, overview.points,
-                           overview.colours, overview.colours)
+            self._int("uTexWidth", overview.width)
+            _bind_textures(self.program, overview.points, overview.points, overview.colours,
+                           overview.colours)
             points, ordered = 1, False
         else:
             gpu_page = (group.pages.wholes[WHOLE - run.slot] if run.slot <= WHOLE
                         else group.pages.slots[run.slot])
-            _bind_textures(self.program, gpu_page.width, gpu_page.points, gpu_page.parents,
-                           gpu_page.colours, gpu_page.parent_colours)
+            self._int("uTexWidth", gpu_page.width)
+            _bind_textures(self.program, gpu_page.points, gpu_page.parents, gpu_page.colours,
+                           gpu_page.parent_colours)
             self.program.uniform_sampler("tOrder", gpu_page.order)
             points, ordered = gpu_page.count, True
         count = -(-points // slices)  # points of a slice
         if count * slice >= points:
             return  # (a page of one point has one slice)
-        self.program.uniform_int("uPoints", points)
-        self.program.uniform_int("uSlice", slice)
-        self.program.uniform_int("uOrdered", int(ordered))
-        self.program.uniform_int("uLevel", run.level)
+        self._int("uPoints", points)
+        self._int("uSlice", slice)
+        self._int("uOrdered", int(ordered))
+        self._int("uOverview", int(run.slot == OVERVIEW))
+        self._int("uLevel", run.level)
+        self._int("uBlockPages", run.block_pages)
         lod = group.plan.item.lod
         if lod.mode == "DISTANCE":  # how many levels above the basic level the run holds
             FRAME_DATA.set(self.frame_data, "level_offset", run.level - lod.basic_level)
             with CLOCK.call():
                 self._ubo.update(self.frame_data)
-        per_draw = max(1, MAX_INSTANCES // max(count, 1))
-        self.program.uniform_int("uCount", count)
+        per_record = count * max(run.block_pages, 1)  # points of a record's slice
+        per_draw = max(1, MAX_INSTANCES // max(per_record, 1))
+        self._int("uCount", count)
         for start in range(run.first, run.first + run.n, per_draw):
-            self.program.uniform_int("uRecordOffset", start)
+            self._int("uRecordOffset", start)
             with CLOCK.call():
                 self.frame.resources.corner_quad.draw_instanced(
                     self.program, instance_start=0,
-                    instance_count=min(per_draw, run.first + run.n - start) * count)
+                    instance_count=min(per_draw, run.first + run.n - start) * per_record)
             self.calls += 1
 
     def _bind_group(self, group):
@@ -125,7 +141,8 @@ class RunDraws:
         lod = group.plan.item.lod
         self.program.uniform_sampler("tInstances", group.pages.instances)
         self.program.uniform_sampler("tStored", group.pages.stored)
-        self.program.uniform_int("uBlendByDistance", int(lod.mode == "DISTANCE"))
+        self.program.uniform_sampler("tBlocks", group.pages.block_table(group.plan.blocks))
+        self._int("uBlendByDistance", int(lod.mode == "DISTANCE"))
         if lod.mode == "DISTANCE":
             FRAME_DATA.set(self.frame_data, "distance_band", _distance_band(lod))
 
@@ -196,6 +213,7 @@ def test_pages(frame, pyramid, runs):
             group = frame.groups[plan]
             program.uniform_sampler("tInstances", group.pages.instances)
             program.uniform_sampler("tStored", group.pages.stored)
+            program.uniform_sampler("tBlocks", group.pages.block_table(group.plan.blocks))
             first = mine[0].first
             program.uniform_int("uRecordOffset", first)
             with CLOCK.call():
@@ -224,8 +242,7 @@ def _distance_band(lod):
     return (lod.distance_threshold - tolerance, 2 * tolerance)
 
 
-def _bind_textures(program, width, points, parents, colours, parent_colours):
-    program.uniform_int("uTexWidth", width)
+def _bind_textures(program, points, parents, colours, parent_colours):
     program.uniform_sampler("tPoints", points)
     program.uniform_sampler("tParents", parents)
     program.uniform_sampler("tColors", colours)
