@@ -15,7 +15,7 @@
  * A point whose colour has alpha 0 (a hidden chain) is not drawn.
  *
  * Occlusion culling (core/occlusion.py), with uCull: a point whose page's box the page test of
- * this band found hidden (tFlags, with uTestPages), whose sphere lies behind the depth drawn
+ * this band found hidden (tFlags, a texel per page of a record, with uTestPages), whose sphere lies behind the depth drawn
  * by the earlier bands over its whole rectangle (tPyramid0..2, with uTestPoints), wholly off
  * the screen or beyond the far plane is not drawn, and counted per copy and level in counters
  * (COUNTER_LANES lanes each, summed by the renderer).
@@ -76,8 +76,9 @@ void main()
   }
   uvec4 ids = floatBitsToUint(table_texel(tRecords, record * RECORD_TEXELS + 1));
   int copy = int(ids.y);
-  if (uTestPages != 0 && table_texel(tFlags, record).r < 0.5) {
-    cull(copy); /* its page's (or block's) box lies behind what the earlier bands drew */
+  int page_in_record = (instance / uCount) % pages_per_record;
+  if (uTestPages != 0 && table_texel(tFlags, record * FLAG_PAGES + page_in_record).r < 0.5) {
+    cull(copy); /* its page's box lies behind what the earlier bands drew */
     return;
   }
   vec4 place = table_texel(tRecords, record * RECORD_TEXELS);
@@ -88,7 +89,7 @@ void main()
     /* a block's record: this point's page is place (i / uCount) % uBlockPages of the
      * block, placed by its instance at its offset from the block's reference (a small
      * float32 vector, turned by the copy) */
-    int at = block_of(ids.z) * BLOCK_TEXELS + 2 + 2 * ((instance / uCount) % uBlockPages);
+    int at = block_of(ids.z) * BLOCK_TEXELS + 2 + 2 * page_in_record;
     vec4 entry = table_texel(tBlocks, at);
     uint entry_instance = floatBitsToUint(entry.w);
     if (entry_instance == 0xFFFFFFFFu) {

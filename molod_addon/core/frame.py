@@ -273,6 +273,13 @@ class CopiesPlan:
         """How many pages each entry stands for: int64, (n,)."""
         return self.selection.pages_of(self.blocks)
 
+    def records(self):
+        """Records each copy draws: its entries, and one for a copy drawn whole; int64,
+        (n_copies,)."""
+        selection = self.selection
+        return (np.bincount(selection.copy, minlength=len(self.items))
+                + (selection.whole >= 0))
+
     def pages_visible(self):
         """Pages each copy draws: its entries' (a block's pages each), or all of a copy drawn
         whole; int64, (n_copies,)."""
@@ -916,6 +923,9 @@ class FrameStats:
     pages_visible, pages_resident, pages_uploaded, pages_overflow : int
         Pages inside the view, in GPU slots, uploaded this frame, drawn coarsest for want
         of a slot.
+    records : int
+        What the CPU planned and the GPU reads, one record each: a page of a copy, a block
+        of pages (:mod:`.blocks`) or a copy drawn whole.
     pages_recoloured : int
         Resident pages whose colours alone were uploaded again this frame (a new colour
         scheme, coarse rule, or chains shown, hidden or recoloured).
@@ -958,6 +968,7 @@ class FrameStats:
     pages_resident: int = 0
     pages_uploaded: int = 0
     pages_overflow: int = 0
+    records: int = 0
     pages_recoloured: int = 0
     gpu_bytes: int = 0
     slots: int = 0

@@ -230,10 +230,11 @@ class Renderer:
         shared = dict(points_total=dataset.points_total, pages_total=dataset.n_pages,
                       pages_resident=cache.resident, gpu_bytes=pages.nbytes,
                       slots=cache.n_slots)
-        for stats, seen, up, over in zip(item_stats, visible.tolist(), uploads.tolist(),
-                                         overflow.tolist()):
+        for stats, seen, up, over, records in zip(item_stats, visible.tolist(),
+                                                  uploads.tolist(), overflow.tolist(),
+                                                  plan.records().tolist()):
             stats.__dict__.update(shared, pages_visible=seen, pages_uploaded=up,
-                                  pages_overflow=over)
+                                  pages_overflow=over, records=records)
         item_stats[drawing].pages_recoloured = pages.recoloured
         return DrawnGroup(plan, pages, item_stats)
 

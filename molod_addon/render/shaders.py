@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..core._preprocess import RADIUS_MAX, RADIUS_MIN
 from ..core.effects import AO_SAMPLES
-from ..core.blocks import BLOCK_TEXELS
+from ..core.blocks import BLOCK_PAGES, BLOCK_TEXELS
 from ..core.frame import COPY_TEXELS, INSTANCE_TEXELS, RECORD_TEXELS, STORED_TEXELS
 from ..core.occlusion import (DEPTH_MARGIN, DEPTH_TEXEL, PAGE_SPAN, POINT_SPAN,
                               PYRAMID_FACTOR, PYRAMID_LEVELS)
@@ -61,6 +61,7 @@ _TABLE_DEFINES = {
     "TABLE_WIDTH": str(TABLE_WIDTH), "RECORD_TEXELS": str(RECORD_TEXELS),
     "COPY_TEXELS": str(COPY_TEXELS), "INSTANCE_TEXELS": str(INSTANCE_TEXELS),
     "STORED_TEXELS": str(STORED_TEXELS), "BLOCK_TEXELS": str(BLOCK_TEXELS),
+    "FLAG_PAGES": str(BLOCK_PAGES),
     "DEPTH_TEXEL": str(DEPTH_TEXEL),
     "PYRAMID_FACTOR": str(PYRAMID_FACTOR), "POINT_SPAN": str(POINT_SPAN),
     "PAGE_SPAN": str(PAGE_SPAN), "DEPTH_MARGIN": f"{DEPTH_MARGIN:.9g}",
@@ -108,7 +109,7 @@ PAGE_TEST = ProgramSpec(
     interface=(("flat", "FLOAT", "vFlag"),),
     samplers=_TABLE_SAMPLERS,
     uniform_buffers=((0, FRAME_DATA, "frame"),),
-    push_constants=(("INT", "uRecordOffset"), ("IVEC2", "uFlagsSize")),
+    push_constants=(("INT", "uRecordOffset"), ("IVEC2", "uFlagsSize"), ("INT", "uBlockPages")),
     fragment_out=((0, "VEC4", "outFlag"),),
     defines=_TABLE_DEFINES,
 )

@@ -8,6 +8,7 @@ is its only wait for the GPU unless a surface is drawn.
 
 import numpy as np
 
+from ..core.blocks import BLOCK_PAGES
 from .gpu_clock import CLOCK
 from .pages import TABLE_WIDTH, table_texture
 
@@ -32,7 +33,8 @@ class FrameTables:
         :attr:`~..core.frame.FrameDraws.records` and ``copies``, :data:`~.pages.TABLE_WIDTH`
         texels wide.
     flags : GPUTexture
-        R8, a texel per record: the page test's verdict (1 drawn, 0 hidden).
+        R8, :data:`~..core.blocks.BLOCK_PAGES` texels per record, one per page of a block's
+        (the first of a page's): the page test's verdict (1 drawn, 0 hidden).
     culled, surface_culled : GPUTexture
         R32UI, :data:`COUNTER_LANES` texels per copy and level: the points the impostor
         pass and the surface's lists culled.
@@ -45,7 +47,7 @@ class FrameTables:
         self.lists = None
         self.records = table_texture(_at_least_one(draws.records))
         self.copies = table_texture(_at_least_one(draws.copies))
-        rows = max(1, -(-len(draws.records) // TABLE_WIDTH))
+        rows = max(1, -(-len(draws.records) * BLOCK_PAGES // TABLE_WIDTH))
         self.flags = targets.texture(f"page_flags_{rows}", (TABLE_WIDTH, rows), "R8")
         self._n_counters = max(1, len(draws.copies) * draws.levels * COUNTER_LANES)
         size = (TABLE_WIDTH, -(-self._n_counters // TABLE_WIDTH))

@@ -44,6 +44,30 @@ def test_instanced_and_flattened_files_draw_the_same_atoms(lod_1f2n, lod_1f2n_fl
     assert one["gpu_bytes"] * 10 < every["gpu_bytes"]
 
 
+@pytest.mark.parametrize("colour", ["ELEMENT", "CHAIN"])
+def test_far_copies_drawn_by_blocks_draw_the_same_atoms(lod_1f2n, lod_1f2n_flat, colour):
+    # from 2,600 Å the instanced file's pages are planned in blocks (core/blocks.py), one
+    # record each, and the vertex stage places their pages; the flattened file's page by page
+    view = look_at(_MIDDLE + np.array([180.0, -620.0, 250.0]) * 3.8, _MIDDLE)
+    settings = dict(colour_scheme=colour, lod_mode="MANUAL", basic_level=0, render_level=0.0)
+    frames = []
+    for lod in (lod_1f2n, lod_1f2n_flat):
+        scene = Scene()
+        scene.add(lod, **settings)
+        frames.append(scene.render(view, perspective(np.radians(9), 4 / 3, 50.0, 1e4),
+                                   (320, 240)))
+    instanced, flattened = frames
+    assert instanced["stats"]["records"] == 4  # 60 pages in 4 blocks (by chain: a class each)
+    assert flattened["stats"]["records"] == flattened["stats"]["pages_visible"] > 20
+    covered = flattened["colour"][..., 3] > 0
+    assert covered.mean() > 0.2
+    assert np.array_equal(instanced["colour"][..., 3] > 0, covered)
+    differs = np.abs(instanced["colour"] - flattened["colour"]).max(axis=2) > 2 / 255
+    assert differs.mean() < 2e-3  # ties between spheres at a few pixels
+    depth_error = np.abs(instanced["depth"] - flattened["depth"])[covered]
+    assert np.percentile(depth_error, 99.9) < 0.05  # Å, of 2,600 Å
+
+
 def test_coarse_levels_of_instanced_and_flattened_files_look_alike(lod_1f2n, lod_1f2n_flat):
     # a flattened file clusters pages that cut across copies, so its coarse points differ
     instanced, flattened = _both(lod_1f2n, lod_1f2n_flat, "CHAIN", 2)

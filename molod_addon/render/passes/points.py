@@ -8,6 +8,7 @@ nothing here reads back.
 
 import numpy as np
 
+from ...core.blocks import BLOCK_PAGES
 from ...core.frame import OVERVIEW, WHOLE
 from ...core.occlusion import DEPTH_TEXEL, PYRAMID_FACTOR, PYRAMID_LEVELS
 from .. import shaders
@@ -185,8 +186,8 @@ def reduce_depth(frame):
 def test_pages(frame, pyramid, runs):
     """
     The page test of the records of `runs` (those of one band) against the pyramid of the
-    bands before it: each record's flag (:attr:`~..tables.FrameTables.flags`) says whether
-    its page's box may show. One draw of points per group's runs (whose records follow each
+    bands before it: each record's flag (:attr:`~..tables.FrameTables.flags`), one for each
+    page of a block's, says whether its page's box may show. One draw of points per group's runs (whose records follow each
     other). Leaves its own GPU state.
     """
     import gpu
@@ -214,12 +215,15 @@ def test_pages(frame, pyramid, runs):
             program.uniform_sampler("tInstances", group.pages.instances)
             program.uniform_sampler("tStored", group.pages.stored)
             program.uniform_sampler("tBlocks", group.pages.block_table(group.plan.blocks))
+            # a point per page of a block's record (the plan's records may be blocks')
+            pages = BLOCK_PAGES if group.plan.blocks is not None else 1
+            program.uniform_int("uBlockPages", pages if pages > 1 else 0)
             first = mine[0].first
             program.uniform_int("uRecordOffset", first)
             with CLOCK.call():
                 frame.resources.single_point.draw_instanced(
                     program, instance_start=0,
-                    instance_count=mine[-1].first + mine[-1].n - first)
+                    instance_count=(mine[-1].first + mine[-1].n - first) * pages)
     gpu.state.program_point_size_set(False)
 
 
