@@ -77,10 +77,6 @@ void main()
   uvec4 ids = floatBitsToUint(table_texel(tRecords, record * RECORD_TEXELS + 1));
   int copy = int(ids.y);
   int page_in_record = (instance / uCount) % pages_per_record;
-  if (uTestPages != 0 && table_texel(tFlags, record * FLAG_PAGES + page_in_record).r < 0.5) {
-    cull(copy); /* its page's box lies behind what the earlier bands drew */
-    return;
-  }
   vec4 place = table_texel(tRecords, record * RECORD_TEXELS);
   vec3 origin_view = place.xyz;
   int first = int(ids.x);
@@ -93,7 +89,7 @@ void main()
     vec4 entry = table_texel(tBlocks, at);
     uint entry_instance = floatBitsToUint(entry.w);
     if (entry_instance == 0xFFFFFFFFu) {
-      skip(); /* past the block's last page */
+      skip(); /* past the block's last page (no flag of its own) */
       return;
     }
     page_instance = int(entry_instance);
@@ -101,6 +97,10 @@ void main()
     if (uOverview != 0) {
       first = int(floatBitsToUint(table_texel(tBlocks, at + 1).x)); /* the overview's page */
     }
+  }
+  if (uTestPages != 0 && table_texel(tFlags, record * FLAG_PAGES + page_in_record).r < 0.5) {
+    cull(copy); /* its page's box lies behind what the earlier bands drew */
+    return;
   }
   vec3 origin = table_texel(tStored, int(ids.w) * STORED_TEXELS).xyz;
   float scale = table_texel(tCopies, copy * COPY_TEXELS).w; /* view units per A */

@@ -4,6 +4,8 @@
 import numpy as np
 import pytest
 
+from molod_addon.core.dataset import Dataset
+
 from blender_scene import Scene, look_at, perspective
 
 
@@ -66,6 +68,32 @@ def test_far_copies_drawn_by_blocks_draw_the_same_atoms(lod_1f2n, lod_1f2n_flat,
     assert differs.mean() < 2e-3  # ties between spheres at a few pixels
     depth_error = np.abs(instanced["depth"] - flattened["depth"])[covered]
     assert np.percentile(depth_error, 99.9) < 0.05  # Å, of 2,600 Å
+
+
+def test_a_far_lattice_drawn_by_blocks_counts_its_points_as_page_by_page(lod_1f2n,
+                                                                          lod_1f2n_flat):
+    # 3 × 3 × 3 copies, their blocks (15 pages of 16 places) in several depth bands, each
+    # band's pages tested against the depth of those before: what is drawn and culled adds
+    # up as for the flattened file, drawn page by page
+    view = look_at(_MIDDLE + np.array([300.0, -1000.0, 420.0]) * 7.0, _MIDDLE)
+    settings = dict(colour_scheme="CHAIN", lod_mode="MANUAL", basic_level=2, render_level=2.0)
+    frames = []
+    for lod in (lod_1f2n, lod_1f2n_flat):
+        scene = Scene()
+        for offset in np.stack(np.meshgrid(*[np.arange(-1, 2)] * 3, indexing="ij"),
+                               -1).reshape(-1, 3):
+            scene.add(lod, location=tuple(offset * 400.0), **settings)
+        frames.append(scene.render(view, perspective(np.radians(12), 1.0, 50.0, 1e5),
+                                   (200, 200)))
+    instanced, flattened = (frame["stats"] for frame in frames)
+    assert instanced["records"] == 27 * 4 and instanced["pages_visible"] == 27 * 60
+    level_2 = int(Dataset(lod_1f2n).counts[:, 2].sum())
+    assert instanced["points_selected"] == 27 * level_2
+    assert instanced["occlusion_passes"] > 2
+    # (blocks fall in depth bands as a whole, so their far pages are tested against less)
+    assert 0.8 < instanced["points_drawn"] / flattened["points_drawn"] < 1.6
+    covered = [frame["colour"][..., 3] > 0 for frame in frames]
+    assert (covered[0] != covered[1]).mean() < 1e-3
 
 
 def test_coarse_levels_of_instanced_and_flattened_files_look_alike(lod_1f2n, lod_1f2n_flat):
