@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 BUILD := build
 
-.PHONY: demo test test-fast bench-preprocess bench-render bench-surface bench-effects bench-colour bench-levels bench-stability bench-scale bench-gpu bench-look extension gui-test clean
+.PHONY: demo test test-fast bench-preprocess bench-render bench-surface bench-effects bench-colour bench-levels bench-stability bench-popping bench-scale bench-gpu bench-look extension gui-test clean
 
 $(STAMP): requirements.txt
 	rm -rf $(VENV)
@@ -92,6 +92,13 @@ bench-stability: $(STAMP)
 # docs/images/first-picture.png. About 15 min on 2 cores (--no-lattice: 8 min).
 bench-look: $(STAMP)
 	$(PY) bench/bench_look.py --out bench/results
+
+# Popping when copies turn whole: flights away from instanced 1M4X and a 2x2x2 lattice of it
+# (Auto against a fixed level, and Auto's change of levels alone at each camera), the frames
+# where a copy switches between per-page and whole drawing marked; popping.csv,
+# popping_summary.csv and popping.png in bench/results. About 8 min on 2 cores.
+bench-popping: $(STAMP)
+	$(PY) bench/bench_popping.py --out bench/results
 
 # Instanced against flattened assemblies (build, size, memory, frame time, the image
 # difference) and lattices of 1M4X up to a billion atoms (--grid); CSV + PNG in bench/results.
