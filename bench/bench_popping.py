@@ -19,12 +19,23 @@ colours; pages stay resident between frames, as in a viewport), at :data:`SIZE`:
 
 The change of a frame pair is the mean absolute RGB difference (0..1 per channel) over the
 pixels covered (alpha > 0) in either frame, and 1 − SSIM over the pixels near them
-(:func:`image_metrics.near_covered`). The reference's change is what the motion alone causes
-at one level; Auto's excess over it is popping. Each frame's kind of drawing per copy comes
-from :func:`molod_addon.core.selection.select_copies` (``wholes=True``, as the engine plans
-it) for the same camera and copies: a pair where a copy's kind changes (per page → whole
-level k, whole k → k + 1) is a switch, and its popping is set against the median of the
-pairs without one.
+(:func:`image_metrics.near_covered`). Each frame's kind of drawing per copy comes from
+:func:`molod_addon.core.selection.select_copies` (``wholes=True``, as the engine plans it)
+for the same camera and copies: a pair where a copy's kind changes (per page → whole level
+k, whole k → k + 1) is a switch. Popping is measured two ways:
+
+* **against motion**: the reference's change is what the motion alone causes at one level;
+  Auto's change less the reference's is popping (at ×1.07 a frame the motion changes most
+  covered pixels of these small pictures, so this measure is coarse);
+* **the levels' change alone** (``still_*``): each Auto frame after the first is rendered
+  again at the same camera with a budget (:func:`held_budgets`) under which every copy is
+  drawn as it was in the frame before; the two images differ by what the change of levels
+  and kinds did, without any motion. A switch's figure is set against the pairs where only
+  pages' levels moved (``page_blends``).
+
+At the first frame where every copy is whole at level 0 the bench also draws the copies
+page by page at the coarsest level (Manual) and counts the pixels that differ
+(:func:`whole_against_pages`).
 
 Writes ``popping.csv`` (one row per frame pair), ``popping_summary.csv`` (per flight) and
 ``popping.png`` to ``--out``. Run with ``make bench-popping`` (about 8 minutes on the shared
@@ -273,6 +284,8 @@ def flight(lod, name, grid, frames, reference_level, size=SIZE):
             "excess_1_minus_ssim": auto[k][1] - reference[k][1],
             "still_change": still[k][0], "still_1_minus_ssim": still[k][1],
             "still_budget_px": budgets[k], "still_kinds_as_before": matches[k],
+            "still_covered_before_px": int((rendered["auto"][2][k + 1][..., 3] > 0).sum()),
+            "still_covered_px": int((rendered["auto"][0][k + 1][..., 3] > 0).sum()),
             "switch": len(switched) > 0, "copies_switched": len(switched),
             "switches": " ".join(moves),
             "kinds": " ".join(sorted({_kind_name(kind) for kind in kinds[k + 1]})),
@@ -284,7 +297,25 @@ def flight(lod, name, grid, frames, reference_level, size=SIZE):
             "reference_points_drawn": int(rendered["reference"][1][k + 1]["points_drawn"]),
             "auto_points_drawn_per_level": json.dumps(stats["points_drawn_per_level"]),
         })
+    rows[0].update(whole_against_pages(lod, grid, low, high, views, projections, size, kinds,
+                                       rendered["auto"][0], dataset.n_levels - 1))
     return rows
+
+
+def whole_against_pages(lod, grid, low, high, views, projections, size, kinds, images, top):
+    """At the first frame where every copy is drawn whole at level 0 (its pages' coarsest
+    spheres, one record), the pixels that differ from the same copies drawn page by page at
+    the coarsest level (Manual `top`, never whole): 0 where whole 0 changes nothing but the
+    cost, as :mod:`molod_addon.core.wholes` says."""
+    frames = np.flatnonzero((kinds == 0).all(axis=1))
+    if not len(frames):
+        return {}
+    frame = int(frames[0])
+    pages, _, _ = _render(lod, grid, low, high, dict(lod_mode="MANUAL", render_level=float(top)),
+                          views[frame:frame + 1], projections[frame:frame + 1], size)
+    difference = np.abs(images[frame] - pages[0]).max(axis=2)
+    return {"whole0_check_frame": frame, "whole0_pixels_differing": int((difference > 0).sum()),
+            "whole0_largest_difference": float(difference.max())}
 
 
 def summarise(rows, name):
@@ -318,11 +349,21 @@ def summarise(rows, name):
                                                        if (~switch).any() else "")
         summary[f"still_{metric}_median_at_switches"] = (float(np.median(still[switch]))
                                                          if switch.any() else "")
+        blends = ~switch & (still > 0)  # pairs whose pages' levels moved, no copy switched
+        summary[f"still_{metric}_median_page_blends"] = (float(np.median(still[blends]))
+                                                         if blends.any() else "")
+        summary[f"still_{metric}_max_page_blends"] = (float(still[blends].max())
+                                                      if blends.any() else "")
         largest = int(np.argmax(still))
         summary[f"still_{metric}_max"] = float(still[largest])
         summary[f"still_{metric}_max_frame"] = rows[largest]["frame"]
         summary[f"still_{metric}_max_switches"] = rows[largest]["switches"]
     summary["still_kinds_as_before"] = int(sum(row["still_kinds_as_before"] for row in rows))
+    summary["silhouette_growth_at_switches"] = "; ".join(
+        f"{row['frame']}: {row['still_covered_before_px']}>{row['still_covered_px']} px"
+        for row in rows if row["switch"])
+    for key in ("whole0_check_frame", "whole0_pixels_differing", "whole0_largest_difference"):
+        summary[key] = rows[0].get(key, "")
     return summary
 
 
@@ -365,7 +406,7 @@ def chart(out):
         for row in mine:
             if row["switch"] == "True":
                 alone.axvline(int(row["frame"]), color="tab:red", alpha=0.35, lw=1)
-        alone.set(xlabel="frame", ylabel="change (log)",
+        alone.set(xlabel="frame", ylabel="change (log; none drawn at 10⁻⁶)",
                   title="the levels' change alone: Auto at the frame's camera,\n"
                   f"its budget 1 px against ~1/{GROWTH:g} px (the frame before's kinds)")
         alone.legend(fontsize=8, loc="lower right")
