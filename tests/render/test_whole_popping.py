@@ -1,0 +1,58 @@
+"""A copy turning whole at level 0 (its pages' coarsest spheres as one record,
+``core/wholes.py``) must not pop: the frame is the one its pages at the coarsest level give
+(``make bench-popping`` measures the other switches)."""
+
+import numpy as np
+import pytest
+
+from preprocess.build import build_lod
+
+from molod_addon.core.dataset import Dataset
+from molod_addon.core.lod import LodSettings
+from molod_addon.core.selection import select_copies
+
+from blender_scene import Scene, look_at, perspective
+from conftest import data_file
+
+SIZE = (160, 90)
+
+
+@pytest.fixture(scope="module")
+def lod_1m4x(tmp_path_factory):
+    """1M4X assembly 1, instanced (1,680 copies of one 9,693-atom page; a 2 s build): its
+    copies far enough for every page's coarsest level turn whole at level 0 first (1f2n's
+    go straight to level 1's spheres)."""
+    path = tmp_path_factory.mktemp("lod") / "1M4X-assembly1.lod"
+    build_lod(data_file("1M4X.cif"), path, assembly="1", jobs=2)
+    return path
+
+
+def _first_whole_view(dataset, projection):
+    """The view, moving back from the data set 1.07 times a frame, at which Auto first draws
+    the copy whole; and the level it is drawn at."""
+    low, high = (np.array(dataset.metadata["bounds"][key]) for key in ("min", "max"))
+    centre, radius = (low + high) / 2, float(np.linalg.norm(high - low) / 2)
+    direction = np.array([0.45, -0.75, 0.48]) / np.linalg.norm([0.45, -0.75, 0.48])
+    for distance in 3 * radius * 1.07 ** np.arange(200):
+        view = look_at(centre + distance * direction, centre)
+        whole = select_copies(dataset, LodSettings(mode="AUTO"), view[None], projection,
+                              SIZE[1], wholes=True).whole[0]
+        if whole >= 0:
+            return view, int(whole)
+    raise AssertionError("no view draws the copy whole")
+
+
+def test_a_copy_turning_whole_draws_the_frame_its_coarsest_pages_draw(lod_1m4x):
+    dataset = Dataset(lod_1m4x)
+    projection = perspective(np.radians(25), SIZE[0] / SIZE[1], 10.0, 1e7)
+    view, whole = _first_whole_view(dataset, projection)
+    assert whole == 0  # a copy far enough for its pages' coarsest level turns whole first
+    frames = {}
+    for mode, settings in (("auto", dict(lod_mode="AUTO")),
+                           ("pages", dict(lod_mode="MANUAL",
+                                          render_level=float(dataset.n_levels - 1)))):
+        scene = Scene(plain=False)  # a user's defaults: AO, edges, chain colours
+        scene.add(lod_1m4x, **settings)
+        frames[mode] = scene.render(view, projection, SIZE)["colour"]
+    assert (frames["auto"][..., 3] > 0).sum() > 20  # the copy is on screen
+    np.testing.assert_array_equal(frames["auto"], frames["pages"])
