@@ -93,10 +93,10 @@ bench-stability: $(STAMP)
 bench-look: $(STAMP)
 	$(PY) bench/bench_look.py --out bench/results
 
-# Popping when copies turn whole: flights away from instanced 1M4X and a 2x2x2 lattice of it
-# (Auto against a fixed level, and Auto's change of levels alone at each camera), the frames
-# where a copy switches between per-page and whole drawing marked; popping.csv,
-# popping_summary.csv and popping.png in bench/results. About 8 min on 2 cores.
+# Popping when copies turn whole: flights away from instanced 1M4X, a 2x2x2 lattice of it and
+# 1f2n (Auto against a fixed level, and Auto's change of levels alone at each camera), the
+# frames where a copy switches between per-page and whole drawing marked; popping.csv,
+# popping_summary.csv and popping.png in bench/results. About 7 min on 2 cores.
 bench-popping: $(STAMP)
 	$(PY) bench/bench_popping.py --out bench/results
 

@@ -4,9 +4,9 @@ when a copy of a data set switches from per-page drawing to being drawn as a who
 (``core/wholes.py``: level 0 above the page, its pages' coarsest spheres; level 1, a few
 spheres; level 2, one sphere), and between whole levels, as the camera flies away.
 
-Two flights away from instanced 1M4X assembly 1 (built as ``make bench-scale`` builds it,
-cached in ``build/bench/popping``): one copy, and a 2 × 2 × 2 lattice of it (Empties of the
-one file, as ``--grid 2`` places them). Each starts at :data:`START` times the full view's
+Three flights (:data:`FLIGHTS`) away from instanced assemblies 1 (built as ``make
+bench-scale`` builds them, cached in ``build/bench/popping``): one copy of 1M4X, a 2 × 2 × 2
+lattice of it (Empties of the one file, as ``--grid 2`` places them), and one copy of 1f2n. Each starts at :data:`START` times the full view's
 distance (the CLI's view direction and lens) and moves back :data:`GROWTH` times farther a
 frame for :data:`FRAMES` frames, in one Blender session per flight and mode
 (``tests/blender_scene.py``'s Scene with a user's defaults: ambient occlusion, edges, chain
@@ -38,7 +38,7 @@ page by page at the coarsest level (Manual) and counts the pixels that differ
 (:func:`whole_against_pages`).
 
 Writes ``popping.csv`` (one row per frame pair), ``popping_summary.csv`` (per flight) and
-``popping.png`` to ``--out``. Run with ``make bench-popping`` (about 8 minutes on the shared
+``popping.png`` to ``--out``. Run with ``make bench-popping`` (about 7 minutes on the shared
 2-core machine, llvmpipe).
 """
 
@@ -59,11 +59,13 @@ from image_metrics import near_covered, ssim  # noqa: E402
 #: Image size, px: small, as llvmpipe on 2 shared cores is slow.
 SIZE = (320, 180)
 #: Frames of each flight, the distance's growth a frame, and the first frame's distance in
-#: full-view distances: from copies drawn page by page at levels 3-4 to one sphere each.
+#: full-view distances: from copies drawn page by page at levels 0-3 to one sphere each.
 FRAMES, GROWTH, START = 56, 1.07, 1.5
-#: Flight name -> copies along each axis.
-FLIGHTS = {"1M4X": 1, "1M4X 2x2x2": 2}
-#: The reference's fixed level (Manual): 0.7 s a frame of one copy here, against ~20 s at 0.
+#: Flight name -> (structure in ``shared/data``, its assembly 1 built instanced; copies along
+#: each axis). 1f2n's copies turn whole at level 1 straight from pages at levels 4-5.
+FLIGHTS = {"1M4X": ("1M4X.cif", 1), "1M4X 2x2x2": ("1M4X.cif", 2), "1f2n": ("1f2n.cif", 1)}
+#: The reference's fixed level (Manual): 0.5 s a frame of one 1M4X here, 3.6 s of its 2×2×2
+#: lattice, whose frame at level 0 took 161 s.
 REFERENCE_LEVEL = 3
 #: The CLI's view direction (from the data set towards the camera) and lens (50 mm on a
 #: 36 mm sensor, fitted to the width).
@@ -83,10 +85,11 @@ def main():
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     if not args.chart_only:
-        lod = _lod(ROOT / "build" / "bench" / "popping")
         pairs, summary = [], []
         for name in args.flights.split(","):
-            rows = flight(lod, name, FLIGHTS[name], args.frames, args.reference_level)
+            source, grid = FLIGHTS[name]
+            lod = _lod(ROOT / "build" / "bench" / "popping", source)
+            rows = flight(lod, name, grid, args.frames, args.reference_level)
             pairs += rows
             summary.append(summarise(rows, name))
             print(f"bench: {summary[-1]}", file=sys.stderr)
@@ -96,12 +99,13 @@ def main():
     print(f"bench: results in {args.out}", file=sys.stderr)
 
 
-def _lod(cache):
-    """Instanced 1M4X assembly 1, built as bench_scale builds it (and reused)."""
+def _lod(cache, source):
+    """Assembly 1 of `source` (a file in ``shared/data``), instanced, built as bench_scale
+    builds it (and reused)."""
     from bench_scale import _build
 
     cache.mkdir(parents=True, exist_ok=True)
-    path, _ = _build(cache, "1M4X", "1M4X.cif", "instanced")
+    path, _ = _build(cache, source.split(".")[0], source, "instanced")
     return path.resolve()
 
 
