@@ -6,11 +6,12 @@ spheres; level 2, one sphere), and between whole levels, as the camera flies awa
 
 Three flights (:data:`FLIGHTS`) away from instanced assemblies 1 (built as ``make
 bench-scale`` builds them, cached in ``build/bench/popping``): one copy of 1M4X, a 2 × 2 × 2
-lattice of it (Empties of the one file, as ``--grid 2`` places them), and one copy of 1f2n. Each starts at :data:`START` times the full view's
-distance (the CLI's view direction and lens) and moves back :data:`GROWTH` times farther a
-frame for :data:`FRAMES` frames, in one Blender session per flight and mode
-(``tests/blender_scene.py``'s Scene with a user's defaults: ambient occlusion, edges, chain
-colours; pages stay resident between frames, as in a viewport), at :data:`SIZE`:
+lattice of it (Empties of the one file, as ``--grid 2`` places them), and one copy of 1f2n.
+Each starts at :data:`START` times the full view's distance (the CLI's view direction and
+lens) and moves back :data:`GROWTH` times farther a frame for :data:`FRAMES` frames, in one
+Blender session per flight and mode (``tests/blender_scene.py``'s Scene with a user's
+defaults: ambient occlusion, edges, chain colours; pages stay resident between frames, as
+in a viewport), at :data:`SIZE`:
 
 * **Auto** (1 px, the default), which draws far copies whole;
 * **the reference**, a fixed level (:data:`REFERENCE_LEVEL`, ``--reference-level``), drawn
@@ -323,8 +324,10 @@ def whole_against_pages(lod, grid, low, high, views, projections, size, kinds, i
 
 
 def summarise(rows, name):
-    """Per flight: the median excess at switch pairs against elsewhere, and the largest
-    single-frame jump of Auto."""
+    """Per flight and measure: the medians at switch pairs and elsewhere (Auto's excess over
+    the reference; the levels' change alone, also over the pairs where only pages' levels
+    moved), the largest single-frame jump of Auto and where it is, and the silhouette's
+    pixels before and after each switch."""
     switch = np.array([row["switch"] for row in rows])
     summary = {"flight": name, "copies": rows[0]["copies"], "pairs": len(rows),
                "switch_pairs": int(switch.sum()),
@@ -398,9 +401,10 @@ def chart(out):
                     axis.axvline(int(row["frame"]), color="tab:red", alpha=0.35, lw=1)
                     axis.text(int(row["frame"]), top, row["switches"].replace(" ", "\n"),
                               fontsize=6, rotation=90, va="top", ha="right", color="tab:red")
+            copies = f"{mine[0]['copies']} cop{'y' if mine[0]['copies'] == '1' else 'ies'}"
             axis.set(xlabel=f"frame (distance × {GROWTH:g} a frame)", ylabel=label,
-                     title=f"{name}, {mine[0]['copies']} cop{'y' if mine[0]['copies'] == '1' else 'ies'}"
-                     f", {mine[0]['width']}×{mine[0]['height']}: change from the frame before")
+                     title=f"{name}, {copies}, {mine[0]['width']}×{mine[0]['height']}: "
+                     "change from the frame before")
             axis.legend(fontsize=8, loc="upper left")
         frame = [int(row["frame"]) for row in mine]
         alone.semilogy(frame, [max(float(row["still_change"]), 1e-6) for row in mine], "o-",
