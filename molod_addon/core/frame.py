@@ -425,7 +425,10 @@ def nearest_depth(plan):
             model_views = plan.model_views[copies]
             low, high = above.low + copy_centre(dataset), above.high + copy_centre(dataset)
             near, _ = box_view_depth(low[None], high[None], model_views)
-            largest = _largest_sphere(dataset) if level == 0 else above.error / 2
+            # (level 0's spheres grow into level 1's as they blend)
+            largest = (max(_largest_sphere(dataset), *(a.error / 2 for a in
+                                                       whole_levels(dataset)[1:2]))
+                       if level == 0 else above.error / 2)
             near = near[:, 0] - (reach - 1) * largest * np.abs(model_views[:, 2, :3]).sum(axis=1)
             nearest = min(nearest, float(near.min()))
     if not len(selection):
@@ -500,18 +503,24 @@ def whole_arrays(dataset, level, colouring):
     """
     Level `level` above the page of `dataset` (:func:`.wholes.whole_levels`) as one page: a
     :class:`PageArrays` of the coarsest level, each sphere coloured as the item's coarse
-    rule colours its pages' coarsest spheres (at level 0, as the overview colours them).
+    rule colours its pages' coarsest spheres (at level 0, as the overview colours them);
+    level 0's parents are level 1's spheres, the others' their own.
     """
-    whole = whole_levels(dataset)[level]
-    _, colours = overview_arrays(dataset, colouring)
-    n = len(whole.spheres)
-    if level:
-        if getattr(colouring, "coarse", "MEAN") == "MEAN":
-            colours = palette.mean_colours(colours, whole.groups, n)
-        else:
-            colours = palette.majority_colours(colours, whole.groups, n)
-    return PageArrays(dataset.n_levels - 1, whole.spheres, whole.spheres, colours, colours,
-                      axis_orders(unpack_points(whole.spheres)[0]))
+    levels = whole_levels(dataset)
+    whole = levels[level]
+    _, page_colours = overview_arrays(dataset, colouring)
+
+    def coloured(above):  # the colours of a level's spheres, from its pages'
+        if above.groups is levels[0].groups:
+            return page_colours
+        rule = (palette.mean_colours if getattr(colouring, "coarse", "MEAN") == "MEAN"
+                else palette.majority_colours)
+        return rule(page_colours, above.groups, len(above.spheres))
+
+    # level 0 blends into level 1 (its parents); the coarser ones into nothing
+    parent = levels[level + 1] if level == 0 and len(levels) > 1 else whole
+    return PageArrays(dataset.n_levels - 1, whole.spheres, parent.spheres, coloured(whole),
+                      coloured(parent), axis_orders(unpack_points(whole.spheres)[0]))
 
 
 def page_origins(dataset):
@@ -782,7 +791,8 @@ def _plan_records(plan, base, projection, width, height):
     sizes = np.array([len(level.spheres) for level in whole_levels(dataset)])
     wholes = dict(
         centre=np.einsum("nij,j->ni", model_views[:, :3, :3], copy_centre(dataset))
-        + model_views[:, :3, 3], blend=np.zeros(len(whole)), first=np.zeros(len(whole), int),
+        + model_views[:, :3, 3], blend=selection.whole_blend[whole],
+        first=np.zeros(len(whole), int),
         copy=base + whole, instance=np.full(len(whole), dataset.n_instances),
         stored=n_stored + above, slot=WHOLE - above, level=np.full(len(whole), top),
         points=sizes[above], near=selection.copy_near[whole], far=selection.copy_far[whole],

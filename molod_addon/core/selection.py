@@ -23,7 +23,7 @@ from .blocks import BLOCK_DEPTH_RATIO
 from .frustum import (box_in_frustums, box_view_depth, boxes_in_frustums, boxes_visible,
                       pixels_per_unit)
 from .lod import page_levels
-from .wholes import SPHERE_PIXELS, whole_levels
+from .wholes import SPHERE_PIXELS, WHOLE_BLEND_START, whole_levels
 
 __all__ = ["PageSelection", "CopySelection", "select_pages", "select_copies"]
 
@@ -76,6 +76,8 @@ class CopySelection:
         where its error projects within Auto's budget.
     copy_near, copy_far : ndarray, dtype=float64, shape=(n_copies,)
         View depth of the nearest (at least 0) and farthest point of each copy's box.
+    whole_blend : ndarray, dtype=float64, shape=(n_copies,)
+        How far a copy drawn whole at level 0 has blended into level 1 (0 for the others).
     block : ndarray, dtype=int64, shape=(n,)
         The block (:mod:`.blocks`) an entry stands for, -1 for one page: the entries of
         pages come first, copy after copy, then those of blocks, whose `pages` is the
@@ -93,6 +95,7 @@ class CopySelection:
     whole: np.ndarray = None
     copy_near: np.ndarray = None
     copy_far: np.ndarray = None
+    whole_blend: np.ndarray = None
     block: np.ndarray = None
 
     def __len__(self):
@@ -171,10 +174,10 @@ def select_copies(dataset, lod, model_views, projection, output_height, cull=Tru
         outside, inside = np.zeros(n_copies, bool), np.ones(n_copies, bool)
     copy_near, copy_far = box_view_depth(geometry.low[None], geometry.high[None], model_views)
     copy_near, copy_far = np.maximum(copy_near[:, 0], 0.0), copy_far[:, 0]
-    whole = np.full(n_copies, -1, np.int64)
+    whole, whole_blend = np.full(n_copies, -1, np.int64), np.zeros(n_copies)
     if wholes and hidden is None:
-        whole = _wholes(dataset, lod, projection, output_height, ~outside, copy_near,
-                        copy_far, scale, framerate_level, error_scale)
+        whole, whole_blend = _wholes(dataset, lod, projection, output_height, ~outside,
+                                     copy_near, copy_far, scale, framerate_level, error_scale)
         inside &= whole < 0
         outside |= whole >= 0  # (no pages of their own)
     cut = np.flatnonzero(~inside & ~outside)
@@ -190,7 +193,7 @@ def select_copies(dataset, lod, model_views, projection, output_height, cull=Tru
     page_part = _page_entries(dataset, lod, projection, output_height, model_views, clips,
                               inside, cut, expanded, scale, framerate_level, error_scale,
                               hidden)
-    copies = dict(whole=whole, copy_near=copy_near, copy_far=copy_far)
+    copies = dict(whole=whole, copy_near=copy_near, copy_far=copy_far, whole_blend=whole_blend)
     parts = [part for part in (page_part, block_part) if part is not None]
     if not parts:
         empty = np.zeros(0, np.int64)
@@ -309,7 +312,8 @@ def _levels_at(dataset, lod, projection, output_height, distance, copy_scale, er
 def _wholes(dataset, lod, projection, output_height, candidate, near, far, scale,
             framerate_level, error_scale):
     """The level above the page each copy (of the `candidate` ones) is drawn at as a whole,
-    -1 where none (:attr:`CopySelection.whole`)."""
+    -1 where none (:attr:`CopySelection.whole`), and how far one at level 0 has blended into
+    level 1 (:attr:`CopySelection.whole_blend`)."""
     geometry = _geometry(dataset)
     n = len(near)
     top = dataset.n_levels - 1
@@ -328,7 +332,11 @@ def _wholes(dataset, lod, projection, output_height, candidate, near, far, scale
             small = (near > 0) & (above[level].error * pixels
                                   <= SPHERE_PIXELS * lod.error_pixels)
             whole = np.where(candidate & small, level, whole)
-    return whole
+        # level 0 grows into level 1 as level 1's spheres near their threshold
+        share = above[1].error * pixels / (SPHERE_PIXELS * lod.error_pixels)
+        blend = np.clip((WHOLE_BLEND_START - share) / (WHOLE_BLEND_START - 1), 0.0, 1.0)
+        return whole, np.where(whole == 0, blend, 0.0)
+    return whole, np.zeros(n)
 
 
 def _levels(dataset, lod, projection, output_height, copy, pages, near, seen, counts, scale,

@@ -7,6 +7,10 @@ above the page (:func:`whole_levels`).
   the coarsest level (Auto's level at its nearest point with its pages' largest errors is
   the coarsest: :func:`~.selection.select_copies`) draws exactly these spheres page by page,
   so drawing them as a whole changes nothing but the cost: one record, no choice per page.
+  Each sphere's parent is its sphere of level 1 (one of them its heir), so that a copy
+  blends from level 0 into level 1 as pages blend into their parents
+  (:data:`WHOLE_BLEND_START`): the copy grows into its few spheres over a range of
+  distances instead of in one frame.
 * **Level 1, a few spheres**: the copy's box cut into :data:`GROUP_CELLS` cells a side,
   one sphere around the coarsest spheres of the pages whose centres lie in each cell (1M4X:
   56 spheres for 1,680 pages).
@@ -29,13 +33,19 @@ import numpy as np
 
 from ._preprocess import RADIUS_MAX, pack_points, unpack_points
 
-__all__ = ["WholeLevel", "whole_levels", "copy_centre", "SPHERE_PIXELS", "GROUP_CELLS"]
+__all__ = ["WholeLevel", "whole_levels", "copy_centre", "SPHERE_PIXELS", "GROUP_CELLS",
+           "WHOLE_BLEND_START"]
 
 #: A copy whose spheres of a level above the page project to at most this many times Auto's
 #: budget (in pixels) across is drawn at that level.
 SPHERE_PIXELS = 4.0
 #: Cells per side of a copy's box whose pages level 1 above the page groups into a sphere.
 GROUP_CELLS = 4
+#: A copy drawn whole at level 0 blends into level 1 from where level 1's spheres project
+#: to this many times their threshold (:data:`SPHERE_PIXELS` times Auto's budget) to where
+#: they reach it: over a factor of 1.5 in distance (1M4X turns whole at level 0 1.84 times
+#: nearer than at level 1, so it starts unblended).
+WHOLE_BLEND_START = 1.5
 
 
 @dataclass(frozen=True)
@@ -86,15 +96,25 @@ def _levels_above(dataset):
     placed = (np.einsum("nij,nj->ni", transform[:, :3, :3], position.astype(np.float64))
               + transform[:, :3, 3] - centre)
     radius = radius.astype(np.float64)
+    above = [level for level in (
+        _group_spheres(placed, radius, *_cells(placed, GROUP_CELLS)),
+        _group_spheres(placed, radius, np.zeros(dataset.n_pages, np.int64), 1))
+        if level.error < np.inf]
     page_spheres = spheres.copy()
     page_spheres[:, :3] = placed.astype("<f4").view(np.uint32)
-    page_spheres[:, 3] &= np.uint32(0xFFFF)  # the radius; parent 0 (no blend), no heir
+    page_spheres[:, 3] &= np.uint32(0xFFFF)  # the radius; parent 0, no heir, unless:
+    low, high = (placed - radius[:, None]).min(axis=0), (placed + radius[:, None]).max(axis=0)
+    if above:  # each sphere's parent: its sphere of the next level; its largest the heir
+        groups = above[0].groups
+        order = np.lexsort((-radius, groups))
+        heir = np.zeros(dataset.n_pages, bool)
+        heir[order[np.flatnonzero(np.diff(groups[order], prepend=-1))]] = True
+        page_spheres[:, 3] |= ((groups.astype(np.uint32) << 16)
+                               | (heir.astype(np.uint32) << 31))
+        # (blending, the spheres reach the next level's)
+        low, high = np.minimum(low, above[0].low), np.maximum(high, above[0].high)
     pages = np.arange(dataset.n_pages)
-    levels = [WholeLevel(page_spheres, pages, 0.0, (placed - radius[:, None]).min(axis=0),
-                         (placed + radius[:, None]).max(axis=0))]
-    levels.append(_group_spheres(placed, radius, *_cells(placed, GROUP_CELLS)))
-    levels.append(_group_spheres(placed, radius, np.zeros(dataset.n_pages, np.int64), 1))
-    return centre, [level for level in levels if level.error < np.inf]
+    return centre, [WholeLevel(page_spheres, pages, 0.0, low, high)] + above
 
 
 def _cells(placed, cells):
