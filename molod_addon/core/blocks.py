@@ -42,7 +42,7 @@ class PageBlocks:
     """
     Attributes
     ----------
-    pages : ndarray, dtype=int64, shape=(n_blocks, BLOCK_PAGES)
+    pages : ndarray, dtype=int64, shape=(n_blocks, size)
         The pages of each block, -1 past its last.
     count : ndarray, dtype=int64, shape=(n_blocks,)
         Pages of each block.
@@ -55,7 +55,7 @@ class PageBlocks:
         The box around every level of its pages, Å.
     atoms_low, atoms_high : ndarray, dtype=float64, shape=(n_blocks, 3)
         The box around its pages' atoms (level 0), Å: what its depth is measured by.
-    offset : ndarray, dtype=float64, shape=(n_blocks, BLOCK_PAGES, 3)
+    offset : ndarray, dtype=float64, shape=(n_blocks, size, 3)
         Each page's origin (:func:`~.frame.page_origins`, placed by its instance) less the
         block's reference, Å; 0 past its last page.
     """
@@ -81,31 +81,33 @@ class PageBlocks:
         return pages[used], np.repeat(np.arange(len(blocks)), used.sum(axis=1))
 
 
-def page_blocks(dataset, classes, placed_origins):
+def page_blocks(dataset, classes, placed_origins, size=BLOCK_PAGES):
     """
     The :class:`PageBlocks` of an instanced `dataset` whose instances look alike by
     `classes` (int64, (n_instances,): :meth:`~.dataset.Dataset.chain_classes`), its pages'
-    placed origins given (float64, (n_pages, 3), Å); made once per data set and classes.
+    placed origins given (float64, (n_pages, 3), Å), of at most `size` pages (the renderer's
+    are :data:`BLOCK_PAGES`, the shaders' layout; others are for ``bench/bench_scale.py``);
+    made once per data set, classes and size.
     """
     per_dataset = _BLOCKS.setdefault(dataset, {})
-    key = classes.tobytes()
+    key = (classes.tobytes(), size)
     if key not in per_dataset:
-        per_dataset[key] = _blocks(dataset, classes, placed_origins)
+        per_dataset[key] = _blocks(dataset, classes, placed_origins, size)
     return per_dataset[key]
 
 
-def _blocks(dataset, classes, placed):
+def _blocks(dataset, classes, placed, size):
     n_stored = len(dataset.stored_box_min)
     group = classes[dataset.page_instance] * n_stored + dataset.stored_page
     # (a loop over blocks, made once per data set: a few per thousand pages)
     chunks = [chunk for g in np.unique(group)
-              for chunk in _split(np.flatnonzero(group == g), placed)]
+              for chunk in _split(np.flatnonzero(group == g), placed, size)]
     n_blocks = len(chunks)
     count = np.array([len(chunk) for chunk in chunks], np.int64)
     order = np.concatenate(chunks)
     block = np.repeat(np.arange(n_blocks), count)
     place = np.arange(len(order)) - np.repeat(np.cumsum(count) - count, count)
-    pages = np.full((n_blocks, BLOCK_PAGES), -1, np.int64)
+    pages = np.full((n_blocks, size), -1, np.int64)
     pages[block, place] = order
 
     def union(low, high):
@@ -118,27 +120,26 @@ def _blocks(dataset, classes, placed):
     low, high = union(dataset.box_min, dataset.box_max)
     atoms_low, atoms_high = union(dataset.level_box_min[:, 0], dataset.level_box_max[:, 0])
     reference = (low + high) / 2
-    offset = np.zeros((n_blocks, BLOCK_PAGES, 3))
+    offset = np.zeros((n_blocks, size, 3))
     offset[block, place] = placed[order] - reference[block]
     return PageBlocks(pages, count, pages[:, 0].copy(), reference, low, high, atoms_low,
                       atoms_high, offset)
 
 
-def _split(pages, placed):
-    """`pages` (int64) cut into blocks of at most BLOCK_PAGES by halving the longest side
-    of their origins' box (`placed`, (n_pages, 3), Å) at the median, again and again:
-    compact blocks, each as full as the halves allow."""
+def _split(pages, placed, size):
+    """`pages` (int64) cut into blocks of at most `size` by halving the longest side of
+    their origins' box (`placed`, (n_pages, 3), Å) at the median, again and again: compact
+    blocks, each as full as the halves allow."""
     blocks, todo = [], [pages]
     while todo:
         part = todo.pop()
-        if len(part) <= BLOCK_PAGES:
+        if len(part) <= size:
             blocks.append(part)
             continue
         points = placed[part]
         axis = int(np.argmax(points.max(axis=0) - points.min(axis=0)))
         # a half of whole blocks where there are more than two: fewer part-filled blocks
-        half = (len(part) // 2 // BLOCK_PAGES * BLOCK_PAGES if len(part) > 2 * BLOCK_PAGES
-                else len(part) // 2)
+        half = (len(part) // 2 // size * size if len(part) > 2 * size else len(part) // 2)
         order = np.argsort(points[:, axis], kind="stable")
         todo += [part[order[half:]], part[order[:half]]]
     return blocks
@@ -152,6 +153,9 @@ def block_texels(blocks, page_instance):
     page), and the bits of the page in x; float32, (n_blocks, BLOCK_TEXELS, 4), Å.
     `page_instance`: the instance of each page (int64, (n_pages,)).
     """
+    if blocks.pages.shape[1] != BLOCK_PAGES:
+        raise ValueError(f"the shaders read blocks of {BLOCK_PAGES} pages, not "
+                         f"{blocks.pages.shape[1]}")
     texels = np.zeros((len(blocks), BLOCK_TEXELS, 4), np.float32)
     texels[:, 0, :3] = blocks.low - blocks.reference
     texels[:, 1, :3] = blocks.high - blocks.reference

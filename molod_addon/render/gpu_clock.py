@@ -13,7 +13,6 @@ cost about as much on a driver as here).
 """
 
 import time
-from contextlib import contextmanager
 
 __all__ = ["GpuClock", "CLOCK"]
 
@@ -35,22 +34,33 @@ class GpuClock:
         self.seconds = 0.0
         self.waits = 0
 
-    @contextmanager
     def call(self):
-        """Time a call that draws, uploads or clears (the GPU's work, or queueing it)."""
-        started = time.thread_time()
-        try:
-            yield
-        finally:
-            self.seconds += time.thread_time() - started
+        """Time a call that draws, uploads or clears (the GPU's work, or queueing it): a
+        context manager."""
+        return _Timed(self)
 
-    @contextmanager
     def readback(self):
         """Time a readback and count it as a wait: the CPU stops until the GPU has drawn
         everything the read depends on."""
         self.waits += 1
-        with self.call():
-            yield
+        return _Timed(self)
+
+
+class _Timed:
+    """The CPU time of this thread inside a ``with`` block, added to `clock` (a class, not a
+    generator: it times every draw of a frame, thousands in a crowd)."""
+
+    __slots__ = ("clock", "started")
+
+    def __init__(self, clock):
+        self.clock = clock
+
+    def __enter__(self):
+        self.started = time.thread_time()
+
+    def __exit__(self, *exception):
+        self.clock.seconds += time.thread_time() - self.started
+        return False
 
 
 #: The clock of this process' frames (one GPU context draws at a time).
