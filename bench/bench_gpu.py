@@ -10,8 +10,10 @@ the same view, each ended by a one-pixel readback so that the time is the GPU's 
 the CPU's (a frame's own readbacks are ``gpu_waits``). Per scene: frames per second (frames
 over their wall time), the median frame's wall time, plan_ms (CPU time from the camera to the
 last draw submitted, less the CPU time inside the ``gpu`` calls: the frame rate's ceiling set
-by the CPU) and gpu_waits, points drawn. Writes ``gpu.csv`` to ``--out`` with the renderer's
-GPU (``gpu.platform``) in each row.
+by the CPU) and gpu_waits, points drawn. The spheres also with occlusion culling off: its
+depth bands and slices cost CPU time each (on llvmpipe one 1M4X's plan_ms is 10.5 ms with
+them, 3.2 ms without, ``docs/benchmarks.md``), and only a GPU says what they save it.
+Writes ``gpu.csv`` to ``--out`` with the renderer's GPU (``gpu.platform``) in each row.
 
 Run with ``make bench-gpu`` on a machine with a GPU (1920×1080); ``--quick`` (160×90, a few
 frames) checks the benchmark on llvmpipe, where the figures say nothing of a GPU.
@@ -31,7 +33,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests"), str(ROOT / "bench")]
 
-from bench_scenes import DATA, built_lod, write_csv  # noqa: E402
+from bench_scenes import built_lod, write_csv  # noqa: E402
 
 #: (scene name, structure file, lattice N).
 SCENES = [("1sva", "1sva.cif.gz", 1), ("1M4X", "1M4X.cif", 1), ("1M4X 4x4x4", "1M4X.cif", 4)]
@@ -57,9 +59,10 @@ def main():
     for name, source, grid in SCENES:
         lod = built_lod(cache, f"{source.split('.')[0]}-assembly1.lod", source, "1")
         camera = _full_view(lod, grid, size, cache)
-        for style in STYLES:
-            row = dict(scene=name, style=style.lower(), width=size[0],
-                       height=size[1], **_frames(lod, grid, camera, size, style, args))
+        for style, occlusion in [(style, True) for style in STYLES] + [("SPHERES", False)]:
+            row = dict(scene=name, style=style.lower(), occlusion=occlusion, width=size[0],
+                       height=size[1],
+                       **_frames(lod, grid, camera, size, style, occlusion, args))
             print(f"bench: {row}", file=sys.stderr)
             rows.append(row)
             write_csv(args.out / "gpu.csv", rows)  # (each row as it comes: a run cut short
@@ -78,7 +81,7 @@ def _full_view(lod, grid, size, cache):
     return np.array(camera["view"]), np.array(camera["projection"])
 
 
-def _frames(lod, grid, camera, size, style, args):
+def _frames(lod, grid, camera, size, style, occlusion, args):
     """Draw the scene as the 3D view does, `args.warm` then `args.frames` times."""
     import bpy
     import gpu
@@ -92,7 +95,8 @@ def _frames(lod, grid, camera, size, style, args):
     scene = Scene()
     low, high = Dataset(lod).atom_bounds()
     for offset in lattice_offsets(grid, low, high):
-        scene.add(lod, scale=SCALE, location=tuple(np.asarray(offset) * SCALE), style=style)
+        scene.add(lod, scale=SCALE, location=tuple(np.asarray(offset) * SCALE), style=style,
+                  occlusion_culling=occlusion)
     view, projection = camera
     scene.render(view, projection, (8, 8))  # starts the GPU in background mode
     offscreen = gpu.types.GPUOffScreen(*size, format="RGBA16F")
@@ -115,7 +119,8 @@ def _frames(lod, grid, camera, size, style, args):
     return dict(atoms=stats.points_total, gpu=gpu.platform.renderer_get(),
                 fps=len(walls) / sum(walls), frame_ms=1000 * statistics.median(walls),
                 plan_ms=statistics.median(plans), gpu_waits=max(waits),
-                points_drawn=stats.points_drawn, draw_calls=stats.draw_calls)
+                points_drawn=stats.points_drawn, draw_calls=stats.draw_calls,
+                records=stats.records)
 
 
 if __name__ == "__main__":

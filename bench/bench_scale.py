@@ -27,10 +27,15 @@ billion atoms.
 5. A crowd of 10 × 10 × 10 PetWorld virions (1.35·10¹⁰ atoms, one instanced file): its full
    view and a view from inside, as the lattices' rows.
 
+6. Blocks of pages (``core/blocks.py``) of 4 to 32 pages against page by page, from the
+   cameras of part 3 (one capsid, the 64-copy lattice's full view and the view from
+   inside): records planned, points selected, and the CPU time of culling and choosing
+   levels.
+
 Writes ``scale_builds.csv``, ``scale_renders.csv``, ``scale_lattice.csv``,
-``scale_lattice_summary.csv``, ``scale_culling.csv``, ``scale_crowd.csv`` and ``scale.png``
-to ``--out``; builds are cached in ``build/bench/scale``. Run with ``make bench-scale``
-(``--parts`` runs some of the five). Frame times on this shared machine (Mesa llvmpipe, 2 cores) are noisy: compare
+``scale_lattice_summary.csv``, ``scale_culling.csv``, ``scale_crowd.csv``,
+``scale_blocks.csv``, ``scale.png`` and ``scale_blocks.png`` to ``--out``; builds are cached
+in ``build/bench/scale``. Run with ``make bench-scale`` (``--parts`` runs some of the six). Frame times on this shared machine (Mesa llvmpipe, 2 cores) are noisy: compare
 within one run; points drawn and memory are the costs to read.
 """
 
@@ -63,7 +68,9 @@ GRIDS = (1, 2, 4, 8, 16)
 REFERENCE_SUPERSAMPLING = {1: 4}
 #: Longest a lattice's converged reference may render, s (beyond: no SSIM, and said so).
 REFERENCE_TIMEOUT_S = 600
-PARTS = ("builds", "renders", "lattice", "culling", "crowd")
+PARTS = ("builds", "renders", "lattice", "culling", "crowd", "blocks")
+#: The blocks part's sizes of blocks (0: page by page).
+BLOCK_SIZES = (0, 4, 8, 16, 32)
 #: The crowd of part 5: PetWorld's virion, N × N × N of it.
 VIRION, CROWD_GRID = "petworld-sarscov2.bcif", 10
 
@@ -131,7 +138,12 @@ def main():
             virion, _ = _build(cache, "virion", VIRION, "instanced")
             write_csv(args.out / "scale_crowd.csv", _crowd(
                 cache, virion, tuple(int(n) for n in args.lattice_size.split("x"))))
+        if "blocks" in parts:
+            write_csv(args.out / "scale_blocks.csv", _block_sizes(
+                cache, files["1M4X", "instanced"]))
     chart(args.out)
+    if (args.out / "scale_blocks.csv").is_file():
+        _blocks_chart(args.out)
 
 
 def _build(cache, name, source, kind):
@@ -172,6 +184,7 @@ def _render_row(path, stem, options, repeat=2):
            "gpu_waits": stats["gpu_waits"], "draw_calls": stats["draw_calls"],
            "points_total": stats["points_total"],
            "points_drawn": stats["points_drawn"], "pages_visible": stats["pages_visible"],
+           "records": stats["records"], "occlusion_passes": stats["occlusion_passes"],
            "gpu_mb": stats["gpu_bytes"] / 1e6,
            "peak_mb": done["peak_rss_main_mb"]}
     return row, stats
@@ -349,6 +362,87 @@ def _culling(cache, instanced, grid=4, repeats=7):
                          "culling_ms": 1000 * statistics.median(times)})
             print(f"bench: {rows[-1]}", file=sys.stderr)
     return rows
+
+
+def _block_sizes(cache, instanced, repeats=7):
+    """The frame plan of instanced 1M4X's lattices by blocks of each size of
+    :data:`BLOCK_SIZES` (0: page by page), from the cameras of :func:`_lattice`'s renders
+    (one capsid's and the 64-copy lattice's full views, the view from inside): records,
+    points selected, and the CPU time of culling and choosing levels (``select_copies``,
+    median of `repeats`, thread time)."""
+    import time
+
+    from molod_addon.core.blocks import page_blocks
+    from molod_addon.core.colouring import Colouring
+    from molod_addon.core.dataset import Dataset
+    from molod_addon.core.frame import _placed_origins
+    from molod_addon.core.lod import LodSettings
+    from molod_addon.core.placement import lattice_offsets
+    from molod_addon.core.selection import select_copies
+    from molod_addon.core.units import BLENDER_UNITS_PER_ANGSTROM as SCALE
+
+    dataset = Dataset(instanced)
+    low, high = dataset.atom_bounds()
+    classes, _ = dataset.chain_classes(Colouring("CHAIN"))
+    rows = []
+    for grid, view in ((1, "full"), (4, "full"), (4, "inside")):
+        camera = json.loads((cache / f"lattice-{grid}-{view}.json").read_text())["camera"]
+        models = []
+        for offset in lattice_offsets(grid, low, high) if grid > 1 else [np.zeros(3)]:
+            model = np.diag([SCALE, SCALE, SCALE, 1.0])
+            model[:3, 3] = np.asarray(offset) * SCALE
+            models.append(model)
+        model_views = np.array(camera["view"]) @ np.array(models)
+        projection = np.array(camera["projection"])
+        for size in BLOCK_SIZES:
+            blocks = (page_blocks(dataset, classes, _placed_origins(dataset), size)
+                      if size else None)
+            times = []
+            for _ in range(repeats):
+                started = time.thread_time()
+                selection = select_copies(dataset, LodSettings(), model_views, projection,
+                                          camera["size"][1], wholes=True, blocks=blocks)
+                times.append(time.thread_time() - started)
+            points = (dataset.counts[selection.pages, selection.fine]
+                      * selection.pages_of(blocks)).sum()
+            rows.append({"grid": grid, "view": view, "block_pages": size,
+                         "records": len(selection) + int((selection.whole >= 0).sum()),
+                         "block_records": int((selection.block >= 0).sum()),
+                         "points_selected": int(points),
+                         "select_ms": 1000 * statistics.median(times)})
+            print(f"bench: {rows[-1]}", file=sys.stderr)
+    return rows
+
+
+def _blocks_chart(out):
+    """Records (the CPU's work) against points selected (the GPU's) by size of block."""
+    import csv
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = list(csv.DictReader(open(out / "scale_blocks.csv")))
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for grid, view in sorted({(row["grid"], row["view"]) for row in rows}):
+        mine = [row for row in rows if (row["grid"], row["view"]) == (grid, view)]
+        records = [int(row["records"]) for row in mine]
+        label = f"{int(grid) ** 3} × 1M4X, {view}"
+        axes[0].plot([int(row["points_selected"]) / 1e6 for row in mine], records, "o-",
+                     label=label)
+        for row, count in zip(mine, records):
+            axes[0].annotate(row["block_pages"] if int(row["block_pages"]) else "pages",
+                             (int(row["points_selected"]) / 1e6, count), fontsize=7)
+        axes[1].plot([int(row["block_pages"]) for row in mine],
+                     [float(row["select_ms"]) for row in mine], "o-", label=label)
+    axes[0].set(xlabel="points selected (millions)", ylabel="records", yscale="log",
+                title="CPU's records against GPU's points, by block size")
+    axes[1].set(xlabel="pages per block (0: page by page)", ylabel="select_copies, ms",
+                yscale="log", title="culling and levels: CPU time (median)")
+    for axis in axes:
+        axis.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(out / "scale_blocks.png", dpi=110)
 
 
 def _tested(hierarchy, clip):
