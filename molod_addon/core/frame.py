@@ -398,9 +398,9 @@ def plan_copies(items, residency, view, projection, output_height, frame_seconds
 
 
 def _blocks_for(item):
-    """The :class:`~.blocks.PageBlocks` `item`'s copies are planned by where they lie wholly
-    inside the frustum, or None: an instanced data set's, but for the overlay of page boxes
-    (which shows pages) and DISTANCE mode (whose levels are each page's own)."""
+    """The :class:`~.blocks.PageBlocks` `item`'s copies are planned by, or None: an instanced
+    data set's, but for the overlay of page boxes (which shows pages) and DISTANCE mode
+    (whose levels are each page's own)."""
     dataset = item.dataset
     if not dataset.instanced or item.overlay != "NONE" or item.lod.mode == "DISTANCE":
         return None
@@ -425,10 +425,11 @@ def nearest_depth(plan):
             model_views = plan.model_views[copies]
             low, high = above.low + copy_centre(dataset), above.high + copy_centre(dataset)
             near, _ = box_view_depth(low[None], high[None], model_views)
-            # (level 0's spheres grow into level 1's as they blend)
-            largest = (max(_largest_sphere(dataset), *(a.error / 2 for a in
-                                                       whole_levels(dataset)[1:2]))
-                       if level == 0 else above.error / 2)
+            largest = above.error / 2
+            if level == 0:  # its pages' spheres, grown into level 1's as they blend
+                largest = max([_largest_sphere(dataset)]
+                              + [next_level.error / 2 for next_level in
+                                 whole_levels(dataset)[1:2]])
             near = near[:, 0] - (reach - 1) * largest * np.abs(model_views[:, 2, :3]).sum(axis=1)
             nearest = min(nearest, float(near.min()))
     if not len(selection):
@@ -511,7 +512,7 @@ def whole_arrays(dataset, level, colouring):
     _, page_colours = overview_arrays(dataset, colouring)
 
     def coloured(above):  # the colours of a level's spheres, from its pages'
-        if above.groups is levels[0].groups:
+        if above is levels[0]:
             return page_colours
         rule = (palette.mean_colours if getattr(colouring, "coarse", "MEAN") == "MEAN"
                 else palette.majority_colours)

@@ -12,6 +12,10 @@ take the same level (:func:`copy_levels_agree`: Auto's levels only grow with the
 and fall with the error, so the level at its nearest point with its pages' largest errors
 and the level at its farthest with their smallest bound every page's), else page by page;
 either way each page gets the level :func:`~.lod.page_levels` gives it.
+
+An instanced file's copies are planned by blocks of pages where they are given
+(:mod:`.blocks`): the blocks' boxes against each copy's frustum instead of the hierarchy, and
+a block far enough for its depth extent is one entry at the level of its nearest point.
 """
 
 import weakref
@@ -155,7 +159,8 @@ def select_copies(dataset, lod, model_views, projection, output_height, cull=Tru
         :meth:`.dataset.Dataset.hidden_pages`). A copy is then never drawn whole, as its
         wholes hold the hidden pages' spheres too.
     blocks : PageBlocks, optional
-        Plan each copy wholly inside the frustum block by block (:mod:`.blocks`; not with
+        Plan the copies in view block by block (:mod:`.blocks`): a block far enough for its
+        depth extent is one entry, the others' pages are planned one by one (not with
         `hidden`, nor in DISTANCE mode, whose levels are the pages' own).
 
     Returns
