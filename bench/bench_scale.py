@@ -373,7 +373,6 @@ def _block_sizes(cache, instanced, repeats=7):
     import time
 
     from molod_addon.core.blocks import page_blocks
-    from molod_addon.core.colouring import Colouring
     from molod_addon.core.dataset import Dataset
     from molod_addon.core.frame import _placed_origins
     from molod_addon.core.lod import LodSettings
@@ -383,7 +382,6 @@ def _block_sizes(cache, instanced, repeats=7):
 
     dataset = Dataset(instanced)
     low, high = dataset.atom_bounds()
-    classes, _ = dataset.chain_classes(Colouring("CHAIN"))
     rows = []
     for grid, view in ((1, "full"), (4, "full"), (4, "inside")):
         camera = json.loads((cache / f"lattice-{grid}-{view}.json").read_text())["camera"]
@@ -395,8 +393,7 @@ def _block_sizes(cache, instanced, repeats=7):
         model_views = np.array(camera["view"]) @ np.array(models)
         projection = np.array(camera["projection"])
         for size in BLOCK_SIZES:
-            blocks = (page_blocks(dataset, classes, _placed_origins(dataset), size)
-                      if size else None)
+            blocks = page_blocks(dataset, _placed_origins(dataset), size) if size else None
             times = []
             for _ in range(repeats):
                 started = time.thread_time()

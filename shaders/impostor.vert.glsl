@@ -210,8 +210,14 @@ void main()
     }
   }
   /* the colour, once the point is known to be drawn */
-  vColor = mix(decode_colour(texelFetch(tColors, texel_of(index), 0)),
-               decode_colour(texelFetch(tParentColors, texel_of(parent_index), 0)), blend);
+  /* a slot holds the colours of each class of copies one after the other (core/frame.py
+   * page_colours): this copy's instance says which (the overview's are by page) */
+  int colour_class = uOverview != 0 ? 0 : int(floatBitsToUint(
+      table_texel(tInstances, page_instance * INSTANCE_TEXELS).w));
+  vColor = mix(decode_colour(texelFetch(tColors, texel_of(colour_class * uPoints + index), 0)),
+               decode_colour(texelFetch(tParentColors,
+                                        texel_of(colour_class * uParentPoints + parent_index),
+                                        0)), blend);
   if (vColor.a < 0.5) {
     /* a hidden chain (alpha 0, core/dataset.py): neither a sphere nor a surface entry; a
      * blending point shows while most of the blend is of a shown one */

@@ -1,6 +1,6 @@
 """
-Blocks of pages: the pages of an instanced data set that share a stored page and look
-alike (one slot key at each level, :meth:`~.frame.Residency.keys`), gathered into blocks of
+Blocks of pages: the pages of an instanced data set that share a stored page (one slot key
+at each level, :meth:`~.frame.Residency.keys`), gathered into blocks of
 at most :data:`BLOCK_PAGES` by halving their box again and again, so that each block is a
 compact patch of the data set.
 
@@ -81,24 +81,21 @@ class PageBlocks:
         return pages[used], np.repeat(np.arange(len(blocks)), used.sum(axis=1))
 
 
-def page_blocks(dataset, classes, placed_origins, size=BLOCK_PAGES):
+def page_blocks(dataset, placed_origins, size=BLOCK_PAGES):
     """
-    The :class:`PageBlocks` of an instanced `dataset` whose instances look alike by
-    `classes` (int64, (n_instances,): :meth:`~.dataset.Dataset.chain_classes`), its pages'
-    placed origins given (float64, (n_pages, 3), Å), of at most `size` pages (the renderer's
-    are :data:`BLOCK_PAGES`, the shaders' layout; others are for ``bench/bench_scale.py``);
-    made once per data set, classes and size.
+    The :class:`PageBlocks` of an instanced `dataset`, its pages' placed origins given
+    (float64, (n_pages, 3), Å), of at most `size` pages (the renderer's are
+    :data:`BLOCK_PAGES`, the shaders' layout; others are for ``bench/bench_scale.py``); made
+    once per data set and size.
     """
     per_dataset = _BLOCKS.setdefault(dataset, {})
-    key = (classes.tobytes(), size)
-    if key not in per_dataset:
-        per_dataset[key] = _blocks(dataset, classes, placed_origins, size)
-    return per_dataset[key]
+    if size not in per_dataset:
+        per_dataset[size] = _blocks(dataset, placed_origins, size)
+    return per_dataset[size]
 
 
-def _blocks(dataset, classes, placed, size):
-    n_stored = len(dataset.stored_box_min)
-    group = classes[dataset.page_instance] * n_stored + dataset.stored_page
+def _blocks(dataset, placed, size):
+    group = dataset.stored_page
     # (a loop over blocks, made once per data set: a few per thousand pages)
     chunks = [chunk for g in np.unique(group)
               for chunk in _split(np.flatnonzero(group == g), placed, size)]

@@ -34,14 +34,17 @@ from .surface import DEFAULT_SHARPNESS
 from .wholes import copy_centre, whole_levels
 
 __all__ = ["DrawItem", "Residency", "copy_groups", "CopiesPlan", "plan_copies", "PageArrays",
-           "page_arrays", "whole_arrays", "page_origins", "stored_origins", "origin_in_view",
-           "nearest_depth", "FrameDraws", "Run", "frame_draws", "instance_texels",
+           "page_arrays", "whole_arrays", "page_origins", "look_keys", "class_pages",
+           "stored_origins", "origin_in_view", "nearest_depth", "FrameDraws", "Run", "frame_draws", "instance_texels",
            "stored_page_texels", "RECORD_TEXELS", "COPY_TEXELS", "INSTANCE_TEXELS",
            "STORED_TEXELS", "OVERVIEW", "WHOLE", "page_colours", "overview_arrays",
-           "FrameStats", "FRAME_KEYS", "BYTES_PER_POINT", "ORDER_BYTES_PER_POINT"]
+           "FrameStats", "FRAME_KEYS", "BYTES_PER_POINT", "COLOUR_BYTES",
+           "ORDER_BYTES_PER_POINT"]
 
+#: GPU bytes of a point's colour (RGBA8), one for each class of copies in an instanced slot.
+COLOUR_BYTES = 4
 #: GPU bytes per point: 16 for the packed point and 4 for its colour.
-BYTES_PER_POINT = 20
+BYTES_PER_POINT = 16 + COLOUR_BYTES
 #: GPU bytes per point of a level drawn from a slot for its place in the page's order along
 #: each axis (:func:`.occlusion.axis_orders`: three 16-bit indices).
 ORDER_BYTES_PER_POINT = 6
@@ -154,39 +157,53 @@ class Residency:
 
     A slot holds what a key names (:meth:`keys`). In a flattened data set the key is the
     page, and a page drawn at another level fills its slot again. In an instanced one the
-    copies of a stored page share it: the key is the stored page, its level and the class of
-    copies that look alike (:meth:`~.dataset.Dataset.chain_classes`), so one copy drawn near
-    and another far hold two slots, and every copy at one level draws from one.
+    copies of a stored page share it: the key is the stored page and its level, so one copy
+    drawn near and another far hold two slots, and every copy at one level draws from one.
+    Its colours are those of each class of copies that look alike
+    (:meth:`~.dataset.Dataset.chain_classes`), one after the other: a copy's points are
+    coloured by its class's (:func:`page_colours`).
     """
 
     def __init__(self, item):
         dataset, lod = item.dataset, item.lod
         basic = min(lod.basic_level, dataset.n_levels - 1)
         coarser = min(basic + 1, dataset.n_levels - 1)
-        self.slot_bytes = int((BYTES_PER_POINT + ORDER_BYTES_PER_POINT)
+        # (a colour of each class a point: the most classes, by chain)
+        extra_colours = COLOUR_BYTES * (dataset.chain_classes("CHAIN")[1] - 1)
+        self.slot_bytes = int((BYTES_PER_POINT + ORDER_BYTES_PER_POINT + extra_colours)
                               * dataset.counts[:, basic].max()
-                              + BYTES_PER_POINT * dataset.counts[:, coarser].max())
+                              + (BYTES_PER_POINT + extra_colours)
+                              * dataset.counts[:, coarser].max())
         self.overview_bytes = BYTES_PER_POINT * int(dataset.counts[:, -1].sum())
         budget = item.gpu_budget_mb * 1e6 - self.overview_bytes
         n_slots = int(max(budget, 0) // self.slot_bytes)
         if dataset.instanced:
-            n_stored = len(dataset.stored_box_min)
-            n_keys = dataset.chain_classes("CHAIN")[1] * n_stored * dataset.n_levels
+            n_keys = len(dataset.stored_box_min) * dataset.n_levels
         else:
             n_keys = dataset.n_pages
         self.cache = PageCache(n_keys, min(n_slots, n_keys))
         self.framerate = FrameRateLevel(basic, dataset.n_levels - 1)
 
     @staticmethod
-    def keys(dataset, pages, levels, colouring):
-        """The slot key of each of `pages` drawn at `levels` (int arrays) in `colouring`."""
+    def keys(dataset, pages, levels):
+        """The slot key of each of `pages` drawn at `levels` (int arrays)."""
         pages = np.asarray(pages, np.int64)
         if not dataset.instanced:
             return pages
-        classes, _ = dataset.chain_classes(colouring)
-        n_stored = len(dataset.stored_box_min)
-        return ((classes[dataset.page_instance[pages]] * n_stored + dataset.stored_page[pages])
-                * dataset.n_levels + np.asarray(levels, np.int64))
+        return dataset.stored_page[pages] * dataset.n_levels + np.asarray(levels, np.int64)
+
+
+def look_keys(dataset, pages, levels, colouring):
+    """What each of `pages` drawn at `levels` (int arrays) looks like in `colouring`: its slot
+    key (:meth:`Residency.keys`) and, in an instanced data set, the class of its copy
+    (:meth:`~.dataset.Dataset.chain_classes`); pages of one look draw the same points in the
+    same colours."""
+    keys = Residency.keys(dataset, pages, levels)
+    if not dataset.instanced:
+        return keys
+    classes, _ = dataset.chain_classes(colouring)
+    n_keys = len(dataset.stored_box_min) * dataset.n_levels
+    return classes[dataset.page_instance[np.asarray(pages, np.int64)]] * n_keys + keys
 
 
 def copy_groups(items):
@@ -376,7 +393,7 @@ def plan_copies(items, residency, view, projection, output_height, frame_seconds
     selection = select_copies(dataset, lod, model_views, projection, output_height, item.cull,
                               residency.framerate.level, item.error_scale, wholes=True,
                               hidden=hidden, blocks=blocks)
-    keys = Residency.keys(dataset, selection.pages, selection.fine, item.colouring)
+    keys = Residency.keys(dataset, selection.pages, selection.fine)
     n_keys = len(residency.cache.page_slot)
     # each key once, as important as its nearest entry; an instanced file's key holds its
     # level, a flattened file's page takes the finest level a copy asks of it
@@ -404,8 +421,7 @@ def _blocks_for(item):
     dataset = item.dataset
     if not dataset.instanced or item.overlay != "NONE" or item.lod.mode == "DISTANCE":
         return None
-    classes, _ = dataset.chain_classes(item.colouring)
-    return page_blocks(dataset, classes, _placed_origins(dataset))
+    return page_blocks(dataset, _placed_origins(dataset))
 
 
 def nearest_depth(plan):
@@ -485,8 +501,10 @@ class PageArrays:
 
     @property
     def nbytes(self):
-        """GPU bytes of the page's two levels."""
+        """GPU bytes of the page's two levels (their colours of every class)."""
         return (BYTES_PER_POINT * (len(self.points) + len(self.parents))
+                + COLOUR_BYTES * (len(self.colours) - len(self.points)
+                                  + len(self.parent_colours) - len(self.parents))
                 + ORDER_BYTES_PER_POINT * len(self.points))
 
 
@@ -563,15 +581,19 @@ STORED_TEXELS = 3
 OVERVIEW, WHOLE = -1, -2
 
 
-def instance_texels(dataset):
+def instance_texels(dataset, colouring):
     """
     What the vertex stage reads of each instance: the rotation of its transform (prototype
-    to data set coordinates), column by column in xyz; float32, (n_instances + 1, 3, 4). A
-    flattened file has one, the identity; the last is the identity of a copy drawn whole.
+    to data set coordinates), column by column in xyz, and in the first texel's w the bits
+    (uint32) of its class of copies in `colouring` (:meth:`~.dataset.Dataset.chain_classes`:
+    which of its slot's colours it takes); float32, (n_instances + 1, 3, 4). A flattened file
+    has one, the identity; the last is the identity of a copy drawn whole (class 0).
     """
     rotations = np.concatenate([dataset.instance_transform[:, :3, :3], np.eye(3)[None]])
     texels = np.zeros((len(rotations), INSTANCE_TEXELS, 4), np.float32)
     texels[:, :, :3] = np.swapaxes(rotations, 1, 2)
+    classes, _ = dataset.chain_classes(colouring)
+    texels[:-1, 0, 3] = classes[:len(rotations) - 1].astype(np.uint32).view(np.float32)
     return texels
 
 
@@ -882,11 +904,42 @@ def _pixels(view_points, projection, width, height):
 
 
 def page_colours(dataset, page, level, colouring):
-    """The colours of `page` at `level` and at the next coarser level (its parents), as
-    :class:`PageArrays` holds them: what a new colouring uploads again."""
+    """
+    The colours of `page` at `level` and at the next coarser level (its parents), as
+    :class:`PageArrays` holds them: what a new colouring uploads again. In an instanced data
+    set, those of each class of copies of its stored page (:func:`class_pages`), class after
+    class, each as many as the level's points (0, alpha 0, for a class without such a copy).
+    """
     parent_level = min(level + 1, dataset.n_levels - 1)
-    return (dataset.colours(page, level, colouring),
-            dataset.colours(page, parent_level, colouring))
+    if not dataset.instanced:
+        return (dataset.colours(page, level, colouring),
+                dataset.colours(page, parent_level, colouring))
+    pages = class_pages(dataset, colouring)[dataset.stored_page[page]]
+
+    def every_class(at):
+        count = int(dataset.counts[page, at])
+        return np.concatenate([dataset.colours(int(other), at, colouring) if other >= 0
+                               else np.zeros(count, np.uint32) for other in pages])
+
+    return every_class(level), every_class(parent_level)
+
+
+def class_pages(dataset, colouring):
+    """A page of each stored page in each class of copies of an instanced `dataset`
+    (:meth:`~.dataset.Dataset.chain_classes` in `colouring`), -1 where the class has none:
+    int64, (n_stored, n_classes). Classes of the chain scheme are made once per data set."""
+    classes, n_classes = dataset.chain_classes(colouring)
+    tables = _CLASS_PAGES.setdefault(dataset, {})
+    key = classes.tobytes()
+    if key not in tables:
+        table = np.full((len(dataset.stored_box_min), n_classes), -1, np.int64)
+        pages = np.arange(dataset.n_pages)[::-1]  # (the first page of each wins)
+        table[dataset.stored_page[pages], classes[dataset.page_instance[pages]]] = pages
+        tables[key] = table
+    return tables[key]
+
+
+_CLASS_PAGES = weakref.WeakKeyDictionary()
 
 
 def overview_arrays(dataset, colouring, pages=None):
@@ -899,7 +952,7 @@ def overview_arrays(dataset, colouring, pages=None):
     top = dataset.n_levels - 1
     every = pages is None
     pages = np.arange(dataset.n_pages) if every else np.asarray(pages, np.int64)
-    keys = Residency.keys(dataset, pages, np.full(len(pages), top), colouring)
+    keys = look_keys(dataset, pages, np.full(len(pages), top), colouring)
     unique, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
     colours = np.array([dataset.colours(int(pages[i]), top, colouring)[0] for i in first],
                        np.uint32)[inverse.ravel()]

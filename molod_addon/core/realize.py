@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._preprocess import ROTATION_TOLERANCE, rotation_deviation, unpack_points
-from .frame import Residency
+from .frame import look_keys
 from .selection import select_pages
 from .surface_mesh import field_grid, grid_spacing, surface_nets, vertex_colours
 
@@ -148,14 +148,14 @@ def realized_prototypes(item, views, output_height):
     Returns
     -------
     tuple of RealizedPrototype
-        By colour class, then stored page, then level (the order of the renderer's slot
-        keys, :meth:`.frame.Residency.keys`); a group whose points are all hidden is left out.
+        By colour class, then stored page, then level (the order of
+        :func:`.frame.look_keys`); a group whose points are all hidden is left out.
     """
     dataset, colouring = item.dataset, item.colouring
     pages, levels = needed_levels(item, views, output_height)
     classes = dataset.chain_classes(colouring)[0][dataset.page_instance[pages]]
     stored = dataset.stored_page[pages]
-    look = Residency.keys(dataset, pages, levels, colouring)  # the renderer's slot, a look
+    look = look_keys(dataset, pages, levels, colouring)  # the renderer's slot and class
     _, first, count = np.unique(look, return_index=True, return_counts=True)
     order = np.argsort(look, kind="stable")  # pages ascending within each look
     prototypes = []

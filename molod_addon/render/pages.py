@@ -48,6 +48,7 @@ class GpuPage:
     def __init__(self, arrays):
         self.level = arrays.level
         self.count = len(arrays.points)
+        self.parent_count = len(arrays.parents)
         self.width = max(1, min(self.count, TEXTURE_WIDTH))
         self.points = _point_texture(arrays.points, self.width)
         self.parents = _point_texture(arrays.parents, self.width)
@@ -100,7 +101,7 @@ class ResidentPages:
         self.residency = Residency(item)
         self.colouring = item.colouring
         self.overview = Overview(item.dataset, self.colouring)
-        self.instances = table_texture(instance_texels(item.dataset))
+        self.instances = table_texture(instance_texels(item.dataset, self.colouring))
         self.stored = table_texture(stored_page_texels(item.dataset))
         self._dataset = item.dataset
         self._wholes = None  # GpuPages of the levels above the page, made when first drawn
@@ -123,6 +124,8 @@ class ResidentPages:
         changed = dataset.changed_chains(self.colouring, colouring)
         self.colouring = colouring
         self._wholes = None
+        # (the class of each copy, which of its slot's colours it takes, is the colouring's)
+        self.instances = table_texture(instance_texels(dataset, colouring))
         slot_page = self.residency.cache.slot_page
         # an instanced data set's slots hold stored pages shared by copies: all are stale
         self._stale.update(slot for slot in self.slots if slot_page[slot] >= 0 and (

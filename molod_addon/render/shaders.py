@@ -91,7 +91,8 @@ IMPOSTOR = ProgramSpec(
                     ("INT", "uPoints"), ("INT", "uSlice"), ("INT", "uOrdered"),
                     ("INT", "uRecordOffset"), ("INT", "uCull"), ("INT", "uTestPages"),
                     ("INT", "uTestPoints"), ("INT", "uLevel"), ("INT", "uLevels"),
-                    ("INT", "uCounterOffset"), ("INT", "uBlockPages"), ("INT", "uOverview")),
+                    ("INT", "uCounterOffset"), ("INT", "uBlockPages"), ("INT", "uOverview"),
+                    ("INT", "uParentPoints")),
     images=((0,) + _COUNTERS,),
     fragment_out=_GBUFFER_OUT,
     # the radius code of preprocess.pointcode, so that the shader decodes what was encoded

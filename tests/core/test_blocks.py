@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from molod_addon.core.blocks import BLOCK_PAGES, page_blocks
-from molod_addon.core.colouring import ChainStyle, Colouring
+from molod_addon.core.colouring import ChainStyle
 from molod_addon.core.dataset import Dataset
 from molod_addon.core.frame import DrawItem, Residency, _placed_origins, plan_copies
 from molod_addon.core.lod import LodSettings
@@ -16,25 +16,19 @@ from molod_addon.core.wholes import copy_centre
 from blender_scene import look_at, perspective
 
 
-def _blocks(dataset, scheme="CHAIN"):
-    classes, _ = dataset.chain_classes(Colouring(scheme))
-    return page_blocks(dataset, classes, _placed_origins(dataset))
+def _blocks(dataset):
+    return page_blocks(dataset, _placed_origins(dataset))
 
 
-@pytest.mark.parametrize("scheme", ["ELEMENT", "CHAIN"])
-def test_blocks_hold_every_page_once_each_of_one_slot_key(lod_1f2n, scheme):
+def test_blocks_hold_every_page_once_each_of_one_slot_key(lod_1f2n):
     dataset = Dataset(lod_1f2n)
-    blocks = _blocks(dataset, scheme)
+    blocks = _blocks(dataset)
     pages = blocks.pages[blocks.pages >= 0]
     assert sorted(pages.tolist()) == list(range(dataset.n_pages))
     assert (blocks.count <= BLOCK_PAGES).all() and blocks.count.sum() == dataset.n_pages
-    # 60 pages: 4 blocks by element (as few as hold them); by chain, blocks of the copies
-    # that look alike
-    if scheme == "ELEMENT":
-        assert len(blocks) == -(-dataset.n_pages // BLOCK_PAGES) == 4
-    colouring = Colouring(scheme)
-    keys = Residency.keys(dataset, np.maximum(blocks.pages, 0), np.zeros_like(blocks.pages),
-                          colouring)
+    # 60 pages of one stored page: 4 blocks (as few as hold them), whatever the colours
+    assert len(blocks) == -(-dataset.n_pages // BLOCK_PAGES) == 4
+    keys = Residency.keys(dataset, np.maximum(blocks.pages, 0), np.zeros_like(blocks.pages))
     used = blocks.pages >= 0
     assert all(len(set(row[mask].tolist())) == 1 for row, mask in zip(keys, used))
     # each block's box holds its pages' boxes, and its offsets place its pages' origins
@@ -46,9 +40,9 @@ def test_blocks_hold_every_page_once_each_of_one_slot_key(lod_1f2n, scheme):
                                    _placed_origins(dataset)[mine], atol=1e-6)
 
 
-def test_blocks_by_element_are_compact_patches_of_the_capsid(lod_1f2n):
+def test_blocks_are_compact_patches_of_the_capsid(lod_1f2n):
     dataset = Dataset(lod_1f2n)
-    blocks = _blocks(dataset, "ELEMENT")
+    blocks = _blocks(dataset)
     capsid = np.linalg.norm(dataset.box_max.max(axis=0) - dataset.box_min.min(axis=0))
     size = np.linalg.norm(blocks.atoms_high - blocks.atoms_low, axis=1)
     # a quarter of the capsid's surface each: well under its whole size
@@ -120,13 +114,13 @@ def test_planning_by_blocks_draws_the_same_pages_never_coarser(lod_1f2n, mode):
 
 
 def test_a_close_view_plans_page_by_page(lod_1f2n):
-    # from close to the lattice the blocks near the camera span much of their depth (by
-    # element 1f2n's blocks are quarters of a capsid)
+    # from close to the lattice the blocks near the camera span much of their depth (1f2n's
+    # blocks are quarters of a capsid)
     dataset = Dataset(lod_1f2n)
     model_views = _lattice(dataset, 4, 0.6)
     projection = perspective(np.radians(60), 1.0, 1.0, 1e6)
     selection = select_copies(dataset, LodSettings(mode="AUTO"), model_views, projection, 512,
-                              blocks=_blocks(dataset, "ELEMENT"))
+                              blocks=_blocks(dataset))
     single = selection.block < 0
     assert single.any() and (~single).any()
     # the pages planned one by one are those near the camera

@@ -4,8 +4,9 @@ import pytest
 import numpy as np
 
 from molod_addon.core.dataset import Dataset
-from molod_addon.core.frame import (BYTES_PER_POINT, ORDER_BYTES_PER_POINT, DrawItem,
-                                    FrameStats, Residency, page_arrays, plan_copies)
+from molod_addon.core.frame import (BYTES_PER_POINT, COLOUR_BYTES, ORDER_BYTES_PER_POINT,
+                                    DrawItem, FrameStats, Residency, page_arrays,
+                                    plan_copies)
 from molod_addon.core.lod import LodSettings
 
 # the keys `python -m molod_addon render --stats` documents (docs/command-line.md), in this order
@@ -58,13 +59,22 @@ def test_a_full_view_uploads_every_visible_page_once(lod_1f2n_flat):
 
 def test_upload_arrays_hold_the_page_and_its_parents(lod_1f2n):
     item = _item(lod_1f2n, colour_scheme="CHAIN")
-    arrays = page_arrays(item.dataset, 0, 1, "CHAIN")
-    counts = item.dataset.counts[0]
+    dataset = item.dataset
+    arrays = page_arrays(dataset, 0, 1, "CHAIN")
+    counts = dataset.counts[0]
     assert arrays.points.shape == (counts[1], 4) and arrays.parents.shape == (counts[2], 4)
-    assert arrays.colours.shape == (counts[1],) and arrays.parent_colours.shape == (counts[2],)
+    # the colours of each class of copies (by chain, 4), one after the other
+    classes, n_classes = dataset.chain_classes("CHAIN")
+    assert n_classes == 4
+    assert arrays.colours.shape == (n_classes * counts[1],)
+    assert arrays.parent_colours.shape == (n_classes * counts[2],)
+    for colour_class in range(n_classes):
+        page = int(np.flatnonzero(classes[dataset.page_instance] == colour_class)[0])
+        mine = slice(colour_class * counts[1], (colour_class + 1) * counts[1])
+        assert np.array_equal(arrays.colours[mine], dataset.colours(page, 1, "CHAIN"))
     assert arrays.order.shape == (-(-3 * counts[1] // 2),)
-    assert arrays.nbytes == (BYTES_PER_POINT * (counts[1] + counts[2])
-                             + ORDER_BYTES_PER_POINT * counts[1])
+    assert arrays.nbytes == ((BYTES_PER_POINT + COLOUR_BYTES * (n_classes - 1))
+                             * (counts[1] + counts[2]) + ORDER_BYTES_PER_POINT * counts[1])
 
 
 def test_a_budget_for_two_slots_draws_the_rest_from_the_overview(lod_1f2n_flat):
@@ -192,7 +202,7 @@ def test_a_draw_record_places_a_page_far_from_the_origin_as_its_model_view_does(
     # where float64 puts it
     point = origin.astype(np.float32) + np.float32(2.0)
     turn = (draws.copies[ids[mine[0], 1], :, :3].astype(np.float64).T
-            @ instance_texels(dataset)[ids[mine[0], 2], :, :3].astype(np.float64).T)
+            @ instance_texels(dataset, "ELEMENT")[ids[mine[0], 2], :, :3].astype(np.float64).T)
     placed_point = turn @ (point - origin.astype(np.float32)) + record[0, :3]
     exact = (view @ model @ placed)[:3] @ np.append(point.astype(np.float64), 1.0)
     assert np.abs(placed_point - exact).max() < 1e-5  # Blender units: 0.001 Å

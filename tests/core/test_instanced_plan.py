@@ -70,7 +70,7 @@ def test_copies_outside_the_view_are_not_planned(lod_1f2n):
     assert len(plan.cache.uploads) == 1 and len(plan.drawn) == len(plan.selection.pages)
 
 
-def test_copies_coloured_by_chain_share_slots_by_their_palette_colours(lod_1f2n):
+def test_copies_coloured_by_chain_share_one_slot_with_each_class_s_colours(lod_1f2n):
     dataset, item, _, middle = _copies(lod_1f2n, colour_scheme="CHAIN",
                                        lod=LodSettings(mode="MANUAL", render_level=0.0))
     classes, count = dataset.chain_classes("CHAIN")
@@ -79,12 +79,16 @@ def test_copies_coloured_by_chain_share_slots_by_their_palette_colours(lod_1f2n)
     assert dataset.chain_classes("ELEMENT")[1] == 1
     plan = plan_copies([item], Residency(item), look_at(middle + [0, 1500.0, 0], middle),
                      perspective(np.radians(30), 1.0, 10.0, 5e3), 512)
-    assert sorted(plan.drawn.tolist()) == list(range(60)) and len(plan.cache.uploads) == 4
-    # (from 1,500 Å, the copies of each class are one block, 4 records in all)
+    # one slot for the 60 copies of the stored page at level 0 (from 1,500 Å, 4 blocks)
+    assert sorted(plan.drawn.tolist()) == list(range(60)) and len(plan.cache.uploads) == 1
     assert len(plan.selection) == 4 and plan.pages_visible().tolist() == [60]
     first, fifth = (dataset.colours(page, 0, "CHAIN") for page in (0, 4))
     assert np.array_equal(first, fifth)  # copies 0 and 4: colours 0-2 and 12-14 = 0-2
     assert not np.array_equal(first, dataset.colours(1, 0, "CHAIN"))
+    # the slot holds the colours of each class, the class of copy 1 second
+    (_, _, arrays), = plan.upload_arrays()
+    count = dataset.counts[0, 0]
+    assert np.array_equal(arrays.colours[count:2 * count], dataset.colours(1, 0, "CHAIN"))
 
 
 def test_realize_places_every_copy_as_the_flattened_file_holds_it(lod_1f2n, lod_1f2n_flat):

@@ -41,8 +41,9 @@ def test_instanced_and_flattened_files_draw_the_same_atoms(lod_1f2n, lod_1f2n_fl
     assert np.percentile(depth_error, 99.9) < 0.01  # Å
     one, every = instanced["stats"], flattened["stats"]
     assert one["points_total"] == every["points_total"] == 283_800
-    # the instanced file uploads one copy to the GPU (four by chain: their palette colours)
-    assert one["pages_uploaded"] == (4 if colour == "CHAIN" else 1)
+    # the instanced file uploads one copy to the GPU (by chain, with the colours of each of
+    # its 4 classes of copies)
+    assert one["pages_uploaded"] == 1
     assert one["gpu_bytes"] * 10 < every["gpu_bytes"]
 
 

@@ -6,8 +6,6 @@ occlusion culling (:mod:`...core.occlusion`). The pyramid and the page test stay
 nothing here reads back.
 """
 
-import numpy as np
-
 from ...core.blocks import BLOCK_PAGES
 from ...core.frame import OVERVIEW, WHOLE
 from ...core.occlusion import DEPTH_TEXEL, PYRAMID_FACTOR, PYRAMID_LEVELS
@@ -103,7 +101,7 @@ class RunDraws:
             self._int("uTexWidth", overview.width)
             _bind_textures(self.program, overview.points, overview.points, overview.colours,
                            overview.colours)
-            points, ordered = 1, False
+            points, ordered, parents = 1, False, 1
         else:
             gpu_page = (group.pages.wholes[WHOLE - run.slot] if run.slot <= WHOLE
                         else group.pages.slots[run.slot])
@@ -111,11 +109,12 @@ class RunDraws:
             _bind_textures(self.program, gpu_page.points, gpu_page.parents, gpu_page.colours,
                            gpu_page.parent_colours)
             self.program.uniform_sampler("tOrder", gpu_page.order)
-            points, ordered = gpu_page.count, True
+            points, ordered, parents = gpu_page.count, True, gpu_page.parent_count
         count = -(-points // slices)  # points of a slice
         if count * slice >= points:
             return  # (a page of one point has one slice)
         self._int("uPoints", points)
+        self._int("uParentPoints", parents)
         self._int("uSlice", slice)
         self._int("uOrdered", int(ordered))
         self._int("uOverview", int(run.slot == OVERVIEW))
