@@ -11,7 +11,7 @@ the CPU's (a frame's own readbacks are ``gpu_waits``). Per scene: frames per sec
 over their wall time), the median frame's wall time, plan_ms (CPU time from the camera to the
 last draw submitted, less the CPU time inside the ``gpu`` calls: the frame rate's ceiling set
 by the CPU) and gpu_waits, points drawn. The spheres also with occlusion culling off: its
-depth bands and slices cost CPU time each (on llvmpipe one 1M4X's plan_ms is 10.5 ms with
+depth bands and slices cost CPU time each (on llvmpipe one 1M4X's plan_ms is 7.2 ms with
 them, 3.2 ms without, ``docs/benchmarks.md``), and only a GPU says what they save it.
 Writes ``gpu.csv`` to ``--out`` with the renderer's GPU (``gpu.platform``) in each row.
 
