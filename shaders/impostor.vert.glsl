@@ -15,9 +15,10 @@
  * A point whose colour has alpha 0 (a hidden chain) is not drawn.
  *
  * Occlusion culling (core/occlusion.py), with uCull: a point whose page's box the page test of
- * this band found hidden (tFlags, a texel per page of a record, with uTestPages), whose sphere lies behind the depth drawn
- * by the earlier bands over its whole rectangle (tPyramid0..2, with uTestPoints), wholly off
- * the screen or beyond the far plane is not drawn, and counted per copy and level in counters
+ * this band found hidden (tFlags, a texel per page of a record, with uTestPages), whose
+ * sphere lies behind the depth drawn by the earlier bands over its whole rectangle
+ * (tPyramid0..2, with uTestPoints), wholly off the screen or beyond the far plane is not
+ * drawn, and counted per copy and level in counters
  * (COUNTER_LANES lanes each, summed by the renderer).
  *
  * The strip covers the exact screen-space bounds of the perspective-projected sphere

@@ -35,7 +35,8 @@ from .wholes import copy_centre, whole_levels
 
 __all__ = ["DrawItem", "Residency", "copy_groups", "CopiesPlan", "plan_copies", "PageArrays",
            "page_arrays", "whole_arrays", "page_origins", "look_keys", "class_pages",
-           "stored_origins", "origin_in_view", "nearest_depth", "FrameDraws", "Run", "frame_draws", "instance_texels",
+           "stored_origins", "origin_in_view", "nearest_depth", "FrameDraws", "Run",
+           "frame_draws", "instance_texels",
            "stored_page_texels", "RECORD_TEXELS", "COPY_TEXELS", "INSTANCE_TEXELS",
            "STORED_TEXELS", "OVERVIEW", "WHOLE", "page_colours", "overview_arrays",
            "FrameStats", "FRAME_KEYS", "BYTES_PER_POINT", "COLOUR_BYTES",
@@ -623,7 +624,8 @@ class FrameDraws:
     first (:func:`~.occlusion.depth_layers`) over the entries of all their copies, where
     their items cull by occlusion (those that do not are drawn first, untested). Each run
     of records is one instanced draw: every entry of a plan drawn from one slot (the copies
-    of one stored page at one level that look alike) in one band, or from the overview.
+    of one stored page at one level) in one band, of pages or of blocks, or from the
+    overview.
 
     Attributes
     ----------

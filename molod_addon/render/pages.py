@@ -198,7 +198,8 @@ class ResidentPages:
         dataset, slot_of = plan.item.dataset, self.residency.cache.page_slot
         recoloured = 0
         if self._stale:
-            # a key's pages all look alike: its nearest entry gives its colours
+            # a key's pages share their points, and its colours are every class's
+            # (page_colours): its nearest entry gives them
             for key in np.unique(plan.keys[plan.slotted]).tolist():
                 slot = int(slot_of[key])
                 if slot in self._stale:

@@ -3,7 +3,8 @@
  * reference, and its blend; the bits of its first point, copy, instance or block and stored
  * page), its copy's model-view rotation and scale (COPY_TEXELS), its instance's rotation
  * (INSTANCE_TEXELS), its stored page's origin and box (STORED_TEXELS) and a block's box and
- * pages (BLOCK_TEXELS, core/blocks.py block_texels). Each table is a texture TABLE_WIDTH texels wide, read with texelFetch. */
+ * pages (BLOCK_TEXELS, core/blocks.py block_texels). Each table is a texture TABLE_WIDTH
+ * texels wide, read with texelFetch. */
 
 vec4 table_texel(sampler2D table, int index)
 {

@@ -186,8 +186,8 @@ def test_pages(frame, pyramid, runs):
     """
     The page test of the records of `runs` (those of one band) against the pyramid of the
     bands before it: each record's flag (:attr:`~..tables.FrameTables.flags`), one for each
-    page of a block's, says whether its page's box may show. One draw of points per group's runs (whose records follow each
-    other). Leaves its own GPU state.
+    page of a block's, says whether its page's box may show. One draw of points per group's
+    runs (whose records follow each other). Leaves its own GPU state.
     """
     import gpu
 
