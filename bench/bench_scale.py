@@ -328,16 +328,9 @@ def _culling(cache, instanced, grid=4, repeats=7):
 
     from molod_addon.core.dataset import Dataset
     from molod_addon.core.frustum import boxes_visible
-    from molod_addon.core.placement import lattice_offsets
-    from molod_addon.core.units import BLENDER_UNITS_PER_ANGSTROM as SCALE
 
     dataset = Dataset(instanced)
-    low, high = dataset.atom_bounds()
-    models = []
-    for offset in lattice_offsets(grid, low, high):
-        model = np.diag([SCALE, SCALE, SCALE, 1.0])
-        model[:3, 3] = offset * SCALE
-        models.append(model)
+    models = _lattice_models(dataset, grid)
     dataset.hierarchy  # built once when the data set is first drawn: not timed here
     rows = []
     for view in ("full", "inside", "close"):
@@ -376,21 +369,13 @@ def _block_sizes(cache, instanced, repeats=7):
     from molod_addon.core.dataset import Dataset
     from molod_addon.core.frame import _placed_origins
     from molod_addon.core.lod import LodSettings
-    from molod_addon.core.placement import lattice_offsets
     from molod_addon.core.selection import select_copies
-    from molod_addon.core.units import BLENDER_UNITS_PER_ANGSTROM as SCALE
 
     dataset = Dataset(instanced)
-    low, high = dataset.atom_bounds()
     rows = []
     for grid, view in ((1, "full"), (4, "full"), (4, "inside")):
         camera = json.loads((cache / f"lattice-{grid}-{view}.json").read_text())["camera"]
-        models = []
-        for offset in lattice_offsets(grid, low, high) if grid > 1 else [np.zeros(3)]:
-            model = np.diag([SCALE, SCALE, SCALE, 1.0])
-            model[:3, 3] = np.asarray(offset) * SCALE
-            models.append(model)
-        model_views = np.array(camera["view"]) @ np.array(models)
+        model_views = np.array(camera["view"]) @ _lattice_models(dataset, grid)
         projection = np.array(camera["projection"])
         for size in BLOCK_SIZES:
             blocks = page_blocks(dataset, _placed_origins(dataset), size) if size else None
@@ -440,6 +425,20 @@ def _blocks_chart(out):
         axis.legend(fontsize=7)
     figure.tight_layout()
     figure.savefig(out / "scale_blocks.png", dpi=110)
+
+
+def _lattice_models(dataset, grid):
+    """The model matrices (Å to Blender units) of the Empties of ``--grid`` `grid`, as
+    ``python -m molod_addon render`` places them: (grid³, 4, 4)."""
+    from molod_addon.core.placement import lattice_offsets
+    from molod_addon.core.units import BLENDER_UNITS_PER_ANGSTROM as SCALE
+
+    models = []
+    for offset in lattice_offsets(grid, *dataset.atom_bounds()):
+        model = np.diag([SCALE, SCALE, SCALE, 1.0])
+        model[:3, 3] = offset * SCALE
+        models.append(model)
+    return np.array(models)
 
 
 def _tested(hierarchy, clip):

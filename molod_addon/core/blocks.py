@@ -95,10 +95,12 @@ def page_blocks(dataset, placed_origins, size=BLOCK_PAGES):
 
 
 def _blocks(dataset, placed, size):
-    group = dataset.stored_page
-    # (a loop over blocks, made once per data set: a few per thousand pages)
-    chunks = [chunk for g in np.unique(group)
-              for chunk in _split(np.flatnonzero(group == g), placed, size)]
+    # the pages of each stored page, then cut (a loop over blocks, made once per data set:
+    # a few per thousand pages)
+    by_stored = np.argsort(dataset.stored_page, kind="stable")
+    starts = np.flatnonzero(np.diff(dataset.stored_page[by_stored], prepend=-1))[1:]
+    chunks = [chunk for pages in np.split(by_stored, starts)
+              for chunk in _split(pages, placed, size)]
     n_blocks = len(chunks)
     count = np.array([len(chunk) for chunk in chunks], np.int64)
     order = np.concatenate(chunks)

@@ -233,9 +233,7 @@ def _block_entries(dataset, lod, blocks, projection, output_height, model_views,
     key_page = blocks.key_page[block]
     level = _levels_at(dataset, lod, projection, output_height, near, scale[copy],
                        dataset.error[key_page], framerate_level, error_scale)
-    top = dataset.n_levels - 1
-    fine = np.minimum(np.floor(level).astype(np.int64), top)
-    blend = np.where(fine < top, level - fine, 0.0)
+    fine, blend = _fine_and_blend(level, dataset.n_levels - 1)
     return (copy, key_page, fine, blend, near, far, block), expanded
 
 
@@ -279,8 +277,7 @@ def _page_entries(dataset, lod, projection, output_height, model_views, clips, i
     level = _levels(dataset, lod, projection, output_height, copy, pages, near, seen, counts,
                     scale, framerate_level, error_scale)
     top = dataset.n_levels - 1
-    fine = np.minimum(np.floor(level).astype(np.int64), top)
-    blend = np.where(fine < top, level - fine, 0.0)
+    fine, blend = _fine_and_blend(level, top)
     if tested.any():  # the boxes of the two levels drawn, of pages the frustum cuts
         entries = np.flatnonzero(tested)
         page, low_level = pages[entries], fine[entries]
@@ -296,6 +293,13 @@ def _page_entries(dataset, lod, projection, output_height, model_views, clips, i
             copy, pages, fine, blend, near, far = (
                 a[keep] for a in (copy, pages, fine, blend, near, far))
     return copy, pages, fine, blend, near, far, np.full(len(pages), -1, np.int64)
+
+
+def _fine_and_blend(level, top):
+    """The finer level drawn (int64) and the blend towards the next of each of `level`
+    (float, at most `top`, the coarsest: its blend is 0)."""
+    fine = np.minimum(np.floor(level).astype(np.int64), top)
+    return fine, np.where(fine < top, level - fine, 0.0)
 
 
 def copy_levels_agree(low_level, high_level):

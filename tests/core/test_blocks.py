@@ -10,6 +10,7 @@ from molod_addon.core.colouring import ChainStyle
 from molod_addon.core.dataset import Dataset
 from molod_addon.core.frame import DrawItem, Residency, _placed_origins, plan_copies
 from molod_addon.core.lod import LodSettings
+from molod_addon.core.placement import lattice_indices
 from molod_addon.core.selection import select_copies
 from molod_addon.core.wholes import copy_centre
 
@@ -53,15 +54,12 @@ def _lattice(dataset, n, distance):
     """Model-views of n × n × n copies side by side, seen from `distance` lattice widths."""
     low, high = dataset.atom_bounds()
     spacing = float((high - low).max())
-    models = []
-    for offset in np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3):
-        model = np.eye(4)
-        model[:3, 3] = offset * spacing
-        models.append(model)
+    models = np.tile(np.eye(4), (n ** 3, 1, 1))
+    models[:, :3, 3] = lattice_indices(n) * spacing
     middle = (n - 1) * spacing / 2 + copy_centre(dataset)
     view = look_at(middle + [0.3, 0.2, 1.0] / np.linalg.norm([0.3, 0.2, 1.0]) * distance
                    * n * spacing, middle, up=(0.0, 1.0, 0.0))
-    return view @ np.array(models)
+    return view @ models
 
 
 def _pages_and_levels(selection, blocks):

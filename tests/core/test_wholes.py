@@ -7,6 +7,7 @@ from molod_addon.core._preprocess import unpack_points
 from molod_addon.core.dataset import Dataset
 from molod_addon.core.frame import DrawItem, Residency, plan_copies
 from molod_addon.core.lod import LodSettings
+from molod_addon.core.placement import lattice_indices
 from molod_addon.core.selection import select_copies
 from molod_addon.core.wholes import copy_centre, whole_levels
 
@@ -39,14 +40,11 @@ def test_each_level_above_the_page_encloses_the_pages_coarsest_spheres(lod_1f2n)
 def _lattice(dataset, n, spacing):
     """Model-views of an n × n × n lattice of copies `spacing` Å apart, seen from 1.5 lattice
     widths away along z: the view matrix times each copy's model matrix."""
-    models = []
-    for offset in np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3):
-        model = np.eye(4)
-        model[:3, 3] = offset * spacing
-        models.append(model)
+    models = np.tile(np.eye(4), (n ** 3, 1, 1))
+    models[:, :3, 3] = lattice_indices(n) * spacing
     middle = (n - 1) * spacing / 2 + copy_centre(dataset)
     view = look_at(middle + [0.0, 0.0, 1.5 * n * spacing], middle, up=(0.0, 1.0, 0.0))
-    return view, np.array(models)
+    return view, models
 
 
 def test_copies_a_few_pixels_across_are_drawn_whole_and_near_ones_page_by_page(lod_1f2n):
