@@ -73,6 +73,9 @@ class FrameContext:
         Frame buffers made this frame, by the id of the texture they draw into (a frame
         buffer is made anew each frame: one kept from an earlier render drew nothing in the
         bpy 5.0 wheel, whose render engine draws each render in a new GPU context).
+    pyramid : tuple or None
+        The occlusion pyramid's levels, finest first, each (target, frame buffer, (width,
+        height)): made by the frame's first depth reduction (:mod:`.passes.points`).
     """
 
     groups: list
@@ -94,6 +97,7 @@ class FrameContext:
     depth_map: tuple = (1.0, 0.0)
     frame_data: np.ndarray = None
     frame_buffers: dict = field(default_factory=dict)
+    pyramid: tuple = None
 
 
 class FrameResources:

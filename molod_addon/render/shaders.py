@@ -180,7 +180,9 @@ DEPTH_REDUCE = ProgramSpec(
     name="depth_reduce",
     fragment=("depth_reduce.frag.glsl",),
     **_FULLSCREEN,
-    samplers=((0, "FLOAT_2D", "tDepth"),),
+    # a slot of its own: the point passes' textures stay bound across a reduction
+    # (passes.points.Bindings)
+    samplers=((14, "FLOAT_2D", "tDepth"),),
     push_constants=(("INT", "uFactor"),),
     fragment_out=((0, "VEC4", "outDepth"),),
 )

@@ -46,9 +46,9 @@ class ImpostorPass:
                 tested = occluding and drawn  # against the earlier bands' depth
                 for slice in range(SLICES if occluding else 1):
                     if occluding and drawn:
-                        pyramid = reduce_depth(frame)
+                        pyramid = reduce_depth(frame, draws.bindings)
                         if slice == 0:
-                            test_pages(frame, pyramid, in_band)
+                            test_pages(frame, pyramid, in_band, draws)
                         draws.begin(self._begin(frame))
                         draws.bind_pyramid(pyramid)
                     draws.set_tests(cull=occluding, pages=tested, points=occluding and drawn)

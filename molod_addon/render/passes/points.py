@@ -13,10 +13,44 @@ from .. import shaders
 from ..gpu_clock import CLOCK
 from ..uniforms import FRAME_DATA
 
-__all__ = ["RunDraws", "reduce_depth", "test_pages", "MAX_INSTANCES"]
+__all__ = ["Bindings", "RunDraws", "reduce_depth", "test_pages", "MAX_INSTANCES"]
 
 #: Most points one draw call draws (gpu_InstanceIndex is a 32-bit int).
 MAX_INSTANCES = 1 << 30
+
+
+class Bindings:
+    """
+    What the GPU context holds bound during one pass that draws points: the texture of each
+    sampler, the uniform buffer of each block and the texture of each image, so that each is
+    bound only where it changes. A binding is the context's state, not a program's, and the
+    programs of the pass (the impostor or surface lists' vertex stage, the page test, the
+    depth reduction) give each name one slot and each slot one name (``shaders``: the
+    table samplers' slots are shared and the reduction's is its own; a test checks this),
+    so that what one program bound is there for the next.
+
+    A pass makes its own: the passes before it bind what they need, unseen by it.
+    """
+
+    __slots__ = ("_bound",)
+
+    def __init__(self):
+        self._bound = {}
+
+    def sampler(self, program, name, texture):
+        if self._bound.get(name) is not texture:
+            program.uniform_sampler(name, texture)
+            self._bound[name] = texture
+
+    def block(self, program, name, buffer):
+        if self._bound.get(("block", name)) is not buffer:
+            program.uniform_block(name, buffer)
+            self._bound[("block", name)] = buffer
+
+    def image(self, program, name, texture):
+        if self._bound.get(("image", name)) is not texture:
+            program.image(name, texture)
+            self._bound[("image", name)] = texture
 
 
 class RunDraws:
@@ -24,10 +58,10 @@ class RunDraws:
     The draws of runs with a bound program of the impostor vertex stage (the impostor
     pass's, or the surface lists'): sets the frame's tables and data, then per run the
     textures of its slot (or of the overview) and its group's tables, and draws every point
-    of its records in one instanced draw. Textures, images and uniform buffers are bound to
-    units that other programs rebind: :meth:`begin` binds them again. An integer uniform
-    keeps its value in its program (it is the program's state, not a unit's): it is set only
-    when it changes.
+    of its records in one instanced draw. Textures, images and the uniform buffer are bound
+    through :attr:`bindings`, only where they change, and so are the page test's and the
+    depth reduction's in the same pass. An integer uniform keeps its value in its program
+    (it is the program's state, not the context's): it is set only when it changes.
 
     Parameters
     ----------
@@ -41,11 +75,17 @@ class RunDraws:
     ----------
     calls : int
         Draws issued.
+    bindings : Bindings
+        What the pass holds bound.
+    ubo : GPUUniformBuf
+        The frame's uniform block as the runs read it (the page test reads it too).
     """
 
     def __init__(self, program, frame, culled):
-        self.program, self.frame, self._culled = program, frame, culled
+        self.frame, self._culled = frame, culled
         self.frame_data = frame.frame_data.copy()  # (its DISTANCE members change per run)
+        self.ubo = frame.resources.uniform_buffer("frame", self.frame_data)
+        self.bindings = Bindings()
         self.calls = 0
         self._pyramid = None
         self.program, self._ints = None, {}
@@ -58,29 +98,28 @@ class RunDraws:
             self._ints[name] = value
 
     def begin(self, program):
-        """Bind the frame's tables, data and pyramid to `program` (bound) again."""
+        """Bind the frame's tables, data and pyramid to `program` (bound), where another
+        program of the pass bound something else."""
         if program is not self.program:
             self._ints = {}
         self.program = program
-        frame, tables = self.frame, self.frame.tables
-        self._ubo = frame.resources.uniform_buffer("frame", self.frame_data)
-        program.uniform_block("frame", self._ubo)
-        program.uniform_sampler("tRecords", tables.records)
-        program.uniform_sampler("tCopies", tables.copies)
-        program.uniform_sampler("tFlags", tables.flags)
+        frame, tables, bind = self.frame, self.frame.tables, self.bindings
+        bind.block(program, "frame", self.ubo)
+        bind.sampler(program, "tRecords", tables.records)
+        bind.sampler(program, "tCopies", tables.copies)
+        bind.sampler(program, "tFlags", tables.flags)
         for level, texture in enumerate(self._pyramid or (tables.records,) * PYRAMID_LEVELS):
-            program.uniform_sampler(f"tPyramid{level}", texture)  # (unread without it)
-        program.image("counters", self._culled)
+            bind.sampler(program, f"tPyramid{level}", texture)  # (unread without it)
+        bind.image(program, "counters", self._culled)
         self._int("uLevels", frame.draws.levels)
         self._int("uCounterOffset", 0)
         self.set_tests(cull=False)
-        self._group = None
 
     def bind_pyramid(self, pyramid):
         """The pyramid the points are tested against (:func:`reduce_depth`)."""
         self._pyramid = pyramid
         for level, texture in enumerate(pyramid):
-            self.program.uniform_sampler(f"tPyramid{level}", texture)
+            self.bindings.sampler(self.program, f"tPyramid{level}", texture)
 
     def set_tests(self, cull, pages=False, points=False):
         """Cull points off the screen and beyond the far plane (`cull`), those of pages the
@@ -93,22 +132,22 @@ class RunDraws:
         """The points of slice `slice` of `slices` of each page of `run`'s records (a
         :class:`~...core.frame.Run`): with one slice, every point."""
         group = self.frame.groups[run.plan]
-        if group is not self._group:
-            self._bind_group(group)
+        self._bind_group(group)
+        bind, program = self.bindings, self.program
         if run.slot == OVERVIEW:
             overview = group.pages.overview
             # the coarsest level has no parents: it stands in for its own
             self._int("uTexWidth", overview.width)
-            _bind_textures(self.program, overview.points, overview.points, overview.colours,
+            _bind_textures(bind, program, overview.points, overview.points, overview.colours,
                            overview.colours)
             points, ordered, parents = 1, False, 1
         else:
             gpu_page = (group.pages.wholes[WHOLE - run.slot] if run.slot <= WHOLE
                         else group.pages.slots[run.slot])
             self._int("uTexWidth", gpu_page.width)
-            _bind_textures(self.program, gpu_page.points, gpu_page.parents, gpu_page.colours,
-                           gpu_page.parent_colours)
-            self.program.uniform_sampler("tOrder", gpu_page.order)
+            _bind_textures(bind, program, gpu_page.points, gpu_page.parents,
+                           gpu_page.colours, gpu_page.parent_colours)
+            bind.sampler(program, "tOrder", gpu_page.order)
             points, ordered, parents = gpu_page.count, True, gpu_page.parent_count
         count = -(-points // slices)  # points of a slice
         if count * slice >= points:
@@ -124,7 +163,7 @@ class RunDraws:
         if lod.mode == "DISTANCE":  # how many levels above the basic level the run holds
             FRAME_DATA.set(self.frame_data, "level_offset", run.level - lod.basic_level)
             with CLOCK.call():
-                self._ubo.update(self.frame_data)
+                self.ubo.update(self.frame_data)
         per_record = count * max(run.block_pages, 1)  # points of a record's slice
         per_draw = max(1, MAX_INSTANCES // max(per_record, 1))
         self._int("uCount", count)
@@ -137,22 +176,20 @@ class RunDraws:
             self.calls += 1
 
     def _bind_group(self, group):
-        self._group = group
         lod = group.plan.item.lod
-        self.program.uniform_sampler("tInstances", group.pages.instances)
-        self.program.uniform_sampler("tStored", group.pages.stored)
-        self.program.uniform_sampler("tBlocks", group.pages.block_table(group.plan.blocks))
+        _bind_tables(self.bindings, self.program, group)  # (the page test binds its own)
         self._int("uBlendByDistance", int(lod.mode == "DISTANCE"))
         if lod.mode == "DISTANCE":
             FRAME_DATA.set(self.frame_data, "distance_band", _distance_band(lod))
 
 
-def reduce_depth(frame):
+def reduce_depth(frame, bindings):
     """
     The farthest depth drawn so far, reduced on the GPU to the levels of the pyramid that
     occlusion culling tests against (:class:`~...core.occlusion.DepthPyramid`): the finest
     over every DEPTH_TEXEL² pixels, each next over every PYRAMID_FACTOR² texels of the one
-    before. Nothing is read back. Leaves its own GPU state.
+    before. Nothing is read back. Leaves its own GPU state; binds through `bindings` (a
+    :class:`Bindings`).
 
     Returns
     -------
@@ -165,33 +202,46 @@ def reduce_depth(frame):
     gpu.state.depth_test_set("NONE")
     gpu.state.depth_mask_set(False)
     gpu.state.blend_set("NONE")
-    source, size, factor, levels = frame.targets["depth"], (frame.width, frame.height), \
-        DEPTH_TEXEL, []
-    for level in range(PYRAMID_LEVELS):
-        size = (-(-size[0] // factor), -(-size[1] // factor))
-        target = frame.targets.texture(f"pyramid_{level}", size, "R32F")
-        with _frame_buffer(frame, target).bind():
+    program.bind()
+    source = frame.targets["depth"]
+    levels = _pyramid_levels(frame)
+    for (target, frame_buffer, size), factor in zip(
+            levels, (DEPTH_TEXEL,) + (PYRAMID_FACTOR,) * (PYRAMID_LEVELS - 1)):
+        with frame_buffer.bind():
             gpu.state.viewport_set(0, 0, *size)
-            program.bind()
-            program.uniform_sampler("tDepth", source)
+            bindings.sampler(program, "tDepth", source)
             program.uniform_int("uFactor", factor)
             with CLOCK.call():
                 frame.resources.fullscreen_triangle.draw(program)
-        levels.append(target)
-        source, factor = target, PYRAMID_FACTOR
-    return tuple(levels)
+        source = target
+    return tuple(target for target, _, _ in levels)
 
 
-def test_pages(frame, pyramid, runs):
+def _pyramid_levels(frame):
+    """The pyramid's targets, each with its frame buffer and size (made on the frame's first
+    reduction)."""
+    if frame.pyramid is None:
+        size, factor, levels = (frame.width, frame.height), DEPTH_TEXEL, []
+        for level in range(PYRAMID_LEVELS):
+            size = (-(-size[0] // factor), -(-size[1] // factor))
+            target = frame.targets.texture(f"pyramid_{level}", size, "R32F")
+            levels.append((target, _frame_buffer(frame, target), size))
+            factor = PYRAMID_FACTOR
+        frame.pyramid = tuple(levels)
+    return frame.pyramid
+
+
+def test_pages(frame, pyramid, runs, draws):
     """
     The page test of the records of `runs` (those of one band) against the pyramid of the
     bands before it: each record's flag (:attr:`~..tables.FrameTables.flags`), one for each
     page of a block's, says whether its page's box may show. One draw of points per group's
-    runs (whose records follow each other). Leaves its own GPU state.
+    runs (whose records follow each other). Leaves its own GPU state; binds through the
+    :class:`RunDraws` `draws` of the pass, and reads its uniform block.
     """
     import gpu
 
-    tables = frame.tables
+    tables, bind = frame.tables, draws.bindings
     flags = tables.flags
     program = shaders.program(shaders.PAGE_TEST)
     gpu.state.depth_test_set("NONE")
@@ -201,19 +251,16 @@ def test_pages(frame, pyramid, runs):
     with _frame_buffer(frame, flags).bind():
         gpu.state.viewport_set(0, 0, flags.width, flags.height)
         program.bind()
-        program.uniform_block("frame", frame.resources.uniform_buffer("frame",
-                                                                      frame.frame_data))
-        program.uniform_sampler("tRecords", tables.records)
-        program.uniform_sampler("tCopies", tables.copies)
+        bind.block(program, "frame", draws.ubo)
+        bind.sampler(program, "tRecords", tables.records)
+        bind.sampler(program, "tCopies", tables.copies)
         for level, texture in enumerate(pyramid):
-            program.uniform_sampler(f"tPyramid{level}", texture)
+            bind.sampler(program, f"tPyramid{level}", texture)
         program.uniform_int("uFlagsSize", (flags.width, flags.height))
         for plan in sorted({run.plan for run in runs}):
             mine = [run for run in runs if run.plan == plan]
             group = frame.groups[plan]
-            program.uniform_sampler("tInstances", group.pages.instances)
-            program.uniform_sampler("tStored", group.pages.stored)
-            program.uniform_sampler("tBlocks", group.pages.block_table(group.plan.blocks))
+            _bind_tables(bind, program, group)
             # a point per page of a block's record (the plan's records may be blocks')
             pages = BLOCK_PAGES if group.plan.blocks is not None else 1
             program.uniform_int("uBlockPages", pages if pages > 1 else 0)
@@ -245,8 +292,15 @@ def _distance_band(lod):
     return (lod.distance_threshold - tolerance, 2 * tolerance)
 
 
-def _bind_textures(program, points, parents, colours, parent_colours):
-    program.uniform_sampler("tPoints", points)
-    program.uniform_sampler("tParents", parents)
-    program.uniform_sampler("tColors", colours)
-    program.uniform_sampler("tParentColors", parent_colours)
+def _bind_textures(bindings, program, points, parents, colours, parent_colours):
+    bindings.sampler(program, "tPoints", points)
+    bindings.sampler(program, "tParents", parents)
+    bindings.sampler(program, "tColors", colours)
+    bindings.sampler(program, "tParentColors", parent_colours)
+
+
+def _bind_tables(bindings, program, group):
+    """A group's tables: its data set's instances, stored pages and blocks."""
+    bindings.sampler(program, "tInstances", group.pages.instances)
+    bindings.sampler(program, "tStored", group.pages.stored)
+    bindings.sampler(program, "tBlocks", group.pages.block_table(group.plan.blocks))

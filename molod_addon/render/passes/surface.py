@@ -32,7 +32,7 @@ from ...core import surface as model
 from ...core.styles import STYLES
 from .. import shaders
 from ..gpu_clock import CLOCK
-from .points import RunDraws, reduce_depth
+from .points import Bindings, RunDraws, reduce_depth
 
 __all__ = ["SurfacePass", "ENTRY_BYTES", "INITIAL_CAPACITY"]
 
@@ -65,7 +65,7 @@ class SurfacePass:
         limit = capacity_limit([group.plan.item.gpu_budget_mb for group in groups])
         capacity = min(max(self._capacity, INITIAL_CAPACITY), limit)
         # what hides a sphere of influence: the spheres drawn (on the GPU, not read back)
-        spheres = reduce_depth(frame)
+        spheres = reduce_depth(frame, Bindings())
         while True:
             entries, longest = self._build_lists(frame, runs, capacity, spheres)
             if entries <= capacity or capacity >= limit:
