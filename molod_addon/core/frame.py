@@ -451,23 +451,49 @@ def nearest_depth(plan):
             nearest = min(nearest, float(near.min()))
     if not len(selection):
         return nearest
+    # Only the entries whose atoms' box (its depth known: selection.near) lies near the
+    # nearest one's can hold the nearest box (a crowd has 10^5 entries, a few of them
+    # such): each side of an entry's box, grown, lies within `apart` Å of its atoms' box, so
+    # their nearest depths differ by at most apart·|axis| (|axis|: the most a copy's view
+    # depth changes per Å along the three axes together), and an entry whose atoms lie
+    # 2·apart·|axis| behind the nearest atoms (clamped at 0, as their depths are) is behind
+    # that entry's box.
+    apart = _box_apart(dataset, plan.blocks) + max(reach - 1, 0.0) * _largest_sphere(dataset)
+    axis = np.abs(plan.model_views[:, 2, :3]).sum(axis=1).max()
+    index = np.flatnonzero(selection.near <= selection.near.min() + 2 * apart * axis)
+    pages, copy, block = (a.take(index) for a in (selection.pages, selection.copy,
+                                                  selection.block))
     # the boxes where the pages are placed (a copy's encloses it: never farther than it),
     # or the blocks', under each entry's copy
-    blocked = selection.block >= 0
-    low = dataset.box_min[selection.pages].astype(np.float64)
-    high = dataset.box_max[selection.pages].astype(np.float64)
+    blocked = block >= 0
+    low = dataset.box_min[pages].astype(np.float64)
+    high = dataset.box_max[pages].astype(np.float64)
     if blocked.any():
-        low[blocked] = plan.blocks.low[selection.block[blocked]]
-        high[blocked] = plan.blocks.high[selection.block[blocked]]
-    rows = plan.model_views[selection.copy, 2]  # the view depth is -(row . (p, 1))
+        low[blocked] = plan.blocks.low[block[blocked]]
+        high[blocked] = plan.blocks.high[block[blocked]]
+    rows = plan.model_views[copy, 2]  # the view depth is -(row . (p, 1))
     near = (-(np.einsum("ni,ni->n", (low + high) / 2, rows[:, :3]) + rows[:, 3])
             - np.einsum("ni,ni->n", (high - low) / 2, np.abs(rows[:, :3])))
     if reach != 1.0:  # each box grown by a margin on every side, nearer by it times |axis|
-        pages = selection.pages
         margin = (reach - 1) * (dataset.box_max[pages] - dataset.box_min[pages]).min(axis=1) / 2
-        axis = np.abs(plan.model_views[selection.copy, 2, :3]).sum(axis=1)
-        near = near - margin * axis
+        near = near - margin * np.abs(rows[:, :3]).sum(axis=1)
     return min(nearest, float(near.min()))
+
+
+_APART = weakref.WeakKeyDictionary()
+
+
+def _box_apart(dataset, blocks):
+    """The most (Å) a side of a page's box, or of a block's of `blocks` (None: none), lies
+    from the same side of its atoms' box, over the data set (the pages' made once)."""
+    if dataset not in _APART:
+        _APART[dataset] = float(max(
+            np.abs(dataset.box_min - dataset.level_box_min[:, 0]).max(initial=0.0),
+            np.abs(dataset.box_max - dataset.level_box_max[:, 0]).max(initial=0.0)))
+    if blocks is None:
+        return _APART[dataset]
+    return max(_APART[dataset], float(np.abs(blocks.low - blocks.atoms_low).max(initial=0.0)),
+               float(np.abs(blocks.high - blocks.atoms_high).max(initial=0.0)))
 
 
 def _largest_sphere(dataset):
