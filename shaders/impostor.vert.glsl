@@ -1,5 +1,7 @@
-/* Sphere impostors. One instanced 4-vertex strip per point; the point, its parent in the next
- * coarser level and both colours are fetched from textures. Blending (thesis 4.2): children
+/* Sphere impostors. One instanced 4-vertex strip per point, or with uSprites one point sprite
+ * per point drawn without instances (i below is then the vertex: core/sprites.py says where
+ * a sprite draws what the strip would); the point, its parent in the next coarser level and
+ * both colours are fetched from textures. Blending (thesis 4.2): children
  * migrate to their parent and shrink to nothing, the heir grows to the parent's radius.
  *
  * One draw places every entry of a run (core/frame.py frame_draws: the copies of a stored page
@@ -23,7 +25,8 @@
  *
  * The strip covers the exact screen-space bounds of the perspective-projected sphere
  * (M. Mara, M. McGuire, "2D Polyhedral Bounds of a Clipped, Perspective-Projected 3D Sphere",
- * JCGT 2013), so the fragment shader can trace the true sphere. */
+ * JCGT 2013), and the sprite a square around them, so the fragment shader can trace the true
+ * sphere. */
 
 ivec2 texel_of(int index)
 {
@@ -48,18 +51,26 @@ vec2 box_bounds(float centre_axis, float near, float far, float r)
   return vec2(min(low.x, low.y), max(high.x, high.y));
 }
 
+/* The point this vertex is of: its instance's, or a sprite's own (uSprites: one vertex a
+ * point, drawn without instances). */
+int point_index()
+{
+  return uSprites != 0 ? gl_VertexID : gpu_InstanceIndex;
+}
+
 /* Not drawn: outside the clip volume. */
 void skip()
 {
   gl_Position = vec4(2.0, 2.0, 2.0, 1.0);
+  gl_PointSize = 1.0;
 }
 
 /* Not drawn, as hidden: counted for copy `copy` (once per point, by its first vertex). */
 void cull(int copy)
 {
-  if (gl_VertexID == 0) {
+  if (uSprites != 0 || gl_VertexID == 0) {
     int counter = ((uCounterOffset + copy * uLevels + uLevel) * COUNTER_LANES
-                   + (gpu_InstanceIndex & (COUNTER_LANES - 1)));
+                   + (point_index() & (COUNTER_LANES - 1)));
     imageAtomicAdd(counters, ivec2(counter % TABLE_WIDTH, counter / TABLE_WIDTH), 1u);
   }
   skip();
@@ -67,7 +78,7 @@ void cull(int copy)
 
 void main()
 {
-  int instance = gpu_InstanceIndex;
+  int instance = point_index();
   int pages_per_record = max(uBlockPages, 1);
   int record = uRecordOffset + instance / (uCount * pages_per_record);
   int place_in_order = uSlice * uCount + instance % uCount;
@@ -231,4 +242,17 @@ void main()
   vColor = vec4(vColor.rgb * tint, 1.0);
   /* keep the strip between the clip planes: the fragment shader writes the true depth */
   gl_Position = vec4(ndc.xy, clamp(ndc.z, -0.999999, 0.999999), 1.0);
+  if (uSprites != 0) {
+    /* a square around the rectangle's part on the screen, a pixel wider: its centre lies on
+     * the screen, where a point is not clipped (core/sprites.py keeps it within
+     * SPRITE_PIXELS) */
+    vec4 shown = vec4(max(bounds.xy, vec2(-1.0)), min(bounds.zw, vec2(1.0)));
+    if (any(greaterThanEqual(shown.xy, shown.zw))) {
+      skip(); /* (as the strip would be clipped) */
+      return;
+    }
+    vec2 extent = (shown.zw - shown.xy) * 0.5 * frame.viewport.zw;
+    gl_PointSize = max(extent.x, extent.y) + 1.0;
+    gl_Position.xy = (shown.xy + shown.zw) * 0.5;
+  }
 }

@@ -29,6 +29,7 @@ from ._preprocess import unpack_points
 from .occlusion import MAX_BANDS, axis_orders, depth_layers, tile_size
 from .page_cache import CachePlan, PageCache
 from .selection import CopySelection, select_copies
+from .sprites import sprite_scales
 from .styles import DEFAULT_STYLE, STYLES
 from .surface import DEFAULT_SHARPNESS
 from .wholes import copy_centre, whole_levels
@@ -704,6 +705,9 @@ class Run:
     block_pages : int
         0 where each record is a page's, else :data:`~.blocks.BLOCK_PAGES`: each is a
         block's, whose pages the vertex stage walks.
+    sprite_scale : float
+        The largest :func:`~.sprites.sprite_scales` of its records: whether its points may
+        be drawn as sprites (:func:`~.sprites.sprite_limit`).
     """
 
     plan: int
@@ -713,6 +717,7 @@ class Run:
     first: int
     n: int
     block_pages: int = 0
+    sprite_scale: float = np.inf
 
 
 def _packed_tints(items):
@@ -763,7 +768,7 @@ def frame_draws(plans, projection, width, height):
         part["band"] = np.full(len(part["copy"]), -1, np.int64)
         parts.append(part)
     entries = _joined(parts, ("centre", "blend", "first", "copy", "instance", "stored", "slot",
-                              "level", "group", "band", "blocked"))
+                              "level", "group", "band", "blocked", "sprite_scale"))
     n = len(entries["copy"]) if entries else 0
     records = np.zeros((n, RECORD_TEXELS, 4), np.float32)
     if not n:
@@ -795,11 +800,13 @@ def frame_draws(plans, projection, width, height):
     first = order[bounds[:-1]]  # each run's first entry, in plan order
     starts = np.cumsum([0] + [len(part["copy"]) for part in parts])
     plan_of = np.searchsorted(starts, first, side="right") - 1
+    sprite_scale = np.maximum.reduceat(entries["sprite_scale"].take(order), bounds[:-1])
     runs = [Run(int(plan), int(slot), int(level), int(layer), int(a), int(b - a),
-                BLOCK_PAGES * int(blocked))
-            for plan, slot, level, layer, a, b, blocked in zip(
+                BLOCK_PAGES * int(blocked), float(scale))
+            for plan, slot, level, layer, a, b, blocked, scale in zip(
                 plan_of, entries["slot"][first], entries["level"][first],
-                entries["band"][first], bounds[:-1], bounds[1:], entries["blocked"][first])]
+                entries["band"][first], bounds[:-1], bounds[1:], entries["blocked"][first],
+                sprite_scale)]
     bands = int(entries["band"].max()) + 1 if occluding else 0
     return FrameDraws(records, copies, runs, copy_base[:-1].tolist(), levels, bands,
                       selected.reshape(len(copies), levels))
@@ -823,12 +830,18 @@ def _plan_records(plan, base, projection, width, height):
     blocked = selection.block >= 0
     instance = dataset.page_instance.take(selection.pages)
     instance[blocked] = BLOCK_BIT | selection.block[blocked]
+    # the nearest a sphere's centre may lie: its box's, within `apart` Å of its atoms'
+    # (nearest_depth)
+    axis = np.abs(plan.model_views[:, 2, :3]).sum(axis=1).take(selection.copy)
+    nearest = selection.near - _box_apart(dataset, plan.blocks) * axis
     part = dict(centre=centre, blend=plan.drawn_blends(level),
                 first=np.where(plan.slotted | blocked, 0, selection.pages),
                 copy=base + selection.copy, instance=instance,
                 stored=dataset.stored_page.take(selection.pages), slot=slot, level=level,
                 points=plan.points_of(level), near=selection.near, far=selection.far,
-                blocked=blocked.astype(np.int64))
+                blocked=blocked.astype(np.int64),
+                sprite_scale=sprite_scales(nearest, selection.scale.take(selection.copy),
+                                           projection))
     if pixels is not None:
         part["pixels"] = pixels
     whole = np.flatnonzero(selection.whole >= 0)
@@ -847,10 +860,22 @@ def _plan_records(plan, base, projection, width, height):
         copy=base + whole, instance=np.full(len(whole), dataset.n_instances),
         stored=n_stored + above, slot=WHOLE - above, level=np.full(len(whole), top),
         points=sizes[above], near=selection.copy_near[whole], far=selection.copy_far[whole],
-        blocked=np.zeros(len(whole), np.int64))
+        blocked=np.zeros(len(whole), np.int64),
+        sprite_scale=sprite_scales(_wholes_nearest(dataset, model_views),
+                                   selection.scale.take(whole), projection))
     if pixels is not None:
         wholes["pixels"] = _pixels(wholes["centre"], projection, width, height)
     return {name: np.concatenate([part[name], wholes[name]]) for name in part}
+
+
+def _wholes_nearest(dataset, model_views):
+    """The nearest view depth the centre of a copy's sphere drawn whole may reach, at any
+    level above the page, for the copies of `model_views`: the nearest of the box around
+    every such sphere (view units, (n,))."""
+    levels = whole_levels(dataset)
+    low = np.min([level.low for level in levels], axis=0) + copy_centre(dataset)
+    high = np.max([level.high for level in levels], axis=0) + copy_centre(dataset)
+    return box_view_depth(low[None], high[None], model_views)[0][:, 0]
 
 
 def _joined(parts, names):
@@ -1012,6 +1037,8 @@ class FrameStats:
     draw_calls : int
         Draws of points by the impostor pass: each draws every copy of a stored page held
         at one level (or their blocks of one depth band), or every sphere of the overview.
+    sprite_draw_calls : int
+        Those of the impostor pass that drew point sprites (:mod:`.sprites`).
     pages_visible, pages_resident, pages_uploaded, pages_overflow : int
         Pages inside the view, in GPU slots, uploaded this frame, drawn coarsest for want
         of a slot.
@@ -1055,6 +1082,7 @@ class FrameStats:
     points_occluded: int = 0
     occlusion_passes: int = 0
     draw_calls: int = 0
+    sprite_draw_calls: int = 0
     pages_total: int = 0
     pages_visible: int = 0
     pages_resident: int = 0
@@ -1113,7 +1141,8 @@ class FrameStats:
 #: What a frame has as a whole rather than per item: its time, its CPU time and waits, its
 #: draw calls and occlusion passes (a group of copies is drawn together), and its surface
 #: lists.
-FRAME_KEYS = ("frame_ms", "plan_ms", "gpu_waits", "draw_calls", "occlusion_passes") + tuple(
+FRAME_KEYS = ("frame_ms", "plan_ms", "gpu_waits", "draw_calls", "sprite_draw_calls",
+              "occlusion_passes") + tuple(
     f.name for f in fields(FrameStats) if f.name.startswith("surface_"))
 #: What the items' statistics add up to in the frame's.
 _COUNTS = tuple(f.name for f in fields(FrameStats) if f.type is int and f.name not in FRAME_KEYS)

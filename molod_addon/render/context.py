@@ -10,7 +10,11 @@ import numpy as np
 
 from .gpu_clock import CLOCK
 
-__all__ = ["DrawnGroup", "FrameContext", "FrameResources"]
+__all__ = ["DrawnGroup", "FrameContext", "FrameResources", "SPRITE_BATCH"]
+
+#: Most points of the batch point sprites are drawn from (8 bytes each): a draw of more is
+#: split.
+SPRITE_BATCH = 1 << 22
 
 
 @dataclass
@@ -102,13 +106,14 @@ class FrameContext:
 
 class FrameResources:
     """GPU objects made once and reused by every frame: the corner quad of instanced
-    impostors, the full-screen triangle of screen passes, the point of instanced points
-    (the page test's), and uniform buffers by name."""
+    impostors, the points of impostors drawn as sprites, the full-screen triangle of screen
+    passes, the point of instanced points (the page test's), and uniform buffers by name."""
 
     def __init__(self):
         self._quad = None
         self._triangle = None
         self._point = None
+        self._sprites = None  # (points, batch)
         self._uniform_buffers = {}
 
     @property
@@ -117,6 +122,16 @@ class FrameResources:
             self._quad = _vertex_batch("TRI_STRIP", "aCorner",
                                        [(-1, -1), (1, -1), (-1, 1), (1, 1)])
         return self._quad
+
+    def sprite_points(self, count):
+        """A batch of at least `count` points (at most :data:`SPRITE_BATCH`; made larger as
+        asked) that the vertex stage places itself: what point sprites are drawn from, one
+        vertex a point."""
+        if self._sprites is None or self._sprites[0] < count:
+            size = min(max(1 << 16, 1 << (int(count) - 1).bit_length()), SPRITE_BATCH)
+            self._sprites = (size, _vertex_batch("POINTS", "aCorner",
+                                                 np.zeros((size, 2), np.float32)))
+        return self._sprites[1]
 
     @property
     def fullscreen_triangle(self):

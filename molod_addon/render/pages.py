@@ -13,6 +13,7 @@ Python.
 import numpy as np
 
 from ..core.blocks import block_texels
+from ..core.sprites import largest_radius
 from ..core.frame import (BYTES_PER_POINT, Residency, instance_texels, overview_arrays,
                           page_colours, stored_page_texels, whole_arrays)
 from ..core.wholes import whole_levels
@@ -55,6 +56,8 @@ class GpuPage:
         self.recolour(arrays.colours, arrays.parent_colours)
         self.order = word_texture(arrays.order, self.width)
         self.nbytes = arrays.nbytes
+        # (a blending point's radius lies between its own and its parent's, at most its own)
+        self.largest_radius = largest_radius(arrays.points)
 
     def recolour(self, colours, parent_colours):
         """Replace the colour textures (the points stay)."""
@@ -72,6 +75,7 @@ class Overview:
         self.points = _point_texture(points, self.width)
         self.colours = word_texture(self._words, self.width)
         self.nbytes = BYTES_PER_POINT * len(points)
+        self.largest_radius = largest_radius(points)
 
         self._stale = np.zeros(len(points), bool)  # spheres of an earlier colouring
 

@@ -92,7 +92,7 @@ IMPOSTOR = ProgramSpec(
                     ("INT", "uRecordOffset"), ("INT", "uCull"), ("INT", "uTestPages"),
                     ("INT", "uTestPoints"), ("INT", "uLevel"), ("INT", "uLevels"),
                     ("INT", "uCounterOffset"), ("INT", "uBlockPages"), ("INT", "uOverview"),
-                    ("INT", "uParentPoints")),
+                    ("INT", "uParentPoints"), ("INT", "uSprites")),
     images=((0,) + _COUNTERS,),
     fragment_out=_GBUFFER_OUT,
     # the radius code of preprocess.pointcode, so that the shader decodes what was encoded

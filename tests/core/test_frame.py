@@ -11,7 +11,8 @@ from molod_addon.core.lod import LodSettings
 
 # the keys `python -m molod_addon render --stats` documents (docs/command-line.md), in this order
 STATS_KEYS = ["points_total", "points_drawn", "points_drawn_per_level", "points_selected",
-              "points_occluded", "occlusion_passes", "draw_calls", "pages_total", "pages_visible",
+              "points_occluded", "occlusion_passes", "draw_calls", "sprite_draw_calls",
+              "pages_total", "pages_visible",
               "pages_resident", "pages_uploaded", "pages_overflow", "records", "pages_recoloured",
               "gpu_bytes", "slots",
               "surface_entries", "surface_capacity", "surface_overflow", "surface_max_list",

@@ -57,8 +57,10 @@ class ImpostorPass:
                     drawn = True
                     stats.occlusion_passes += int(occluding)
             stats.draw_calls += draws.calls
+            stats.sprite_draw_calls += draws.sprite_calls
             gpu.state.depth_test_set("NONE")
             gpu.state.depth_mask_set(False)
+            gpu.state.program_point_size_set(False)
 
     @staticmethod
     def _begin(frame):
@@ -70,6 +72,7 @@ class ImpostorPass:
         gpu.state.depth_test_set("LESS")
         gpu.state.depth_mask_set(True)
         gpu.state.blend_set("NONE")
+        gpu.state.program_point_size_set(True)  # (for the sprites)
         program = shaders.program(shaders.IMPOSTOR)
         program.bind()
         return program

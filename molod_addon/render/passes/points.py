@@ -9,7 +9,9 @@ nothing here reads back.
 from ...core.blocks import BLOCK_PAGES
 from ...core.frame import OVERVIEW, WHOLE
 from ...core.occlusion import DEPTH_TEXEL, PYRAMID_FACTOR, PYRAMID_LEVELS
+from ...core.sprites import sprite_limit
 from .. import shaders
+from ..context import SPRITE_BATCH
 from ..gpu_clock import CLOCK
 from ..uniforms import FRAME_DATA
 
@@ -58,7 +60,8 @@ class RunDraws:
     The draws of runs with a bound program of the impostor vertex stage (the impostor
     pass's, or the surface lists'): sets the frame's tables and data, then per run the
     textures of its slot (or of the overview) and its group's tables, and draws every point
-    of its records in one instanced draw. Textures, images and the uniform buffer are bound
+    of its records in one draw: of point sprites where its points allow them
+    (:mod:`...core.sprites`), else of an instanced quad each. Textures, images and the uniform buffer are bound
     through :attr:`bindings`, only where they change, and so are the page test's and the
     depth reduction's in the same pass. An integer uniform keeps its value in its program
     (it is the program's state, not the context's): it is set only when it changes.
@@ -75,6 +78,8 @@ class RunDraws:
     ----------
     calls : int
         Draws issued.
+    sprite_calls : int
+        Those of point sprites.
     bindings : Bindings
         What the pass holds bound.
     ubo : GPUUniformBuf
@@ -87,6 +92,8 @@ class RunDraws:
         self.ubo = frame.resources.uniform_buffer("frame", self.frame_data)
         self.bindings = Bindings()
         self.calls = 0
+        self.sprite_calls = 0
+        self._sprite_limit = sprite_limit(frame.projection, frame.width, frame.height)
         self._pyramid = None
         self.program, self._ints = None, {}
         self.begin(program)
@@ -128,9 +135,10 @@ class RunDraws:
         self._int("uTestPages", int(pages))
         self._int("uTestPoints", int(points))
 
-    def draw(self, run, slice=0, slices=1):
+    def draw(self, run, slice=0, slices=1, reach=1.0):
         """The points of slice `slice` of `slices` of each page of `run`'s records (a
-        :class:`~...core.frame.Run`): with one slice, every point."""
+        :class:`~...core.frame.Run`): with one slice, every point; each drawn `reach` times
+        its radius (the surface's spheres of influence)."""
         group = self.frame.groups[run.plan]
         self._bind_group(group)
         bind, program = self.bindings, self.program
@@ -140,7 +148,7 @@ class RunDraws:
             self._int("uTexWidth", overview.width)
             _bind_textures(bind, program, overview.points, overview.points, overview.colours,
                            overview.colours)
-            points, ordered, parents = 1, False, 1
+            points, ordered, parents, largest = 1, False, 1, overview.largest_radius
         else:
             gpu_page = (group.pages.wholes[WHOLE - run.slot] if run.slot <= WHOLE
                         else group.pages.slots[run.slot])
@@ -149,6 +157,7 @@ class RunDraws:
                            gpu_page.colours, gpu_page.parent_colours)
             bind.sampler(program, "tOrder", gpu_page.order)
             points, ordered, parents = gpu_page.count, True, gpu_page.parent_count
+            largest = gpu_page.largest_radius
         count = -(-points // slices)  # points of a slice
         if count * slice >= points:
             return  # (a page of one point has one slice)
@@ -164,16 +173,23 @@ class RunDraws:
             FRAME_DATA.set(self.frame_data, "level_offset", run.level - lod.basic_level)
             with CLOCK.call():
                 self.ubo.update(self.frame_data)
+        sprites = largest * reach * run.sprite_scale <= self._sprite_limit
+        self._int("uSprites", int(sprites))
         per_record = count * max(run.block_pages, 1)  # points of a record's slice
-        per_draw = max(1, MAX_INSTANCES // max(per_record, 1))
+        per_draw = max(1, (SPRITE_BATCH if sprites else MAX_INSTANCES) // max(per_record, 1))
         self._int("uCount", count)
         for start in range(run.first, run.first + run.n, per_draw):
             self._int("uRecordOffset", start)
+            drawn = min(per_draw, run.first + run.n - start) * per_record
             with CLOCK.call():
-                self.frame.resources.corner_quad.draw_instanced(
-                    self.program, instance_start=0,
-                    instance_count=min(per_draw, run.first + run.n - start) * per_record)
+                if sprites:
+                    self.frame.resources.sprite_points(drawn).draw_range(
+                        self.program, elem_start=0, elem_count=drawn)
+                else:
+                    self.frame.resources.corner_quad.draw_instanced(
+                        self.program, instance_start=0, instance_count=drawn)
             self.calls += 1
+            self.sprite_calls += int(sprites)
 
     def _bind_group(self, group):
         lod = group.plan.item.lod

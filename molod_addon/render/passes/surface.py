@@ -107,6 +107,7 @@ class SurfacePass:
             gpu.state.depth_test_set("LESS_EQUAL")
             gpu.state.depth_mask_set(False)
             gpu.state.blend_set("NONE")
+            gpu.state.program_point_size_set(True)  # (for the sprites)
             program.bind()
             for name, image in (("heads", heads), ("counter", self._counter),
                                 ("counts", counts), ("nodeLinks", links),
@@ -121,11 +122,13 @@ class SurfacePass:
                 # counts it; points whose spheres of influence lie behind the spheres over
                 # all they cover would push nothing (the early depth test rejects each of
                 # their fragments): with occlusion culling they are skipped
-                program.uniform_float("uInfluenceScale", STYLES[self.style].reach_in_radii(item))
+                reach = STYLES[self.style].reach_in_radii(item)
+                program.uniform_float("uInfluenceScale", reach)
                 program.uniform_float("uSharpness", float(item.sharpness))
                 draws.set_tests(cull=item.occlusion, points=item.occlusion)
-                draws.draw(run)
+                draws.draw(run, reach=reach)
             gpu.state.depth_test_set("NONE")
+            gpu.state.program_point_size_set(False)
         with CLOCK.call():
             gpu.compute.dispatch(shaders.program(shaders.BARRIER), 1, 1, 1)
         with CLOCK.readback():
