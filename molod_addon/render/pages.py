@@ -40,6 +40,12 @@ class GpuPage:
     ----------
     arrays : PageArrays
 
+    Attributes
+    ----------
+    largest_radius : float
+        Å, of its points and their parents: whether they may be drawn as sprites
+        (:mod:`~..core.sprites`).
+
     Raises
     ------
     RuntimeError
@@ -56,8 +62,9 @@ class GpuPage:
         self.recolour(arrays.colours, arrays.parent_colours)
         self.order = word_texture(arrays.order, self.width)
         self.nbytes = arrays.nbytes
-        # (a blending point's radius lies between its own and its parent's, at most its own)
-        self.largest_radius = largest_radius(arrays.points)
+        # (a blending point's radius lies between its own and its parent's)
+        self.largest_radius = max(largest_radius(arrays.points),
+                                  largest_radius(arrays.parents))
 
     def recolour(self, colours, parent_colours):
         """Replace the colour textures (the points stay)."""
@@ -67,7 +74,7 @@ class GpuPage:
 
 class Overview:
     """The coarsest level of every page, indexed by page: what pages without a slot are
-    drawn with."""
+    drawn with (`largest_radius`: Å, of its spheres, as :class:`GpuPage`'s)."""
 
     def __init__(self, dataset, colouring):
         points, self._words = overview_arrays(dataset, colouring)
