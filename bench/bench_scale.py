@@ -304,8 +304,10 @@ def _reference(instanced, grid, stem, timeout):
                "--colour", "chain", "--grid", str(grid), "--camera-from", str(camera),
                "--lod", "0", "--supersampling", str(supersampling), "--gpu-budget-mb", "2000"]
     row = {"reference": f"level 0, {supersampling}x{supersampling} supersampled"}
-    made = Path(f"{reference}.png")
-    if made.is_file() and made.stat().st_mtime > Path(instanced).stat().st_mtime:
+    made, made_stats = Path(f"{reference}.png"), Path(f"{reference}.json")
+    if (made.is_file() and made_stats.is_file()
+            and made.stat().st_mtime > Path(instanced).stat().st_mtime
+            and json.loads(made_stats.read_text())["camera"] == json.loads(camera.read_text())):
         pass  # the same camera and file: the reference of an earlier run
     else:
         try:
