@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 BUILD := build
 
-.PHONY: demo test test-fast bench-preprocess bench-render bench-surface bench-effects bench-colour bench-levels bench-stability bench-popping bench-scale bench-gpu bench-look extension gui-test clean
+.PHONY: demo test test-fast bench-preprocess bench-render bench-surface bench-effects bench-colour bench-levels bench-stability bench-popping bench-scale bench-scale-1080p bench-gpu bench-look extension gui-test clean
 
 $(STAMP): requirements.txt
 	rm -rf $(VENV)
@@ -104,6 +104,17 @@ bench-popping: $(STAMP)
 # difference) and lattices of 1M4X up to a billion atoms (--grid); CSV + PNG in bench/results.
 bench-scale: $(STAMP)
 	$(PY) bench/bench_scale.py --out bench/results
+
+# The lattices of bench-scale at 1920x1080, without converged references (they would take
+# hours on llvmpipe): scale_lattice_1920x1080*.csv and scale_1920x1080.png in bench/results.
+# About 35 min on 2 cores.
+bench-scale-1080p: $(STAMP)
+	$(PY) bench/bench_scale.py --out $(BUILD)/bench/scale-1080p --parts lattice \
+		--lattice-size 1920x1080 --reference-timeout 1
+	cp $(BUILD)/bench/scale-1080p/scale_lattice.csv bench/results/scale_lattice_1920x1080.csv
+	cp $(BUILD)/bench/scale-1080p/scale_lattice_summary.csv \
+		bench/results/scale_lattice_1920x1080_summary.csv
+	cp $(BUILD)/bench/scale-1080p/scale.png bench/results/scale_1920x1080.png
 
 # The viewport path's frames per second on a GPU (1920x1080): 1sva, 1M4X and the 64-copy
 # lattice of 1M4X, spheres and surface, with plan_ms and gpu_waits; gpu.csv in bench/results.

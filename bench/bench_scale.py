@@ -35,8 +35,9 @@ billion atoms.
 Writes ``scale_builds.csv``, ``scale_renders.csv``, ``scale_lattice.csv``,
 ``scale_lattice_summary.csv``, ``scale_culling.csv``, ``scale_crowd.csv``,
 ``scale_blocks.csv``, ``scale.png`` and ``scale_blocks.png`` to ``--out``; builds are cached
-in ``build/bench/scale``. Run with ``make bench-scale`` (``--parts`` runs some of the six). Frame times on this shared machine (Mesa llvmpipe, 2 cores) are noisy: compare
-within one run; points drawn and memory are the costs to read.
+in ``build/bench/scale``. Run with ``make bench-scale`` (``--parts`` runs some of the six).
+Frame times on this shared machine (Mesa llvmpipe, 2 cores) are noisy: compare within one
+run; points drawn and memory are the costs to read.
 """
 
 import argparse
@@ -468,58 +469,72 @@ def _inside_camera(cache, grid, low, high, size, name="lattice"):
 
 
 def chart(out):
-    """Frame time and points drawn against atoms in the scene (the lattice), and the builds
-    instanced against flattened."""
+    """Frame time and points drawn against atoms in the scene (the lattice), the builds
+    instanced against flattened, and culling: a panel for each of them whose CSV is in `out`
+    (a run of some parts into an empty ``--out`` charts what it ran)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    lattice, builds = read_csv(out / "scale_lattice.csv"), read_csv(out / "scale_builds.csv")
-    culling = read_csv(out / "scale_culling.csv")
-    figure, (ax_time, ax_build, ax_cull) = plt.subplots(
-        1, 3, figsize=(17, 4.5), gridspec_kw={"width_ratios": [1.2, 1.2, 0.8]})
+    panels = [(draw, read_csv(out / name), ratio) for draw, name, ratio in (
+        (_lattice_panel, "scale_lattice.csv", 1.2), (_builds_panel, "scale_builds.csv", 1.2),
+        (_culling_panel, "scale_culling.csv", 0.8)) if (out / name).is_file()]
+    if not panels:
+        return
+    figure, axes = plt.subplots(1, len(panels), squeeze=False,
+                                figsize=(17 * sum(p[2] for p in panels) / 3.2, 4.5),
+                                gridspec_kw={"width_ratios": [p[2] for p in panels]})
+    for ax, (draw, rows, _) in zip(axes[0], panels):
+        draw(ax, rows)
+    figure.tight_layout()
+    figure.savefig(out / "scale.png", dpi=110)
+
+
+def _lattice_panel(ax, lattice):
     for view, marker in (("full", "o"), ("inside", "s"), ("close", "^")):
         rows = [r for r in lattice if r["view"] == view]
         atoms = [float(r["points_total"]) for r in rows]
-        ax_time.loglog(atoms, [float(r["frame_ms"]) / 1000 for r in rows], marker=marker,
-                       label=f"{view}: frame time (s)")
-        ax_time.loglog(atoms, [float(r["points_drawn"]) / 1e7 for r in rows], marker=marker,
-                       linestyle=":", label=f"{view}: points drawn / 10⁷")
+        ax.loglog(atoms, [float(r["frame_ms"]) / 1000 for r in rows], marker=marker,
+                  label=f"{view}: frame time (s)")
+        ax.loglog(atoms, [float(r["points_drawn"]) / 1e7 for r in rows], marker=marker,
+                  linestyle=":", label=f"{view}: points drawn / 10⁷")
         if view == "full" and rows and "plan_ms" in rows[0]:
-            ax_time.loglog(atoms, [float(r["plan_ms"]) / 1000 for r in rows], marker=marker,
-                           linestyle="--", label="full: plan_ms (s)")
+            ax.loglog(atoms, [float(r["plan_ms"]) / 1000 for r in rows], marker=marker,
+                      linestyle="--", label="full: plan_ms (s)")
     size = f"{lattice[0].get('width', 480)}×{lattice[0].get('height', 270)}" if lattice else ""
     copies = ", ".join(sorted({r["copies"] for r in lattice}, key=int))
-    ax_time.set(xlabel="atoms in the scene", title="1M4X assembly 1, instanced, in lattices\n"
-                f"of {copies} copies (llvmpipe, {size})")
-    ax_time.legend(fontsize=8)
+    ax.set(xlabel="atoms in the scene", title="1M4X assembly 1, instanced, in lattices\n"
+           f"of {copies} copies (llvmpipe, {size})")
+    ax.legend(fontsize=8)
+
+
+def _builds_panel(ax, builds):
     labels = [f"{r['structure']}\n{r['kind']}" for r in builds]
     x = np.arange(len(builds))
     for offset, key, name in ((-0.27, "build_s", "build (s)"),
                               (0, "build_peak_mb", "build peak (MB / 10)"),
                               (0.27, "lod_mb", ".lod (MB / 10)")):
         scale = 1 if key == "build_s" else 10
-        ax_build.bar(x + offset, [float(r[key]) / scale for r in builds], 0.27, label=name)
-    ax_build.set_yscale("log")
-    ax_build.set_xticks(x, labels)
-    ax_build.set(title="builds, --jobs 2")
-    ax_build.legend(fontsize=8)
+        ax.bar(x + offset, [float(r[key]) / scale for r in builds], 0.27, label=name)
+    ax.set_yscale("log")
+    ax.set_xticks(x, labels)
+    ax.set(title="builds, --jobs 2")
+    ax.legend(fontsize=8)
+
+
+def _culling_panel(ax, culling):
     views = ["full", "inside", "close"]
     x = np.arange(len(views))
     for offset, method in ((-0.2, "hierarchy"), (0.2, "every box")):
         rows = {r["view"]: r for r in culling if r["method"] == method}
-        bars = ax_cull.bar(x + offset, [float(rows[v]["culling_ms"]) for v in views], 0.4,
-                           label=method)
-        ax_cull.bar_label(bars, [f"{int(rows[v]['boxes_tested']):,}" for v in views],
-                          fontsize=7)
-    ax_cull.set_xticks(x, views)
-    ax_cull.set(ylabel="ms per frame (labels: boxes tested)",
-                title="culling the 64-copy lattice\n(107,520 pages)")
-    ax_cull.legend(fontsize=8)
-    figure.tight_layout()
-    figure.savefig(out / "scale.png", dpi=110)
-
+        bars = ax.bar(x + offset, [float(rows[v]["culling_ms"]) for v in views], 0.4,
+                      label=method)
+        ax.bar_label(bars, [f"{int(rows[v]['boxes_tested']):,}" for v in views], fontsize=7)
+    ax.set_xticks(x, views)
+    ax.set(ylabel="ms per frame (labels: boxes tested)",
+           title="culling the 64-copy lattice\n(107,520 pages)")
+    ax.legend(fontsize=8)
 
 if __name__ == "__main__":
     main()

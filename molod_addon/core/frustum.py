@@ -9,7 +9,7 @@ import numpy as np
 
 __all__ = ["frustum_planes", "boxes_visible", "box_in_frustums", "boxes_in_frustums",
            "BoxHierarchy", "box_corners",
-           "box_view_depth", "pixels_per_unit", "with_near_plane", "FAN_OUT"]
+           "box_view_depth", "pixels_per_unit", "with_near_plane", "inverse", "FAN_OUT"]
 
 #: Children per node of a :class:`BoxHierarchy`.
 FAN_OUT = 64
@@ -333,3 +333,39 @@ def with_near_plane(projection, near):
         moved[2, 2], moved[2, 3] = -1.0, -2 * near
     scale = B / moved[2, 3]
     return moved, (float(scale), float((scale * (moved[2, 2] - 1) - A + 1) / 2))
+
+
+def inverse(matrix):
+    """
+    The inverse of a 4×4 matrix (a projection, a view), by Gauss–Jordan elimination with
+    partial pivoting in numpy's element-wise operations.
+
+    Not ``np.linalg.inv`` on the frame's path: that goes through LAPACK, whose OpenBLAS
+    worker threads wait for a core while a driver's threads draw (Mesa's llvmpipe
+    rasterises on every core), and a call took 0.6–1.4 ms of the frame's CPU time against
+    9 µs with the cores idle (``docs/benchmarks.md``).
+
+    Parameters
+    ----------
+    matrix : ndarray, shape=(4, 4)
+
+    Returns
+    -------
+    ndarray, dtype=float64, shape=(4, 4)
+
+    Raises
+    ------
+    ValueError
+        Where `matrix` is singular.
+    """
+    work = np.hstack([np.asarray(matrix, np.float64), np.eye(4)])
+    for column in range(4):
+        pivot = column + int(np.abs(work[column:, column]).argmax())
+        if work[pivot, column] == 0.0:
+            raise ValueError("the matrix is singular")
+        work[[column, pivot]] = work[[pivot, column]]
+        work[column] /= work[column, column]
+        factors = work[:, column].copy()
+        factors[column] = 0.0
+        work -= np.multiply.outer(factors, work[column])
+    return work[:, 4:]

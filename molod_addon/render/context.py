@@ -49,6 +49,8 @@ class FrameContext:
     projection : ndarray, shape=(4, 4)
         View to clip, as the frame's depth target holds it: the caller's, its near plane
         moved out to just before the nearest depth drawn (:func:`~..core.frustum.with_near_plane`).
+    inverse_projection : ndarray, shape=(4, 4)
+        Clip to view, of :attr:`projection` (:func:`~..core.frustum.inverse`).
     width, height : int
         Size of the targets in pixels (the output size times the supersampling).
     targets : TargetSet
@@ -86,6 +88,7 @@ class FrameContext:
     draws: object
     tables: object
     projection: np.ndarray
+    inverse_projection: np.ndarray
     width: int
     height: int
     targets: object

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..core.errors import LodFormatError
 from ..core.frame import FrameStats, copy_groups, frame_draws, nearest_depth, plan_copies
-from ..core.frustum import with_near_plane
+from ..core.frustum import inverse, with_near_plane
 from ..core.styles import STYLES
 from .context import DrawnGroup, FrameContext, FrameResources
 from .gpu_clock import CLOCK
@@ -122,12 +122,13 @@ class Renderer:
         draws = frame_draws([prepared.plan for prepared in drawn], depth_projection, width,
                             height)
         tables = FrameTables(draws, targets)
-        frame = FrameContext(drawn, draws, tables, depth_projection, width, height, targets,
-                             self._resources, stats, target, target_is_overlay,
-                             target_has_depth, self._supersampling, depth_of_field,
-                             ambient_occlusion, edges, self._depth_map,
+        inverse_projection = inverse(depth_projection)
+        frame = FrameContext(drawn, draws, tables, depth_projection, inverse_projection, width,
+                             height, targets, self._resources, stats, target,
+                             target_is_overlay, target_has_depth, self._supersampling,
+                             depth_of_field, ambient_occlusion, edges, self._depth_map,
                              FRAME_DATA.pack(projection=depth_projection,
-                                             inverse_projection=np.linalg.inv(depth_projection),
+                                             inverse_projection=inverse_projection,
                                              viewport=(0, 0, width, height)))
         for render_pass in self._passes:
             render_pass.run(frame)

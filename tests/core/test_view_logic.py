@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from molod_addon.core.frustum import box_view_depth, boxes_visible, pixels_per_unit
+from molod_addon.core.frustum import box_view_depth, boxes_visible, inverse, pixels_per_unit
 from molod_addon.core.lod import BLEND_START, FrameRateLevel, LodSettings, auto_levels, page_levels
 from molod_addon.core.page_cache import PageCache
 
@@ -42,6 +42,26 @@ def test_box_depth_and_pixel_scale():
     assert pixels_per_unit(projection, 1080, np.array([10.0]))[0] == pytest.approx(54)
     ortho = np.diag([0.1, 0.1, -0.01, 1.0])
     assert pixels_per_unit(ortho, 1000, np.array([3.0, 30.0])).tolist() == [50.0, 50.0]
+
+
+def test_inverse_unprojects_what_the_projections_of_a_frame_project():
+    # a perspective with a far near plane (as the depth target's), an off-centre one, an
+    # orthographic one, a view, and the matrix that needs its rows exchanged
+    off_centre = perspective(np.radians(40), 1.7, 1e4, 1e8)
+    off_centre[:2, 2] = (0.3, -0.2)
+    orthographic = np.diag([0.01, 0.02, -2e-6, 1.0])
+    orthographic[:3, 3] = (0.1, 0.0, -1.0)
+    view = look_down_z(7)
+    view[:3, :3] = [[0, 0, 1], [0, 1, 0], [-1, 0, 0]]
+    exchanged = np.eye(4)[[1, 0, 3, 2]]
+    for matrix in (perspective(np.radians(50), 1.0, 5e5, 6e5), off_centre, orthographic, view,
+                   exchanged):
+        point = np.array([123.0, -45.0, -5.5e5, 1.0])
+        clip = matrix @ point
+        unprojected = inverse(matrix) @ clip
+        np.testing.assert_allclose(unprojected / unprojected[3], point, rtol=1e-12)
+    with pytest.raises(ValueError, match="singular"):
+        inverse(np.diag([1.0, 1.0, 0.0, 1.0]))
 
 
 def test_auto_picks_the_coarsest_level_within_the_pixel_budget():

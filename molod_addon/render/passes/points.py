@@ -61,10 +61,11 @@ class RunDraws:
     pass's, or the surface lists'): sets the frame's tables and data, then per run the
     textures of its slot (or of the overview) and its group's tables, and draws every point
     of its records in one draw: of point sprites where its points allow them
-    (:mod:`...core.sprites`), else of an instanced quad each. Textures, images and the uniform buffer are bound
-    through :attr:`bindings`, only where they change, and so are the page test's and the
-    depth reduction's in the same pass. An integer uniform keeps its value in its program
-    (it is the program's state, not the context's): it is set only when it changes.
+    (:mod:`...core.sprites`), else of an instanced quad each. Textures, images and the
+    uniform buffer are bound through :attr:`bindings`, only where they change, and so are
+    the page test's and the depth reduction's in the same pass. An integer uniform keeps its
+    value in its program (it is the program's state, not the context's): it is set only when
+    it changes.
 
     Parameters
     ----------

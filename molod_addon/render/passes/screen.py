@@ -34,7 +34,7 @@ def set_view_uniforms(program, frame, pixel_scale=True):
     world unit at view depth 1 in a perspective view, everywhere in an orthographic one) and
     ``uPerspective``."""
     projection = np.asarray(frame.projection, np.float64)
-    program.uniform_float("uInverseProjection", np.linalg.inv(projection).T.ravel().tolist())
+    program.uniform_float("uInverseProjection", frame.inverse_projection.T.ravel().tolist())
     if pixel_scale:
         program.uniform_float("uPixelsPerUnit", float(projection[1, 1]) * frame.height / 2)
         program.uniform_int("uPerspective", int(projection[3, 3] == 0.0))
