@@ -342,8 +342,9 @@ def inverse(matrix):
 
     Not ``np.linalg.inv`` on the frame's path: that goes through LAPACK, whose OpenBLAS
     worker threads wait for a core while a driver's threads draw (Mesa's llvmpipe
-    rasterises on every core), and a call took 0.6–1.4 ms of the frame's CPU time against
-    9 µs with the cores idle (``docs/benchmarks.md``).
+    rasterises on every core): a call took 0.6–1.4 ms of a frame's CPU time on a busy
+    machine, 0.1 ms on a quiet one, and 9 µs in a loop (``docs/benchmarks.md``); this takes
+    80 µs.
 
     Parameters
     ----------
