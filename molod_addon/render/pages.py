@@ -13,9 +13,9 @@ Python.
 import numpy as np
 
 from ..core.blocks import block_texels
-from ..core.sprites import largest_radius
 from ..core.frame import (BYTES_PER_POINT, Residency, instance_texels, overview_arrays,
                           page_colours, stored_page_texels, whole_arrays)
+from ..core.sprites import largest_radius
 from ..core.wholes import whole_levels
 from .gpu_clock import CLOCK
 
